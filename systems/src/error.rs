@@ -1,0 +1,44 @@
+//! Errors raised while a simulation runs.
+
+/// A simulation step failed; the state before the failing step is kept intact.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimError {
+    /// A position, orientation or force became NaN or infinite.
+    NonFinite {
+        /// The step that produced the value.
+        step: u64,
+        /// Index of the offending particle.
+        particle: usize,
+        /// Which quantity was not finite.
+        what: &'static str,
+    },
+    /// Two spines crossed exactly, so the contact normal is undefined.
+    SpinesCrossed {
+        /// The step at which it happened.
+        step: u64,
+        /// The two particles.
+        pair: (usize, usize),
+    },
+    /// A configuration problem detected when systems are assembled.
+    Config(String),
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimError::NonFinite { step, particle, what } => write!(
+                f,
+                "{what} of particle {particle} became NaN or infinite at step {step}; \
+                 the time step is probably too large for the overlaps present (try a smaller dt)"
+            ),
+            SimError::SpinesCrossed { step, pair } => write!(
+                f,
+                "the spines of particles {} and {} cross exactly at step {step}: the contact normal is undefined",
+                pair.0, pair.1
+            ),
+            SimError::Config(msg) => write!(f, "{msg}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
