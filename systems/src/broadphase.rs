@@ -1,1 +1,276 @@
-//! (in progress)
+//! Broadphase: a Verlet neighbor list built from a cell list, valid under box deformation.
+//!
+//! Cells are laid out in the lattice's fractional coordinates. Under Lees-Edwards shear the
+//! lattice vectors are `(L_x, 0)` and `(offset, L_y)`, so in fractional coordinates the sheared
+//! boundary is an ordinary periodic one and a plain periodic cell grid works; the cells are
+//! parallelograms, made wide enough in x for the slant.
+//!
+//! A pair is listed when its centers are closer than `reach_i + reach_j + skin` (bounding
+//! circles, so rotation never invalidates the list). The list is rebuilt when a listed-out pair
+//! could have come into reach: particles move by their non-affine displacement `d` (the motion
+//! beyond the host flow since the last build) and the flow changes a separation of length
+//! at most `r` by at most `dgamma * r`, so the list stays valid while
+//! `2 max|d| + dgamma (2 reach_max + skin) < skin`, with one more step of motion as margin.
+
+use crate::bodies::Bodies;
+use crate::error::SimError;
+use crate::sim_box::{Flow, Geometry};
+use crate::space::{Space, Vector};
+use crate::system::{State, System};
+
+/// Candidate pairs and the reference state that tells when they go stale.
+#[derive(Clone, Debug)]
+pub struct NeighborList<S: Space> {
+    /// Extra distance beyond contact range that listed pairs may have.
+    pub skin: f64,
+    /// Candidate pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// Number of builds so far.
+    pub builds: u64,
+    reference: Vec<S::Vector>,
+    reference_strain: f64,
+    max_reach: f64,
+    built: bool,
+    // Scratch of the cell list, kept to avoid reallocating on every build.
+    cell_of: Vec<u32>,
+    order: Vec<u32>,
+    cell_start: Vec<u32>,
+}
+
+impl<S: Space> NeighborList<S> {
+    /// An empty list with the given skin; the first [`update`](Self::update) builds it.
+    pub fn new(skin: f64) -> Self {
+        NeighborList {
+            skin,
+            pairs: Vec::new(),
+            builds: 0,
+            reference: Vec::new(),
+            reference_strain: 0.0,
+            max_reach: 0.0,
+            built: false,
+            cell_of: Vec::new(),
+            order: Vec::new(),
+            cell_start: Vec::new(),
+        }
+    }
+
+    /// Forgets the current list so that the next update rebuilds it (after any change of
+    /// positions outside the dynamics).
+    pub fn invalidate(&mut self) {
+        self.built = false;
+    }
+
+    /// Rebuilds the list if it may have gone stale; returns whether it did. `margin` is a bound
+    /// on how far any particle moves within the coming step.
+    pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        if self.built && !self.stale(bodies, geom, margin) {
+            return false;
+        }
+        self.build(bodies, geom);
+        true
+    }
+
+    fn stale(&self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        let mut max2: f64 = 0.0;
+        for (r, r0) in bodies.kin.pos.iter().zip(&self.reference) {
+            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, self.reference_strain));
+            max2 = max2.max(d.length_squared());
+        }
+        let dgamma = match geom.flow {
+            Flow::None => 0.0,
+            Flow::Simple(_) | Flow::Pure(_) => (geom.strain - self.reference_strain).abs(),
+        };
+        let range = 2.0 * self.max_reach + self.skin;
+        2.0 * (max2.sqrt() + margin) + dgamma * range * 1.01 >= self.skin
+    }
+
+    /// Builds the list from scratch.
+    pub fn build(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+        let n = bodies.len();
+        self.max_reach = bodies.reach.iter().cloned().fold(0.0, f64::max);
+        self.reference.clear();
+        self.reference.extend_from_slice(&bodies.kin.pos);
+        self.reference_strain = geom.strain;
+        self.pairs.clear();
+        self.builds += 1;
+        self.built = true;
+
+        let range = 2.0 * self.max_reach + self.skin;
+        // Slant of the lattice: a lab distance `range` spans this much in fractional x.
+        let slant = (geom.le_offset * geom.inv_sides.get(1)).abs();
+        let mut dims = [1usize; 3];
+        let mut brute = n < 2;
+        for (k, dim) in dims.iter_mut().enumerate().take(S::DIM) {
+            let width = if k == 0 { range * (1.0 + slant) } else { range };
+            let cells = (geom.sides.get(k) / width).floor();
+            if cells < 3.0 {
+                brute = true;
+            }
+            *dim = cells.clamp(1.0, 4096.0) as usize;
+        }
+        if brute {
+            self.build_all_pairs(bodies, geom);
+        } else {
+            self.build_cells(bodies, geom, &dims[..S::DIM]);
+        }
+        self.pairs.sort_unstable();
+    }
+
+    #[inline]
+    fn consider(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, a: u32, b: u32) {
+        let (i, j) = if a < b { (a, b) } else { (b, a) };
+        let (iu, ju) = (i as usize, j as usize);
+        let (d, _) = geom.min_image(bodies.kin.pos[iu] - bodies.kin.pos[ju]);
+        let reach = bodies.reach[iu] + bodies.reach[ju] + self.skin;
+        if d.length_squared() < reach * reach {
+            self.pairs.push((i, j));
+        }
+    }
+
+    fn build_all_pairs(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+        let n = bodies.len() as u32;
+        for i in 0..n {
+            for j in i + 1..n {
+                self.consider(bodies, geom, i, j);
+            }
+        }
+    }
+
+    fn build_cells(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, dims: &[usize]) {
+        let n = bodies.len();
+        let total: usize = dims.iter().product();
+        let shear = geom.le_offset * geom.inv_sides.get(1);
+        // Bin every particle by its fractional lattice coordinates.
+        self.cell_of.clear();
+        for r in &bodies.kin.pos {
+            let mut cell = 0usize;
+            for k in (0..S::DIM).rev() {
+                let x = if k == 0 {
+                    r.get(0) - shear * r.get(1)
+                } else {
+                    r.get(k)
+                };
+                let s = x * geom.inv_sides.get(k) + 0.5;
+                let s = s - s.floor();
+                let c = ((s * dims[k] as f64) as usize).min(dims[k] - 1);
+                cell = cell * dims[k] + c;
+            }
+            self.cell_of.push(cell as u32);
+        }
+        // Counting sort: particles of a cell are contiguous, in index order.
+        self.cell_start.clear();
+        self.cell_start.resize(total + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..total {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        let mut fill = self.cell_start.clone();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        let stencil = half_stencil(S::DIM);
+        let order = std::mem::take(&mut self.order);
+        let starts = std::mem::take(&mut self.cell_start);
+        for cell in 0..total {
+            let coords = unflatten(cell, dims);
+            let own = &order[starts[cell] as usize..starts[cell + 1] as usize];
+            for (a, &i) in own.iter().enumerate() {
+                for &j in &own[a + 1..] {
+                    self.consider(bodies, geom, i, j);
+                }
+            }
+            for offset in &stencil {
+                let mut other = 0usize;
+                for k in (0..S::DIM).rev() {
+                    let c = (coords[k] as isize + offset[k]).rem_euclid(dims[k] as isize);
+                    other = other * dims[k] + c as usize;
+                }
+                let theirs = &order[starts[other] as usize..starts[other + 1] as usize];
+                for &i in own {
+                    for &j in theirs {
+                        self.consider(bodies, geom, i, j);
+                    }
+                }
+            }
+        }
+        self.order = order;
+        self.cell_start = starts;
+    }
+}
+
+/// Offsets to half of the neighboring cells, so each unordered pair of cells is visited once.
+fn half_stencil(dim: usize) -> Vec<[isize; 3]> {
+    let mut out = Vec::new();
+    let count = 3usize.pow(dim as u32);
+    for code in 0..count {
+        let mut o = [0isize; 3];
+        let mut c = code;
+        for v in o.iter_mut().take(dim) {
+            *v = (c % 3) as isize - 1;
+            c /= 3;
+        }
+        // Keep an offset if its last non-zero component is positive.
+        if let Some(&last) = o[..dim].iter().rev().find(|&&v| v != 0) {
+            if last > 0 {
+                out.push(o);
+            }
+        }
+    }
+    out
+}
+
+fn unflatten(mut cell: usize, dims: &[usize]) -> [usize; 3] {
+    let mut c = [0usize; 3];
+    for k in 0..dims.len() {
+        c[k] = cell % dims[k];
+        cell /= dims[k];
+    }
+    c
+}
+
+/// The broadphase as a schedulable system: keeps `state.neighbors` valid.
+#[derive(Clone, Debug, Default)]
+pub struct CellList;
+
+impl<S: Space> System<S> for CellList {
+    fn name(&self) -> &'static str {
+        "CellList"
+    }
+
+    fn run(&mut self, state: &mut State<S>) -> Result<(), SimError> {
+        let geom = state.geometry();
+        // One step of the current velocities bounds the motion of the coming step.
+        let vmax2 = state
+            .bodies
+            .kin
+            .vel
+            .iter()
+            .map(|v| v.length_squared())
+            .fold(0.0, f64::max);
+        let margin = 2.0 * vmax2.sqrt() * state.clock.dt;
+        state.neighbors.update(&state.bodies, &geom, margin);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_stencils_cover_each_neighbor_pair_once() {
+        for dim in [2usize, 3] {
+            let s = half_stencil(dim);
+            assert_eq!(s.len(), (3usize.pow(dim as u32) - 1) / 2);
+            for o in &s {
+                let neg = [-o[0], -o[1], -o[2]];
+                assert!(!s.contains(&neg));
+            }
+        }
+    }
+}

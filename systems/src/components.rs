@@ -1,1 +1,63 @@
-//! (in progress)
+//! ECS components: what a particle entity carries in the `hecs` world, the state of record.
+
+use crate::space::Space;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Dense index of a particle: its slot in every per-particle array of the engine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ParticleIndex(pub u32);
+
+/// Size class of a bidisperse mixture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Species {
+    /// The small particles (unit length scale).
+    Small,
+    /// The big particles (1.4 times larger in every length).
+    Big,
+}
+
+/// Center-of-mass position.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Position<S: Space>(pub S::Vector);
+
+/// Orientation of the body axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orientation<S: Space>(pub S::Orientation);
+
+/// Center-of-mass velocity (in overdamped dynamics: the velocity of the last step).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Velocity<S: Space>(pub S::Vector);
+
+/// Angular velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AngularVelocity<S: Space>(pub S::Angular);
+
+/// Total contact force at the last force evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Force<S: Space>(pub S::Vector);
+
+/// Total contact torque at the last force evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Torque<S: Space>(pub S::Angular);
+
+/// A spherocylinder (2D): a rectangle of length `spine_length` capped by half disks of
+/// diameter `diameter`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spherocylinder {
+    /// Diameter `D` of the caps (the width).
+    pub diameter: f64,
+    /// Length `L = alpha D` of the spine.
+    pub spine_length: f64,
+}
+
+/// A prolate ellipsoid of revolution (3D), symmetry axis along body x.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ellipsoid {
+    /// Semi-axes along body x (major), y and z.
+    pub semi_axes: DVec3,
+}
+
+/// Mass of an inertial body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mass(pub f64);

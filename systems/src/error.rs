@@ -42,3 +42,18 @@ impl std::fmt::Display for SimError {
 }
 
 impl std::error::Error for SimError {}
+
+impl SimError {
+    /// The same error, attributed to step `step` where it carried no step of its own.
+    pub fn at_step(self, step: u64) -> Self {
+        match self {
+            SimError::SpinesCrossed { pair, .. } => SimError::SpinesCrossed { step, pair },
+            SimError::NonFinite { particle, what, .. } => SimError::NonFinite {
+                step,
+                particle,
+                what,
+            },
+            other => other,
+        }
+    }
+}

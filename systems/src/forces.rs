@@ -1,1 +1,170 @@
-//! Force laws.
+//! The force pipeline: narrowphase, then pair and body force laws, then (for overdamped
+//! dynamics) a mobility that turns forces into velocities.
+//!
+//! Each stage is a trait object chosen by the scene. Forces are summed per particle in the
+//! fixed order of the contact list, so results do not depend on how many threads computed the
+//! contacts.
+
+use crate::bodies::{Bodies, Kinematics};
+use crate::contact::Contact;
+use crate::error::SimError;
+use crate::sim_box::Geometry;
+use crate::space::{Angular, Space, Vector};
+use crate::system::Totals;
+use hecs::World;
+
+/// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
+/// data and the box at the configuration's strain.
+#[derive(Clone, Copy)]
+pub struct Configuration<'a, S: Space> {
+    /// Positions, orientations and velocities.
+    pub kin: &'a Kinematics<S>,
+    /// Static data (species, reach, measure); its kinematics are not read.
+    pub bodies: &'a Bodies<S>,
+    /// The box.
+    pub geometry: &'a Geometry<S>,
+}
+
+/// Turns candidate pairs into contacts.
+pub trait Narrowphase<S: Space>: Send {
+    /// The name the scene uses for it.
+    fn name(&self) -> &'static str;
+    /// Reads the static per-particle data it needs (shapes) from the world.
+    fn init(&mut self, world: &World) -> Result<(), SimError>;
+    /// Appends the contacts among `pairs` in configuration `cfg` to `out`, in pair order.
+    fn contacts(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        out: &mut Vec<Contact<S>>,
+    ) -> Result<(), SimError>;
+}
+
+/// Per-particle sums a force law adds to.
+#[derive(Clone, Debug, Default)]
+pub struct Accumulators<S: Space> {
+    /// Total force on each particle.
+    pub force: Vec<S::Vector>,
+    /// Total torque on each particle.
+    pub torque: Vec<S::Angular>,
+    /// Energy and virial.
+    pub totals: Totals<S>,
+}
+
+impl<S: Space> Accumulators<S> {
+    /// Zeroes everything for `n` particles.
+    pub fn reset(&mut self, n: usize) {
+        self.force.clear();
+        self.force.resize(n, S::Vector::ZERO);
+        self.torque.clear();
+        self.torque.resize(n, S::Angular::ZERO);
+        self.totals = Totals {
+            energy: 0.0,
+            virial: S::tensor_scale(S::identity(), 0.0),
+        };
+    }
+}
+
+/// A force law acting on contacts: sets or adds to each contact's pair force.
+pub trait PairLaw<S: Space>: Send {
+    /// The name the scene uses for it.
+    fn name(&self) -> &'static str;
+    /// Adds this law's pair force on i to `contact.force`; returns its energy.
+    fn apply(&self, cfg: &Configuration<S>, contacts: &mut [Contact<S>]) -> f64;
+}
+
+/// Closes overdamped dynamics: velocities from the total forces and torques.
+pub trait Mobility<S: Space>: Send {
+    /// The name the scene uses for it.
+    fn name(&self) -> &'static str;
+    /// Reads the static per-particle data it needs from the world.
+    fn init(&mut self, world: &World) -> Result<(), SimError>;
+    /// Velocities and angular velocities of configuration `cfg` under forces `acc`.
+    fn velocities(
+        &self,
+        cfg: &Configuration<S>,
+        acc: &Accumulators<S>,
+        vel: &mut [S::Vector],
+        omega: &mut [S::Angular],
+    );
+}
+
+/// Narrowphase followed by pair laws, summed per particle.
+pub struct ForcePipeline<S: Space> {
+    /// Contact detection.
+    pub narrowphase: Box<dyn Narrowphase<S>>,
+    /// Pair force laws, applied in order.
+    pub laws: Vec<Box<dyn PairLaw<S>>>,
+}
+
+impl<S: Space> ForcePipeline<S> {
+    /// Reads static data for every stage.
+    pub fn init(&mut self, world: &World) -> Result<(), SimError> {
+        self.narrowphase.init(world)
+    }
+
+    /// Contacts, per-particle forces and torques, energy and virial of configuration `cfg`.
+    pub fn evaluate(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        contacts: &mut Vec<Contact<S>>,
+        acc: &mut Accumulators<S>,
+    ) -> Result<(), SimError> {
+        contacts.clear();
+        self.narrowphase.contacts(cfg, pairs, contacts)?;
+        acc.reset(cfg.bodies.len());
+        let mut energy = 0.0;
+        for law in &self.laws {
+            energy += law.apply(cfg, contacts);
+        }
+        let mut virial = acc.totals.virial;
+        for c in contacts.iter() {
+            let (i, j) = (c.i as usize, c.j as usize);
+            acc.force[i] += c.force;
+            acc.force[j] -= c.force;
+            acc.torque[i] += S::cross(c.arm_i, c.force);
+            acc.torque[j] -= S::cross(c.arm_j, c.force);
+            virial = S::tensor_add(virial, S::outer(c.separation(), c.force));
+        }
+        acc.totals = Totals { energy, virial };
+        Ok(())
+    }
+}
+
+/// One-sided harmonic repulsion `U = (k_e/2)(1 - xi)^2`: force on i `k_e (1 - xi) grad xi`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HarmonicRepulsion {
+    /// Stiffness `k_e`.
+    pub stiffness: f64,
+}
+
+impl<S: Space> PairLaw<S> for HarmonicRepulsion {
+    fn name(&self) -> &'static str {
+        "HarmonicRepulsion"
+    }
+
+    fn apply(&self, _cfg: &Configuration<S>, contacts: &mut [Contact<S>]) -> f64 {
+        let mut energy = 0.0;
+        for c in contacts.iter_mut() {
+            let overlap = 1.0 - c.xi;
+            c.force += c.grad * (self.stiffness * overlap);
+            energy += 0.5 * self.stiffness * overlap * overlap;
+        }
+        energy
+    }
+}
+
+/// Checks that every force and torque is finite; names the first particle that is not.
+pub fn check_finite<S: Space>(acc: &Accumulators<S>, step: u64) -> Result<(), SimError> {
+    for (k, (f, t)) in acc.force.iter().zip(&acc.torque).enumerate() {
+        if !f.is_finite() || !t.is_finite() {
+            return Err(SimError::NonFinite {
+                step,
+                particle: k,
+                what: "the force",
+            });
+        }
+    }
+    Ok(())
+}

@@ -12,6 +12,7 @@ pub mod bodies;
 pub mod broadphase;
 pub mod components;
 pub mod contact;
+pub mod drag;
 pub mod error;
 pub mod forces;
 pub mod integrate;
@@ -23,4 +24,3 @@ pub mod space;
 pub mod system;
 
 pub use error::SimError;
-

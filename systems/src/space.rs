@@ -1,1 +1,474 @@
-//! (in progress)
+//! Dimension as a type: the small set of vector operations that lets one system run in 2D and 3D.
+//!
+//! Following rapier's approach, systems are written against [`Space`] and instantiated for
+//! [`Space2`] or [`Space3`]; nothing in a system branches on the dimension at run time.
+
+use glam::{DMat2, DMat3, DQuat, DVec2, DVec3};
+use serde::{de::DeserializeOwned, Serialize};
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+
+/// Operations every position/force vector supports.
+pub trait Vector:
+    Copy
+    + Debug
+    + Default
+    + PartialEq
+    + Send
+    + Sync
+    + Serialize
+    + DeserializeOwned
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Neg<Output = Self>
+    + Mul<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+    + 'static
+{
+    /// The zero vector.
+    const ZERO: Self;
+    /// Scalar product.
+    fn dot(self, other: Self) -> f64;
+    /// Component `k` (0 = x, flow; 1 = y, gradient; 2 = z, vorticity).
+    fn get(self, k: usize) -> f64;
+    /// Sets component `k`.
+    fn set(&mut self, k: usize, value: f64);
+    /// Whether every component is finite.
+    fn is_finite(self) -> bool;
+    /// Squared length.
+    #[inline]
+    fn length_squared(self) -> f64 {
+        self.dot(self)
+    }
+}
+
+impl Vector for DVec2 {
+    const ZERO: Self = DVec2::ZERO;
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        DVec2::dot(self, other)
+    }
+    #[inline]
+    fn get(self, k: usize) -> f64 {
+        self[k]
+    }
+    #[inline]
+    fn set(&mut self, k: usize, value: f64) {
+        self[k] = value;
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        DVec2::is_finite(self)
+    }
+}
+
+impl Vector for DVec3 {
+    const ZERO: Self = DVec3::ZERO;
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        DVec3::dot(self, other)
+    }
+    #[inline]
+    fn get(self, k: usize) -> f64 {
+        self[k]
+    }
+    #[inline]
+    fn set(&mut self, k: usize, value: f64) {
+        self[k] = value;
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        DVec3::is_finite(self)
+    }
+}
+
+/// Angular quantities: a scalar (z component) in 2D, a vector in 3D.
+pub trait Angular:
+    Copy
+    + Debug
+    + Default
+    + PartialEq
+    + Send
+    + Sync
+    + Serialize
+    + DeserializeOwned
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Neg<Output = Self>
+    + Mul<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+    + 'static
+{
+    /// Zero angular quantity.
+    const ZERO: Self;
+    /// The z component (the vorticity axis of simple shear).
+    fn z(self) -> f64;
+    /// Whether every component is finite.
+    fn is_finite(self) -> bool;
+}
+
+impl Angular for f64 {
+    const ZERO: Self = 0.0;
+    #[inline]
+    fn z(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+}
+
+impl Angular for DVec3 {
+    const ZERO: Self = DVec3::ZERO;
+    #[inline]
+    fn z(self) -> f64 {
+        self.z
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        DVec3::is_finite(self)
+    }
+}
+
+/// A spatial dimension: its vector, orientation and tensor types and the few operations that
+/// differ between 2D and 3D.
+pub trait Space: Copy + Debug + Default + Send + Sync + 'static {
+    /// Number of dimensions.
+    const DIM: usize;
+    /// Positions, velocities, forces.
+    type Vector: Vector;
+    /// Angular velocities and torques.
+    type Angular: Angular;
+    /// Orientation of a body.
+    type Orientation: Copy
+        + Debug
+        + Default
+        + PartialEq
+        + Send
+        + Sync
+        + Serialize
+        + DeserializeOwned
+        + 'static;
+    /// Second-rank tensors (stress, nematic order).
+    type Tensor: Copy + Debug + Default + Send + Sync + 'static;
+
+    /// `a x b` (the z component in 2D).
+    fn cross(a: Self::Vector, b: Self::Vector) -> Self::Angular;
+    /// `w x r`: velocity of a point at `r` on a body turning at `w`.
+    fn angular_cross(w: Self::Angular, r: Self::Vector) -> Self::Vector;
+    /// The body's symmetry axis (unit) in the lab frame.
+    fn axis(q: &Self::Orientation) -> Self::Vector;
+    /// Turns an orientation by the rotation vector `w dt` (exact for a constant `w`).
+    fn rotate(q: &Self::Orientation, rotation: Self::Angular) -> Self::Orientation;
+    /// Whether the orientation holds only finite numbers.
+    fn orientation_is_finite(q: &Self::Orientation) -> bool;
+    /// The dyad `a b^T`.
+    fn outer(a: Self::Vector, b: Self::Vector) -> Self::Tensor;
+    /// The identity tensor.
+    fn identity() -> Self::Tensor;
+    /// Tensor sum.
+    fn tensor_add(a: Self::Tensor, b: Self::Tensor) -> Self::Tensor;
+    /// Tensor times scalar.
+    fn tensor_scale(a: Self::Tensor, s: f64) -> Self::Tensor;
+    /// Component (row, column).
+    fn tensor_get(a: &Self::Tensor, row: usize, col: usize) -> f64;
+    /// Largest eigenvalue of a symmetric tensor and its unit eigenvector.
+    fn max_eigen(a: &Self::Tensor) -> (f64, Self::Vector);
+    /// Volume (area in 2D) of a box with these side lengths.
+    fn volume(sides: Self::Vector) -> f64;
+    /// A vector with every component `v`.
+    fn splat(v: f64) -> Self::Vector;
+}
+
+/// Two dimensions: x (flow) and y (gradient).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Space2;
+
+/// Three dimensions: x (flow), y (gradient), z (vorticity).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Space3;
+
+/// Orientation in 2D: the unwrapped angle from +x (counter-clockwise) and its unit vector.
+///
+/// The unit vector is carried along so that a step needs no trigonometry; the unwrapped angle
+/// accumulates whole turns, which gives exact time-averaged rotation rates.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct Angle2 {
+    /// Unwrapped angle of the axis from +x, counter-clockwise, in radians.
+    pub theta: f64,
+    /// `(cos theta, sin theta)`, kept consistent with `theta` to rounding.
+    pub axis: DVec2,
+}
+
+impl Default for Angle2 {
+    fn default() -> Self {
+        Angle2::new(0.0)
+    }
+}
+
+impl Angle2 {
+    /// The orientation at angle `theta`.
+    pub fn new(theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        Angle2 {
+            theta,
+            axis: DVec2::new(c, s),
+        }
+    }
+}
+
+/// `(sin x, cos x)` to full double precision; a short series for the tiny angles of one step.
+#[inline]
+fn small_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() < 1e-2 {
+        // Truncation error below x^8/8! ~ 2.5e-21 relative: below rounding.
+        let x2 = x * x;
+        let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
+        let c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0));
+        (s, c)
+    } else {
+        x.sin_cos()
+    }
+}
+
+impl Space for Space2 {
+    const DIM: usize = 2;
+    type Vector = DVec2;
+    type Angular = f64;
+    type Orientation = Angle2;
+    type Tensor = DMat2;
+
+    #[inline]
+    fn cross(a: DVec2, b: DVec2) -> f64 {
+        a.perp_dot(b)
+    }
+    #[inline]
+    fn angular_cross(w: f64, r: DVec2) -> DVec2 {
+        DVec2::new(-w * r.y, w * r.x)
+    }
+    #[inline]
+    fn axis(q: &Angle2) -> DVec2 {
+        q.axis
+    }
+    #[inline]
+    fn rotate(q: &Angle2, rotation: f64) -> Angle2 {
+        let (s, c) = small_sin_cos(rotation);
+        let u = q.axis;
+        let rotated = DVec2::new(c * u.x - s * u.y, s * u.x + c * u.y);
+        // One Newton step back onto the unit circle keeps |u| = 1 over 1e10 steps without a sqrt.
+        let axis = rotated * (1.5 - 0.5 * rotated.length_squared());
+        Angle2 {
+            theta: q.theta + rotation,
+            axis,
+        }
+    }
+    #[inline]
+    fn orientation_is_finite(q: &Angle2) -> bool {
+        q.theta.is_finite() && q.axis.is_finite()
+    }
+    #[inline]
+    fn outer(a: DVec2, b: DVec2) -> DMat2 {
+        DMat2::from_cols(a * b.x, a * b.y)
+    }
+    fn identity() -> DMat2 {
+        DMat2::IDENTITY
+    }
+    #[inline]
+    fn tensor_add(a: DMat2, b: DMat2) -> DMat2 {
+        a + b
+    }
+    #[inline]
+    fn tensor_scale(a: DMat2, s: f64) -> DMat2 {
+        a * s
+    }
+    #[inline]
+    fn tensor_get(a: &DMat2, row: usize, col: usize) -> f64 {
+        a.col(col)[row]
+    }
+    fn max_eigen(a: &DMat2) -> (f64, DVec2) {
+        // Symmetric part only: the tensors passed here are symmetric up to rounding.
+        let xx = a.x_axis.x;
+        let yy = a.y_axis.y;
+        let xy = 0.5 * (a.y_axis.x + a.x_axis.y);
+        let mean = 0.5 * (xx + yy);
+        let half_diff = 0.5 * (xx - yy);
+        let radius = half_diff.hypot(xy);
+        let angle = 0.5 * xy.atan2(half_diff);
+        (mean + radius, DVec2::new(angle.cos(), angle.sin()))
+    }
+    fn volume(sides: DVec2) -> f64 {
+        sides.x * sides.y
+    }
+    fn splat(v: f64) -> DVec2 {
+        DVec2::splat(v)
+    }
+}
+
+impl Space for Space3 {
+    const DIM: usize = 3;
+    type Vector = DVec3;
+    type Angular = DVec3;
+    type Orientation = DQuat;
+    type Tensor = DMat3;
+
+    #[inline]
+    fn cross(a: DVec3, b: DVec3) -> DVec3 {
+        a.cross(b)
+    }
+    #[inline]
+    fn angular_cross(w: DVec3, r: DVec3) -> DVec3 {
+        w.cross(r)
+    }
+    #[inline]
+    fn axis(q: &DQuat) -> DVec3 {
+        *q * DVec3::X
+    }
+    #[inline]
+    fn rotate(q: &DQuat, rotation: DVec3) -> DQuat {
+        (DQuat::from_scaled_axis(rotation) * *q).normalize()
+    }
+    #[inline]
+    fn orientation_is_finite(q: &DQuat) -> bool {
+        q.is_finite()
+    }
+    #[inline]
+    fn outer(a: DVec3, b: DVec3) -> DMat3 {
+        DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+    }
+    fn identity() -> DMat3 {
+        DMat3::IDENTITY
+    }
+    #[inline]
+    fn tensor_add(a: DMat3, b: DMat3) -> DMat3 {
+        a + b
+    }
+    #[inline]
+    fn tensor_scale(a: DMat3, s: f64) -> DMat3 {
+        a * s
+    }
+    #[inline]
+    fn tensor_get(a: &DMat3, row: usize, col: usize) -> f64 {
+        a.col(col)[row]
+    }
+    fn max_eigen(a: &DMat3) -> (f64, DVec3) {
+        symmetric_max_eigen3(a)
+    }
+    fn volume(sides: DVec3) -> f64 {
+        sides.x * sides.y * sides.z
+    }
+    fn splat(v: f64) -> DVec3 {
+        DVec3::splat(v)
+    }
+}
+
+/// Largest eigenpair of a symmetric 3x3 matrix by cyclic Jacobi rotations (robust, exact
+/// to rounding; the matrices here are small and few).
+fn symmetric_max_eigen3(a: &DMat3) -> (f64, DVec3) {
+    let mut m = [[0.0f64; 3]; 3];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = 0.5 * (a.col(c)[r] + a.col(r)[c]);
+        }
+    }
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..50 {
+        let off = m[0][1].abs() + m[0][2].abs() + m[1][2].abs();
+        if off < 1e-300 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if m[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let mkp = m[k][p];
+                let mkq = m[k][q];
+                m[k][p] = c * mkp - s * mkq;
+                m[k][q] = s * mkp + c * mkq;
+            }
+            for k in 0..3 {
+                let mpk = m[p][k];
+                let mqk = m[q][k];
+                m[p][k] = c * mpk - s * mqk;
+                m[q][k] = s * mpk + c * mqk;
+            }
+            for row in v.iter_mut() {
+                let vp = row[p];
+                let vq = row[q];
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let mut best = 0;
+    for k in 1..3 {
+        if m[k][k] > m[best][best] {
+            best = k;
+        }
+    }
+    (
+        m[best][best],
+        DVec3::new(v[0][best], v[1][best], v[2][best]).normalize(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_by_small_angles_matches_trigonometry() {
+        let mut q = Angle2::new(0.3);
+        for _ in 0..100_000 {
+            q = Space2::rotate(&q, -1.7e-3);
+        }
+        let exact = Angle2::new(0.3 - 170.0);
+        assert!((q.theta - exact.theta).abs() < 1e-9);
+        assert!(
+            (q.axis - exact.axis).length() < 1e-9,
+            "{:?} vs {:?}",
+            q,
+            exact
+        );
+        assert!((q.axis.length() - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn eigen2_of_a_rotated_diagonal() {
+        let angle = 0.4f64;
+        let u = DVec2::new(angle.cos(), angle.sin());
+        let t = Space2::outer(u, u) * 3.0 + DMat2::IDENTITY * 0.5;
+        let (l, v) = Space2::max_eigen(&t);
+        assert!((l - 3.5).abs() < 1e-14);
+        assert!(v.dot(u).abs() > 1.0 - 1e-14);
+    }
+
+    #[test]
+    fn eigen3_of_a_rotated_diagonal() {
+        let q = DQuat::from_euler(glam::EulerRot::ZYX, 0.3, -0.7, 1.1);
+        let r = DMat3::from_quat(q);
+        let t = r * DMat3::from_diagonal(DVec3::new(0.2, 1.5, -0.4)) * r.transpose();
+        let (l, v) = Space3::max_eigen(&t);
+        assert!((l - 1.5).abs() < 1e-13);
+        assert!(v.dot(r.col(1)).abs() > 1.0 - 1e-13);
+    }
+
+    #[test]
+    fn cross_products_agree_with_3d() {
+        let a = DVec2::new(0.3, -1.2);
+        let b = DVec2::new(2.0, 0.7);
+        assert_eq!(Space2::cross(a, b), a.extend(0.0).cross(b.extend(0.0)).z);
+        let w = 0.9;
+        let v = Space2::angular_cross(w, a);
+        let v3 = DVec3::new(0.0, 0.0, w).cross(a.extend(0.0));
+        assert!((v - v3.truncate()).length() < 1e-15);
+    }
+}

@@ -1,1 +1,129 @@
-//! (in progress)
+//! The simulation state and the system traits a schedule is made of.
+//!
+//! A step is: every pre-step [`System`] (the broadphase), then the [`Integrator`], which owns
+//! the [`ForcePipeline`](crate::forces::ForcePipeline) and calls it as often as its scheme
+//! needs. Between the integrator's `prepare` (forces and velocities of the current
+//! configuration) and `advance` (the move to the next step), observers may sample a state in
+//! which positions, contacts, forces and velocities all belong to the same instant.
+
+use crate::bodies::Bodies;
+use crate::broadphase::NeighborList;
+use crate::contact::Contact;
+use crate::error::SimError;
+use crate::sim_box::{Geometry, SimBox};
+use crate::space::Space;
+use hecs::World;
+
+/// Step counter and time step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Clock {
+    /// Steps completed.
+    pub step: u64,
+    /// Time step.
+    pub dt: f64,
+}
+
+impl Clock {
+    /// Time after `step` steps (computed, not accumulated, so that it does not drift).
+    pub fn time_at(&self, step: u64) -> f64 {
+        step as f64 * self.dt
+    }
+    /// Current time.
+    pub fn time(&self) -> f64 {
+        self.time_at(self.step)
+    }
+}
+
+/// Totals of the last force evaluation of the current configuration.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Totals<S: Space> {
+    /// Total elastic energy.
+    pub energy: f64,
+    /// Sum over contacts of `r_ij (x) F_ij` (the virial; divide by the volume for the stress).
+    pub virial: S::Tensor,
+}
+
+/// Everything a step reads and writes: the world (state of record), its hot working copy, the
+/// box, the clock and the resources systems share.
+pub struct State<S: Space> {
+    /// The ECS world: one entity per particle.
+    pub world: World,
+    /// Working arrays gathered from the world.
+    pub bodies: Bodies<S>,
+    /// The box.
+    pub sim_box: SimBox<S>,
+    /// Step and time step.
+    pub clock: Clock,
+    /// Candidate pairs, kept valid by the broadphase.
+    pub neighbors: NeighborList<S>,
+    /// Contacts of the current configuration.
+    pub contacts: Vec<Contact<S>>,
+    /// Total force on each particle in the current configuration.
+    pub force: Vec<S::Vector>,
+    /// Total torque on each particle in the current configuration.
+    pub torque: Vec<S::Angular>,
+    /// Energy and virial of the current configuration.
+    pub totals: Totals<S>,
+}
+
+impl<S: Space> State<S> {
+    /// Strain of the box after `step` steps.
+    pub fn strain_at(&self, step: u64) -> f64 {
+        self.sim_box.deformation.strain_rate() * self.clock.time_at(step)
+    }
+    /// Current strain.
+    pub fn strain(&self) -> f64 {
+        self.strain_at(self.clock.step)
+    }
+    /// The box now.
+    pub fn geometry(&self) -> Geometry<S> {
+        self.sim_box.geometry(self.strain())
+    }
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.bodies.len()
+    }
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.bodies.is_empty()
+    }
+    /// Writes the working arrays back into the world.
+    pub fn sync_world(&mut self) {
+        self.bodies
+            .scatter(&mut self.world, &self.force, &self.torque);
+    }
+}
+
+/// A unit of work run once per step before the integrator.
+pub trait System<S: Space>: Send {
+    /// The name the scene uses for it.
+    fn name(&self) -> &'static str;
+    /// Runs the system on the state.
+    fn run(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+}
+
+/// A time integrator: owns the force pipeline and moves the state by one step.
+pub trait Integrator<S: Space>: Send {
+    /// The name the scene uses for it.
+    fn name(&self) -> &'static str;
+    /// The time step.
+    fn dt(&self) -> f64;
+    /// Evaluates forces, torques and velocities of the current configuration into the state.
+    fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+    /// Moves the state by one step; `prepare` has run on the current configuration. On error
+    /// the state is left as it was before the step.
+    fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+}
+
+/// One full step: pre-step systems, then the integrator.
+pub fn step<S: Space>(
+    state: &mut State<S>,
+    systems: &mut [Box<dyn System<S>>],
+    integrator: &mut dyn Integrator<S>,
+) -> Result<(), SimError> {
+    for s in systems.iter_mut() {
+        s.run(state)?;
+    }
+    integrator.prepare(state)?;
+    integrator.advance(state)
+}

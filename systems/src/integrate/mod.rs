@@ -1,1 +1,3 @@
-//! Integrators.
+//! Time integrators.
+
+pub mod heun;

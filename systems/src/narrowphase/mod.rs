@@ -1,5 +1,5 @@
 //! Narrowphase: from candidate pairs to contacts (overlap measure, normal, contact point).
 
 pub mod ellipsoid;
-pub mod spine;
 pub mod spherocylinder;
+pub mod spine;

@@ -1,0 +1,85 @@
+//! Mean-field (Durian) drag against the host flow, with the dissipative torque of the flow's
+//! variation over the particle: the mobility that closes the overdamped 2D equations.
+//!
+//! With total elastic force `F_i` and torque `tau_i` and the overdamped balance
+//! `F^dis + F = 0`, `tau^dis + tau = 0`:
+//! `r_dot = v_host(r) + F / (k_d v_i)` and
+//! `theta_dot = omega_host + C (E_xy cos 2 theta - E_xx sin 2 theta) + tau / (k_d v_i I_i)`,
+//! which for simple shear is the paper's `-gammadot f(theta)`, `f = (1 - C cos 2 theta)/2`,
+//! and for pure shear `-(gammadot/2) C sin 2 theta`.
+
+use crate::components::Spherocylinder;
+use crate::error::SimError;
+use crate::forces::{Accumulators, Configuration, Mobility};
+use crate::shapes::{shapes_in_order, Shape};
+use crate::space::Space2;
+use glam::DVec2;
+use hecs::World;
+
+/// Mean-field drag with coefficient `k_d` per unit area.
+#[derive(Clone, Debug)]
+pub struct MeanFieldDrag {
+    /// Drag coefficient `k_d`.
+    pub k_d: f64,
+    inv_drag: Vec<f64>,
+    inv_rot_drag: Vec<f64>,
+    anisotropy: Vec<f64>,
+}
+
+impl MeanFieldDrag {
+    /// Drag with coefficient `k_d`; [`Mobility::init`] reads the shapes.
+    pub fn new(k_d: f64) -> Self {
+        MeanFieldDrag {
+            k_d,
+            inv_drag: Vec::new(),
+            inv_rot_drag: Vec::new(),
+            anisotropy: Vec::new(),
+        }
+    }
+}
+
+impl Mobility<Space2> for MeanFieldDrag {
+    fn name(&self) -> &'static str {
+        "MeanFieldDrag"
+    }
+
+    fn init(&mut self, world: &World) -> Result<(), SimError> {
+        let shapes = shapes_in_order::<Spherocylinder>(world);
+        if shapes.is_empty() {
+            return Err(SimError::Config(
+                "MeanFieldDrag needs spherocylinder particles".into(),
+            ));
+        }
+        self.inv_drag = shapes
+            .iter()
+            .map(|s| 1.0 / (self.k_d * s.measure()))
+            .collect();
+        self.inv_rot_drag = shapes
+            .iter()
+            .map(|s| 1.0 / (self.k_d * s.measure() * s.polar_moment_per_area()))
+            .collect();
+        self.anisotropy = shapes.iter().map(|s| s.moment_anisotropy()).collect();
+        Ok(())
+    }
+
+    fn velocities(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) {
+        let geom = cfg.geometry;
+        let (vorticity, exx, exy) = geom.plane_rates();
+        for k in 0..vel.len() {
+            let r = cfg.kin.pos[k];
+            vel[k] = geom.flow_velocity(r) + acc.force[k] * self.inv_drag[k];
+            let u = cfg.kin.orient[k].axis;
+            let cos2 = u.x * u.x - u.y * u.y;
+            let sin2 = 2.0 * u.x * u.y;
+            omega[k] = vorticity
+                + self.anisotropy[k] * (exy * cos2 - exx * sin2)
+                + acc.torque[k] * self.inv_rot_drag[k];
+        }
+    }
+}
