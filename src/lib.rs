@@ -1,1 +1,22 @@
-//! tumble
+//! # tumble
+//!
+//! Athermal shear of frictionless, soft-core, aspherical particles. This crate turns scenes
+//! (RON files) into schedules of the physics systems in `tumble-systems`, runs them with
+//! progress and writes their results; the `tumble` binary is its command line.
+//!
+//! ```no_run
+//! use std::path::Path;
+//! let resolved = tumble::scene::load(Path::new("scenes/quickstart.ron")).unwrap();
+//! let tumble::model::Model::Two(sim) = tumble::model::build(&resolved).unwrap();
+//! let summary = tumble::run::run(&resolved, sim, &Default::default()).unwrap();
+//! println!("{}", summary["steady_state"]["estimates"]["S2"]["mean"]);
+//! ```
+
+pub mod contacts;
+pub mod init;
+pub mod model;
+pub mod run;
+pub mod scene;
+
+/// The built-in quickstart scene, run by `tumble run` without a scene file.
+pub const QUICKSTART: &str = include_str!("../scenes/quickstart.ron");

@@ -1,1 +1,240 @@
-fn main() {}
+//! The `tumble` command line.
+
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use tumble::model::{build, Model};
+use tumble::run::{run, RunError, RunOptions};
+use tumble::scene::{self, Resolved, SceneErrors};
+
+/// Exit status of a scene that could not be accepted.
+const EXIT_BAD_SCENE: u8 = 2;
+/// Exit status of a run that failed part way (its last good state was kept).
+const EXIT_RUN_FAILED: u8 = 3;
+/// Exit status of an output folder or file that could not be used.
+const EXIT_OUTPUT: u8 = 4;
+
+#[derive(Parser)]
+#[command(
+    name = "tumble",
+    version,
+    about = "Athermal shear of frictionless, soft-core, aspherical particles",
+    long_about = "Athermal shear of frictionless, soft-core, aspherical particles.\n\n\
+        A scene (a RON file) names the particles, the box and its deformation, the systems that \
+        make up the dynamics, the observers and how long to run. `tumble run SCENE.ron` runs it \
+        and writes summary.json, timeseries.csv and scene.resolved.ron to its output folder; \
+        `tumble run` alone runs the built-in quickstart. See scenes/ for examples and \
+        `tumble systems` for every system and observer a scene can name."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene (or, with no scene, the built-in quickstart) and write its results.
+    #[command(
+        long_about = "Run a scene and write its results to the output folder (the scene's `output.dir`, \
+        default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
+        timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
+        scene.resolved.ron  the scene with every default filled in\n\
+        A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
+        Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
+        Exit status: 0 done, 2 bad scene, 3 the run failed, 4 output folder unusable."
+    )]
+    Run {
+        /// Scene file; without it the built-in quickstart runs (about a minute).
+        scene: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results are bitwise the same for any count.
+        #[arg(long, short = 'j')]
+        threads: Option<usize>,
+        /// Output folder, overriding the scene's `output.dir`.
+        #[arg(long, short = 'o')]
+        output: Option<PathBuf>,
+        /// Replace the results of an earlier run in the output folder.
+        #[arg(long)]
+        overwrite: bool,
+        /// No progress output.
+        #[arg(long, short = 'q')]
+        quiet: bool,
+    },
+    /// Print every contact of a scene's initial configuration as JSON.
+    #[command(
+        long_about = "Print, as JSON, every contact of the scene's initial configuration: the pair (i, j), \
+        r_ij and d_ij (spherocylinders), the overlap coordinate xi, the unit normal (from j toward i), \
+        the contact point, the moment arms, and the force and torque on each particle."
+    )]
+    Contacts {
+        /// Scene file.
+        scene: PathBuf,
+    },
+    /// Check a scene and print it with every default filled in.
+    Check {
+        /// Scene file.
+        scene: PathBuf,
+    },
+    /// List the systems and observers a scene can name, with their parameters.
+    Systems,
+}
+
+fn load(path: Option<&Path>) -> Result<Resolved, SceneErrors> {
+    match path {
+        Some(p) => scene::load(p),
+        None => scene::parse(tumble::QUICKSTART, Path::new("<built-in quickstart>")),
+    }
+}
+
+fn scene_failure(e: SceneErrors) -> ExitCode {
+    eprintln!("{e}");
+    ExitCode::from(EXIT_BAD_SCENE)
+}
+
+fn set_threads(threads: Option<usize>) -> Result<(), String> {
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err("--threads must be at least 1".into());
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| format!("cannot start {n} threads: {e}"))?;
+    }
+    Ok(())
+}
+
+const SYSTEMS_HELP: &str = "\
+Systems (scene field `dynamics`, run in the order listed; defaults shown):
+  CellList(skin: 0.3)           broadphase: cell list + Verlet skin, valid under Lees-Edwards and pure shear
+  SpineContacts                 narrowphase for 2D spherocylinders: shortest spine-spine distance (Pournin et al.)
+  HarmonicRepulsion(k_e: 1.0)   one-sided harmonic contact force, U = (k_e/2)(1 - xi)^2
+  MeanFieldDrag(k_d: 1.0)       overdamped mobility: drag against the host flow and its dissipative torque
+  Heun(dt: 0.02)                Heun (explicit trapezoid) integrator for overdamped dynamics
+
+Observers (scene field `observers`):
+  Nematic     S2 and director angle theta2 (steady state from the run-averaged tensor)
+  Rotation    -<omega_z>/gammadot
+  Stress      virial pressure, shear stress, normal-stress difference, compressive-axis angle
+  Energy      elastic energy and contacts per particle
+
+Boxes (scene field `box`):
+  LeesEdwards(strain_rate: r)            simple shear, flow x, gradient y
+  PureShear(strain_rate: r, aspect: 8.0) deforming box, x expands, y compresses (2D)
+  Still                                  periodic, no flow
+
+Particles (scene field `particles`):
+  Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 1024, phi: 0.84, size_ratio: 1.4)
+  Explicit(shape: ..., box_size: [Lx, Ly], particles: [(size: Small, position: [x, y], angle: 0.0), ...])
+";
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            scene,
+            threads,
+            output,
+            overwrite,
+            quiet,
+        } => {
+            if let Err(m) = set_threads(threads) {
+                eprintln!("error: {m}");
+                return ExitCode::from(EXIT_BAD_SCENE);
+            }
+            let resolved = match load(scene.as_deref()) {
+                Ok(r) => r,
+                Err(e) => return scene_failure(e),
+            };
+            let model = match build(&resolved) {
+                Ok(m) => m,
+                Err(e) => return scene_failure(e),
+            };
+            let options = RunOptions {
+                overwrite,
+                quiet,
+                output,
+            };
+            let result = match model {
+                Model::Two(sim) => run(&resolved, sim, &options),
+            };
+            match result {
+                Ok(summary) => {
+                    let dir = options.output.unwrap_or_else(|| resolved.output_dir());
+                    let est = &summary["steady_state"]["estimates"];
+                    let show = |k: &str| match (est[k]["mean"].as_f64(), est[k]["error"].as_f64()) {
+                        (Some(m), Some(e)) => format!("{m:.4} ± {e:.4}"),
+                        (Some(m), None) => format!("{m:.4}"),
+                        _ => "n/a".into(),
+                    };
+                    println!(
+                        "done: {} steps to strain {:.4} in {:.1} s ({:.3e} particle-steps/s)",
+                        summary["steps"],
+                        summary["strain"].as_f64().unwrap_or(0.0),
+                        summary["performance"]["wall_seconds"]
+                            .as_f64()
+                            .unwrap_or(0.0),
+                        summary["performance"]["particle_steps_per_second"]
+                            .as_f64()
+                            .unwrap_or(0.0)
+                    );
+                    println!(
+                        "steady state: S2 {}  theta2 {}  rotation {}  pressure {}",
+                        show("S2"),
+                        show("theta2"),
+                        show("rotation"),
+                        show("pressure")
+                    );
+                    println!("results in {}", dir.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e @ RunError::Simulation(..)) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_RUN_FAILED)
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_OUTPUT)
+                }
+            }
+        }
+        Command::Contacts { scene } => {
+            let resolved = match load(Some(&scene)) {
+                Ok(r) => r,
+                Err(e) => return scene_failure(e),
+            };
+            let model = match build(&resolved) {
+                Ok(m) => m,
+                Err(e) => return scene_failure(e),
+            };
+            let out = match model {
+                Model::Two(mut sim) => tumble::contacts::initial_contacts(&mut sim),
+            };
+            match out {
+                Ok(v) => {
+                    println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_RUN_FAILED)
+                }
+            }
+        }
+        Command::Check { scene } => match load(Some(&scene)).and_then(|r| build(&r).map(|_| r)) {
+            Ok(r) => {
+                print!("{}", r.to_ron());
+                println!();
+                eprintln!(
+                    "ok: {} steps, a sample every {} steps, steady state from step {}",
+                    r.steps, r.sample_steps, r.discard_steps
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => scene_failure(e),
+        },
+        Command::Systems => {
+            print!("{SYSTEMS_HELP}");
+            ExitCode::SUCCESS
+        }
+    }
+}

@@ -1,0 +1,777 @@
+//! Scenes: the RON file a user writes, its defaults, and its validation.
+//!
+//! Parsing rejects unknown fields and names (serde lists what is accepted); validation then
+//! checks values and how the chosen systems fit together, and reports each problem with the
+//! file, line and column of the field, what is wrong and what would be accepted.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A whole scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Name of the scene; the default output folder is `out/<name>`.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Seed of the random initial configuration (Xoshiro256++ seeded through SplitMix64).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// The particles.
+    pub particles: Particles,
+    /// The box and its deformation.
+    #[serde(rename = "box")]
+    pub sim_box: BoxSpec,
+    /// The systems that make up the dynamics, in the order they run; defaults to the paper's
+    /// model for the particle shape.
+    #[serde(default)]
+    pub dynamics: Option<Vec<SystemSpec>>,
+    /// What to measure; defaults to every observer.
+    #[serde(default)]
+    pub observers: Option<Vec<ObserverSpec>>,
+    /// How long to run and how to sample.
+    pub run: RunSpec,
+    /// Where results go.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// Which particles, and where they start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Particles {
+    /// Equal numbers of small and big particles at random positions and orientations,
+    /// in a box sized for packing fraction `phi`.
+    Bidisperse {
+        /// Particle shape.
+        shape: ShapeSpec,
+        /// Total number of particles (even).
+        count: usize,
+        /// Packing fraction: total particle area (volume) over box area (volume).
+        phi: f64,
+        /// Big-to-small size ratio.
+        #[serde(default = "default_size_ratio")]
+        size_ratio: f64,
+    },
+    /// Particles placed one by one in a box of given sides.
+    Explicit {
+        /// Particle shape (asphericity shared by all).
+        shape: ShapeSpec,
+        /// Box sides (2 numbers in 2D, 3 in 3D).
+        box_size: Vec<f64>,
+        /// The particles.
+        particles: Vec<Placed>,
+        /// Big-to-small size ratio.
+        #[serde(default = "default_size_ratio")]
+        size_ratio: f64,
+    },
+}
+
+fn default_size_ratio() -> f64 {
+    1.4
+}
+
+/// A particle shape and its asphericity.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// 2D spherocylinder, spine length `alpha D`.
+    Spherocylinder {
+        /// Asphericity `alpha = L / D`.
+        alpha: f64,
+    },
+    /// 3D prolate ellipsoid of revolution, axis ratio `1 + alpha`.
+    Ellipsoid {
+        /// Asphericity `alpha = a_1 / a_2 - 1`.
+        alpha: f64,
+    },
+}
+
+impl ShapeSpec {
+    /// The asphericity.
+    pub fn alpha(&self) -> f64 {
+        match *self {
+            ShapeSpec::Spherocylinder { alpha } | ShapeSpec::Ellipsoid { alpha } => alpha,
+        }
+    }
+    /// Number of dimensions of the model.
+    pub fn dim(&self) -> usize {
+        match self {
+            ShapeSpec::Spherocylinder { .. } => 2,
+            ShapeSpec::Ellipsoid { .. } => 3,
+        }
+    }
+}
+
+/// Size of one explicitly placed particle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Size {
+    /// Small species (unit length scale).
+    Small,
+    /// Big species (`size_ratio` times larger).
+    Big,
+    /// Any size: the cap diameter (2D) or the equal-volume sphere diameter (3D).
+    Diameter(f64),
+}
+
+/// One explicitly placed particle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placed {
+    /// Species or diameter.
+    pub size: Size,
+    /// Center position (2 or 3 numbers; the box spans `[-L/2, L/2)`).
+    pub position: Vec<f64>,
+    /// 2D: angle of the axis from +x, counter-clockwise, in radians.
+    #[serde(default)]
+    pub angle: f64,
+    /// 3D: direction of the symmetry axis (normalised on use).
+    #[serde(default)]
+    pub axis: Option<Vec<f64>>,
+}
+
+/// The box and its deformation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum BoxSpec {
+    /// Simple shear with Lees-Edwards boundaries: flow along x, gradient along y.
+    LeesEdwards {
+        /// Shear strain rate `gammadot`.
+        strain_rate: f64,
+    },
+    /// Pure shear in a deforming box (x expands, y compresses, area kept).
+    PureShear {
+        /// Strain rate `gammadot`.
+        strain_rate: f64,
+        /// Initial aspect ratio `L_y / L_x` (the paper starts at 8).
+        #[serde(default = "default_aspect")]
+        aspect: f64,
+    },
+    /// A periodic box with no flow (relaxation).
+    Still,
+}
+
+fn default_aspect() -> f64 {
+    8.0
+}
+
+impl BoxSpec {
+    /// The strain rate (zero for a still box).
+    pub fn strain_rate(&self) -> f64 {
+        match *self {
+            BoxSpec::LeesEdwards { strain_rate } | BoxSpec::PureShear { strain_rate, .. } => {
+                strain_rate
+            }
+            BoxSpec::Still => 0.0,
+        }
+    }
+}
+
+/// The registry of dynamics systems: every name a scene may list in `dynamics`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum SystemSpec {
+    /// Broadphase: cell list with a Verlet skin.
+    CellList {
+        /// Skin beyond the bounding circles of a pair.
+        #[serde(default = "default_skin")]
+        skin: f64,
+    },
+    /// Narrowphase for 2D spherocylinders (shortest spine-spine distance).
+    SpineContacts,
+    /// Elastic one-sided harmonic repulsion.
+    HarmonicRepulsion {
+        /// Stiffness `k_e`.
+        #[serde(default = "one")]
+        k_e: f64,
+    },
+    /// Overdamped mean-field drag against the host flow, with its dissipative torque.
+    MeanFieldDrag {
+        /// Drag coefficient `k_d` per unit area.
+        #[serde(default = "one")]
+        k_d: f64,
+    },
+    /// Heun (explicit trapezoid) integrator for overdamped dynamics.
+    Heun {
+        /// Time step.
+        #[serde(default = "default_heun_dt")]
+        dt: f64,
+    },
+}
+
+fn default_skin() -> f64 {
+    0.3
+}
+fn one() -> f64 {
+    1.0
+}
+fn default_heun_dt() -> f64 {
+    0.02
+}
+
+impl SystemSpec {
+    /// The variant name, as written in scenes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SystemSpec::CellList { .. } => "CellList",
+            SystemSpec::SpineContacts => "SpineContacts",
+            SystemSpec::HarmonicRepulsion { .. } => "HarmonicRepulsion",
+            SystemSpec::MeanFieldDrag { .. } => "MeanFieldDrag",
+            SystemSpec::Heun { .. } => "Heun",
+        }
+    }
+}
+
+/// The registry of observers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ObserverSpec {
+    /// Nematic order `S2` and director angle `theta_2`.
+    Nematic,
+    /// Rotation rate `-<omega_z>/gammadot`.
+    Rotation,
+    /// Virial stress: pressure, shear stress, normal-stress difference, stress axis.
+    Stress,
+    /// Elastic energy and contacts per particle.
+    Energy,
+}
+
+/// An amount of run, in strain or in steps.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Span {
+    /// Accumulated strain `gammadot t`.
+    Strain(f64),
+    /// Integration steps.
+    Steps(u64),
+}
+
+impl Span {
+    /// In steps, for a strain per step `strain_per_step` (> 0 whenever a strain is given).
+    pub fn steps(&self, strain_per_step: f64) -> u64 {
+        match *self {
+            Span::Steps(n) => n,
+            Span::Strain(g) => (g / strain_per_step).round().max(0.0) as u64,
+        }
+    }
+}
+
+/// How long to run, how often to sample, what to discard.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Length of the run.
+    pub duration: Span,
+    /// Sampling interval of the observers (and rows of `timeseries.csv`).
+    #[serde(default)]
+    pub sample_every: Option<Span>,
+    /// Initial transient left out of the steady-state averages (default: the first fifth).
+    #[serde(default)]
+    pub discard: Option<Span>,
+    /// Number of blocks for the block-average error bars.
+    #[serde(default = "default_blocks")]
+    pub blocks: usize,
+}
+
+fn default_blocks() -> usize {
+    10
+}
+
+/// Where results go.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Output folder (default `out/<scene name>`), relative to the working directory.
+    #[serde(default)]
+    pub dir: Option<String>,
+}
+
+/// A scene problem, located in its file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    /// The scene file.
+    pub file: String,
+    /// Line and column (1-based) of the offending text, when known.
+    pub position: Option<(usize, usize)>,
+    /// The field, as a dotted path (`particles.phi`).
+    pub field: String,
+    /// What is wrong and what would be accepted.
+    pub message: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.position {
+            Some((l, c)) => write!(f, "{}:{l}:{c}: ", self.file)?,
+            None => write!(f, "{}: ", self.file)?,
+        }
+        if self.field.is_empty() {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "{}: {}", self.field, self.message)
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// Every problem found in a scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneErrors(pub Vec<SceneError>);
+
+impl fmt::Display for SceneErrors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (k, e) in self.0.iter().enumerate() {
+            if k > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "error: {e}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for SceneErrors {}
+
+/// A scene with every default filled in and its values checked: what a run is built from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resolved {
+    /// The scene, with `dynamics`, `observers`, `sample_every`, `discard`, `name` and
+    /// `output.dir` filled in.
+    pub scene: Scene,
+    /// Where it came from.
+    pub source: PathBuf,
+    /// Steps to run.
+    pub steps: u64,
+    /// Steps between samples.
+    pub sample_steps: u64,
+    /// Steps discarded before steady-state averaging.
+    pub discard_steps: u64,
+}
+
+impl Resolved {
+    /// The time step of the scene's integrator.
+    pub fn dt(&self) -> f64 {
+        integrator_dt(self.scene.dynamics.as_deref().unwrap_or(&[])).unwrap_or(f64::NAN)
+    }
+    /// The output folder.
+    pub fn output_dir(&self) -> PathBuf {
+        PathBuf::from(self.scene.output.dir.clone().unwrap_or_default())
+    }
+    /// The scene as RON, every default written out.
+    pub fn to_ron(&self) -> String {
+        let config = ron::ser::PrettyConfig::default()
+            .extensions(ron::extensions::Extensions::IMPLICIT_SOME);
+        ron::ser::to_string_pretty(&self.scene, config).expect("a scene always serialises")
+    }
+}
+
+fn integrator_dt(systems: &[SystemSpec]) -> Option<f64> {
+    systems.iter().find_map(|s| match s {
+        SystemSpec::Heun { dt } => Some(*dt),
+        _ => None,
+    })
+}
+
+/// The paper's model for a shape, as the default `dynamics`.
+pub fn default_dynamics(shape: &ShapeSpec) -> Vec<SystemSpec> {
+    match shape {
+        ShapeSpec::Spherocylinder { .. } | ShapeSpec::Ellipsoid { .. } => vec![
+            SystemSpec::CellList {
+                skin: default_skin(),
+            },
+            SystemSpec::SpineContacts,
+            SystemSpec::HarmonicRepulsion { k_e: 1.0 },
+            SystemSpec::MeanFieldDrag { k_d: 1.0 },
+            SystemSpec::Heun {
+                dt: default_heun_dt(),
+            },
+        ],
+    }
+}
+
+/// Reads, parses and validates a scene file.
+pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        SceneErrors(vec![SceneError {
+            file: file.clone(),
+            position: None,
+            field: String::new(),
+            message: format!("cannot read the scene file: {e}"),
+        }])
+    })?;
+    parse(&text, path)
+}
+
+/// Parses and validates scene text; `path` names it in errors and gives the default name.
+pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+    let file = path.display().to_string();
+    // Optional fields are written plainly (`dir: "out/x"`, not `dir: Some("out/x")`).
+    let options =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    let scene: Scene = options.from_str(text).map_err(|e| {
+        SceneErrors(vec![SceneError {
+            file: file.clone(),
+            position: Some((e.span.start.line, e.span.start.col)),
+            field: String::new(),
+            message: explain_parse_error(&e.code),
+        }])
+    })?;
+    resolve(scene, text, path)
+}
+
+fn explain_parse_error(code: &ron::Error) -> String {
+    let base = code.to_string();
+    match code {
+        ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } => base,
+        ron::Error::NoSuchEnumVariant { .. } => format!(
+            "{base} (systems are listed in `dynamics`, observers in `observers`; see `tumble systems`)"
+        ),
+        _ => base,
+    }
+}
+
+struct Checker<'a> {
+    text: &'a str,
+    file: String,
+    errors: Vec<SceneError>,
+}
+
+impl Checker<'_> {
+    fn fail(&mut self, field: &str, message: impl Into<String>) {
+        self.errors.push(SceneError {
+            file: self.file.clone(),
+            position: locate(self.text, field),
+            field: field.to_string(),
+            message: message.into(),
+        });
+    }
+
+    fn positive(&mut self, field: &str, value: f64, hint: &str) {
+        if !(value.is_finite() && value > 0.0) {
+            self.fail(
+                field,
+                format!("{value} is not accepted: it must be a finite number > 0 ({hint})"),
+            );
+        }
+    }
+}
+
+/// Line and column of the field at a dotted path, found by searching the keys in order.
+pub fn locate(text: &str, path: &str) -> Option<(usize, usize)> {
+    let mut from = 0usize;
+    let mut found = None;
+    for key in path.split('.') {
+        let key = key.split('[').next().unwrap_or(key);
+        let at = find_key(&text[from..], key)? + from;
+        from = at + key.len();
+        found = Some(at);
+    }
+    let at = found?;
+    let line = text[..at].matches('\n').count() + 1;
+    let col = at - text[..at].rfind('\n').map(|p| p + 1).unwrap_or(0) + 1;
+    Some((line, col))
+}
+
+/// Offset of `key` used as a field name (`key:`) or variant (`Key(`), skipping comments.
+fn find_key(text: &str, key: &str) -> Option<usize> {
+    let bytes = text.as_bytes();
+    let mut search = 0;
+    while let Some(p) = text[search..].find(key) {
+        let at = search + p;
+        search = at + key.len();
+        let before_ok =
+            at == 0 || !(bytes[at - 1].is_ascii_alphanumeric() || bytes[at - 1] == b'_');
+        let rest = text[at + key.len()..].trim_start();
+        let after_ok = rest.starts_with(':') || rest.starts_with('(');
+        let line_start = text[..at].rfind('\n').map(|p| p + 1).unwrap_or(0);
+        let in_comment = text[line_start..at].contains("//");
+        if before_ok && after_ok && !in_comment {
+            return Some(at);
+        }
+    }
+    None
+}
+
+fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+    let mut c = Checker {
+        text,
+        file: path.display().to_string(),
+        errors: Vec::new(),
+    };
+    let shape = match &scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    };
+    let dim = shape.dim();
+    let alpha = shape.alpha();
+    if dim == 3 {
+        c.fail(
+            "particles.shape",
+            "the 3D ellipsoid model is not available in this version: use Spherocylinder(alpha: ...)",
+        );
+    }
+    if !(alpha.is_finite() && alpha >= 0.0) {
+        c.fail(
+            "particles.shape.alpha",
+            format!("{alpha} is not accepted: the asphericity must be finite and >= 0 (0 gives disks or spheres)"),
+        );
+    }
+    let size_ratio = match &scene.particles {
+        Particles::Bidisperse { size_ratio, .. } | Particles::Explicit { size_ratio, .. } => {
+            *size_ratio
+        }
+    };
+    if !(size_ratio.is_finite() && size_ratio >= 1.0) {
+        c.fail(
+            "particles.size_ratio",
+            format!("{size_ratio} is not accepted: the big/small size ratio must be finite and >= 1 (the paper uses 1.4)"),
+        );
+    }
+    match &scene.particles {
+        Particles::Bidisperse { count, phi, .. } => {
+            if *count == 0 || count % 2 == 1 {
+                c.fail(
+                    "particles.count",
+                    format!("{count} is not accepted: a bidisperse fill needs an even number > 0 of particles (equal numbers of small and big), e.g. 1024"),
+                );
+            }
+            if !(phi.is_finite() && *phi > 0.0 && *phi < 1.0) {
+                c.fail(
+                    "particles.phi",
+                    format!("{phi} is not accepted: the packing fraction must lie strictly between 0 and 1, e.g. 0.84"),
+                );
+            }
+        }
+        Particles::Explicit {
+            box_size,
+            particles,
+            ..
+        } => {
+            if box_size.len() != dim || box_size.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+                c.fail(
+                    "particles.box_size",
+                    format!("{box_size:?} is not accepted: give {dim} finite side lengths > 0 for a {dim}D shape"),
+                );
+            }
+            if particles.is_empty() {
+                c.fail(
+                    "particles.particles",
+                    "the list is empty: place at least one particle",
+                );
+            }
+            for (k, p) in particles.iter().enumerate() {
+                if p.position.len() != dim || p.position.iter().any(|x| !x.is_finite()) {
+                    c.fail(
+                        "particles.particles",
+                        format!("particle {k}: position {:?} is not accepted: give {dim} finite coordinates", p.position),
+                    );
+                }
+                if let Size::Diameter(d) = p.size {
+                    if !(d.is_finite() && d > 0.0) {
+                        c.fail(
+                            "particles.particles",
+                            format!("particle {k}: Diameter({d}) must be finite and > 0"),
+                        );
+                    }
+                }
+                if !p.angle.is_finite() {
+                    c.fail(
+                        "particles.particles",
+                        format!("particle {k}: angle must be finite"),
+                    );
+                }
+                if dim == 2 && p.axis.is_some() {
+                    c.fail(
+                        "particles.particles",
+                        format!("particle {k}: `axis` is for 3D shapes; give `angle` in 2D"),
+                    );
+                }
+                if let Some(a) = &p.axis {
+                    let n: f64 = a.iter().map(|x| x * x).sum();
+                    if a.len() != 3 || !(n.is_finite() && n > 0.0) {
+                        c.fail(
+                            "particles.particles",
+                            format!(
+                                "particle {k}: axis {a:?} must be 3 finite numbers, not all zero"
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    let rate = scene.sim_box.strain_rate();
+    if !rate.is_finite() {
+        c.fail(
+            "box.strain_rate",
+            format!("{rate} is not accepted: the strain rate must be finite"),
+        );
+    }
+    if let BoxSpec::PureShear { aspect, .. } = scene.sim_box {
+        c.positive("box.aspect", aspect, "the initial L_y/L_x, e.g. 8");
+        if dim != 2 {
+            c.fail(
+                "box",
+                "PureShear is available for 2D shapes only; use LeesEdwards or Still",
+            );
+        }
+    }
+
+    let dynamics = scene
+        .dynamics
+        .clone()
+        .unwrap_or_else(|| default_dynamics(&shape));
+    check_dynamics(&mut c, &dynamics, &shape);
+    scene.dynamics = Some(dynamics.clone());
+    if scene.observers.is_none() {
+        scene.observers = Some(vec![
+            ObserverSpec::Nematic,
+            ObserverSpec::Rotation,
+            ObserverSpec::Stress,
+            ObserverSpec::Energy,
+        ]);
+    }
+
+    let dt = integrator_dt(&dynamics).unwrap_or(f64::NAN);
+    let strain_per_step = rate.abs() * dt;
+    let run = scene.run.clone();
+    let span_steps = |c: &mut Checker, field: &str, span: &Span| -> u64 {
+        match *span {
+            Span::Steps(n) => n,
+            Span::Strain(g) => {
+                if !(g.is_finite() && g >= 0.0) {
+                    c.fail(
+                        field,
+                        format!("Strain({g}) is not accepted: give a finite strain >= 0"),
+                    );
+                    0
+                } else if strain_per_step == 0.0 || !strain_per_step.is_finite() {
+                    if g > 0.0 {
+                        c.fail(field, "a span in strain needs a box with a non-zero strain rate: use Steps(n) instead");
+                    }
+                    0
+                } else {
+                    span.steps(strain_per_step)
+                }
+            }
+        }
+    };
+    let steps = span_steps(&mut c, "run.duration", &run.duration);
+    if steps == 0 && c.errors.is_empty() {
+        c.fail(
+            "run.duration",
+            "the run is empty: give a duration of at least one step",
+        );
+    }
+    let sample_every = run
+        .sample_every
+        .unwrap_or(Span::Steps((steps / 1000).max(1)));
+    let sample_steps = span_steps(&mut c, "run.sample_every", &sample_every);
+    if sample_steps == 0 && c.errors.is_empty() {
+        c.fail(
+            "run.sample_every",
+            "the sampling interval is shorter than one step: give at least Steps(1)",
+        );
+    }
+    let discard = run.discard.unwrap_or(Span::Steps(steps / 5));
+    let discard_steps = span_steps(&mut c, "run.discard", &discard);
+    if discard_steps >= steps && c.errors.is_empty() {
+        c.fail(
+            "run.discard",
+            "the discarded transient covers the whole run: leave some steady state to average",
+        );
+    }
+    if run.blocks == 0 {
+        c.fail(
+            "run.blocks",
+            "0 is not accepted: give at least 1 block (2 or more for error bars), e.g. 10",
+        );
+    }
+    scene.run.sample_every = Some(sample_every);
+    scene.run.discard = Some(discard);
+
+    let name = scene.name.clone().unwrap_or_else(|| {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into())
+    });
+    scene.name = Some(name.clone());
+    if scene.output.dir.is_none() {
+        scene.output.dir = Some(format!("out/{name}"));
+    }
+
+    if c.errors.is_empty() {
+        Ok(Resolved {
+            scene,
+            source: path.to_path_buf(),
+            steps,
+            sample_steps,
+            discard_steps,
+        })
+    } else {
+        Err(SceneErrors(c.errors))
+    }
+}
+
+fn check_dynamics(c: &mut Checker, systems: &[SystemSpec], shape: &ShapeSpec) {
+    let count = |pred: &dyn Fn(&SystemSpec) -> bool| systems.iter().filter(|s| pred(s)).count();
+    let broadphase = count(&|s| matches!(s, SystemSpec::CellList { .. }));
+    let narrowphase = count(&|s| matches!(s, SystemSpec::SpineContacts));
+    let laws = count(&|s| matches!(s, SystemSpec::HarmonicRepulsion { .. }));
+    let mobility = count(&|s| matches!(s, SystemSpec::MeanFieldDrag { .. }));
+    let integrators = count(&|s| matches!(s, SystemSpec::Heun { .. }));
+    let mut need = |n: usize, what: &str, options: &str| {
+        if n != 1 {
+            c.fail(
+                "dynamics",
+                format!("found {n} {what}; exactly one is needed: {options}"),
+            );
+        }
+    };
+    need(broadphase, "broadphase systems", "CellList(skin: 0.3)");
+    need(
+        narrowphase,
+        "narrowphase systems",
+        "SpineContacts (2D spherocylinders)",
+    );
+    need(integrators, "integrators", "Heun(dt: 0.02)");
+    if laws == 0 {
+        c.fail("dynamics", "no force law: add HarmonicRepulsion(k_e: 1.0)");
+    }
+    if integrators == 1 && mobility != 1 {
+        c.fail(
+            "dynamics",
+            format!("Heun integrates overdamped dynamics and needs exactly one mobility, found {mobility}: add MeanFieldDrag(k_d: 1.0)"),
+        );
+    }
+    if narrowphase == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
+        c.fail(
+            "dynamics",
+            "SpineContacts works on Spherocylinder particles only",
+        );
+    }
+    if mobility == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
+        c.fail(
+            "dynamics",
+            "MeanFieldDrag works on Spherocylinder particles only",
+        );
+    }
+    for s in systems {
+        match *s {
+            SystemSpec::CellList { skin } => c.positive("skin", skin, "the Verlet skin, e.g. 0.3"),
+            SystemSpec::HarmonicRepulsion { k_e } => {
+                c.positive("k_e", k_e, "the contact stiffness, 1 in the paper's units")
+            }
+            SystemSpec::MeanFieldDrag { k_d } => {
+                c.positive("k_d", k_d, "the drag coefficient, 1 in the paper's units")
+            }
+            SystemSpec::Heun { dt } => c.positive("dt", dt, "the time step, 0.02 in the paper"),
+            SystemSpec::SpineContacts => {}
+        }
+    }
+}
