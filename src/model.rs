@@ -163,7 +163,7 @@ pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> 
         sim_box,
         clock: Clock { step: 0, dt },
         neighbors: NeighborList::new(skin),
-        contacts: Vec::new(),
+        contacts: tumble_systems::contact::ContactList::new(),
         force: vec![Default::default(); n],
         torque: vec![0.0; n],
         totals: Totals::default(),

@@ -291,6 +291,8 @@ fn summarise<S: Space>(
             "particle_steps_per_second": rate * n as f64,
             "threads": rayon::current_num_threads(),
             "neighbor_list_builds": sim.state.neighbors.builds,
+            "neighbor_pairs": sim.state.neighbors.pairs.len(),
+            "contacts": sim.state.contacts.len(),
         },
     })
 }

@@ -6,7 +6,7 @@
 //! contacts.
 
 use crate::bodies::{Bodies, Kinematics};
-use crate::contact::Contact;
+use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::sim_box::Geometry;
 use crate::space::{Angular, Space, Vector};
@@ -36,7 +36,7 @@ pub trait Narrowphase<S: Space>: Send {
         &mut self,
         cfg: &Configuration<S>,
         pairs: &[(u32, u32)],
-        out: &mut Vec<Contact<S>>,
+        out: &mut ContactList<S>,
     ) -> Result<(), SimError>;
 }
 
@@ -108,7 +108,7 @@ impl<S: Space> ForcePipeline<S> {
         &mut self,
         cfg: &Configuration<S>,
         pairs: &[(u32, u32)],
-        contacts: &mut Vec<Contact<S>>,
+        contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
     ) -> Result<(), SimError> {
         contacts.clear();
@@ -116,7 +116,7 @@ impl<S: Space> ForcePipeline<S> {
         acc.reset(cfg.bodies.len());
         let mut energy = 0.0;
         for law in &self.laws {
-            energy += law.apply(cfg, contacts);
+            energy += law.apply(cfg, contacts.as_mut_slice());
         }
         let mut virial = acc.totals.virial;
         for c in contacts.iter() {

@@ -8,7 +8,7 @@
 
 use crate::bodies::Bodies;
 use crate::broadphase::NeighborList;
-use crate::contact::Contact;
+use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::sim_box::{Geometry, SimBox};
 use crate::space::Space;
@@ -57,7 +57,7 @@ pub struct State<S: Space> {
     /// Candidate pairs, kept valid by the broadphase.
     pub neighbors: NeighborList<S>,
     /// Contacts of the current configuration.
-    pub contacts: Vec<Contact<S>>,
+    pub contacts: ContactList<S>,
     /// Total force on each particle in the current configuration.
     pub force: Vec<S::Vector>,
     /// Total torque on each particle in the current configuration.

@@ -3,7 +3,7 @@
 //! force evaluation uses the box at the strain of the end of the step.
 
 use crate::bodies::Kinematics;
-use crate::contact::Contact;
+use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, Mobility};
 use crate::space::{Space, Vector};
@@ -23,7 +23,7 @@ pub struct Heun<S: Space> {
     predicted: Kinematics<S>,
     end_vel: Vec<S::Vector>,
     end_omega: Vec<S::Angular>,
-    end_contacts: Vec<Contact<S>>,
+    end_contacts: ContactList<S>,
 }
 
 impl<S: Space> Heun<S> {
@@ -38,7 +38,7 @@ impl<S: Space> Heun<S> {
             predicted: Kinematics::default(),
             end_vel: Vec::new(),
             end_omega: Vec::new(),
-            end_contacts: Vec::new(),
+            end_contacts: ContactList::new(),
         }
     }
 

@@ -3,7 +3,7 @@
 
 use super::spine::closest_points;
 use crate::components::Spherocylinder;
-use crate::contact::Contact;
+use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Configuration, Narrowphase};
 use crate::shapes::shapes_in_order;
@@ -49,20 +49,33 @@ impl Narrowphase<Space2> for SpineContacts {
         &mut self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
-        out: &mut Vec<Contact<Space2>>,
+        out: &mut ContactList<Space2>,
     ) -> Result<(), SimError> {
+        out.fill_in_chunks(pairs, |chunk, slots| self.kernel(cfg, chunk, slots))
+    }
+}
+
+impl SpineContacts {
+    /// Writes a candidate contact for every pair into `slots`; returns how many leading slots
+    /// are real contacts, and a crossing if one was met.
+    fn kernel(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        slots: &mut [Contact<Space2>],
+    ) -> (usize, Option<SimError>) {
         let pos = &cfg.kin.pos;
         let orient = &cfg.kin.orient;
-        let reach = &cfg.bodies.reach;
+        let mut found = 0usize;
+        let mut crossed = None;
         for &(i, j) in pairs {
             let (iu, ju) = (i as usize, j as usize);
             let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
-            let bound = reach[iu] + reach[ju];
-            if d.length_squared() >= bound * bound {
-                continue;
-            }
             let (di, dj) = (self.diameter[iu], self.diameter[ju]);
+            // One division for the three ratios below; it does not wait on the spine distance.
+            let inv_sum = 1.0 / (di + dj);
             let dij = 0.5 * (di + dj);
+            let inv_dij = 2.0 * inv_sum;
             // Work relative to the center of i: j's image sits at -d.
             let closest = closest_points(
                 DVec2::ZERO,
@@ -72,33 +85,31 @@ impl Narrowphase<Space2> for SpineContacts {
                 orient[ju].axis,
                 self.half_length[ju],
             );
-            if closest.dist2 >= dij * dij {
-                continue;
-            }
+            // Every pair is written to the next slot and kept only if in contact: a dense
+            // packing makes that test a coin flip, too costly as a branch.
+            let touching = closest.dist2 < dij * dij;
             let r = closest.dist2.sqrt();
-            if r < CROSSING * dij {
-                return Err(SimError::SpinesCrossed {
-                    step: 0,
-                    pair: (iu, ju),
-                });
+            if touching && r < CROSSING * dij {
+                crossed.get_or_insert((iu, ju));
             }
-            let inv_r = 1.0 / r;
-            let normal = closest.d * inv_r;
+            let normal = closest.d * (1.0 / r);
             let on_i = orient[iu].axis * closest.si;
-            let point = on_i - normal * (di / (di + dj) * r);
-            out.push(Contact {
+            let point = on_i - normal * (di * inv_sum * r);
+            slots[found] = Contact {
                 i,
                 j,
-                xi: r / dij,
-                grad: normal / dij,
+                xi: r * inv_dij,
+                grad: normal * inv_dij,
                 normal,
                 arm_i: point,
                 arm_j: point + d,
                 shift,
                 aux: dij,
                 force: DVec2::ZERO,
-            });
+            };
+            found += touching as usize;
         }
-        Ok(())
+        let failure = crossed.map(|pair| SimError::SpinesCrossed { step: 0, pair });
+        (found, failure)
     }
 }

@@ -1,0 +1,246 @@
+//! Shared helpers of the integration tests: scene text, simulation building, and independent
+//! re-implementations of the model's formulas (written from MODEL.md, not from the engine).
+
+#![allow(dead_code)]
+
+use glam::DVec2;
+use std::f64::consts::PI;
+use std::path::Path;
+use tumble::model::{build_2d, Simulation};
+use tumble_systems::space::{Angle2, Space2};
+
+/// One explicitly placed particle: `("Small" | "Big" | "Diameter(d)", position, angle)`.
+#[derive(Clone, Debug)]
+pub struct Particle {
+    pub size: String,
+    pub pos: DVec2,
+    pub angle: f64,
+}
+
+pub fn small(pos: DVec2, angle: f64) -> Particle {
+    Particle {
+        size: "Small".into(),
+        pos,
+        angle,
+    }
+}
+
+pub fn big(pos: DVec2, angle: f64) -> Particle {
+    Particle {
+        size: "Big".into(),
+        pos,
+        angle,
+    }
+}
+
+/// Diameter of the species named in a [`Particle`] (size ratio 1.4).
+pub fn diameter_of(p: &Particle) -> f64 {
+    match p.size.as_str() {
+        "Small" => 1.0,
+        "Big" => 1.4,
+        other => panic!("unknown size {other}"),
+    }
+}
+
+/// The default dynamics written out, with the given stiffness, drag and time step.
+pub fn dynamics(k_e: f64, k_d: f64, dt: f64) -> String {
+    format!(
+        "[CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: {k_e:?}), \
+         MeanFieldDrag(k_d: {k_d:?}), Heun(dt: {dt:?})]"
+    )
+}
+
+/// Scene text with explicitly placed particles.
+pub fn explicit_scene(
+    alpha: f64,
+    box_size: [f64; 2],
+    box_spec: &str,
+    particles: &[Particle],
+    dynamics: &str,
+    steps: u64,
+) -> String {
+    let list: Vec<String> = particles
+        .iter()
+        .map(|p| {
+            format!(
+                "(size: {}, position: [{:?}, {:?}], angle: {:?})",
+                p.size, p.pos.x, p.pos.y, p.angle
+            )
+        })
+        .collect();
+    format!(
+        "(\n  name: \"test\",\n  particles: Explicit(\n    shape: Spherocylinder(alpha: {alpha:?}),\n    \
+         box_size: [{:?}, {:?}],\n    particles: [{}],\n  ),\n  box: {box_spec},\n  \
+         dynamics: {dynamics},\n  run: (duration: Steps({steps})),\n)\n",
+        box_size[0],
+        box_size[1],
+        list.join(", ")
+    )
+}
+
+/// Scene text of a random bidisperse packing.
+pub fn bidisperse_scene(
+    alpha: f64,
+    count: usize,
+    phi: f64,
+    box_spec: &str,
+    seed: u64,
+    steps: u64,
+) -> String {
+    format!(
+        "(name: \"test\", seed: {seed}, particles: Bidisperse(shape: Spherocylinder(alpha: {alpha:?}), \
+         count: {count}, phi: {phi:?}), box: {box_spec}, run: (duration: Steps({steps})))"
+    )
+}
+
+/// Parses and builds a scene, panicking with the engine's message on failure.
+pub fn build(text: &str) -> Simulation<Space2> {
+    let resolved = tumble::scene::parse(text, Path::new("x.ron"))
+        .unwrap_or_else(|e| panic!("scene rejected: {e}\n{text}"));
+    build_2d(&resolved).unwrap_or_else(|e| panic!("scene not built: {e}\n{text}"))
+}
+
+/// Overwrites the position and orientation of particle `k` (and forgets the neighbor list).
+pub fn place(sim: &mut Simulation<Space2>, k: usize, pos: DVec2, angle: f64) {
+    sim.state.bodies.kin.pos[k] = pos;
+    sim.state.bodies.kin.orient[k] = Angle2::new(angle);
+    sim.state.neighbors.invalidate();
+}
+
+// ---------------------------------------------------------------------------------------
+// The model's formulas (MODEL.md, 2D section), written independently of the engine.
+
+/// Area `D^2 (pi/4 + alpha)` of a spherocylinder.
+pub fn area(d: f64, alpha: f64) -> f64 {
+    d * d * (PI / 4.0 + alpha)
+}
+
+/// Polar moment per unit area `I_i` (paper's formula).
+pub fn polar_moment(d: f64, alpha: f64) -> f64 {
+    let a = alpha;
+    (d / 2.0).powi(2) * (3.0 * PI + 24.0 * a + 6.0 * PI * a.powi(2) + 8.0 * a.powi(3))
+        / (6.0 * PI + 24.0 * a)
+}
+
+/// `C = DeltaI / I`.
+pub fn anisotropy(alpha: f64) -> f64 {
+    let a = alpha;
+    (8.0 * a + 6.0 * PI * a * a + 8.0 * a.powi(3))
+        / (3.0 * PI + 24.0 * a + 6.0 * PI * a * a + 8.0 * a.powi(3))
+}
+
+/// Rotates a vector counter-clockwise by `psi`.
+pub fn rot(v: DVec2, psi: f64) -> DVec2 {
+    let (s, c) = psi.sin_cos();
+    DVec2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// z component of `a x b`.
+pub fn cross(a: DVec2, b: DVec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Lees-Edwards offset `gamma L_y` wrapped into `[-L_x/2, L_x/2)`.
+pub fn le_offset(strain: f64, lx: f64, ly: f64) -> f64 {
+    let raw = strain * ly;
+    let mut o = raw - lx * (raw / lx).round();
+    if o >= 0.5 * lx {
+        o -= lx;
+    }
+    o
+}
+
+/// Nearest image of `d = r_i - r_j` in a sheared periodic box, by search over the
+/// neighboring lattice vectors (independent of the engine's rounding rule).
+/// Returns the separation to the nearest image of j.
+pub fn nearest_image(d: DVec2, lx: f64, ly: f64, offset: f64) -> DVec2 {
+    // Bring y roughly into range first, then search the 3x3 neighborhood.
+    let ny = (d.y / ly).round();
+    let base = DVec2::new(d.x - ny * offset, d.y - ny * ly);
+    let nx = (base.x / lx).round();
+    let base = DVec2::new(base.x - nx * lx, base.y);
+    let mut best = base;
+    for a in -2i32..=2 {
+        for b in -1i32..=1 {
+            let c = DVec2::new(
+                base.x - a as f64 * lx - b as f64 * offset,
+                base.y - b as f64 * ly,
+            );
+            if c.length_squared() < best.length_squared() {
+                best = c;
+            }
+        }
+    }
+    best
+}
+
+/// Closest point to `p` on the segment `c + u s`, `|s| <= h`; returns `s`.
+fn project(p: DVec2, c: DVec2, u: DVec2, h: f64) -> f64 {
+    (p - c).dot(u).clamp(-h, h)
+}
+
+/// Whether segments `[a0, a1]` and `[b0, b1]` cross properly.
+fn segments_cross(a0: DVec2, a1: DVec2, b0: DVec2, b1: DVec2) -> bool {
+    let o1 = cross(a1 - a0, b0 - a0);
+    let o2 = cross(a1 - a0, b1 - a0);
+    let o3 = cross(b1 - b0, a0 - b0);
+    let o4 = cross(b1 - b0, a1 - b0);
+    o1 * o2 < 0.0 && o3 * o4 < 0.0
+}
+
+/// Distance between two 2D segments `c_i + u_i s`, `|s| <= h_i` (and j): zero if they cross,
+/// otherwise the least of the four endpoint-to-segment distances.
+pub fn segment_distance(ci: DVec2, ui: DVec2, hi: f64, cj: DVec2, uj: DVec2, hj: f64) -> f64 {
+    let (a0, a1) = (ci - ui * hi, ci + ui * hi);
+    let (b0, b1) = (cj - uj * hj, cj + uj * hj);
+    if hi > 0.0 && hj > 0.0 && segments_cross(a0, a1, b0, b1) {
+        return 0.0;
+    }
+    let mut best = f64::INFINITY;
+    for p in [a0, a1] {
+        let s = project(p, cj, uj, hj);
+        best = best.min((p - (cj + uj * s)).length());
+    }
+    for p in [b0, b1] {
+        let s = project(p, ci, ui, hi);
+        best = best.min((p - (ci + ui * s)).length());
+    }
+    best
+}
+
+/// Simple deterministic generator (SplitMix64) for test inputs.
+pub struct Mix(pub u64);
+
+impl Mix {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// Asserts `|a - b| <= tol`, with a message.
+#[track_caller]
+pub fn close(a: f64, b: f64, tol: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= tol,
+        "{what}: {a:e} vs expected {b:e} (difference {:e}, tolerance {tol:e})",
+        (a - b).abs()
+    );
+}
+
+/// Asserts `|a - b| <= tol` for vectors.
+#[track_caller]
+pub fn close_v(a: DVec2, b: DVec2, tol: f64, what: &str) {
+    assert!(
+        (a - b).length() <= tol,
+        "{what}: {a:?} vs expected {b:?} (difference {:e}, tolerance {tol:e})",
+        (a - b).length()
+    );
+}
