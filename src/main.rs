@@ -44,7 +44,8 @@ enum Command {
         Exit status: 0 done, 2 bad scene, 3 the run failed, 4 output folder unusable."
     )]
     Run {
-        /// Scene file; without it the built-in quickstart runs (about a minute).
+        /// Scene file; without it the built-in quickstart runs (about a minute) and replaces
+        /// the results of an earlier quickstart in out/quickstart.
         scene: Option<PathBuf>,
         /// Worker threads (default: all cores). Results are bitwise the same for any count.
         #[arg(long, short = 'j')]
@@ -149,8 +150,9 @@ fn main() -> ExitCode {
                 Ok(m) => m,
                 Err(e) => return scene_failure(e),
             };
+            // The quickstart is a demonstration: running it again replaces its own results.
             let options = RunOptions {
-                overwrite,
+                overwrite: overwrite || scene.is_none(),
                 quiet,
                 output,
             };

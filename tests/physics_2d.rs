@@ -55,7 +55,7 @@ fn disk_pair_force_is_harmonic_along_the_center_line() {
         sim.prepare().unwrap();
         let st = &sim.state;
         assert_eq!(st.contacts.len(), 1, "one contact expected");
-        let c = st.contacts[0];
+        let c = st.contacts.as_slice()[0];
         assert_eq!((c.i, c.j), (0, 1));
         let dij = 0.5 * (di + dj);
         let overlap = 1.0 - r / dij;
@@ -185,7 +185,7 @@ fn spherocylinder_end_on_contact_matches_hand_computation() {
                 let st = &sim.state;
                 let tag = format!("a={a} g={g} beta={beta} D=({di},{dj}) psi={psi}");
                 assert_eq!(st.contacts.len(), 1, "{tag}");
-                let c = st.contacts[0];
+                let c = st.contacts.as_slice()[0];
                 assert_eq!((c.i, c.j), (0, 1));
                 let dij = 0.5 * (di + dj);
                 close(c.xi * dij, h.r, 1e-12, &format!("r_ij {tag}"));
@@ -238,7 +238,7 @@ fn parallel_spines_touch_at_the_middle_of_their_overlap() {
         sim.prepare().unwrap();
         let st = &sim.state;
         assert_eq!(st.contacts.len(), 1);
-        let c = st.contacts[0];
+        let c = st.contacts.as_slice()[0];
         close(c.xi, g, 1e-9, "r_ij of parallel spines");
         close_v(c.force, v(0.0, fmag), 1e-9, "force");
         close_v(
@@ -280,15 +280,19 @@ fn spine_distance_matches_independent_computation() {
         assert!(got.si.abs() <= hi + 1e-12 && got.sj.abs() <= hj + 1e-12);
         let d = ui * got.si - (cj + uj * got.sj);
         close_v(got.d, d, 1e-12, "d is the closest-point difference");
-        let err = (got.dist2.sqrt() - indep).abs();
-        worst = worst.max(err);
+        // Within 1e-5 rad of parallel the kernel takes the middle of the overlap by design
+        // (spine.rs): the distance may then exceed the minimum by sin(angle) * overlap / 2.
+        let sin = ui.perp_dot(uj).abs();
+        let allowance = if sin < 1e-5 { sin * hi.min(hj) } else { 0.0 };
+        let err = got.dist2.sqrt() - indep;
+        worst = worst.max(err.abs() - allowance);
         assert!(
-            err < 1e-9,
+            err > -1e-12 && err < 1e-12 + allowance,
             "pair {k}: kernel {} vs independent {indep} (hi {hi} hj {hj} ui {ui:?} uj {uj:?} cj {cj:?})",
             got.dist2.sqrt()
         );
     }
-    assert!(worst < 1e-9);
+    assert!(worst < 1e-12);
 }
 
 /// Total energy of the current configuration, recomputed by the engine.
@@ -320,7 +324,7 @@ fn forces_and_torques_are_minus_the_energy_gradient() {
         sim.prepare().unwrap();
         let contacts = sim.state.contacts.clone();
         assert!(contacts.len() >= 3, "cluster must have several contacts");
-        for c in &contacts {
+        for c in contacts.iter() {
             assert!(c.xi < 0.999, "no contact at the edge of range (non-smooth)");
         }
         let force = sim.state.force.clone();
@@ -687,7 +691,7 @@ fn pair_across_the_sheared_boundary_matches_the_same_pair_inside() {
             let (a, b) = (&sim.state, &sim_mid.state);
             assert_eq!(b.contacts.len(), 1, "the relative configuration is a contact");
             assert_eq!(a.contacts.len(), 1, "{tag}");
-            let (ca, cb) = (a.contacts[0], b.contacts[0]);
+            let (ca, cb) = (a.contacts.as_slice()[0], b.contacts.as_slice()[0]);
             let tol = 1e-12;
             close(ca.xi, cb.xi, tol, &format!("xi {tag}"));
             close_v(ca.normal, cb.normal, tol, &format!("normal {tag}"));
@@ -906,7 +910,7 @@ fn check_broadphase(box_spec: &str, steps: usize, alpha: f64, min_builds: u64) {
         let st = &sim.state;
         let g = st.geometry();
         let kin = &st.bodies.kin;
-        for c in &st.contacts {
+        for c in st.contacts.iter() {
             let (i, j) = (c.i as usize, c.j as usize);
             let d = nearest_image(kin.pos[i] - kin.pos[j], g.sides.x, g.sides.y, g.le_offset);
             let hd = |k: usize| 0.5 * alpha * diameter_of_species(st, k);
