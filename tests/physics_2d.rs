@@ -140,7 +140,7 @@ fn hand_end_on_contact(a: f64, g: f64, beta: f64, di: f64, dj: f64) -> HandConta
 #[test]
 fn spherocylinder_end_on_contact_matches_hand_computation() {
     let cases = [
-        (0.3, 1.0, -PI / 2.0),  // T: j vertical below the right half of i
+        (0.3, 1.0, -PI / 2.0),   // T: j vertical below the right half of i
         (-0.35, 0.9, -PI / 3.0), // oblique, left half
         (0.2, 0.5, -2.5),        // oblique the other way, deep overlap
     ];
@@ -168,10 +168,7 @@ fn spherocylinder_end_on_contact_matches_hand_computation() {
                 };
                 // Positions as given, wrapped into the box by hand.
                 let wrap = |p: DVec2| p - (p / lbox).round() * lbox;
-                let parts = [
-                    mk(di, wrap(ri), psi),
-                    mk(dj, wrap(rj), h.theta_j + psi),
-                ];
+                let parts = [mk(di, wrap(ri), psi), mk(dj, wrap(rj), h.theta_j + psi)];
                 let text = explicit_scene(
                     1.0,
                     [lbox, lbox],
@@ -189,7 +186,12 @@ fn spherocylinder_end_on_contact_matches_hand_computation() {
                 assert_eq!((c.i, c.j), (0, 1));
                 let dij = 0.5 * (di + dj);
                 close(c.xi * dij, h.r, 1e-12, &format!("r_ij {tag}"));
-                close_v(c.normal, rot(h.normal, psi), 1e-12, &format!("normal {tag}"));
+                close_v(
+                    c.normal,
+                    rot(h.normal, psi),
+                    1e-12,
+                    &format!("normal {tag}"),
+                );
                 close_v(c.force, rot(h.force, psi), 1e-12, &format!("force {tag}"));
                 close_v(c.arm_i, rot(h.arm_i, psi), 1e-12, &format!("arm i {tag}"));
                 close_v(c.arm_j, rot(h.arm_j, psi), 1e-12, &format!("arm j {tag}"));
@@ -200,8 +202,18 @@ fn spherocylinder_end_on_contact_matches_hand_computation() {
                 let pos = &st.bodies.kin.pos;
                 let j_image = pos[0] + rot(h.cj, psi);
                 let lattice = (pos[1] - j_image) / lbox;
-                close_v(lattice, lattice.round(), 1e-12, "image is a lattice translate");
-                close_v(pos[1] - c.shift, j_image, 1e-12, &format!("image used {tag}"));
+                close_v(
+                    lattice,
+                    lattice.round(),
+                    1e-12,
+                    "image is a lattice translate",
+                );
+                close_v(
+                    pos[1] - c.shift,
+                    j_image,
+                    1e-12,
+                    &format!("image used {tag}"),
+                );
                 let balance = st.torque[0]
                     + st.torque[1]
                     + cross(pos[0], st.force[0])
@@ -260,11 +272,21 @@ fn spine_distance_matches_independent_computation() {
     let mut rng = Mix(0x5eed);
     let mut worst: f64 = 0.0;
     for k in 0..200_000 {
-        let hi = if k % 7 == 0 { 0.0 } else { rng.uniform(0.0, 2.0) };
-        let hj = if k % 11 == 0 { 0.0 } else { rng.uniform(0.0, 2.0) };
+        let hi = if k % 7 == 0 {
+            0.0
+        } else {
+            rng.uniform(0.0, 2.0)
+        };
+        let hj = if k % 11 == 0 {
+            0.0
+        } else {
+            rng.uniform(0.0, 2.0)
+        };
         let ti = rng.uniform(-PI, PI);
         let tj = if k % 3 == 0 {
-            ti + rng.uniform(-1e-6, 1e-6) + if k % 2 == 0 { PI } else { 0.0 }
+            // Near parallel or antiparallel, on both sides of the kernel's parallel band.
+            let tilt = 10f64.powf(rng.uniform(-9.0, -3.0)) * if k % 2 == 0 { 1.0 } else { -1.0 };
+            ti + tilt + if k % 4 == 0 { PI } else { 0.0 }
         } else {
             rng.uniform(-PI, PI)
         };
@@ -331,7 +353,10 @@ fn forces_and_torques_are_minus_the_energy_gradient() {
         let torque = sim.state.torque.clone();
         let h = 1e-6;
         for k in 0..parts.len() {
-            let (p0, t0) = (sim.state.bodies.kin.pos[k], sim.state.bodies.kin.orient[k].theta);
+            let (p0, t0) = (
+                sim.state.bodies.kin.pos[k],
+                sim.state.bodies.kin.orient[k].theta,
+            );
             let mut grad = [0.0; 3];
             for (axis, g) in grad.iter_mut().enumerate() {
                 let mut e = [0.0; 2];
@@ -351,7 +376,12 @@ fn forces_and_torques_are_minus_the_energy_gradient() {
             let tag = format!("alpha {alpha} particle {k}");
             close(force[k].x, -grad[0], 1e-8, &format!("F_x = -dU/dx {tag}"));
             close(force[k].y, -grad[1], 1e-8, &format!("F_y = -dU/dy {tag}"));
-            close(torque[k], -grad[2], 1e-8, &format!("tau = -dU/dtheta {tag}"));
+            close(
+                torque[k],
+                -grad[2],
+                1e-8,
+                &format!("tau = -dU/dtheta {tag}"),
+            );
         }
     }
 }
@@ -381,7 +411,10 @@ fn relaxation_decreases_energy_monotonically() {
         close(st.totals.energy, e, 1e-12 * e.max(1e-300), "energy sum");
         let fsum = st.force.iter().fold(DVec2::ZERO, |a, f| a + *f);
         let fscale = st.force.iter().map(|f| f.length()).sum::<f64>().max(1e-300);
-        assert!(fsum.length() < 1e-12 * fscale, "step {step}: sum of forces {fsum:?}");
+        assert!(
+            fsum.length() < 1e-12 * fscale,
+            "step {step}: sum of forces {fsum:?}"
+        );
         // sum_i k_d v_i rdot_i = sum_i F_i = 0 (no flow).
         let momentum = st
             .bodies
@@ -404,7 +437,10 @@ fn relaxation_decreases_energy_monotonically() {
         );
     }
     let (first, last) = (energies[0], *energies.last().unwrap());
-    assert!(first > 1.0, "a random start at phi 0.9 overlaps a lot: {first}");
+    assert!(
+        first > 1.0,
+        "a random start at phi 0.9 overlaps a lot: {first}"
+    );
     assert!(
         last < 1e-3 * first,
         "energy fell only from {first} to {last}"
@@ -495,18 +531,31 @@ fn isolated_particles_follow_the_closed_form_orbit() {
             sim.advance().unwrap();
         }
         let tag = format!("alpha {alpha}");
-        assert!(worst_phase < 1e-5, "{tag}: orbit phase off by {worst_phase:e}");
+        assert!(
+            worst_phase < 1e-5,
+            "{tag}: orbit phase off by {worst_phase:e}"
+        );
         for (k, series) in thetas.iter().enumerate() {
             let t1 = crossing_time(series, theta0[k] - PI, dt);
             let t2 = crossing_time(series, theta0[k] - 2.0 * PI, dt);
             close(t1, period, 1e-4 * period, &format!("{tag}: first period"));
-            close(t2 - t1, period, 1e-4 * period, &format!("{tag}: second period"));
+            close(
+                t2 - t1,
+                period,
+                1e-4 * period,
+                &format!("{tag}: second period"),
+            );
         }
         let est = |list: Vec<tumble_systems::observe::Estimate>, name: &str| {
             list.into_iter().find(|e| e.name == name).unwrap().mean
         };
         let rate = est(Observer::<Space2>::summary(&rotation, 1), "rotation");
-        close(rate, 0.5 * root, 2e-4 * root, &format!("{tag}: -<omega>/gammadot"));
+        close(
+            rate,
+            0.5 * root,
+            2e-4 * root,
+            &format!("{tag}: -<omega>/gammadot"),
+        );
         let s2_expected = (1.0 - root) / c;
         let summary = nematic.summary(1);
         let s2 = est(summary.clone(), "S2");
@@ -600,13 +649,23 @@ fn pure_shear_aligns_isolated_particles_with_the_extensional_axis() {
             let reduced = theta0[k] - branch * PI;
             let expected = branch * PI + (reduced.tan() * (-c * strain).exp()).atan();
             let th = st.bodies.kin.orient[k].theta;
-            close(th, expected, 1e-6, &format!("theta of particle {k} at step {step}"));
+            close(
+                th,
+                expected,
+                1e-6,
+                &format!("theta of particle {k} at step {step}"),
+            );
             let th_dot = -0.5 * gd * c * (2.0 * th).sin();
             close(st.bodies.kin.omega[k], th_dot, 1e-14, "theta_dot");
             // Affine motion: y(t) = y0 exp(-gammadot t / 2), x stays 0.
             let p = st.bodies.kin.pos[k];
             close(p.x, 0.0, 1e-12, "x");
-            close(p.y, y0[k] * (-0.5 * strain).exp(), 1e-6 * y0[k].abs().max(1.0), "y");
+            close(
+                p.y,
+                y0[k] * (-0.5 * strain).exp(),
+                1e-6 * y0[k].abs().max(1.0),
+                "y",
+            );
         }
         if step < steps {
             sim.advance().unwrap();
@@ -678,18 +737,15 @@ fn pair_across_the_sheared_boundary_matches_the_same_pair_inside() {
             let ri = image + rel;
             let ri = v(ri.x - lbox * (ri.x / lbox).round(), ri.y);
             assert!(ri.y.abs() < 0.5 * lbox && (ri.y - rj.y).abs() > 0.5 * lbox);
-            let mut sim = sheared_at(
-                1.0,
-                lbox,
-                gd,
-                dt,
-                &[big(ri, th_i), small(rj, th_j)],
-                step,
-            );
+            let mut sim = sheared_at(1.0, lbox, gd, dt, &[big(ri, th_i), small(rj, th_j)], step);
             sim.prepare().unwrap();
             let tag = format!("step {step} strain {strain} offset {off} top {i_on_top}");
             let (a, b) = (&sim.state, &sim_mid.state);
-            assert_eq!(b.contacts.len(), 1, "the relative configuration is a contact");
+            assert_eq!(
+                b.contacts.len(),
+                1,
+                "the relative configuration is a contact"
+            );
             assert_eq!(a.contacts.len(), 1, "{tag}");
             let (ca, cb) = (a.contacts.as_slice()[0], b.contacts.as_slice()[0]);
             let tol = 1e-12;
@@ -837,7 +893,11 @@ fn trajectories_are_continuous_across_the_boundaries() {
             );
         }
         prev_sep = Some(sep);
-        assert_eq!(st.contacts.len(), usize::from(sep.length() < 1.2), "step {step}");
+        assert_eq!(
+            st.contacts.len(),
+            usize::from(sep.length() < 1.2),
+            "step {step}"
+        );
         sim.advance().unwrap();
         let after = sim.state.bodies.kin.pos.clone();
         for k in 0..2 {
@@ -895,8 +955,7 @@ fn check_broadphase(box_spec: &str, steps: usize, alpha: f64, min_builds: u64) {
     let mut sim = build(&text);
     for step in 0..steps {
         sim.prepare().unwrap();
-        let listed: BTreeSet<(u32, u32)> =
-            sim.state.contacts.iter().map(|c| (c.i, c.j)).collect();
+        let listed: BTreeSet<(u32, u32)> = sim.state.contacts.iter().map(|c| (c.i, c.j)).collect();
         assert_eq!(listed.len(), sim.state.contacts.len(), "duplicate contacts");
         let all = brute_force_contacts(&sim, alpha);
         assert_eq!(
@@ -975,4 +1034,63 @@ fn same_scene_gives_bitwise_identical_runs() {
     let (a, b) = (run(), run());
     assert_eq!(a.len(), 64 * 3);
     assert_eq!(a, b);
+}
+
+#[test]
+#[ignore]
+fn zz_investigate_relaxation() {
+    for (alpha, phi) in [(0.0, 0.9), (0.0, 0.8), (1.0, 0.8), (1.0, 0.9)] {
+        let text = bidisperse_scene(alpha, 64, phi, "Still", 11, 100_000);
+        let mut sim = build(&text);
+        let mut prev = f64::INFINITY;
+        let mut ups = 0;
+        let mut worst: f64 = 0.0;
+        let mut bound_fail = 0;
+        let mut e0 = 0.0;
+        for step in 0..6000 {
+            sim.prepare().unwrap();
+            let e = sim.state.totals.energy;
+            if step == 0 {
+                e0 = e;
+            }
+            if e > prev * (1.0 + 1e-12) {
+                ups += 1;
+                worst = worst.max(e / prev - 1.0);
+            }
+            if step % 1000 == 0 {
+                println!(
+                    "alpha {alpha} phi {phi} step {step} E {e:e} Z {}",
+                    2.0 * sim.state.contacts.len() as f64 / 64.0
+                );
+            }
+            let th: Vec<f64> = sim
+                .state
+                .bodies
+                .kin
+                .orient
+                .iter()
+                .map(|q| q.theta)
+                .collect();
+            let cs: Vec<_> = sim.state.contacts.iter().cloned().collect();
+            sim.advance().unwrap();
+            sim.prepare().unwrap();
+            let e1 = sim.state.totals.energy;
+            let mut b = 0.0;
+            for c in &cs {
+                let (i, j) = (c.i as usize, c.j as usize);
+                let ui = sim.state.bodies.kin.orient[i].axis;
+                let uj = sim.state.bodies.kin.orient[j].axis;
+                if ui.perp_dot(uj).abs() < 0.05 {
+                    let dth = (sim.state.bodies.kin.orient[i].theta - th[i])
+                        - (sim.state.bodies.kin.orient[j].theta - th[j]);
+                    b += c.force.length() * 0.5 * alpha * 2.4 * dth.abs();
+                }
+            }
+            if e1 - e > b + 1e-12 * e {
+                bound_fail += 1;
+            }
+            prev = e;
+        }
+        println!("alpha {alpha} phi {phi}: {ups} increases, worst rel {worst:e}, bound fails {bound_fail}, final/initial {:e}", prev / e0);
+    }
 }

@@ -108,9 +108,12 @@ impl<S: Space> ContactList<S> {
     {
         use rayon::prelude::*;
         const CHUNK: usize = 1024;
+        // Waking worker threads costs more than the work of a few chunks (measured: two
+        // threads slower than one at N = 1024), so small systems stay on one thread.
+        const PARALLEL_FROM: usize = 8 * CHUNK;
         let start = self.len;
         let slots = self.slots(pairs.len());
-        let results: Vec<(usize, Option<E>)> = if pairs.len() > CHUNK {
+        let results: Vec<(usize, Option<E>)> = if pairs.len() >= PARALLEL_FROM {
             pairs
                 .par_chunks(CHUNK)
                 .zip(slots.par_chunks_mut(CHUNK))
