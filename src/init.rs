@@ -59,7 +59,7 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
             let area = (n / 2) as f64 * (small.measure() + big.measure());
             let box_area = area / phi;
             let aspect = match scene.sim_box {
-                BoxSpec::PureShear { aspect, .. } => aspect,
+                BoxSpec::PureShear { aspect, .. } => aspect.unwrap_or(crate::scene::DEFAULT_ASPECT),
                 _ => 1.0,
             };
             let lx = (box_area / aspect).sqrt();

@@ -148,17 +148,17 @@ pub enum BoxSpec {
     PureShear {
         /// Strain rate `gammadot`.
         strain_rate: f64,
-        /// Initial aspect ratio `L_y / L_x` (the paper starts at 8).
-        #[serde(default = "default_aspect")]
-        aspect: f64,
+        /// Initial aspect ratio `L_y / L_x` of a bidisperse fill's box (the paper starts at
+        /// 8; default 8). Explicit particles give the box sides instead.
+        #[serde(default)]
+        aspect: Option<f64>,
     },
     /// A periodic box with no flow (relaxation).
     Still,
 }
 
-fn default_aspect() -> f64 {
-    8.0
-}
+/// Default initial aspect ratio of a pure-shear box.
+pub const DEFAULT_ASPECT: f64 = 8.0;
 
 impl BoxSpec {
     /// The strain rate (zero for a still box).
@@ -612,8 +612,26 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             format!("{rate} is not accepted: the strain rate must be finite"),
         );
     }
-    if let BoxSpec::PureShear { aspect, .. } = scene.sim_box {
-        c.positive("box.aspect", aspect, "the initial L_y/L_x, e.g. 8");
+    if let BoxSpec::PureShear {
+        aspect,
+        strain_rate,
+    } = scene.sim_box
+    {
+        match (&scene.particles, aspect) {
+            (Particles::Explicit { .. }, Some(_)) => c.fail(
+                "box.aspect",
+                "explicit particles take their box from `box_size`: remove `aspect` or give the sides you want",
+            ),
+            (Particles::Explicit { .. }, None) => {}
+            (Particles::Bidisperse { .. }, a) => {
+                let a = a.unwrap_or(DEFAULT_ASPECT);
+                c.positive("box.aspect", a, "the initial L_y/L_x, e.g. 8");
+                scene.sim_box = BoxSpec::PureShear {
+                    strain_rate,
+                    aspect: Some(a),
+                };
+            }
+        }
         if dim != 2 {
             c.fail(
                 "box",
