@@ -19,6 +19,17 @@ const CROSSING: f64 = 1e-12;
 pub struct SpineContacts {
     half_length: Vec<f64>,
     diameter: Vec<f64>,
+    packed: Vec<Packed>,
+}
+
+/// What the kernel reads of one particle, side by side: one load site and one bounds check
+/// per particle of a pair instead of four.
+#[derive(Clone, Copy, Debug, Default)]
+struct Packed {
+    pos: DVec2,
+    axis: DVec2,
+    half_length: f64,
+    diameter: f64,
 }
 
 impl SpineContacts {
@@ -51,6 +62,20 @@ impl Narrowphase<Space2> for SpineContacts {
         pairs: &[(u32, u32)],
         out: &mut ContactList<Space2>,
     ) -> Result<(), SimError> {
+        self.packed.clear();
+        self.packed.extend(
+            cfg.kin
+                .pos
+                .iter()
+                .zip(&cfg.kin.orient)
+                .zip(self.half_length.iter().zip(&self.diameter))
+                .map(|((pos, q), (h, d))| Packed {
+                    pos: *pos,
+                    axis: q.axis,
+                    half_length: *h,
+                    diameter: *d,
+                }),
+        );
         out.fill_in_chunks(pairs, |chunk, slots| self.kernel(cfg, chunk, slots))
     }
 }
@@ -64,14 +89,14 @@ impl SpineContacts {
         pairs: &[(u32, u32)],
         slots: &mut [Contact<Space2>],
     ) -> (usize, Option<SimError>) {
-        let pos = &cfg.kin.pos;
-        let orient = &cfg.kin.orient;
+        let packed = &self.packed[..];
         let mut found = 0usize;
         let mut crossed = None;
         for &(i, j) in pairs {
             let (iu, ju) = (i as usize, j as usize);
-            let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
-            let (di, dj) = (self.diameter[iu], self.diameter[ju]);
+            let (a, b) = (packed[iu], packed[ju]);
+            let (d, shift) = cfg.geometry.min_image(a.pos - b.pos);
+            let (di, dj) = (a.diameter, b.diameter);
             // One division for the three ratios below; it does not wait on the spine distance.
             let inv_sum = 1.0 / (di + dj);
             let dij = 0.5 * (di + dj);
@@ -79,11 +104,11 @@ impl SpineContacts {
             // Work relative to the center of i: j's image sits at -d.
             let closest = closest_points(
                 DVec2::ZERO,
-                orient[iu].axis,
-                self.half_length[iu],
+                a.axis,
+                a.half_length,
                 -d,
-                orient[ju].axis,
-                self.half_length[ju],
+                b.axis,
+                b.half_length,
             );
             // Every pair is written to the next slot and kept only if in contact: a dense
             // packing makes that test a coin flip, too costly as a branch.
@@ -93,7 +118,7 @@ impl SpineContacts {
                 crossed.get_or_insert((iu, ju));
             }
             let normal = closest.d * (1.0 / r);
-            let on_i = orient[iu].axis * closest.si;
+            let on_i = a.axis * closest.si;
             let point = on_i - normal * (di * inv_sum * r);
             slots[found] = Contact {
                 i,
