@@ -7,8 +7,11 @@
 //! ```no_run
 //! use std::path::Path;
 //! let resolved = tumble::scene::load(Path::new("scenes/quickstart.ron")).unwrap();
-//! let tumble::model::Model::Two(sim) = tumble::model::build(&resolved).unwrap();
-//! let summary = tumble::run::run(&resolved, sim, &Default::default()).unwrap();
+//! let summary = match tumble::model::build(&resolved).unwrap() {
+//!     tumble::model::Model::Two(sim) => tumble::run::run(&resolved, sim, &Default::default()),
+//!     tumble::model::Model::Three(sim) => tumble::run::run(&resolved, sim, &Default::default()),
+//! }
+//! .unwrap();
 //! println!("{}", summary["steady_state"]["estimates"]["S2"]["mean"]);
 //! ```
 

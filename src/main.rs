@@ -156,6 +156,7 @@ fn main() -> ExitCode {
             };
             let result = match model {
                 Model::Two(sim) => run(&resolved, sim, &options),
+                Model::Three(sim) => run(&resolved, sim, &options),
             };
             match result {
                 Ok(summary) => {
@@ -208,6 +209,7 @@ fn main() -> ExitCode {
             };
             let out = match model {
                 Model::Two(mut sim) => tumble::contacts::initial_contacts(&mut sim),
+                Model::Three(mut sim) => tumble::contacts::initial_contacts(&mut sim),
             };
             match out {
                 Ok(v) => {

@@ -4,18 +4,23 @@ use crate::init;
 use crate::scene::{ObserverSpec, Particles, Resolved, SceneError, SceneErrors, SystemSpec};
 use tumble_systems::bodies::Bodies;
 use tumble_systems::broadphase::{CellList, NeighborList};
-use tumble_systems::components::Spherocylinder;
+use tumble_systems::components::{Ellipsoid, Spherocylinder};
+use tumble_systems::damping::ContactDamping;
 use tumble_systems::drag::MeanFieldDrag;
 use tumble_systems::error::SimError;
 use tumble_systems::forces::{ForcePipeline, HarmonicRepulsion, Mobility, Narrowphase, PairLaw};
 use tumble_systems::integrate::heun::Heun;
+use tumble_systems::integrate::verlet::VelocityVerlet;
+use tumble_systems::narrowphase::ellipsoid_contacts::PerramWertheim;
 use tumble_systems::narrowphase::spherocylinder::SpineContacts;
 use tumble_systems::observe::energy::Energy;
 use tumble_systems::observe::nematic::Nematic;
 use tumble_systems::observe::rotation::Rotation;
 use tumble_systems::observe::stress::Stress;
 use tumble_systems::observe::Observer;
-use tumble_systems::space::{Space, Space2};
+use tumble_systems::shapes::Shape;
+use tumble_systems::sim_box::SimBox;
+use tumble_systems::space::{Angular, Space, Space2, Space3};
 use tumble_systems::system::{Clock, Integrator, State, System, Totals};
 
 /// A state and the schedule that advances and observes it.
@@ -62,8 +67,10 @@ impl<S: Space> Simulation<S> {
 
 /// Any built simulation: the dimension is chosen by the scene's particle shape.
 pub enum Model {
-    /// 2D.
+    /// 2D spherocylinders.
     Two(Simulation<Space2>),
+    /// 3D ellipsoids.
+    Three(Simulation<Space3>),
 }
 
 fn observers<S: Space>(specs: &[ObserverSpec]) -> Vec<Box<dyn Observer<S>>> {
@@ -82,11 +89,73 @@ fn observers<S: Space>(specs: &[ObserverSpec]) -> Vec<Box<dyn Observer<S>>> {
 
 /// Builds the simulation a resolved scene describes.
 pub fn build(resolved: &Resolved) -> Result<Model, SceneErrors> {
-    build_2d(resolved).map(Model::Two)
+    let shape = match &resolved.scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    };
+    match shape.dim() {
+        2 => build_2d(resolved).map(Model::Two),
+        _ => build_3d(resolved).map(Model::Three),
+    }
+}
+
+/// The systems that exist in one dimension only; the registry asks the dimension for them.
+trait DimensionSystems: Space {
+    /// The narrowphase a spec names, if it is one of this dimension's.
+    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Self>>>;
+    /// The mobility a spec names, if it is one of this dimension's.
+    fn mobility(spec: &SystemSpec) -> Option<Box<dyn Mobility<Self>>>;
+}
+
+impl DimensionSystems for Space2 {
+    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Space2>>> {
+        match spec {
+            SystemSpec::SpineContacts => Some(Box::new(SpineContacts::new())),
+            _ => None,
+        }
+    }
+    fn mobility(spec: &SystemSpec) -> Option<Box<dyn Mobility<Space2>>> {
+        match *spec {
+            SystemSpec::MeanFieldDrag { k_d } => Some(Box::new(MeanFieldDrag::new(k_d))),
+            _ => None,
+        }
+    }
+}
+
+impl DimensionSystems for Space3 {
+    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Space3>>> {
+        match spec {
+            SystemSpec::PerramWertheim => Some(Box::new(PerramWertheim::new())),
+            _ => None,
+        }
+    }
+    fn mobility(_spec: &SystemSpec) -> Option<Box<dyn Mobility<Space3>>> {
+        None
+    }
 }
 
 /// Builds a 2D spherocylinder simulation.
 pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> {
+    let (world, sim_box) = init::spherocylinders(resolved).map_err(|e| SceneErrors(vec![e]))?;
+    assemble::<Space2, Spherocylinder>(resolved, world, sim_box)
+}
+
+/// Builds a 3D ellipsoid simulation.
+pub fn build_3d(resolved: &Resolved) -> Result<Simulation<Space3>, SceneErrors> {
+    let (world, sim_box) = init::ellipsoids(resolved).map_err(|e| SceneErrors(vec![e]))?;
+    assemble::<Space3, Ellipsoid>(resolved, world, sim_box)
+}
+
+/// The integrator a scene names, before its pipeline is attached.
+enum Scheme {
+    Heun(f64),
+    Verlet(f64),
+}
+
+fn assemble<S: DimensionSystems, Sh: Shape>(
+    resolved: &Resolved,
+    world: hecs::World,
+    sim_box: SimBox<S>,
+) -> Result<Simulation<S>, SceneErrors> {
     let scene = &resolved.scene;
     let file = resolved.source.display().to_string();
     let err = |field: &str, message: String| {
@@ -97,37 +166,45 @@ pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> 
             message,
         }])
     };
-    let (world, sim_box) = init::spherocylinders(resolved).map_err(|e| SceneErrors(vec![e]))?;
-    let bodies =
-        Bodies::<Space2>::from_world::<Spherocylinder>(&world).map_err(|m| err("particles", m))?;
+    let bodies = Bodies::<S>::from_world::<Sh>(&world).map_err(|m| err("particles", m))?;
     let dynamics = scene.dynamics.clone().unwrap_or_default();
 
     let mut skin = 0.3;
-    let mut systems: Vec<Box<dyn System<Space2>>> = Vec::new();
-    let mut narrowphase: Option<Box<dyn Narrowphase<Space2>>> = None;
-    let mut laws: Vec<Box<dyn PairLaw<Space2>>> = Vec::new();
-    let mut mobility: Option<Box<dyn Mobility<Space2>>> = None;
-    let mut dt = None;
+    let mut systems: Vec<Box<dyn System<S>>> = Vec::new();
+    let mut narrowphase: Option<Box<dyn Narrowphase<S>>> = None;
+    let mut laws: Vec<Box<dyn PairLaw<S>>> = Vec::new();
+    let mut mobility: Option<Box<dyn Mobility<S>>> = None;
+    let mut scheme = None;
     for spec in &dynamics {
         match *spec {
             SystemSpec::CellList { skin: s } => {
                 skin = s;
                 systems.push(Box::new(CellList));
             }
-            SystemSpec::SpineContacts => narrowphase = Some(Box::new(SpineContacts::new())),
+            SystemSpec::SpineContacts | SystemSpec::PerramWertheim => {
+                narrowphase = S::narrowphase(spec);
+            }
+            SystemSpec::MeanFieldDrag { .. } => mobility = S::mobility(spec),
             SystemSpec::HarmonicRepulsion { k_e } => {
                 laws.push(Box::new(HarmonicRepulsion { stiffness: k_e }))
             }
-            SystemSpec::MeanFieldDrag { k_d } => mobility = Some(Box::new(MeanFieldDrag::new(k_d))),
-            SystemSpec::Heun { dt: step } => dt = Some(step),
+            SystemSpec::ContactDamping { k_d, .. } => laws.push(Box::new(ContactDamping {
+                k_d: k_d.unwrap_or(f64::NAN),
+            })),
+            SystemSpec::Heun { dt } => scheme = Some(Scheme::Heun(dt)),
+            SystemSpec::VelocityVerlet { dt } => scheme = Some(Scheme::Verlet(dt)),
         }
     }
-    // Validation guarantees each of these; a missing one here is a bug in the registry.
-    let (Some(narrowphase), Some(mobility), Some(dt)) = (narrowphase, mobility, dt) else {
+    // Validation guarantees a narrowphase of the right dimension and an integrator; a missing
+    // one here is a bug in the registry.
+    let (Some(narrowphase), Some(scheme)) = (narrowphase, scheme) else {
         return Err(err(
             "dynamics",
             "incomplete dynamics (validation should have caught this)".into(),
         ));
+    };
+    let dt = match scheme {
+        Scheme::Heun(dt) | Scheme::Verlet(dt) => dt,
     };
 
     // The minimum image must be unique for every pair in reach, at every strain of the run.
@@ -153,9 +230,27 @@ pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> 
     }
 
     let pipeline = ForcePipeline { narrowphase, laws };
-    let mut heun = Heun::new(dt, pipeline, mobility);
-    heun.init(&world)
-        .map_err(|e| err("dynamics", e.to_string()))?;
+    let integrator: Box<dyn Integrator<S>> = match scheme {
+        Scheme::Heun(dt) => {
+            let Some(mobility) = mobility else {
+                return Err(err(
+                    "dynamics",
+                    "Heun needs a mobility (validation should have caught this)".into(),
+                ));
+            };
+            let mut heun = Heun::new(dt, pipeline, mobility);
+            heun.init(&world)
+                .map_err(|e| err("dynamics", e.to_string()))?;
+            Box::new(heun)
+        }
+        Scheme::Verlet(dt) => {
+            let mut verlet = VelocityVerlet::new(dt, pipeline);
+            verlet
+                .init(&world)
+                .map_err(|e| err("dynamics", e.to_string()))?;
+            Box::new(verlet)
+        }
+    };
     let n = bodies.len();
     let state = State {
         world,
@@ -165,13 +260,13 @@ pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> 
         neighbors: NeighborList::new(skin),
         contacts: Vec::new(),
         force: vec![Default::default(); n],
-        torque: vec![0.0; n],
+        torque: vec![S::Angular::ZERO; n],
         totals: Totals::default(),
     };
     Ok(Simulation {
         state,
         systems,
-        integrator: Box::new(heun),
-        observers: observers::<Space2>(scene.observers.as_deref().unwrap_or(&[])),
+        integrator,
+        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[])),
     })
 }

@@ -202,6 +202,25 @@ pub enum SystemSpec {
         #[serde(default = "default_heun_dt")]
         dt: f64,
     },
+    /// Narrowphase for 3D ellipsoids (Perram-Wertheim scale factor `delta_ij`).
+    PerramWertheim,
+    /// Collisional dissipation: viscous damping of the relative velocity at each contact point.
+    /// Give the coefficient `k_d` or the quality factor `Q = sqrt(m_s k_e) / (k_d D_s)`
+    /// (`m_s = D_s = 1`); the resolved scene carries both. Default `k_d = 0.5` (`Q = 2`).
+    ContactDamping {
+        /// Damping coefficient `k_d`.
+        #[serde(default)]
+        k_d: Option<f64>,
+        /// Quality factor `Q` of a collision.
+        #[serde(default, rename = "Q")]
+        quality: Option<f64>,
+    },
+    /// Velocity Verlet for inertial rigid bodies, modified for velocity-dependent forces.
+    VelocityVerlet {
+        /// Time step.
+        #[serde(default = "default_verlet_dt")]
+        dt: f64,
+    },
 }
 
 fn default_skin() -> f64 {
@@ -213,6 +232,11 @@ fn one() -> f64 {
 fn default_heun_dt() -> f64 {
     0.02
 }
+fn default_verlet_dt() -> f64 {
+    0.05
+}
+/// The paper's collisional damping, `k_d = 0.5` (`Q = 2` in units `m_s = k_e = D_s = 1`).
+const DEFAULT_CONTACT_DAMPING: f64 = 0.5;
 
 impl SystemSpec {
     /// The variant name, as written in scenes.
@@ -223,6 +247,9 @@ impl SystemSpec {
             SystemSpec::HarmonicRepulsion { .. } => "HarmonicRepulsion",
             SystemSpec::MeanFieldDrag { .. } => "MeanFieldDrag",
             SystemSpec::Heun { .. } => "Heun",
+            SystemSpec::PerramWertheim => "PerramWertheim",
+            SystemSpec::ContactDamping { .. } => "ContactDamping",
+            SystemSpec::VelocityVerlet { .. } => "VelocityVerlet",
         }
     }
 }
@@ -371,7 +398,7 @@ impl Resolved {
 
 fn integrator_dt(systems: &[SystemSpec]) -> Option<f64> {
     systems.iter().find_map(|s| match s {
-        SystemSpec::Heun { dt } => Some(*dt),
+        SystemSpec::Heun { dt } | SystemSpec::VelocityVerlet { dt } => Some(*dt),
         _ => None,
     })
 }
@@ -379,7 +406,7 @@ fn integrator_dt(systems: &[SystemSpec]) -> Option<f64> {
 /// The paper's model for a shape, as the default `dynamics`.
 pub fn default_dynamics(shape: &ShapeSpec) -> Vec<SystemSpec> {
     match shape {
-        ShapeSpec::Spherocylinder { .. } | ShapeSpec::Ellipsoid { .. } => vec![
+        ShapeSpec::Spherocylinder { .. } => vec![
             SystemSpec::CellList {
                 skin: default_skin(),
             },
@@ -388,6 +415,20 @@ pub fn default_dynamics(shape: &ShapeSpec) -> Vec<SystemSpec> {
             SystemSpec::MeanFieldDrag { k_d: 1.0 },
             SystemSpec::Heun {
                 dt: default_heun_dt(),
+            },
+        ],
+        ShapeSpec::Ellipsoid { .. } => vec![
+            SystemSpec::CellList {
+                skin: default_skin(),
+            },
+            SystemSpec::PerramWertheim,
+            SystemSpec::HarmonicRepulsion { k_e: 1.0 },
+            SystemSpec::ContactDamping {
+                k_d: Some(DEFAULT_CONTACT_DAMPING),
+                quality: Some(1.0 / DEFAULT_CONTACT_DAMPING),
+            },
+            SystemSpec::VelocityVerlet {
+                dt: default_verlet_dt(),
             },
         ],
     }
@@ -508,12 +549,6 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
     };
     let dim = shape.dim();
     let alpha = shape.alpha();
-    if dim == 3 {
-        c.fail(
-            "particles.shape",
-            "the 3D ellipsoid model is not available in this version: use Spherocylinder(alpha: ...)",
-        );
-    }
     if !(alpha.is_finite() && alpha >= 0.0) {
         c.fail(
             "particles.shape.alpha",
@@ -584,6 +619,14 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
                         format!("particle {k}: angle must be finite"),
                     );
                 }
+                if dim == 3 && p.angle != 0.0 {
+                    c.fail(
+                        "particles.particles",
+                        format!(
+                            "particle {k}: `angle` is for 2D shapes; give `axis: [x, y, z]` in 3D"
+                        ),
+                    );
+                }
                 if dim == 2 && p.axis.is_some() {
                     c.fail(
                         "particles.particles",
@@ -622,10 +665,11 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
         }
     }
 
-    let dynamics = scene
+    let mut dynamics = scene
         .dynamics
         .clone()
         .unwrap_or_else(|| default_dynamics(&shape));
+    resolve_damping(&mut c, &mut dynamics);
     check_dynamics(&mut c, &dynamics, &shape);
     scene.dynamics = Some(dynamics.clone());
     if scene.observers.is_none() {
@@ -718,13 +762,59 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
     }
 }
 
+/// Fills in both forms of every `ContactDamping` (`k_d` and `Q`, using the stiffness of the
+/// scene's `HarmonicRepulsion`), and rejects a pair of them that disagree.
+fn resolve_damping(c: &mut Checker, systems: &mut [SystemSpec]) {
+    let k_e = systems
+        .iter()
+        .find_map(|s| match s {
+            SystemSpec::HarmonicRepulsion { k_e } => Some(*k_e),
+            _ => None,
+        })
+        .unwrap_or(1.0);
+    // Q = sqrt(m_s k_e) / (k_d D_s), in units with m_s = D_s = 1.
+    let scale = k_e.sqrt();
+    for s in systems.iter_mut() {
+        if let SystemSpec::ContactDamping { k_d, quality } = s {
+            match (*k_d, *quality) {
+                (None, None) => {
+                    *k_d = Some(DEFAULT_CONTACT_DAMPING);
+                    *quality = Some(scale / DEFAULT_CONTACT_DAMPING);
+                }
+                (Some(k), None) => *quality = Some(scale / k),
+                (None, Some(q)) => {
+                    if !(q.is_finite() && q > 0.0) {
+                        c.fail(
+                            "Q",
+                            format!("{q} is not accepted: the quality factor must be a finite number > 0 (the paper uses Q = 2)"),
+                        );
+                    }
+                    *k_d = Some(scale / q);
+                }
+                (Some(k), Some(q)) => {
+                    let expected = scale / q;
+                    if (k - expected).abs() > 1e-9 * expected.abs() {
+                        c.fail(
+                            "Q",
+                            format!("k_d = {k} and Q = {q} disagree (Q = sqrt(k_e)/k_d gives k_d = {expected} with k_e = {k_e}): give only one of them"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
 fn check_dynamics(c: &mut Checker, systems: &[SystemSpec], shape: &ShapeSpec) {
     let count = |pred: &dyn Fn(&SystemSpec) -> bool| systems.iter().filter(|s| pred(s)).count();
     let broadphase = count(&|s| matches!(s, SystemSpec::CellList { .. }));
-    let narrowphase = count(&|s| matches!(s, SystemSpec::SpineContacts));
+    let spine = count(&|s| matches!(s, SystemSpec::SpineContacts));
+    let perram = count(&|s| matches!(s, SystemSpec::PerramWertheim));
     let laws = count(&|s| matches!(s, SystemSpec::HarmonicRepulsion { .. }));
+    let damping = count(&|s| matches!(s, SystemSpec::ContactDamping { .. }));
     let mobility = count(&|s| matches!(s, SystemSpec::MeanFieldDrag { .. }));
-    let integrators = count(&|s| matches!(s, SystemSpec::Heun { .. }));
+    let heun = count(&|s| matches!(s, SystemSpec::Heun { .. }));
+    let verlet = count(&|s| matches!(s, SystemSpec::VelocityVerlet { .. }));
     let mut need = |n: usize, what: &str, options: &str| {
         if n != 1 {
             c.fail(
@@ -735,30 +825,58 @@ fn check_dynamics(c: &mut Checker, systems: &[SystemSpec], shape: &ShapeSpec) {
     };
     need(broadphase, "broadphase systems", "CellList(skin: 0.3)");
     need(
-        narrowphase,
+        spine + perram,
         "narrowphase systems",
-        "SpineContacts (2D spherocylinders)",
+        "SpineContacts (2D spherocylinders) or PerramWertheim (3D ellipsoids)",
     );
-    need(integrators, "integrators", "Heun(dt: 0.02)");
+    need(
+        heun + verlet,
+        "integrators",
+        "Heun(dt: 0.02) for overdamped dynamics or VelocityVerlet(dt: 0.05) for inertial dynamics",
+    );
     if laws == 0 {
         c.fail("dynamics", "no force law: add HarmonicRepulsion(k_e: 1.0)");
     }
-    if integrators == 1 && mobility != 1 {
+    if damping > 1 {
+        c.fail(
+            "dynamics",
+            format!("found {damping} ContactDamping systems; give at most one"),
+        );
+    }
+    if heun == 1 && mobility != 1 {
         c.fail(
             "dynamics",
             format!("Heun integrates overdamped dynamics and needs exactly one mobility, found {mobility}: add MeanFieldDrag(k_d: 1.0)"),
         );
     }
-    if narrowphase == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
+    if heun == 1 && damping > 0 {
         c.fail(
             "dynamics",
-            "SpineContacts works on Spherocylinder particles only",
+            "ContactDamping acts on velocities that only inertial dynamics has: use VelocityVerlet(dt: 0.05), or drop ContactDamping (Heun takes its dissipation from MeanFieldDrag)",
+        );
+    }
+    if verlet == 1 && mobility > 0 {
+        c.fail(
+            "dynamics",
+            "VelocityVerlet integrates Newton's equations and takes no mobility: remove MeanFieldDrag (use ContactDamping(k_d: 0.5) for dissipation), or integrate overdamped dynamics with Heun(dt: 0.02)",
+        );
+    }
+    if spine == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
+        c.fail(
+            "dynamics",
+            "SpineContacts works on Spherocylinder particles only: use PerramWertheim for ellipsoids",
+        );
+    }
+    if perram == 1 && !matches!(shape, ShapeSpec::Ellipsoid { .. }) {
+        c.fail(
+            "dynamics",
+            "PerramWertheim works on Ellipsoid particles only: use SpineContacts for spherocylinders",
         );
     }
     if mobility == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
         c.fail(
             "dynamics",
-            "MeanFieldDrag works on Spherocylinder particles only",
+            "MeanFieldDrag (the 2D mean-field model) works on Spherocylinder particles only: use ContactDamping with VelocityVerlet for ellipsoids",
         );
     }
     for s in systems {
@@ -771,7 +889,20 @@ fn check_dynamics(c: &mut Checker, systems: &[SystemSpec], shape: &ShapeSpec) {
                 c.positive("k_d", k_d, "the drag coefficient, 1 in the paper's units")
             }
             SystemSpec::Heun { dt } => c.positive("dt", dt, "the time step, 0.02 in the paper"),
-            SystemSpec::SpineContacts => {}
+            SystemSpec::VelocityVerlet { dt } => {
+                c.positive("dt", dt, "the time step, 0.05 in the paper's 3D model")
+            }
+            SystemSpec::ContactDamping { k_d, .. } => {
+                if let Some(k) = k_d {
+                    if !(k.is_finite() && k >= 0.0) {
+                        c.fail(
+                            "k_d",
+                            format!("{k} is not accepted: the damping coefficient must be finite and >= 0 (0.5 in the paper, 0 for elastic collisions)"),
+                        );
+                    }
+                }
+            }
+            SystemSpec::SpineContacts | SystemSpec::PerramWertheim => {}
         }
     }
 }

@@ -58,6 +58,11 @@ pub struct Ellipsoid {
     pub semi_axes: DVec3,
 }
 
-/// Mass of an inertial body.
+/// Mass of an inertial body (proportional to its area or volume; the small species has mass 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mass(pub f64);
+
+/// Rigid-body inertia of an inertial body, in its body frame (see
+/// [`Space::Inertia`](crate::space::Space::Inertia)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyInertia<S: Space>(pub S::Inertia);

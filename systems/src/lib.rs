@@ -12,6 +12,7 @@ pub mod bodies;
 pub mod broadphase;
 pub mod components;
 pub mod contact;
+pub mod damping;
 pub mod drag;
 pub mod error;
 pub mod forces;

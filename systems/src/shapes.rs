@@ -40,6 +40,12 @@ impl Spherocylinder {
         r * r * (3.0 * PI + 24.0 * a + 6.0 * PI * a * a + 8.0 * a * a * a) / (6.0 * PI + 24.0 * a)
     }
 
+    /// Moment of inertia about the center of a solid spherocylinder of mass `mass`:
+    /// `m I_i`, with `I_i` the polar moment per unit area.
+    pub fn moment_of_inertia(&self, mass: f64) -> f64 {
+        mass * self.polar_moment_per_area()
+    }
+
     /// `C = Delta I / I`: the anisotropy of the second moments, 0 for a disk.
     pub fn moment_anisotropy(&self) -> f64 {
         let a = self.alpha();

@@ -135,7 +135,7 @@ impl Angular for DVec3 {
 
 /// A spatial dimension: its vector, orientation and tensor types and the few operations that
 /// differ between 2D and 3D.
-pub trait Space: Copy + Debug + Default + Send + Sync + 'static {
+pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     /// Number of dimensions.
     const DIM: usize;
     /// Positions, velocities, forces.
@@ -154,6 +154,9 @@ pub trait Space: Copy + Debug + Default + Send + Sync + 'static {
         + 'static;
     /// Second-rank tensors (stress, nematic order).
     type Tensor: Copy + Debug + Default + Send + Sync + 'static;
+    /// Rigid-body inertia in the body frame: the moment about z (2D), the principal moments
+    /// about the body axes (3D).
+    type Inertia: Copy + Debug + Default + PartialEq + Send + Sync + 'static;
 
     /// `a x b` (the z component in 2D).
     fn cross(a: Self::Vector, b: Self::Vector) -> Self::Angular;
@@ -181,6 +184,28 @@ pub trait Space: Copy + Debug + Default + Send + Sync + 'static {
     fn volume(sides: Self::Vector) -> f64;
     /// A vector with every component `v`.
     fn splat(v: f64) -> Self::Vector;
+
+    /// Angular momentum `I w` of a body of inertia `inertia` at orientation `q` (the inertia
+    /// rotated to the lab frame; `w` and the result in the lab frame).
+    fn angular_momentum(
+        inertia: &Self::Inertia,
+        q: &Self::Orientation,
+        w: Self::Angular,
+    ) -> Self::Angular;
+    /// Angular velocity `I^-1 L` of a body with lab-frame angular momentum `l`.
+    fn angular_velocity(
+        inertia: &Self::Inertia,
+        q: &Self::Orientation,
+        l: Self::Angular,
+    ) -> Self::Angular;
+    /// Angular acceleration `I^-1 (tau - w x (I w))` in the lab frame: Euler's equations,
+    /// with the gyroscopic term (which vanishes in 2D).
+    fn angular_acceleration(
+        inertia: &Self::Inertia,
+        q: &Self::Orientation,
+        w: Self::Angular,
+        torque: Self::Angular,
+    ) -> Self::Angular;
 }
 
 /// Two dimensions: x (flow) and y (gradient).
@@ -240,6 +265,7 @@ impl Space for Space2 {
     type Angular = f64;
     type Orientation = Angle2;
     type Tensor = DMat2;
+    type Inertia = f64;
 
     #[inline]
     fn cross(a: DVec2, b: DVec2) -> f64 {
@@ -305,6 +331,18 @@ impl Space for Space2 {
     fn splat(v: f64) -> DVec2 {
         DVec2::splat(v)
     }
+    #[inline]
+    fn angular_momentum(inertia: &f64, _q: &Angle2, w: f64) -> f64 {
+        inertia * w
+    }
+    #[inline]
+    fn angular_velocity(inertia: &f64, _q: &Angle2, l: f64) -> f64 {
+        l / inertia
+    }
+    #[inline]
+    fn angular_acceleration(inertia: &f64, _q: &Angle2, _w: f64, torque: f64) -> f64 {
+        torque / inertia
+    }
 }
 
 impl Space for Space3 {
@@ -313,6 +351,7 @@ impl Space for Space3 {
     type Angular = DVec3;
     type Orientation = DQuat;
     type Tensor = DMat3;
+    type Inertia = DVec3;
 
     #[inline]
     fn cross(a: DVec3, b: DVec3) -> DVec3 {
@@ -361,6 +400,24 @@ impl Space for Space3 {
     }
     fn splat(v: f64) -> DVec3 {
         DVec3::splat(v)
+    }
+    // `q` takes body axes to the lab, so `I_lab = Q diag(I) Q^T`: rotating into the body frame,
+    // applying the diagonal and rotating back is that product without forming the matrix.
+    #[inline]
+    fn angular_momentum(inertia: &DVec3, q: &DQuat, w: DVec3) -> DVec3 {
+        *q * (*inertia * (q.inverse() * w))
+    }
+    #[inline]
+    fn angular_velocity(inertia: &DVec3, q: &DQuat, l: DVec3) -> DVec3 {
+        *q * ((q.inverse() * l) / *inertia)
+    }
+    #[inline]
+    fn angular_acceleration(inertia: &DVec3, q: &DQuat, w: DVec3, torque: DVec3) -> DVec3 {
+        // Euler's equations in the body frame, where the inertia is diagonal.
+        let qi = q.inverse();
+        let wb = qi * w;
+        let tb = qi * torque;
+        *q * ((tb - wb.cross(*inertia * wb)) / *inertia)
     }
 }
 

@@ -1,3 +1,4 @@
 //! Time integrators.
 
 pub mod heun;
+pub mod verlet;

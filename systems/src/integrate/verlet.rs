@@ -1,0 +1,250 @@
+//! Velocity Verlet for inertial rigid bodies, modified for velocity-dependent (dissipative)
+//! forces: one force evaluation per step, at the new positions and orientations and at
+//! velocities predicted for the new time.
+//!
+//! One step of length `dt`, from forces `F`, torques `tau` of the current configuration:
+//! 1. `r' = r + v dt + (F/m) dt^2/2`; the orientation turns by the rotation vector
+//!    `w dt + w_dot dt^2/2`, with `w_dot = I^-1 (tau - w x (I w))` (Euler's equations, the
+//!    inertia rotated to the lab frame, gyroscopic term included), which is the second-order
+//!    Magnus expansion of the rotation over the step;
+//! 2. predicted velocities at the new time, `v_p = v + (F/m) dt` and `w_p = I'^-1 (L + tau dt)`
+//!    with `L = I w` and `I'` the inertia at the new orientation;
+//! 3. forces `F'`, `tau'` at (`r'`, `q'`, `v_p`, `w_p`): the dissipative part needs the
+//!    velocities, which the plain scheme only has half a step later;
+//! 4. corrected velocities `v' = v + (F + F') dt/(2m)` and `w' = I'^-1 (L + (tau + tau') dt/2)`.
+//!
+//! The angular part is advanced as the angular momentum `L` rather than `w`: `dL/dt = tau` has
+//! no gyroscopic term, so a free body keeps its `L` exactly, and with every contact force acting
+//! at one point on both bodies the total angular momentum (orbital plus spin) of an isolated
+//! group is conserved to rounding, as the linear momentum is. With conservative forces the
+//! scheme is the ordinary velocity Verlet: energy errors of order `dt^2`.
+//!
+//! Positions are wrapped into the box at the end of every step; a particle that crosses a
+//! Lees-Edwards boundary becomes its image, whose velocity differs by the host flow over the
+//! lattice shift (`G.shift`), so the velocity is shifted with it.
+//!
+//! The forces of the new configuration are kept for the next step's `prepare`, which then
+//! costs nothing, unless the state was changed in between (detected by comparing it with a
+//! copy): then they are evaluated afresh, with the state's own velocities.
+
+use crate::bodies::Kinematics;
+use crate::components::{BodyInertia, Mass, ParticleIndex};
+use crate::contact::Contact;
+use crate::error::SimError;
+use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline};
+use crate::sim_box::SimBox;
+use crate::space::{Space, Vector};
+use crate::system::{Integrator, State};
+use hecs::World;
+
+/// Modified velocity Verlet with its force pipeline and the bodies' masses and inertias.
+pub struct VelocityVerlet<S: Space> {
+    /// Time step.
+    pub dt: f64,
+    /// Forces (elastic and dissipative pair laws).
+    pub pipeline: ForcePipeline<S>,
+    inv_mass: Vec<f64>,
+    inertia: Vec<S::Inertia>,
+    now: Accumulators<S>,
+    next: Accumulators<S>,
+    next_contacts: Vec<Contact<S>>,
+    moved: Kinematics<S>,
+    half_vel: Vec<S::Vector>,
+    half_momentum: Vec<S::Angular>,
+    // The state `now` belongs to: its kinematics, step and box.
+    evaluated: Option<(Kinematics<S>, u64, SimBox<S>)>,
+}
+
+impl<S: Space> VelocityVerlet<S> {
+    /// A velocity Verlet integrator; call [`init`](Self::init) before stepping.
+    pub fn new(dt: f64, pipeline: ForcePipeline<S>) -> Self {
+        VelocityVerlet {
+            dt,
+            pipeline,
+            inv_mass: Vec::new(),
+            inertia: Vec::new(),
+            now: Accumulators::default(),
+            next: Accumulators::default(),
+            next_contacts: Vec::new(),
+            moved: Kinematics::default(),
+            half_vel: Vec::new(),
+            half_momentum: Vec::new(),
+            evaluated: None,
+        }
+    }
+
+    /// Reads the pipeline's static data and every particle's [`Mass`] and [`BodyInertia`].
+    pub fn init(&mut self, world: &World) -> Result<(), SimError> {
+        self.pipeline.init(world)?;
+        let mut rows: Vec<(u32, f64, S::Inertia)> = world
+            .query::<(&ParticleIndex, &Mass, &BodyInertia<S>)>()
+            .iter()
+            .map(|(i, m, inertia)| (i.0, m.0, inertia.0))
+            .collect();
+        let particles = world.query::<&ParticleIndex>().iter().count();
+        if rows.len() != particles || particles == 0 {
+            return Err(SimError::Config(format!(
+                "VelocityVerlet needs a Mass and a BodyInertia on every particle; {} of {particles} have both",
+                rows.len()
+            )));
+        }
+        rows.sort_by_key(|r| r.0);
+        if let Some((k, _)) = rows
+            .iter()
+            .enumerate()
+            .find(|(_, r)| !(r.1.is_finite() && r.1 > 0.0))
+        {
+            return Err(SimError::Config(format!(
+                "particle {k} has mass {}: masses must be finite and > 0",
+                rows[k].1
+            )));
+        }
+        self.inv_mass = rows.iter().map(|r| 1.0 / r.1).collect();
+        self.inertia = rows.iter().map(|r| r.2).collect();
+        self.evaluated = None;
+        Ok(())
+    }
+
+    fn is_current(&self, state: &State<S>) -> bool {
+        match &self.evaluated {
+            Some((kin, step, sim_box)) => {
+                *step == state.clock.step && *sim_box == state.sim_box && *kin == state.bodies.kin
+            }
+            None => false,
+        }
+    }
+}
+
+impl<S: Space> Integrator<S> for VelocityVerlet<S> {
+    fn name(&self) -> &'static str {
+        "VelocityVerlet"
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
+        let step = state.clock.step;
+        if self.inv_mass.len() != state.len() {
+            return Err(SimError::Config(format!(
+                "VelocityVerlet was initialised for {} particles, the state has {}",
+                self.inv_mass.len(),
+                state.len()
+            )));
+        }
+        if !self.is_current(state) {
+            let geom = state.geometry();
+            let State {
+                bodies,
+                neighbors,
+                contacts,
+                ..
+            } = state;
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies,
+                geometry: &geom,
+            };
+            self.pipeline
+                .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.now)
+                .map_err(|e| e.at_step(step))?;
+            check_finite(&self.now, step)?;
+            self.evaluated = Some((state.bodies.kin.clone(), step, state.sim_box));
+        }
+        state.force.clone_from(&self.now.force);
+        state.torque.clone_from(&self.now.torque);
+        state.totals = self.now.totals;
+        Ok(())
+    }
+
+    fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError> {
+        let step = state.clock.step;
+        let dt = self.dt;
+        let half_dt = 0.5 * dt;
+        let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
+        let kin = &state.bodies.kin;
+        let n = kin.pos.len();
+        let m = &mut self.moved;
+        for buf in [&mut m.pos, &mut m.vel, &mut self.half_vel] {
+            buf.clear();
+            buf.resize(n, S::Vector::ZERO);
+        }
+        for buf in [&mut m.omega, &mut self.half_momentum] {
+            buf.clear();
+            buf.resize(n, <S::Angular as crate::space::Angular>::ZERO);
+        }
+        m.orient.clone_from(&kin.orient);
+        for k in 0..n {
+            let (v, w, q) = (kin.vel[k], kin.omega[k], kin.orient[k]);
+            let (f, tau) = (self.now.force[k], self.now.torque[k]);
+            let inertia = &self.inertia[k];
+            let acc = f * self.inv_mass[k];
+            let (r, shift) = end_geom.wrap(kin.pos[k] + (v + acc * half_dt) * dt);
+            // The image across a sheared boundary moves with the flow difference over the shift.
+            let jump = end_geom.shift_velocity(shift);
+            m.pos[k] = r;
+            self.half_vel[k] = v + acc * half_dt + jump;
+            m.vel[k] = v + acc * dt + jump;
+            let w_dot = S::angular_acceleration(inertia, &q, w, tau);
+            let q_new = S::rotate(&q, (w + w_dot * half_dt) * dt);
+            let l_half = S::angular_momentum(inertia, &q, w) + tau * half_dt;
+            self.half_momentum[k] = l_half;
+            m.orient[k] = q_new;
+            m.omega[k] = S::angular_velocity(inertia, &q_new, l_half + tau * half_dt);
+        }
+        let cfg = Configuration {
+            kin: &self.moved,
+            bodies: &state.bodies,
+            geometry: &end_geom,
+        };
+        self.pipeline
+            .evaluate(
+                &cfg,
+                &state.neighbors.pairs,
+                &mut self.next_contacts,
+                &mut self.next,
+            )
+            .map_err(|e| e.at_step(step))?;
+        check_finite(&self.next, step)?;
+        // Corrector, into the moved buffers; the state is replaced only if all is finite.
+        for k in 0..n {
+            let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            let q = &self.moved.orient[k];
+            let l = self.half_momentum[k] + self.next.torque[k] * half_dt;
+            let w = S::angular_velocity(&self.inertia[k], q, l);
+            let r = self.moved.pos[k];
+            if !r.is_finite()
+                || !S::orientation_is_finite(q)
+                || !v.is_finite()
+                || !crate::space::Angular::is_finite(w)
+            {
+                return Err(SimError::NonFinite {
+                    step,
+                    particle: k,
+                    what: "the position, orientation or velocity",
+                });
+            }
+            self.moved.vel[k] = v;
+            self.moved.omega[k] = w;
+        }
+        std::mem::swap(&mut state.bodies.kin, &mut self.moved);
+        std::mem::swap(&mut self.now, &mut self.next);
+        std::mem::swap(&mut state.contacts, &mut self.next_contacts);
+        state.clock.step += 1;
+        state.force.clone_from(&self.now.force);
+        state.torque.clone_from(&self.now.torque);
+        state.totals = self.now.totals;
+        match &mut self.evaluated {
+            Some((kin, s, b)) => {
+                kin.clone_from(&state.bodies.kin);
+                *s = state.clock.step;
+                *b = state.sim_box;
+            }
+            None => {
+                self.evaluated = Some((state.bodies.kin.clone(), state.clock.step, state.sim_box))
+            }
+        }
+        Ok(())
+    }
+}

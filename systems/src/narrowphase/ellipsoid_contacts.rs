@@ -1,0 +1,209 @@
+//! Contacts of 3D ellipsoids: the Perram-Wertheim kernel behind two cheap rejection tests.
+//!
+//! Most candidate pairs of a dense packing are near misses, and the kernel (two 3x3
+//! factorisations) costs far more than the tests that reject them:
+//! 1. bounding spheres: centers farther apart than the sum of the major semi-axes;
+//! 2. the center line as a separating axis: with `h(n) = sqrt(n.B^-1.n)` the support distance
+//!    of an ellipsoid along the unit vector `n`, the separating-axis form of the touching scale,
+//!    `delta = max_m (m.r) / (h_i(m) + h_j(m))`, gives `delta >= |r| / (h_i(n) + h_j(n))` for
+//!    `n` along `r`, so pairs with `|r| >= h_i(n) + h_j(n)` cannot overlap. For nearly round
+//!    particles the bound is close to `delta` itself.
+
+use super::ellipsoid::{inverse_shape_matrix, perram_wertheim};
+use crate::components::Ellipsoid;
+use crate::contact::Contact;
+use crate::error::SimError;
+use crate::forces::{Configuration, Narrowphase};
+use crate::shapes::shapes_in_order;
+use crate::space::Space3;
+use glam::{DMat3, DVec3};
+use hecs::World;
+
+/// Narrowphase for prolate ellipsoids: `xi = delta_ij`, the Perram-Wertheim scale factor,
+/// `aux = lambda*`.
+#[derive(Clone, Debug, Default)]
+pub struct PerramWertheim {
+    semi_axes: Vec<DVec3>,
+    // Inverse shape matrices of the configuration being evaluated, rebuilt on every call
+    // (orientations change every step, and a predicted configuration differs from the state).
+    inverse_shapes: Vec<DMat3>,
+}
+
+impl PerramWertheim {
+    /// A narrowphase with no shapes yet; [`Narrowphase::init`] reads them.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// `v.M.v` for a symmetric `M`, reading only its upper triangle.
+#[inline(always)]
+fn quadratic_form(m: &DMat3, v: DVec3) -> f64 {
+    let (xx, xy, xz) = (m.x_axis.x, m.y_axis.x, m.z_axis.x);
+    let (yy, yz, zz) = (m.y_axis.y, m.z_axis.y, m.z_axis.z);
+    v.x * (xx * v.x + 2.0 * (xy * v.y + xz * v.z))
+        + v.y * (yy * v.y + 2.0 * yz * v.z)
+        + zz * v.z * v.z
+}
+
+impl Narrowphase<Space3> for PerramWertheim {
+    fn name(&self) -> &'static str {
+        "PerramWertheim"
+    }
+
+    fn init(&mut self, world: &World) -> Result<(), SimError> {
+        let shapes = shapes_in_order::<Ellipsoid>(world);
+        if shapes.is_empty() {
+            return Err(SimError::Config(
+                "PerramWertheim needs ellipsoid particles".into(),
+            ));
+        }
+        self.semi_axes = shapes.iter().map(|s| s.semi_axes).collect();
+        Ok(())
+    }
+
+    fn contacts(
+        &mut self,
+        cfg: &Configuration<Space3>,
+        pairs: &[(u32, u32)],
+        out: &mut Vec<Contact<Space3>>,
+    ) -> Result<(), SimError> {
+        let pos = &cfg.kin.pos;
+        let reach = &cfg.bodies.reach;
+        self.inverse_shapes.clear();
+        self.inverse_shapes.extend(
+            cfg.kin
+                .orient
+                .iter()
+                .zip(&self.semi_axes)
+                .map(|(q, b)| inverse_shape_matrix(*q, *b)),
+        );
+        let shapes = &self.inverse_shapes;
+        for &(i, j) in pairs {
+            let (iu, ju) = (i as usize, j as usize);
+            let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
+            let dist2 = d.length_squared();
+            let bound = reach[iu] + reach[ju];
+            if dist2 >= bound * bound {
+                continue;
+            }
+            let (ai, aj) = (&shapes[iu], &shapes[ju]);
+            // Test 2 without dividing: |d| >= h_i + h_j with h = sqrt(d.B^-1.d) / |d|.
+            let support = quadratic_form(ai, d).sqrt() + quadratic_form(aj, d).sqrt();
+            if dist2 >= support {
+                continue;
+            }
+            // Relative to the center of i, so the contact point is the moment arm directly.
+            let pw = perram_wertheim(DVec3::ZERO, *ai, -d, *aj);
+            if pw.delta >= 1.0 {
+                continue;
+            }
+            out.push(Contact {
+                i,
+                j,
+                xi: pw.delta,
+                grad: pw.grad_i,
+                normal: pw.normal,
+                arm_i: pw.point,
+                arm_j: pw.point + d,
+                shift,
+                aux: pw.lambda,
+                force: DVec3::ZERO,
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bodies::{Bodies, Kinematics};
+    use crate::components::Species;
+    use crate::shapes::Shape;
+    use crate::sim_box::{Deformation, SimBox};
+    use glam::DQuat;
+
+    fn two(ri: DVec3, qi: DQuat, rj: DVec3, qj: DQuat, alpha: f64) -> Vec<Contact<Space3>> {
+        let shape = Ellipsoid::from_alpha(1.0, alpha);
+        let bodies = Bodies::<Space3> {
+            kin: Kinematics {
+                pos: vec![ri, rj],
+                orient: vec![qi, qj],
+                vel: vec![DVec3::ZERO; 2],
+                omega: vec![DVec3::ZERO; 2],
+            },
+            species: vec![Species::Small; 2],
+            reach: vec![shape.reach(); 2],
+            measure: vec![shape.measure(); 2],
+        };
+        let geom = SimBox::<Space3> {
+            sides: DVec3::splat(10.0),
+            deformation: Deformation::Still,
+        }
+        .geometry(0.0);
+        let mut np = PerramWertheim {
+            semi_axes: vec![shape.semi_axes; 2],
+            inverse_shapes: Vec::new(),
+        };
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut out = Vec::new();
+        np.contacts(&cfg, &[(0, 1)], &mut out).unwrap();
+        out
+    }
+
+    #[test]
+    fn spheres_have_delta_of_the_center_distance() {
+        let c = two(
+            DVec3::new(0.1, 0.2, 0.3),
+            DQuat::IDENTITY,
+            DVec3::new(0.1, 0.2, 0.3) + DVec3::new(0.6, -0.5, 0.2),
+            DQuat::from_rotation_y(0.7),
+            0.0,
+        );
+        assert_eq!(c.len(), 1);
+        let r = DVec3::new(0.6, -0.5, 0.2).length();
+        assert!((c[0].xi - r).abs() < 1e-14);
+        assert!((c[0].normal + DVec3::new(0.6, -0.5, 0.2) / r).length() < 1e-14);
+        // Contact point midway for equal spheres; arms from each center.
+        assert!((c[0].arm_i - DVec3::new(0.3, -0.25, 0.1)).length() < 1e-14);
+        assert!((c[0].arm_j + DVec3::new(0.3, -0.25, 0.1)).length() < 1e-14);
+    }
+
+    #[test]
+    fn end_to_end_and_side_by_side_ellipsoids() {
+        let alpha = 0.2;
+        let b = Ellipsoid::from_alpha(1.0, alpha).semi_axes;
+        // Parallel along x, end to end at distance 0.9 * 2 a: delta = 0.9.
+        let c = two(
+            DVec3::ZERO,
+            DQuat::IDENTITY,
+            DVec3::new(1.8 * b.x, 0.0, 0.0),
+            DQuat::IDENTITY,
+            alpha,
+        );
+        assert!((c[0].xi - 0.9).abs() < 1e-12);
+        // Side by side along y: delta = |r| / (2 b_y).
+        let c = two(
+            DVec3::ZERO,
+            DQuat::IDENTITY,
+            DVec3::new(0.0, 1.9 * b.y, 0.0),
+            DQuat::IDENTITY,
+            alpha,
+        );
+        assert!((c[0].xi - 0.95).abs() < 1e-12);
+        // Just outside the side-by-side contact: the separating-axis test rejects it.
+        let c = two(
+            DVec3::ZERO,
+            DQuat::IDENTITY,
+            DVec3::new(0.0, 2.01 * b.y, 0.0),
+            DQuat::IDENTITY,
+            alpha,
+        );
+        assert!(c.is_empty());
+    }
+}
