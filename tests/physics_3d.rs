@@ -176,6 +176,89 @@ fn elastic_collision_conserves_energy_to_second_order_in_dt() {
     }
 }
 
+/// Final state of a simple-cubic crystal of 27 compressed spheres (every nearest-neighbor
+/// pair overlapping, delta = 0.9) vibrating and spinning about its equilibrium with collisional
+/// damping, after time 5 with step `dt`. No contact opens or closes, so the dynamics is smooth
+/// and the error of the scheme is not masked by the jump of the damping force at a contact's
+/// end.
+fn damped_crystal(dt: f64) -> Vec<f64> {
+    let mut placed = Vec::new();
+    for a in 0..3 {
+        for b in 0..3 {
+            for c in 0..3 {
+                let r = [a, b, c].map(|k| 0.9 * k as f64 - 0.9);
+                placed.push(format!(
+                    "(size: Small, position: [{}, {}, {}])",
+                    r[0], r[1], r[2]
+                ));
+            }
+        }
+    }
+    let text = format!(
+        "(particles: Explicit(shape: Ellipsoid(alpha: 0.0), box_size: [2.7, 2.7, 2.7],
+            particles: [{}]),
+          box: Still,
+          dynamics: [CellList(skin: 0.3), PerramWertheim, HarmonicRepulsion(k_e: 1.0),
+                     ContactDamping(k_d: 0.5), VelocityVerlet(dt: {dt})],
+          run: (duration: Steps(10)))",
+        placed.join(", ")
+    );
+    let mut sim = sim3(&text);
+    // Deterministic small kicks: translations and spins of amplitude 0.02.
+    for (k, (v, w)) in sim
+        .state
+        .bodies
+        .kin
+        .vel
+        .iter_mut()
+        .zip(sim.state.bodies.kin.omega.iter_mut())
+        .enumerate()
+    {
+        let f = |m: usize| 0.02 * ((k * 7 + m * 3) as f64 * 1.3).sin();
+        *v = DVec3::new(f(0), f(1), f(2));
+        *w = DVec3::new(f(3), f(4), f(5));
+    }
+    let steps = (5.0 / dt).round() as usize;
+    for _ in 0..steps {
+        sim.step().expect("step");
+        assert_eq!(
+            sim.state.contacts.len(),
+            81,
+            "the contact network must not change"
+        );
+    }
+    let kin = &sim.state.bodies.kin;
+    (0..27)
+        .flat_map(|k| {
+            [kin.pos[k], kin.vel[k], kin.omega[k]]
+                .into_iter()
+                .flat_map(|v| v.to_array())
+        })
+        .collect()
+}
+
+#[test]
+fn damped_smooth_motion_converges_at_second_order() {
+    // With velocities predicted for the dissipative force the scheme is second order; using the
+    // old velocities instead would make it first order.
+    let reference = damped_crystal(0.0025);
+    let error = |dt: f64| {
+        damped_crystal(dt)
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (error(0.04), error(0.02));
+    eprintln!("damped crystal errors: {coarse} (dt 0.04), {fine} (dt 0.02)");
+    assert!(coarse > 1e-9, "the test must resolve the scheme's error");
+    let ratio = coarse / fine;
+    assert!(
+        (3.3..4.8).contains(&ratio),
+        "halving dt must divide the error by 4: {coarse} {fine}"
+    );
+}
+
 /// Coefficient of restitution of a head-on collision, measured and predicted.
 ///
 /// For spheres `delta = r / d` with `d = R_i + R_j`, so `U = (k_e/2)(1 - r/d)^2` is a spring
@@ -240,6 +323,39 @@ fn head_on_restitution_of_spheres_matches_the_damped_oscillator() {
     let wrong = restitution(0.1, [0.5, 0.7], [1.0, 2.744], 0.5 / 1.2f64.sqrt());
     let right = restitution(0.1, [0.5, 0.7], [1.0, 2.744], 0.5);
     assert!((wrong - right).abs() > 0.05 * right);
+}
+
+#[test]
+fn masses_scale_with_volume_and_inertias_are_those_of_solid_ellipsoids() {
+    let mut sim = sim3(&pair3(
+        0.3,
+        ["Small", "Big"],
+        "ContactDamping(k_d: 0.5)",
+        0.05,
+    ));
+    let (m, inertia) = inertias(&sim);
+    assert!((m[0] - 1.0).abs() < 1e-15);
+    assert!((m[1] - 1.4f64.powi(3)).abs() < 1e-12);
+    let shape = tumble_systems::components::Ellipsoid::from_alpha(1.4, 0.3);
+    let b = shape.semi_axes;
+    let expected = DVec3::new(
+        b.y * b.y + b.z * b.z,
+        b.x * b.x + b.z * b.z,
+        b.x * b.x + b.y * b.y,
+    ) * (m[1] / 5.0);
+    assert!((inertia[1] - expected).length() < 1e-14);
+    // A free spinning body keeps L = I w with this inertia (the integrator reads the same
+    // components): spin the big one alone, far from the small one.
+    sim.state.bodies.kin.pos[0] = DVec3::new(-10.0, 0.0, 0.0);
+    sim.state.bodies.kin.omega[1] = DVec3::new(0.2, 0.1, -0.3);
+    let q0 = sim.state.bodies.kin.orient[1];
+    let l0 = Space3::angular_momentum(&expected, &q0, DVec3::new(0.2, 0.1, -0.3));
+    for _ in 0..100 {
+        sim.step().unwrap();
+    }
+    let kin = &sim.state.bodies.kin;
+    let l = Space3::angular_momentum(&expected, &kin.orient[1], kin.omega[1]);
+    assert!((l - l0).length() < 1e-12 * l0.length(), "{l} vs {l0}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -450,20 +566,25 @@ fn pair_across_the_sheared_boundary_feels_the_same_forces_as_in_the_middle() {
 }
 
 #[test]
-fn pair_translating_together_across_the_boundary_feels_no_dissipation() {
+fn pair_moving_rigidly_across_the_boundary_feels_no_dissipation() {
+    // Translating and turning together as one rigid body, in the frame of the image of 1
+    // that touches 0: the contact points have the same velocity, so there is no dissipation,
+    // although in the lab particle 1 moves gammadot L faster than its image.
     let step = 74;
     let mut damped = sheared_pair(0.5, step);
     let mut elastic = sheared_pair(0.0, step);
     for sim in [&mut damped, &mut elastic] {
         place(sim, ACROSS, SEP, [DVec3::ZERO; 2], [DVec3::ZERO; 2]);
-        // Give both the same velocity in the frame of particle 0: the image of 1 (through the
-        // boundary) moves with particle 0, so particle 1 itself moves at that minus G.shift.
         let geom = sim.state.geometry();
-        let (_, shift) = geom.min_image(sim.state.bodies.kin.pos[0] - sim.state.bodies.kin.pos[1]);
-        let u = DVec3::new(0.07, -0.03, 0.02);
-        sim.state.bodies.kin.vel[0] = u;
-        sim.state.bodies.kin.vel[1] = u + geom.shift_velocity(shift);
-        assert!((sim.state.bodies.kin.vel[1] - u).length() > 0.7);
+        let kin = &mut sim.state.bodies.kin;
+        // The image of 1 next to 0 sits at r_1 - shift and moves at v_1 - G.shift.
+        let (d, shift) = geom.min_image(kin.pos[0] - kin.pos[1]);
+        let (u, spin) = (DVec3::new(0.07, -0.03, 0.02), DVec3::new(0.3, -0.2, 0.25));
+        let center = kin.pos[0] - 0.5 * d;
+        kin.vel[0] = u + spin.cross(kin.pos[0] - center);
+        kin.vel[1] = u + spin.cross(kin.pos[0] - d - center) + geom.shift_velocity(shift);
+        kin.omega = vec![spin; 2];
+        assert!((kin.vel[1] - kin.vel[0]).length() > 0.7);
         sim.prepare().unwrap();
     }
     assert_eq!(damped.state.contacts.len(), 1);

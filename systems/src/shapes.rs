@@ -194,6 +194,37 @@ mod tests {
     }
 
     #[test]
+    fn ellipsoid_inertia_matches_integration() {
+        // Midpoint rule over the bounding box of a solid ellipsoid of unit density.
+        let e = Ellipsoid::from_alpha(1.4, 0.7);
+        let b = e.semi_axes;
+        let n = 120;
+        let h = b * (2.0 / n as f64);
+        let (mut mass, mut moments) = (0.0, DVec3::ZERO);
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let p = -b + h * DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5);
+                    if (p / b).length_squared() <= 1.0 {
+                        let dm = h.x * h.y * h.z;
+                        mass += dm;
+                        let q = p * p;
+                        moments += DVec3::new(q.y + q.z, q.x + q.z, q.x + q.y) * dm;
+                    }
+                }
+            }
+        }
+        let exact = e.principal_inertia(mass);
+        assert!((mass - e.measure()).abs() / mass < 2e-3);
+        for k in 0..3 {
+            assert!(
+                (moments[k] - exact[k]).abs() / exact[k] < 2e-3,
+                "{moments} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
     fn ellipsoid_has_the_volume_of_its_sphere() {
         for alpha in [0.0, 0.2, 0.7] {
             let e = Ellipsoid::from_alpha(1.0, alpha);
