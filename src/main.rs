@@ -62,8 +62,9 @@ enum Command {
     /// Print every contact of a scene's initial configuration as JSON.
     #[command(
         long_about = "Print, as JSON, every contact of the scene's initial configuration: the pair (i, j), \
-        r_ij and d_ij (spherocylinders), the overlap coordinate xi, the unit normal (from j toward i), \
-        the contact point, the moment arms, and the force and torque on each particle."
+        r_ij and d_ij (spherocylinders) or delta_ij and lambda* (ellipsoids), the overlap coordinate xi, \
+        the unit normal (from j toward i), the contact point, the moment arms, and the force and torque \
+        on each particle."
     )]
     Contacts {
         /// Scene file.
@@ -107,9 +108,16 @@ const SYSTEMS_HELP: &str = "\
 Systems (scene field `dynamics`, run in the order listed; defaults shown):
   CellList(skin: 0.3)           broadphase: cell list + Verlet skin, valid under Lees-Edwards and pure shear
   SpineContacts                 narrowphase for 2D spherocylinders: shortest spine-spine distance (Pournin et al.)
+  PerramWertheim                narrowphase for 3D ellipsoids: Perram-Wertheim scale factor delta_ij
   HarmonicRepulsion(k_e: 1.0)   one-sided harmonic contact force, U = (k_e/2)(1 - xi)^2
-  MeanFieldDrag(k_d: 1.0)       overdamped mobility: drag against the host flow and its dissipative torque
-  Heun(dt: 0.02)                Heun (explicit trapezoid) integrator for overdamped dynamics
+  ContactDamping(k_d: 0.5)      collisional dissipation on the contact-point relative velocity
+                                (or ContactDamping(Q: 2.0), Q = sqrt(m_s k_e)/(k_d D_s)); inertial dynamics only
+  MeanFieldDrag(k_d: 1.0)       overdamped mobility: drag against the host flow and its dissipative torque (2D)
+  Heun(dt: 0.02)                Heun (explicit trapezoid) integrator for overdamped dynamics (needs a mobility)
+  VelocityVerlet(dt: 0.05)      velocity Verlet for inertial rigid bodies, modified for velocity-dependent
+                                forces (no mobility); masses proportional to area/volume, small species mass 1
+Defaults: Spherocylinder -> CellList, SpineContacts, HarmonicRepulsion, MeanFieldDrag, Heun;
+          Ellipsoid      -> CellList, PerramWertheim, HarmonicRepulsion, ContactDamping, VelocityVerlet.
 
 Observers (scene field `observers`):
   Nematic     S2 and director angle theta2 (steady state from the run-averaged tensor)
@@ -124,7 +132,10 @@ Boxes (scene field `box`):
 
 Particles (scene field `particles`):
   Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 1024, phi: 0.84, size_ratio: 1.4)
+  Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 1024, phi: 0.65)       3D, cubic box
   Explicit(shape: ..., box_size: [Lx, Ly], particles: [(size: Small, position: [x, y], angle: 0.0), ...])
+  Explicit(shape: Ellipsoid(alpha: 0.2), box_size: [Lx, Ly, Lz],
+           particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])
 ";
 
 fn main() -> ExitCode {

@@ -625,10 +625,10 @@ fn trajectories_are_continuous_across_the_sheared_boundary() {
         touching += usize::from(!across.state.contacts.is_empty());
         let geom = across.state.geometry();
         let t = n as f64 * 0.05;
-        for k in 0..2 {
+        for (k, previous) in before.iter().enumerate() {
             let now = across.state.bodies.kin.pos[k];
             // Continuous: one step moves a particle by a short distance, up to a lattice vector.
-            let (step_move, jump) = geom.min_image(now - before[k]);
+            let (step_move, jump) = geom.min_image(now - *previous);
             crossings += usize::from(jump.y != 0.0);
             assert!(
                 step_move.length() < 0.05,

@@ -63,6 +63,6 @@ pub struct Ellipsoid {
 pub struct Mass(pub f64);
 
 /// Rigid-body inertia of an inertial body, in its body frame (see
-/// [`Space::Inertia`](crate::space::Space::Inertia)).
+/// [`Space::Inertia`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyInertia<S: Space>(pub S::Inertia);
