@@ -40,6 +40,12 @@ impl Spherocylinder {
         r * r * (3.0 * PI + 24.0 * a + 6.0 * PI * a * a + 8.0 * a * a * a) / (6.0 * PI + 24.0 * a)
     }
 
+    /// Moment of inertia about the center of a solid spherocylinder of mass `mass`:
+    /// `m I_i`, with `I_i` the polar moment per unit area.
+    pub fn moment_of_inertia(&self, mass: f64) -> f64 {
+        mass * self.polar_moment_per_area()
+    }
+
     /// `C = Delta I / I`: the anisotropy of the second moments, 0 for a disk.
     pub fn moment_anisotropy(&self) -> f64 {
         let a = self.alpha();
@@ -185,6 +191,37 @@ mod tests {
             Spherocylinder::from_alpha(1.0, 0.0).moment_anisotropy(),
             0.0
         );
+    }
+
+    #[test]
+    fn ellipsoid_inertia_matches_integration() {
+        // Midpoint rule over the bounding box of a solid ellipsoid of unit density.
+        let e = Ellipsoid::from_alpha(1.4, 0.7);
+        let b = e.semi_axes;
+        let n = 120;
+        let h = b * (2.0 / n as f64);
+        let (mut mass, mut moments) = (0.0, DVec3::ZERO);
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let p = -b + h * DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5);
+                    if (p / b).length_squared() <= 1.0 {
+                        let dm = h.x * h.y * h.z;
+                        mass += dm;
+                        let q = p * p;
+                        moments += DVec3::new(q.y + q.z, q.x + q.z, q.x + q.y) * dm;
+                    }
+                }
+            }
+        }
+        let exact = e.principal_inertia(mass);
+        assert!((mass - e.measure()).abs() / mass < 2e-3);
+        for k in 0..3 {
+            assert!(
+                (moments[k] - exact[k]).abs() / exact[k] < 2e-3,
+                "{moments} vs {exact}"
+            );
+        }
     }
 
     #[test]
