@@ -15,6 +15,7 @@
 pub mod contacts;
 pub mod init;
 pub mod model;
+pub mod record;
 pub mod run;
 pub mod scene;
 

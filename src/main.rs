@@ -76,6 +76,24 @@ enum Command {
     },
     /// List the systems and observers a scene can name, with their parameters.
     Systems,
+    /// Report what a trajectory (MCAP) holds; reads a truncated file as far as it goes.
+    #[command(
+        long_about = "Report what a trajectory file holds: whether it is complete, its channels and message \
+        counts, the scene, the step and strain range and how the run ended. The file is read from its start, \
+        so one whose writer was killed is read up to its last whole chunk; --recover writes what was read \
+        to a new, complete and indexed file.\n\n\
+        Exit status: 0 read (complete or recovered), 4 the file cannot be read or written."
+    )]
+    Inspect {
+        /// The MCAP file (`trajectory.mcap` in a run's output folder).
+        file: PathBuf,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write every recovered record to this new file, with summary and index.
+        #[arg(long, value_name = "OUT.mcap")]
+        recover: Option<PathBuf>,
+    },
 }
 
 fn load(path: Option<&Path>) -> Result<Resolved, SceneErrors> {
@@ -126,6 +144,31 @@ Particles (scene field `particles`):
   Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 1024, phi: 0.84, size_ratio: 1.4)
   Explicit(shape: ..., box_size: [Lx, Ly], particles: [(size: Small, position: [x, y], angle: 0.0), ...])
 ";
+
+fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
+    let report = match tumble::record::inspect::inspect(file) {
+        Ok(r) => r,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_OUTPUT);
+        }
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+    } else {
+        print!("{report}");
+    }
+    if let Some(out) = recover {
+        match tumble::record::inspect::recover(file, out) {
+            Ok(_) => eprintln!("recovered records written to {}", out.display()),
+            Err(m) => {
+                eprintln!("error: {m}");
+                return ExitCode::from(EXIT_OUTPUT);
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -236,5 +279,10 @@ fn main() -> ExitCode {
             print!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
+        Command::Inspect {
+            file,
+            json,
+            recover,
+        } => inspect(&file, json, recover.as_deref()),
     }
 }

@@ -6,9 +6,11 @@
 //! - `summary.json`: steady-state averages with block-average errors, written last and
 //!   atomically, so a folder without it holds no finished run;
 //! - on failure, `error.txt` (what went wrong) and `last_good_state.csv` (the particles
-//!   before the failing step) instead of a summary.
+//!   before the failing step) instead of a summary;
+//! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]).
 
 use crate::model::Simulation;
+use crate::record::RecordSpace;
 use crate::scene::Resolved;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Map, Value};
@@ -60,7 +62,8 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> RunError {
 }
 
 /// Files a finished or failed run writes; an earlier run's are replaced only when asked.
-const RESULT_FILES: [&str; 5] = [
+const RESULT_FILES: [&str; 6] = [
+    crate::record::FILE_NAME,
     "summary.json",
     "timeseries.csv",
     "scene.resolved.ron",
@@ -106,7 +109,7 @@ fn format_value(v: f64) -> String {
 }
 
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
-pub fn run<S: Space>(
+pub fn run<S: RecordSpace>(
     resolved: &Resolved,
     mut sim: Simulation<S>,
     options: &RunOptions,
@@ -127,6 +130,8 @@ pub fn run<S: Space>(
         .chain(columns.iter().copied())
         .collect();
     writeln!(csv, "{}", header.join(",")).map_err(|e| io_error("write", &csv_path, e))?;
+    let mut recorder =
+        crate::record::start(&dir, resolved, &sim.state, &header).map_err(RunError::Output)?;
 
     let steps = resolved.steps;
     let n = sim.state.len();
@@ -143,7 +148,8 @@ pub fn run<S: Space>(
     let outcome: Result<(), SimError> = (|| {
         for step in 0..=steps {
             sim.prepare()?;
-            if step % resolved.sample_steps == 0 || step == steps {
+            let sampled = step % resolved.sample_steps == 0 || step == steps;
+            if sampled {
                 let steady = step >= resolved.discard_steps;
                 row.clear();
                 row.push(step as f64);
@@ -158,6 +164,9 @@ pub fn run<S: Space>(
                 let _ = writeln!(csv, "{}", line.join(","));
                 last_row.clone_from(&row);
                 samples += 1;
+            }
+            if let Some(r) = recorder.as_mut() {
+                r.on_step(&sim.state, step, sampled.then_some(&row[..]));
             }
             if step == steps {
                 break;
@@ -183,8 +192,12 @@ pub fn run<S: Space>(
     progress.finish_and_clear();
     csv.flush().map_err(|e| io_error("write", &csv_path, e))?;
     let wall = started.elapsed().as_secs_f64();
+    let recorded = recorder.map(|r| r.finish(&sim.state, outcome.as_ref().err()));
 
     if let Err(e) = outcome {
+        if let Some(Err(m)) = recorded {
+            eprintln!("warning: {m}");
+        }
         let _ = fs::write(dir.join("error.txt"), format!("{e}\n"));
         write_last_good_state(&dir.join("last_good_state.csv"), &sim)?;
         return Err(RunError::Simulation(e, dir));
@@ -194,6 +207,11 @@ pub fn run<S: Space>(
     let summary = summarise(resolved, &sim, wall, samples, n);
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
+    if let Some(Err(m)) = recorded {
+        return Err(RunError::Output(format!(
+            "{m}\nthe other results are complete; `tumble inspect` reads what was recorded"
+        )));
+    }
     Ok(summary)
 }
 

@@ -287,6 +287,26 @@ pub struct OutputSpec {
     /// Output folder (default `out/<scene name>`), relative to the working directory.
     #[serde(default)]
     pub dir: Option<String>,
+    /// Record a trajectory (`trajectory.mcap`) at this cadence; none by default.
+    #[serde(default)]
+    pub trajectory: Option<TrajectorySpec>,
+}
+
+/// A trajectory in MCAP: frames (the Foxglove scene and the full state) at a cadence, and
+/// every time-series row as observables (see [`crate::record`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// Interval between frames, in strain or steps; the last step is always recorded.
+    pub every: Span,
+    /// Longest wall time (s) recorded data waits in memory before it is written out: what a
+    /// run killed outright may lose.
+    #[serde(default = "default_flush_seconds")]
+    pub flush_seconds: f64,
+}
+
+fn default_flush_seconds() -> f64 {
+    2.0
 }
 
 /// A scene problem, located in its file.
@@ -350,6 +370,8 @@ pub struct Resolved {
     pub sample_steps: u64,
     /// Steps discarded before steady-state averaging.
     pub discard_steps: u64,
+    /// Steps between trajectory frames, if a trajectory is recorded.
+    pub trajectory_steps: Option<u64>,
 }
 
 impl Resolved {
@@ -692,6 +714,22 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             "0 is not accepted: give at least 1 block (2 or more for error bars), e.g. 10",
         );
     }
+    let trajectory_steps = scene.output.trajectory.map(|t| {
+        let field = "output.trajectory.every";
+        let n = span_steps(&mut c, field, &t.every);
+        if n == 0 && c.errors.is_empty() {
+            c.fail(field, "the interval is shorter than one step: give at least Steps(1), e.g. Strain(0.01)");
+        }
+        let flush = t.flush_seconds;
+        if !(flush.is_finite() && flush > 0.0 && flush <= 3600.0) {
+            c.fail("output.trajectory.flush_seconds", format!("{flush} is not accepted: give a wall time in seconds, > 0 and at most 3600, e.g. 2"));
+        }
+        // Log times are simulated time in ns (one time unit as one second) and must fit in u64.
+        if steps as f64 * dt * 1e9 >= u64::MAX as f64 {
+            c.fail("output.trajectory", format!("the run ends at time {:e}, past what MCAP timestamps hold (1.8e10 time units at 1 ns each): shorten the run or record no trajectory", steps as f64 * dt));
+        }
+        n
+    });
     scene.run.sample_every = Some(sample_every);
     scene.run.discard = Some(discard);
 
@@ -712,6 +750,7 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             steps,
             sample_steps,
             discard_steps,
+            trajectory_steps,
         })
     } else {
         Err(SceneErrors(c.errors))

@@ -1,0 +1,538 @@
+//! Trajectories in MCAP: what `tumble run` records when a scene's `output.trajectory` asks.
+//!
+//! `trajectory.mcap` in the output folder holds three channels (topics):
+//! - `/scene`: `foxglove.SceneUpdate` (JSON, official JSON schema) drawing the particles and the
+//!   box, one message per trajectory frame, for Foxglove's 3D panel ([`scene_update`]);
+//! - `/observables`: every row of `timeseries.csv` (step, time, strain and each observer's
+//!   columns) as a flat JSON object with a JSON schema, for Foxglove's Plot panel. The numbers
+//!   are the row's own, so they parse to the same doubles as the CSV; a non-finite value (which
+//!   JSON cannot hold) is left out of its message;
+//! - `/state`: the full particle state of each frame in a compact binary layout
+//!   ([`state`], documented field by field there and stored in the file as the schema data).
+//!
+//! The resolved scene is stored at the start as metadata `tumble.scene` (its RON text under
+//! key `ron`, with name, dimension, particle count, dt and cadences) and as the attachment
+//! `scene.resolved.ron`; metadata `tumble.outcome` at the end says how the run ended.
+//!
+//! Timestamps: a message's log time (and publish time) is the simulated time in nanoseconds
+//! with one time unit of the model as one second, `round(step * dt * 1e9)`, so Foxglove's
+//! timeline shows simulated time. The frame id of every entity is `sim`.
+//!
+//! Crash safety: messages go into zstd-compressed chunks, and the open chunk is closed and
+//! written out once it has waited `flush_seconds` of wall time (checked every few steps), so a
+//! run killed outright loses at most the last `flush_seconds` of recording. A run that ends,
+//! normally or with a simulation error, closes the file with its summary and index. A file
+//! whose writer was killed has no summary: `tumble inspect` reads it from the start, reports
+//! what it recovered, and `--recover OUT.mcap` writes those messages to a complete file.
+
+pub mod inspect;
+pub mod scene_update;
+pub mod state;
+
+use crate::scene::Resolved;
+use glam::{DQuat, DVec3};
+use hecs::World;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Attachment, WriteOptions, Writer};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use tumble_systems::components::{Ellipsoid, Spherocylinder};
+use tumble_systems::error::SimError;
+use tumble_systems::shapes::shapes_in_order;
+use tumble_systems::space::{Angle2, Space, Space2, Space3};
+use tumble_systems::system::State;
+
+/// Name of the trajectory file in the output folder.
+pub const FILE_NAME: &str = "trajectory.mcap";
+/// Topic of the Foxglove scene.
+pub const SCENE_TOPIC: &str = "/scene";
+/// Topic of the observables.
+pub const OBSERVABLES_TOPIC: &str = "/observables";
+/// Topic of the full state.
+pub const STATE_TOPIC: &str = "/state";
+/// Schema name of the observables.
+pub const OBSERVABLES_SCHEMA_NAME: &str = "tumble.Observables";
+/// Name of the metadata record holding the resolved scene.
+pub const SCENE_METADATA: &str = "tumble.scene";
+/// Name of the metadata record written when the run ends.
+pub const OUTCOME_METADATA: &str = "tumble.outcome";
+
+/// Uncompressed size at which a chunk is closed regardless of time: a few frames of 1024
+/// particles, large enough for zstd to find the repetition between them.
+const CHUNK_BYTES: u64 = 4 << 20;
+/// Steps between wall-clock checks of the flush interval.
+const FLUSH_CHECK_STEPS: u64 = 64;
+
+/// What the recorder needs of a dimension beyond [`Space`]: how to lay out orientations and
+/// angular velocities as words, and the orientation as a quaternion for drawing.
+pub trait RecordSpace: Space {
+    /// Orientation words per particle in the state layout.
+    const ORIENTATION_WORDS: usize;
+    /// Angular-velocity words per particle in the state layout.
+    const ANGULAR_WORDS: usize;
+    /// Writes the orientation's words into `out[..ORIENTATION_WORDS]`.
+    fn orientation_words(q: &Self::Orientation, out: &mut [f64; 4]);
+    /// Writes the angular velocity's words into `out[..ANGULAR_WORDS]`.
+    fn angular_words(w: Self::Angular, out: &mut [f64; 4]);
+    /// The rotation taking the body frame (symmetry axis = body x) to the lab frame.
+    fn quaternion(q: &Self::Orientation) -> DQuat;
+}
+
+impl RecordSpace for Space2 {
+    const ORIENTATION_WORDS: usize = 3;
+    const ANGULAR_WORDS: usize = 1;
+    fn orientation_words(q: &Angle2, out: &mut [f64; 4]) {
+        out[0] = q.theta;
+        out[1] = q.axis.x;
+        out[2] = q.axis.y;
+    }
+    fn angular_words(w: f64, out: &mut [f64; 4]) {
+        out[0] = w;
+    }
+    fn quaternion(q: &Angle2) -> DQuat {
+        DQuat::from_rotation_z(q.theta)
+    }
+}
+
+impl RecordSpace for Space3 {
+    const ORIENTATION_WORDS: usize = 4;
+    const ANGULAR_WORDS: usize = 3;
+    fn orientation_words(q: &DQuat, out: &mut [f64; 4]) {
+        *out = q.to_array();
+    }
+    fn angular_words(w: DVec3, out: &mut [f64; 4]) {
+        out[..3].copy_from_slice(&w.to_array());
+    }
+    fn quaternion(q: &DQuat) -> DQuat {
+        *q
+    }
+}
+
+/// The particle shapes, in index order, as found in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shapes {
+    /// Every particle is a spherocylinder.
+    Spherocylinders(Vec<Spherocylinder>),
+    /// Every particle is an ellipsoid.
+    Ellipsoids(Vec<Ellipsoid>),
+}
+
+impl Shapes {
+    /// The shapes of the `n` particles of `world`; fails unless all carry the same shape.
+    pub fn from_world(world: &World, n: usize) -> Result<Self, String> {
+        let sc = shapes_in_order::<Spherocylinder>(world);
+        if sc.len() == n {
+            return Ok(Shapes::Spherocylinders(sc));
+        }
+        let el = shapes_in_order::<Ellipsoid>(world);
+        if el.len() == n {
+            return Ok(Shapes::Ellipsoids(el));
+        }
+        Err(format!(
+            "the trajectory recorder draws worlds of one shape; of {n} particles {} are spherocylinders and {} ellipsoids",
+            sc.len(),
+            el.len()
+        ))
+    }
+}
+
+/// Log time in ns of simulated time `time` (one time unit shown as one second).
+pub fn log_time(time: f64) -> u64 {
+    // Float-to-int casts saturate; validation keeps runs far below 2^64 ns.
+    (time * 1e9).round() as u64
+}
+
+/// The JSON schema of the observables channel for these column names.
+pub fn observables_schema(header: &[&str]) -> String {
+    let mut props = serde_json::Map::new();
+    for name in header {
+        let t = if *name == "step" { "integer" } else { "number" };
+        props.insert(name.to_string(), serde_json::json!({ "type": t }));
+    }
+    serde_json::json!({
+        "title": OBSERVABLES_SCHEMA_NAME,
+        "description": "One row of timeseries.csv: step, time, strain and each observer's columns. A value that is not finite is left out.",
+        "type": "object",
+        "properties": props,
+        "required": ["step", "time", "strain"],
+    })
+    .to_string()
+}
+
+/// When and how often the recorder writes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cadence {
+    /// Steps between frames (scene and state).
+    pub every: u64,
+    /// The last step of the run, always recorded.
+    pub last_step: u64,
+    /// Longest wall time recorded data waits before it is written out.
+    pub flush_interval: Duration,
+}
+
+/// What a finished recording holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recorded {
+    /// The file.
+    pub path: PathBuf,
+    /// Frames written (scene and state messages each).
+    pub frames: u64,
+    /// Observables messages written.
+    pub samples: u64,
+    /// File size in bytes.
+    pub bytes: u64,
+}
+
+struct Channel {
+    id: u16,
+    sequence: u32,
+}
+
+/// Writes a run's trajectory: call [`on_step`](Self::on_step) at every step after the state
+/// is prepared, and [`finish`](Self::finish) at the end, whether the run succeeded or not.
+pub struct Recorder {
+    writer: Writer<BufWriter<File>>,
+    path: PathBuf,
+    cadence: Cadence,
+    shapes: Shapes,
+    scene: Channel,
+    observables: Channel,
+    state: Channel,
+    /// `"name":` for each observables column, in row order.
+    keys: Vec<String>,
+    buf: Vec<u8>,
+    unflushed_since: Option<Instant>,
+    frames: u64,
+    samples: u64,
+    last_frame_step: Option<u64>,
+    failed: Option<String>,
+}
+
+fn mcap_error(path: &Path, e: impl std::fmt::Display) -> String {
+    format!("cannot write the trajectory {}: {e}", path.display())
+}
+
+/// Starts the recording a resolved scene asks for, if any, in `dir`.
+pub fn start<S: RecordSpace>(
+    dir: &Path,
+    resolved: &Resolved,
+    state: &State<S>,
+    header: &[&str],
+) -> Result<Option<Recorder>, String> {
+    let (Some(spec), Some(every)) = (&resolved.scene.output.trajectory, resolved.trajectory_steps)
+    else {
+        return Ok(None);
+    };
+    let cadence = Cadence {
+        every,
+        last_step: resolved.steps,
+        flush_interval: Duration::from_secs_f64(spec.flush_seconds),
+    };
+    Recorder::create(&dir.join(FILE_NAME), resolved, state, header, cadence).map(Some)
+}
+
+impl Recorder {
+    /// Creates the file and writes its schemas, channels and the resolved scene.
+    pub fn create<S: RecordSpace>(
+        path: &Path,
+        resolved: &Resolved,
+        state: &State<S>,
+        header: &[&str],
+        cadence: Cadence,
+    ) -> Result<Self, String> {
+        let shapes = Shapes::from_world(&state.world, state.len())?;
+        let file = File::create(path).map_err(|e| mcap_error(path, e))?;
+        let options = WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            // Compress in the calling thread: worker threads would compete with rayon's.
+            .compression_threads(0)
+            .chunk_size(Some(CHUNK_BYTES))
+            .library(format!("tumble {}", env!("CARGO_PKG_VERSION")));
+        let mut writer = options
+            .create(BufWriter::with_capacity(1 << 18, file))
+            .map_err(|e| mcap_error(path, e))?;
+        let err = |e: mcap::McapError| mcap_error(path, e);
+        let none = BTreeMap::new();
+        let schema = writer
+            .add_schema(
+                scene_update::SCHEMA_NAME,
+                "jsonschema",
+                scene_update::SCHEMA.trim_end().as_bytes(),
+            )
+            .map_err(err)?;
+        let scene = writer
+            .add_channel(schema, SCENE_TOPIC, "json", &none)
+            .map_err(err)?;
+        let schema = writer
+            .add_schema(
+                OBSERVABLES_SCHEMA_NAME,
+                "jsonschema",
+                observables_schema(header).as_bytes(),
+            )
+            .map_err(err)?;
+        let observables = writer
+            .add_channel(schema, OBSERVABLES_TOPIC, "json", &none)
+            .map_err(err)?;
+        let schema = writer
+            .add_schema(
+                state::SCHEMA_NAME,
+                state::ENCODING,
+                state::LAYOUT.as_bytes(),
+            )
+            .map_err(err)?;
+        let state_channel = writer
+            .add_channel(schema, STATE_TOPIC, state::ENCODING, &none)
+            .map_err(err)?;
+
+        let ron = resolved.to_ron();
+        let scene_spec = &resolved.scene;
+        let mut meta = BTreeMap::new();
+        let mut put = |k: &str, v: String| {
+            meta.insert(k.to_string(), v);
+        };
+        put("name", scene_spec.name.clone().unwrap_or_default());
+        put("ron", ron.clone());
+        put("dimension", S::DIM.to_string());
+        put("particles", state.len().to_string());
+        put(
+            "shape",
+            match shapes {
+                Shapes::Spherocylinders(_) => "spherocylinder",
+                Shapes::Ellipsoids(_) => "ellipsoid",
+            }
+            .into(),
+        );
+        put("dt", format!("{:?}", resolved.dt()));
+        put(
+            "strain_rate",
+            format!("{:?}", scene_spec.sim_box.strain_rate()),
+        );
+        put("steps", resolved.steps.to_string());
+        put("sample_every_steps", resolved.sample_steps.to_string());
+        put("frame_every_steps", cadence.every.to_string());
+        put(
+            "log_time",
+            "nanoseconds of simulated time, round(step * dt * 1e9): one time unit shows as one second"
+                .into(),
+        );
+        put("tumble_version", env!("CARGO_PKG_VERSION").into());
+        writer
+            .write_metadata(&Metadata {
+                name: SCENE_METADATA.into(),
+                metadata: meta,
+            })
+            .map_err(err)?;
+        writer
+            .attach(&Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "scene.resolved.ron".into(),
+                media_type: "text/plain".into(),
+                data: ron.into_bytes().into(),
+            })
+            .map_err(err)?;
+        // The header is on disk before the first step: even a run killed at once leaves a
+        // file that names its scene.
+        writer.flush().map_err(err)?;
+
+        let keys = header
+            .iter()
+            .map(|h| {
+                format!(
+                    "{}:",
+                    serde_json::to_string(h).expect("a string serialises")
+                )
+            })
+            .collect();
+        Ok(Recorder {
+            writer,
+            path: path.to_path_buf(),
+            cadence,
+            shapes,
+            scene: Channel {
+                id: scene,
+                sequence: 0,
+            },
+            observables: Channel {
+                id: observables,
+                sequence: 0,
+            },
+            state: Channel {
+                id: state_channel,
+                sequence: 0,
+            },
+            keys,
+            buf: Vec::new(),
+            unflushed_since: None,
+            frames: 0,
+            samples: 0,
+            last_frame_step: None,
+            failed: None,
+        })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Records what is due at `step` (the state prepared for sampling): the observables
+    /// `row` if one was sampled, a frame at the trajectory cadence, and a flush when recorded
+    /// data has waited long enough. A write error is reported once and stops the recording;
+    /// the run goes on and [`finish`](Self::finish) returns the error.
+    pub fn on_step<S: RecordSpace>(&mut self, state: &State<S>, step: u64, row: Option<&[f64]>) {
+        if self.failed.is_some() {
+            return;
+        }
+        let mut wrote = false;
+        let mut result = Ok(());
+        if let Some(row) = row {
+            result = self.observables(row);
+            wrote = true;
+        }
+        if result.is_ok() && (step % self.cadence.every == 0 || step == self.cadence.last_step) {
+            result = self.frame(state);
+            wrote = true;
+        }
+        if result.is_ok() && (wrote || step % FLUSH_CHECK_STEPS == 0) {
+            result = self.flush_if_due();
+        }
+        if let Err(e) = result {
+            eprintln!("warning: {e}; the run goes on without recording");
+            self.failed = Some(e);
+        }
+    }
+
+    fn write(&mut self, which: Which, time: u64) -> Result<(), String> {
+        let channel = match which {
+            Which::Scene => &mut self.scene,
+            Which::Observables => &mut self.observables,
+            Which::State => &mut self.state,
+        };
+        let header = MessageHeader {
+            channel_id: channel.id,
+            sequence: channel.sequence,
+            log_time: time,
+            publish_time: time,
+        };
+        channel.sequence = channel.sequence.wrapping_add(1);
+        self.writer
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(|e| mcap_error(&self.path, e))?;
+        self.unflushed_since.get_or_insert_with(Instant::now);
+        Ok(())
+    }
+
+    /// Writes one observables message from a time-series row (step, time, strain, columns).
+    pub fn observables(&mut self, row: &[f64]) -> Result<(), String> {
+        self.buf.clear();
+        self.buf.push(b'{');
+        let mut first = true;
+        for (k, (key, v)) in self.keys.iter().zip(row).enumerate() {
+            if !v.is_finite() {
+                continue;
+            }
+            if !first {
+                self.buf.push(b',');
+            }
+            first = false;
+            self.buf.extend_from_slice(key.as_bytes());
+            // The CSV's own formatting (shortest round trip), so both parse to the same double.
+            let _ = if k == 0 {
+                write!(self.buf, "{}", *v as u64)
+            } else {
+                write!(self.buf, "{v:?}")
+            };
+        }
+        self.buf.push(b'}');
+        let time = row.get(1).map(|t| log_time(*t)).unwrap_or(0);
+        self.write(Which::Observables, time)?;
+        self.samples += 1;
+        Ok(())
+    }
+
+    /// Writes one frame (scene and state) of the current state.
+    pub fn frame<S: RecordSpace>(&mut self, state: &State<S>) -> Result<(), String> {
+        let time = log_time(state.clock.time());
+        scene_update::encode(state, &self.shapes, time, &mut self.buf);
+        self.write(Which::Scene, time)?;
+        state::encode(state, &self.shapes, &mut self.buf);
+        self.write(Which::State, time)?;
+        self.frames += 1;
+        self.last_frame_step = Some(state.clock.step);
+        Ok(())
+    }
+
+    fn flush_if_due(&mut self) -> Result<(), String> {
+        match self.unflushed_since {
+            Some(t) if t.elapsed() >= self.cadence.flush_interval => self.flush(),
+            _ => Ok(()),
+        }
+    }
+
+    /// Closes the open chunk and writes everything recorded so far to the file.
+    pub fn flush(&mut self) -> Result<(), String> {
+        self.writer.flush().map_err(|e| mcap_error(&self.path, e))?;
+        self.unflushed_since = None;
+        Ok(())
+    }
+
+    /// Ends the recording: after a simulation error, a last frame of the last good state
+    /// (unless just recorded), then metadata `tumble.outcome`, the summary and the index.
+    pub fn finish<S: RecordSpace>(
+        mut self,
+        state: &State<S>,
+        error: Option<&SimError>,
+    ) -> Result<Recorded, String> {
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
+        let mut outcome = BTreeMap::new();
+        if let Some(e) = error {
+            if self.last_frame_step != Some(state.clock.step) {
+                self.frame(state)?;
+                outcome.insert("last_frame".into(), "the last good state".into());
+            }
+            outcome.insert("status".into(), "failed".into());
+            outcome.insert("error".into(), e.to_string());
+        } else {
+            outcome.insert("status".into(), "finished".into());
+        }
+        outcome.insert("frames".into(), self.frames.to_string());
+        outcome.insert("samples".into(), self.samples.to_string());
+        outcome.insert("last_step".into(), state.clock.step.to_string());
+        outcome.insert("last_strain".into(), format!("{:?}", state.strain()));
+        let path = self.path.clone();
+        let err = |e: mcap::McapError| mcap_error(&path, e);
+        self.writer
+            .write_metadata(&Metadata {
+                name: OUTCOME_METADATA.into(),
+                metadata: outcome,
+            })
+            .map_err(err)?;
+        self.writer.finish().map_err(err)?;
+        let file = self
+            .writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| mcap_error(&path, e.error()))?;
+        file.sync_all().map_err(|e| mcap_error(&path, e))?;
+        let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        Ok(Recorded {
+            path,
+            frames: self.frames,
+            samples: self.samples,
+            bytes,
+        })
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Which {
+    Scene,
+    Observables,
+    State,
+}

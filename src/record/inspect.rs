@@ -1,0 +1,340 @@
+//! Reading a trajectory from its start, complete or not: `tumble inspect`.
+//!
+//! A file whose writer was killed ends in a chunk that was never closed (its header still
+//! holds placeholder lengths) and has no summary or index. Reading it linearly recovers every
+//! record before that chunk; reading stops at the first error and says where. Chunk CRCs are
+//! checked before any message of a chunk is used, so what is recovered is what was written.
+
+use super::{state, OBSERVABLES_TOPIC, OUTCOME_METADATA, SCENE_METADATA, STATE_TOPIC};
+use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::{Attachment, WriteOptions};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Read};
+use std::path::Path;
+
+/// Largest read handed to the reader at once: a never-closed chunk claims a length of 2^64
+/// bytes, which must not become one allocation.
+const READ_BYTES: usize = 1 << 20;
+
+/// How a linear read ended.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct ReadEnd {
+    /// The footer and closing magic were read: the file is whole.
+    pub complete: bool,
+    /// The first error, where reading stopped (a truncated tail, a bad CRC).
+    pub error: Option<String>,
+}
+
+/// Calls `visit` on every record of an MCAP stream in file order (records inside chunks
+/// included, chunks themselves not), stopping at the first error.
+pub fn for_each_record(mut source: impl Read, mut visit: impl FnMut(Record<'_>)) -> ReadEnd {
+    let options = LinearReaderOptions::default().with_prevalidate_chunk_crcs(true);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut end = ReadEnd {
+        complete: false,
+        error: None,
+    };
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let buf = reader.insert(need.clamp(1, READ_BYTES));
+                match source.read(buf) {
+                    Ok(n) => reader.notify_read(n),
+                    Err(e) => {
+                        end.error = Some(format!("read error: {e}"));
+                        break;
+                    }
+                }
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(record) => {
+                        if matches!(record, Record::Footer(_)) {
+                            end.complete = true;
+                        }
+                        visit(record);
+                    }
+                    Err(e) => {
+                        end.error = Some(e.to_string());
+                        break;
+                    }
+                }
+            }
+            Err(e) => {
+                end.error = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    if end.error.is_some() {
+        end.complete = false;
+    }
+    end
+}
+
+/// One channel and what was read of it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelReport {
+    /// Topic.
+    pub topic: String,
+    /// Schema name ("" without one).
+    pub schema: String,
+    /// Message encoding.
+    pub encoding: String,
+    /// Messages read.
+    pub messages: u64,
+    /// Log time of the first and last message (ns).
+    pub log_time: Option<(u64, u64)>,
+}
+
+/// What a trajectory file holds, as far as it could be read.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Inspection {
+    /// File size.
+    pub bytes: u64,
+    /// How reading ended.
+    pub end: ReadEnd,
+    /// Channels by id.
+    pub channels: BTreeMap<u16, ChannelReport>,
+    /// Scene name (metadata `tumble.scene`).
+    pub scene: Option<String>,
+    /// Dimension and particle count (metadata `tumble.scene`).
+    pub dimension: Option<String>,
+    /// Number of particles.
+    pub particles: Option<String>,
+    /// First and last step of the frames and samples read.
+    pub steps: Option<(u64, u64)>,
+    /// Smallest and largest strain of the frames and samples read.
+    pub strain: Option<(f64, f64)>,
+    /// Names of the metadata records.
+    pub metadata: Vec<String>,
+    /// Names of the attachments.
+    pub attachments: Vec<String>,
+    /// How the run ended (metadata `tumble.outcome`), absent if the writer was killed.
+    pub outcome: Option<BTreeMap<String, String>>,
+    /// Total messages according to the summary's statistics (complete files only).
+    pub summary_messages: Option<u64>,
+}
+
+impl Inspection {
+    /// Messages read on a topic.
+    pub fn messages(&self, topic: &str) -> u64 {
+        self.channels
+            .values()
+            .filter(|c| c.topic == topic)
+            .map(|c| c.messages)
+            .sum()
+    }
+}
+
+fn widen<T: PartialOrd + Copy>(range: &mut Option<(T, T)>, v: T) {
+    *range = Some(match *range {
+        None => (v, v),
+        Some((a, b)) => (if v < a { v } else { a }, if v > b { v } else { b }),
+    });
+}
+
+/// Reads a trajectory from its start and reports its channels, message counts, scene and
+/// strain range; a truncated file is read up to its last whole chunk.
+pub fn inspect(path: &Path) -> Result<Inspection, String> {
+    let file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+    let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut out = Inspection {
+        bytes,
+        end: ReadEnd {
+            complete: false,
+            error: None,
+        },
+        channels: BTreeMap::new(),
+        scene: None,
+        dimension: None,
+        particles: None,
+        steps: None,
+        strain: None,
+        metadata: Vec::new(),
+        attachments: Vec::new(),
+        outcome: None,
+        summary_messages: None,
+    };
+    let end = for_each_record(std::io::BufReader::new(file), |record| match record {
+        Record::Schema { header, .. } => {
+            schemas.insert(header.id, header.name);
+        }
+        Record::Channel(c) => {
+            out.channels.entry(c.id).or_insert_with(|| ChannelReport {
+                topic: c.topic.clone(),
+                schema: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                encoding: c.message_encoding.clone(),
+                messages: 0,
+                log_time: None,
+            });
+        }
+        Record::Message { header, data } => {
+            let Some(c) = out.channels.get_mut(&header.channel_id) else {
+                return;
+            };
+            c.messages += 1;
+            widen(&mut c.log_time, header.log_time);
+            if c.topic == STATE_TOPIC {
+                if let Some((step, strain)) = state::peek_strain(&data) {
+                    widen(&mut out.steps, step);
+                    widen(&mut out.strain, strain);
+                }
+            } else if c.topic == OBSERVABLES_TOPIC {
+                if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&data) {
+                    if let Some(s) = v["step"].as_u64() {
+                        widen(&mut out.steps, s);
+                    }
+                    if let Some(g) = v["strain"].as_f64() {
+                        widen(&mut out.strain, g);
+                    }
+                }
+            }
+        }
+        Record::Metadata(m) => {
+            if m.name == SCENE_METADATA {
+                out.scene = m.metadata.get("name").cloned();
+                out.dimension = m.metadata.get("dimension").cloned();
+                out.particles = m.metadata.get("particles").cloned();
+            }
+            if m.name == OUTCOME_METADATA {
+                out.outcome = Some(m.metadata.clone());
+            }
+            out.metadata.push(m.name);
+        }
+        Record::Attachment { header, .. } => out.attachments.push(header.name),
+        Record::Statistics(s) => out.summary_messages = Some(s.message_count),
+        _ => {}
+    });
+    out.end = end;
+    Ok(out)
+}
+
+impl fmt::Display for Inspection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let total: u64 = self.channels.values().map(|c| c.messages).sum();
+        match (&self.end.complete, &self.end.error) {
+            (true, _) => writeln!(f, "complete: summary and index present, {total} messages")?,
+            (false, Some(e)) => writeln!(
+                f,
+                "truncated: recovered {total} messages before the unreadable tail ({e}); \
+                 `tumble inspect FILE --recover OUT.mcap` writes them to a complete file"
+            )?,
+            (false, None) => writeln!(f, "incomplete: no footer; recovered {total} messages")?,
+        }
+        writeln!(f, "size: {} bytes", self.bytes)?;
+        if let Some(name) = &self.scene {
+            writeln!(
+                f,
+                "scene: {name} ({}D, {} particles)",
+                self.dimension.as_deref().unwrap_or("?"),
+                self.particles.as_deref().unwrap_or("?")
+            )?;
+        }
+        if let (Some((s0, s1)), Some((g0, g1))) = (self.steps, self.strain) {
+            writeln!(f, "steps: {s0} to {s1}, strain {g0} to {g1}")?;
+        }
+        writeln!(f, "channels:")?;
+        for c in self.channels.values() {
+            let time = c
+                .log_time
+                .map(|(a, b)| format!(", log time {} s to {} s", a as f64 * 1e-9, b as f64 * 1e-9))
+                .unwrap_or_default();
+            writeln!(
+                f,
+                "  {:<13} {:<22} {:<16} {:>7} messages{time}",
+                c.topic, c.schema, c.encoding, c.messages
+            )?;
+        }
+        if !self.metadata.is_empty() {
+            writeln!(f, "metadata: {}", self.metadata.join(", "))?;
+        }
+        if !self.attachments.is_empty() {
+            writeln!(f, "attachments: {}", self.attachments.join(", "))?;
+        }
+        match &self.outcome {
+            Some(o) => {
+                let status = o.get("status").map(String::as_str).unwrap_or("?");
+                write!(f, "run: {status}")?;
+                if let Some(e) = o.get("error") {
+                    write!(f, " ({e})")?;
+                }
+                writeln!(f)?;
+            }
+            None => writeln!(
+                f,
+                "run: no outcome recorded (the writer stopped before the end)"
+            )?,
+        }
+        Ok(())
+    }
+}
+
+/// Copies every record that can be read from `input` (schemas, channels, messages, metadata,
+/// attachments) into a new, complete and indexed file `output`; returns what was read.
+pub fn recover(input: &Path, output: &Path) -> Result<ReadEnd, String> {
+    let src = File::open(input).map_err(|e| format!("cannot open {}: {e}", input.display()))?;
+    let dst =
+        File::create(output).map_err(|e| format!("cannot create {}: {e}", output.display()))?;
+    let mut writer = WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .create(BufWriter::new(dst))
+        .map_err(|e| e.to_string())?;
+    let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut failure: Option<String> = None;
+    let end = for_each_record(std::io::BufReader::new(src), |record| {
+        if failure.is_some() {
+            return;
+        }
+        let result = (|| -> Result<(), mcap::McapError> {
+            match record {
+                Record::Schema { header, data } => {
+                    let id = writer.add_schema(&header.name, &header.encoding, &data)?;
+                    schema_ids.insert(header.id, id);
+                }
+                Record::Channel(c) => {
+                    let schema = schema_ids.get(&c.schema_id).copied().unwrap_or(0);
+                    let id =
+                        writer.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)?;
+                    channel_ids.insert(c.id, id);
+                }
+                Record::Message { header, data } => {
+                    if let Some(&id) = channel_ids.get(&header.channel_id) {
+                        let header = MessageHeader {
+                            channel_id: id,
+                            ..header
+                        };
+                        writer.write_to_known_channel(&header, &data)?;
+                    }
+                }
+                Record::Metadata(m) => writer.write_metadata(&Metadata { ..m })?,
+                Record::Attachment { header, data, .. } => writer.attach(&Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data,
+                })?,
+                _ => {}
+            }
+            Ok(())
+        })();
+        if let Err(e) = result {
+            failure = Some(format!("cannot write {}: {e}", output.display()));
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    writer
+        .finish()
+        .map_err(|e| format!("cannot write {}: {e}", output.display()))?;
+    Ok(end)
+}
