@@ -63,6 +63,17 @@ fn main() {
     let (resolved, mut sim) = sheared_packing();
     let row = row(&sim);
 
+    // Distinct states 1000 steps apart: frames of one repeated state would compress to
+    // nothing and flatter both size and time.
+    let mut states = Vec::new();
+    for _ in 0..16 {
+        for _ in 0..EVERY {
+            sim.step().expect("step");
+        }
+        sim.prepare().expect("prepare");
+        states.push(sim.state.bodies.kin.clone());
+    }
+
     let mut c = Criterion::default().configure_from_args();
     {
         let mut group = c.benchmark_group("record_n1024");
@@ -70,75 +81,74 @@ fn main() {
         group.measurement_time(Duration::from_secs(4));
         group.sample_size(20);
         let mut rec = recorder(&resolved, &sim, &dir.join("criterion.mcap"));
+        let mut k = 0;
         group.throughput(Throughput::Elements(1));
         group.bench_function("frame", |b| {
             b.iter(|| {
+                sim.state.bodies.kin.clone_from(&states[k % states.len()]);
+                k += 1;
                 rec.observables(&row).expect("observables");
                 rec.frame(&sim.state).expect("frame")
             })
         });
+        rec.finish(&sim.state, None).expect("finish");
         group.throughput(Throughput::Elements(N as u64));
         group.bench_function("step", |b| b.iter(|| sim.step().expect("step")));
         group.finish();
-        rec.finish(&sim.state, None).expect("finish");
     }
     c.final_summary();
 
-    // The report: times measured here, directly, so it can be read without criterion.
-    sim.prepare().expect("prepare");
-    let mut rec = recorder(&resolved, &sim, &dir.join("frames.mcap"));
-    let frames = 40;
-    let t = Instant::now();
-    for _ in 0..frames {
-        rec.observables(&row).expect("observables");
-        rec.frame(&sim.state).expect("frame");
-    }
-    let per_frame = t.elapsed().as_secs_f64() / frames as f64;
-    let empty = {
-        let r = recorder(&resolved, &sim, &dir.join("empty.mcap"));
-        r.finish(&sim.state, None).expect("finish").bytes
-    };
-    let done = rec.finish(&sim.state, None).expect("finish");
-    let bytes_per_frame = (done.bytes - empty) as f64 / frames as f64;
-
+    // End to end, as `tumble run` does it: 20 frames over 20 000 steps, an observables row
+    // every 100 steps; the time inside the recorder is measured too.
     let steps = 20 * EVERY;
-    let time_run = |sim: &mut Simulation<Space2>, rec: Option<&mut Recorder>| {
+    let time_run = |sim: &mut Simulation<Space2>, mut rec: Option<&mut Recorder>| {
         let t = Instant::now();
-        let mut rec = rec;
-        for s in 0..steps {
+        let mut inside = Duration::ZERO;
+        for _ in 0..steps {
             sim.prepare().expect("prepare");
             if let Some(r) = rec.as_deref_mut() {
-                let sampled = s % 100 == 0;
-                r.on_step(&sim.state, sim.state.clock.step, sampled.then_some(&row[..]));
+                let step = sim.state.clock.step;
+                let sampled = step % 100 == 0;
+                let t = Instant::now();
+                r.on_step(&sim.state, step, sampled.then_some(&row[..]));
+                inside += t.elapsed();
             }
             sim.advance().expect("advance");
         }
-        t.elapsed().as_secs_f64()
+        (t.elapsed().as_secs_f64(), inside.as_secs_f64())
     };
-    let plain = time_run(&mut sim, None);
+    let empty = recorder(&resolved, &sim, &dir.join("empty.mcap"))
+        .finish(&sim.state, None)
+        .expect("finish")
+        .bytes;
+    let (plain, _) = time_run(&mut sim, None);
     let mut rec = recorder(&resolved, &sim, &dir.join("run.mcap"));
-    let recorded = time_run(&mut sim, Some(&mut rec));
-    let plain_again = time_run(&mut sim, None);
-    rec.finish(&sim.state, None).expect("finish");
-    let per_step = 0.5 * (plain + plain_again) / steps as f64;
+    let (recorded, inside) = time_run(&mut sim, Some(&mut rec));
+    let (plain_again, _) = time_run(&mut sim, None);
+    let done = rec.finish(&sim.state, None).expect("finish");
+    let plain = 0.5 * (plain + plain_again);
 
-    println!("\nrecording at N = {N}, a frame every {EVERY} steps, one thread:");
+    println!("\nrecording at N = {N}, a frame every {EVERY} steps, one thread, {steps} steps:");
     println!(
-        "  bytes per frame: {:.0} (scene + state + one observables row, zstd; raw state {} bytes)",
-        bytes_per_frame,
+        "  {} frames and {} observables rows, {} bytes over an empty recording: {:.0} bytes per frame \
+         (raw state alone {} bytes)",
+        done.frames,
+        done.samples,
+        done.bytes - empty,
+        (done.bytes - empty) as f64 / done.frames as f64,
         72 + 8 * N * (2 * 2 + 3 + 1 + 2) + N
     );
     println!(
-        "  frame {:.2} ms, step {:.3} ms: overhead {:.2}% of run time",
-        per_frame * 1e3,
-        per_step * 1e3,
-        100.0 * per_frame / (EVERY as f64 * per_step)
+        "  time in the recorder {:.1} ms per frame: {:.2}% of the {:.2} s the steps took",
+        1e3 * inside / done.frames as f64,
+        100.0 * inside / (recorded - inside),
+        recorded - inside
     );
     println!(
-        "  end to end, {steps} steps: {:.2} s plain (mean of two), {:.2} s recording: {:+.2}%",
-        0.5 * (plain + plain_again),
+        "  wall time {:.2} s recording vs {:.2} s plain (mean of a run before and after): {:+.2}%",
         recorded,
-        100.0 * (recorded / (0.5 * (plain + plain_again)) - 1.0)
+        plain,
+        100.0 * (recorded / plain - 1.0)
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -63,6 +63,9 @@ pub const OUTCOME_METADATA: &str = "tumble.outcome";
 /// Uncompressed size at which a chunk is closed regardless of time: a few frames of 1024
 /// particles, large enough for zstd to find the repetition between them.
 const CHUNK_BYTES: u64 = 4 << 20;
+/// zstd level: 1 compresses a frame about twice as fast as the default 3 for a few percent
+/// more bytes (measured by `cargo bench --bench record`).
+const COMPRESSION_LEVEL: u32 = 1;
 /// Steps between wall-clock checks of the flush interval.
 const FLUSH_CHECK_STEPS: u64 = 64;
 
@@ -249,6 +252,7 @@ impl Recorder {
             .compression(Some(mcap::Compression::Zstd))
             // Compress in the calling thread: worker threads would compete with rayon's.
             .compression_threads(0)
+            .compression_level(COMPRESSION_LEVEL)
             .chunk_size(Some(CHUNK_BYTES))
             .library(format!("tumble {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options

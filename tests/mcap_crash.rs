@@ -87,7 +87,10 @@ fn a_killed_run_loses_at_most_its_last_flush_interval() {
     assert!(report.outcome.is_none(), "a killed run records no outcome");
     assert_eq!(report.scene.as_deref(), Some("crash"));
     let frames = report.messages(record::STATE_TOPIC);
-    assert!(frames >= seen, "recovered {frames} frames, {seen} were on disk");
+    assert!(
+        frames >= seen,
+        "recovered {frames} frames, {seen} were on disk"
+    );
     assert_eq!(report.messages(record::SCENE_TOPIC), frames);
     // What was lost is the open interval: the file holds data flushed at most FLUSH + SLACK
     // before the kill (the growth we last saw, or a later one).
@@ -121,7 +124,11 @@ fn a_killed_run_loses_at_most_its_last_flush_interval() {
         .arg(&fixed)
         .output()
         .unwrap();
-    assert!(rec.status.success(), "{}", String::from_utf8_lossy(&rec.stderr));
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stderr)
+    );
     let again = inspect(&fixed).expect("the recovered file opens");
     assert!(again.end.complete, "{:?}", again.end);
     assert_eq!(again.messages(record::STATE_TOPIC), frames);

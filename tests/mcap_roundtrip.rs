@@ -93,7 +93,9 @@ fn round_trip<S: RecordSpace>(
 ) -> usize {
     let dir = out_dir(name);
     let resolved = parse(scene, Path::new("roundtrip.ron")).expect("the scene is valid");
-    let every = resolved.trajectory_steps.expect("the scene records a trajectory");
+    let every = resolved
+        .trajectory_steps
+        .expect("the scene records a trajectory");
     let options = RunOptions {
         overwrite: false,
         quiet: true,
@@ -106,8 +108,14 @@ fn round_trip<S: RecordSpace>(
     let meta = &read.metadata[record::SCENE_METADATA];
     assert_eq!(meta["ron"], resolved.to_ron());
     assert_eq!(meta["dimension"], S::DIM.to_string());
-    assert_eq!(read.attachments["scene.resolved.ron"], resolved.to_ron().as_bytes());
-    assert_eq!(read.metadata[record::OUTCOME_METADATA]["status"], "finished");
+    assert_eq!(
+        read.attachments["scene.resolved.ron"],
+        resolved.to_ron().as_bytes()
+    );
+    assert_eq!(
+        read.metadata[record::OUTCOME_METADATA]["status"],
+        "finished"
+    );
 
     // Frames at the cadence and at the last step; each decodes to the engine's state there.
     let frame_steps: Vec<u64> = (0..=resolved.steps)
@@ -158,10 +166,16 @@ fn round_trip<S: RecordSpace>(
 
     // The summary's statistics count what was read.
     let stats = read.summary.stats.as_ref().expect("statistics");
-    assert_eq!(stats.message_count as usize, 2 * frame_steps.len() + rows.len());
+    assert_eq!(
+        stats.message_count as usize,
+        2 * frame_steps.len() + rows.len()
+    );
     let inspected = record::inspect::inspect(&dir.join(record::FILE_NAME)).expect("inspects");
     assert!(inspected.end.complete, "{:?}", inspected.end);
-    assert_eq!(inspected.messages(record::STATE_TOPIC) as usize, frame_steps.len());
+    assert_eq!(
+        inspected.messages(record::STATE_TOPIC) as usize,
+        frame_steps.len()
+    );
     assert_eq!(inspected.steps, Some((0, resolved.steps)));
     let _ = std::fs::remove_dir_all(&dir);
     frame_steps.len()
@@ -214,8 +228,8 @@ fn check_frame<S: RecordSpace>(f: &state::Frame, sim: &Simulation<S>, shapes: &S
 }
 
 fn close(json: &Value, x: f64) -> bool {
-    // Drawn at single precision.
-    (json.as_f64().expect("a number") - x).abs() <= 1e-6 * x.abs().max(1.0)
+    // Drawn rounded to 1e-4.
+    (json.as_f64().expect("a number") - x).abs() <= 0.5e-4 + 1e-12 * x.abs()
 }
 
 fn check_scene<S: RecordSpace>(data: &[u8], sim: &Simulation<S>, shapes: &Shapes, log_time: u64) {
@@ -255,7 +269,10 @@ fn check_scene<S: RecordSpace>(data: &[u8], sim: &Simulation<S>, shapes: &Shapes
     for (i, prim) in drawn {
         let p = &prim["pose"]["position"];
         for (k, axis) in ["x", "y", "z"].iter().enumerate().take(S::DIM) {
-            assert!(close(&p[axis], kin.pos[i].get(k)), "particle {i} drawn at {p}");
+            assert!(
+                close(&p[axis], kin.pos[i].get(k)),
+                "particle {i} drawn at {p}"
+            );
         }
     }
     let b = entities.iter().find(|e| e["id"] == "box").expect("a box");
@@ -322,7 +339,10 @@ fn a_failed_run_closes_its_file_with_the_last_good_state() {
         output: Some(dir.clone()),
     };
     let err = run(&resolved, build_2d_sim(&resolved), &options).expect_err("the run fails");
-    assert!(matches!(err, tumble::run::RunError::Simulation(..)), "{err}");
+    assert!(
+        matches!(err, tumble::run::RunError::Simulation(..)),
+        "{err}"
+    );
     let read = read_back(&dir.join(record::FILE_NAME));
     let outcome = &read.metadata[record::OUTCOME_METADATA];
     assert_eq!(outcome["status"], "failed");

@@ -7,8 +7,8 @@
 //!
 //! The JSON is written by hand into a reused buffer: serde_json's `Value` trees cost an
 //! allocation per number, and a frame of 1024 particles holds about 30 000 numbers. Numbers are
-//! written at single precision, which is plenty for drawing and halves the text; the exact
-//! state is in the `/state` channel.
+//! rounded to 1e-4, which is plenty for drawing and a third of the text of full precision;
+//! the exact state is in the `/state` channel.
 
 use super::{RecordSpace, Shapes};
 use glam::{DQuat, DVec3};
@@ -25,24 +25,54 @@ pub const SCHEMA_NAME: &str = "foxglove.SceneUpdate";
 /// Frame id of every entity.
 pub const FRAME_ID: &str = "sim";
 
-/// RGBA of a species (a colorblind-safe blue and orange).
-fn color(s: Species) -> [f32; 4] {
+/// The color of a species as JSON (a colorblind-safe blue and orange).
+fn color(s: Species) -> &'static [u8] {
     match s {
-        Species::Small => [0.25, 0.5, 0.8, 1.0],
-        Species::Big => [0.95, 0.6, 0.15, 1.0],
+        Species::Small => br#"{"r":0.25,"g":0.5,"b":0.8,"a":1}"#,
+        Species::Big => br#"{"r":0.95,"g":0.6,"b":0.15,"a":1}"#,
     }
 }
 
-/// Writes a number as JSON at single precision; non-finite values (never in a valid state)
-/// become 0, since JSON has no NaN.
+/// The color of the box outline as JSON.
+const BOX_COLOR: &[u8] = br#"{"r":0.6,"g":0.6,"b":0.6,"a":1}"#;
+
+/// Largest magnitude written in fixed point; larger (never in a sane state) falls back to
+/// the shortest round-trip form.
+const FIXED_LIMIT: f64 = 1e12;
+
+/// Writes a number as JSON rounded to 1e-4 (a ten-thousandth of a particle diameter: plenty
+/// for drawing, and a third of the text of full precision); non-finite values (never in a
+/// valid state) become 0, since JSON has no NaN. Fixed point by hand, because float
+/// formatting was most of the cost of a frame.
 fn num(out: &mut Vec<u8>, x: f64) {
-    let f = x as f32;
-    if !f.is_finite() || f == 0.0 {
+    if !x.is_finite() {
         out.push(b'0');
-    } else if f.abs() < 1e-4 || f.abs() >= 1e7 {
-        let _ = write!(out, "{f:e}");
-    } else {
-        let _ = write!(out, "{f}");
+        return;
+    }
+    if x.abs() >= FIXED_LIMIT {
+        let _ = write!(out, "{x:?}");
+        return;
+    }
+    let v = (x * 1e4).round() as i64;
+    if v < 0 {
+        out.push(b'-');
+    }
+    let v = v.unsigned_abs();
+    let (int, mut frac) = (v / 10_000, v % 10_000);
+    let _ = write!(out, "{int}");
+    if frac != 0 {
+        out.push(b'.');
+        let mut digits = 4;
+        while frac % 10 == 0 {
+            frac /= 10;
+            digits -= 1;
+        }
+        let mut buf = [b'0'; 4];
+        for d in (0..digits).rev() {
+            buf[d] = b'0' + (frac % 10) as u8;
+            frac /= 10;
+        }
+        out.extend_from_slice(&buf[..digits]);
     }
 }
 
@@ -70,22 +100,14 @@ fn pose(out: &mut Vec<u8>, p: DVec3, q: DQuat) {
     out.extend_from_slice(b"}}");
 }
 
-fn rgba(out: &mut Vec<u8>, c: [f32; 4]) {
-    let _ = write!(
-        out,
-        "{{\"r\":{},\"g\":{},\"b\":{},\"a\":{}}}",
-        c[0], c[1], c[2], c[3]
-    );
-}
-
 /// A sphere (or ellipsoid, with unequal `size`) primitive.
-fn sphere(out: &mut Vec<u8>, p: DVec3, q: DQuat, size: DVec3, c: [f32; 4]) {
+fn sphere(out: &mut Vec<u8>, p: DVec3, q: DQuat, size: DVec3, c: &[u8]) {
     out.push(b'{');
     pose(out, p, q);
     out.extend_from_slice(b",\"size\":");
     vec3(out, size);
     out.extend_from_slice(b",\"color\":");
-    rgba(out, c);
+    out.extend_from_slice(c);
     out.push(b'}');
 }
 
@@ -189,7 +211,7 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
             out.extend_from_slice(b",\"size\":");
             vec3(out, DVec3::new(sc.diameter, sc.diameter, sc.spine_length));
             out.extend_from_slice(b",\"bottom_scale\":1,\"top_scale\":1,\"color\":");
-            rgba(out, color(species[k]));
+            out.extend_from_slice(color(species[k]));
             out.push(b'}');
         }
     }
@@ -237,6 +259,36 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
         vec3(out, *p);
     }
     out.extend_from_slice(b"],\"color\":");
-    rgba(out, [0.6, 0.6, 0.6, 1.0]);
+    out.extend_from_slice(BOX_COLOR);
     out.extend_from_slice(b",\"colors\":[],\"indices\":[]}]}]}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    fn text(x: f64) -> String {
+        let mut out = Vec::new();
+        num(&mut out, x);
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn numbers_are_json_rounded_to_a_ten_thousandth() {
+        assert_eq!(text(0.0), "0");
+        assert_eq!(text(-0.0), "0");
+        assert_eq!(text(-0.00004), "0");
+        assert_eq!(text(1.0), "1");
+        assert_eq!(text(-2.5), "-2.5");
+        assert_eq!(text(0.61237244), "0.6124");
+        assert_eq!(text(-0.00006), "-0.0001");
+        assert_eq!(text(12345.06789), "12345.0679");
+        assert_eq!(text(0.0102), "0.0102");
+        assert_eq!(text(f64::NAN), "0");
+        assert_eq!(text(3e13), "30000000000000.0");
+        for x in [0.0102, -7.3, 1234.5678, -0.0005] {
+            let back: f64 = text(x).parse().unwrap();
+            assert!((back - x).abs() <= 0.5e-4 + 1e-12, "{x}");
+        }
+    }
 }

@@ -33,12 +33,7 @@ pub fn python() -> Option<PathBuf> {
 }
 
 /// Runs tests/python/read_mcap.py on a trajectory and its CSV; returns its JSON report.
-pub fn read_with_python(
-    py: &Path,
-    mcap: &Path,
-    csv: &Path,
-    truncated: bool,
-) -> serde_json::Value {
+pub fn read_with_python(py: &Path, mcap: &Path, csv: &Path, truncated: bool) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_mcap.py");
     let mut cmd = Command::new(py);
     cmd.arg(script).arg(mcap).arg(csv);

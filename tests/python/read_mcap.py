@@ -182,7 +182,7 @@ def main():
         else:
             centres = np.array([[c["pose"]["position"][a] for a in "xyz"] for c in particles["spheres"]])
             expected = fr["position"]
-        if not np.allclose(centres[:, : fr["dim"]], expected, rtol=1e-6, atol=1e-5):
+        if not np.allclose(centres[:, : fr["dim"]], expected, rtol=0, atol=0.5e-4 + 1e-12):
             fail(f"/scene message {k}: particles are not drawn where /state puts them")
         sec, nsec = particles["timestamp"]["sec"], particles["timestamp"]["nsec"]
         if sec * 1_000_000_000 + nsec != scenes[k].log_time:
