@@ -48,3 +48,16 @@ fn python_reads_what_tumble_run_writes() {
     assert_eq!(report["outcome"], "finished");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn python_reads_a_3d_trajectory() {
+    let Some(py) = python() else { return };
+    let dir = out_dir("python3d");
+    let (mcap, csv) = common::write_3d_trajectory(&dir, 27, 4);
+    let report = read_with_python(&py, &mcap, &csv, false);
+    assert_eq!(report["complete"], true);
+    assert_eq!(report["frames"], 4);
+    assert_eq!(report["particles"], 27);
+    assert_eq!(report["observables_compared"], 4);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,23 +4,20 @@
 //! reproducible), the observables with timeseries.csv, the scene with the state.
 //!
 //! The checks are generic over the dimension: a 3D variant is one more `#[test]` calling
-//! [`round_trip`] with an ellipsoid scene and its builder.
+//! [`round_trip`] with an ellipsoid scene and its builder. Until the 3D model has one,
+//! `ellipsoid_frames_read_back` records hand-built 3D states with the recorder itself.
+
+mod common;
 
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use tumble::model::{build_2d, Simulation};
 use tumble::record::{self, state, RecordSpace, Shapes};
 use tumble::run::{run, RunOptions};
 use tumble::scene::{parse, Resolved};
 use tumble_systems::components::Species;
 use tumble_systems::space::Vector;
-
-fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tumble-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// Everything read back from a trajectory file.
 struct Read {
@@ -91,7 +88,7 @@ fn round_trip<S: RecordSpace>(
     scene: &str,
     build: fn(&Resolved) -> Simulation<S>,
 ) -> usize {
-    let dir = out_dir(name);
+    let dir = common::out_dir(name);
     let resolved = parse(scene, Path::new("roundtrip.ron")).expect("the scene is valid");
     let every = resolved
         .trajectory_steps
@@ -331,7 +328,7 @@ fn a_failed_run_closes_its_file_with_the_last_good_state() {
         run: (duration: Steps(2000), sample_every: Steps(1)),
         output: (trajectory: (every: Steps(1000))),
     )"#;
-    let dir = out_dir("fails");
+    let dir = common::out_dir("fails");
     let resolved = parse(scene, Path::new("fails.ron")).expect("valid");
     let options = RunOptions {
         overwrite: false,
@@ -359,4 +356,96 @@ fn a_failed_run_closes_its_file_with_the_last_good_state() {
         assert_eq!(states.len(), 1);
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ellipsoid_frames_read_back() {
+    let dir = common::out_dir("ellipsoids");
+    let (path, _) = common::write_3d_trajectory(&dir, 12, 3);
+    let read = read_back(&path);
+    let states = &read.topics[record::STATE_TOPIC];
+    let scenes = &read.topics[record::SCENE_TOPIC];
+    assert_eq!((states.len(), scenes.len()), (3, 3));
+    for (f, ((_, _, data), (log_time, _, scene))) in states.iter().zip(scenes).enumerate() {
+        let state = common::ellipsoid_state(12, 10 * f as u64);
+        let shapes = Shapes::from_world(&state.world, state.len()).unwrap();
+        assert!(matches!(shapes, Shapes::Ellipsoids(_)));
+        let frame = state::decode(data).expect("decodes");
+        assert_eq!(
+            (frame.dim, frame.orientation_words, frame.angular_words),
+            (3, 4, 3)
+        );
+        let mut again = Vec::new();
+        state::encode(&state, &shapes, &mut again);
+        assert_eq!(&again, data);
+        assert_eq!(
+            frame.orientation[..4],
+            state.bodies.kin.orient[0].to_array()
+        );
+        // Drawn as spheres scaled to the semi-axes and turned by the body's quaternion.
+        let v: Value = serde_json::from_slice(scene).unwrap();
+        assert_eq!(*log_time, record::log_time(state.clock.time()));
+        let particles = &v["entities"][0];
+        let spheres = particles["spheres"].as_array().unwrap();
+        assert_eq!(spheres.len(), 12);
+        assert!(particles["cylinders"].as_array().unwrap().is_empty());
+        let Shapes::Ellipsoids(e) = &shapes else {
+            unreachable!()
+        };
+        for (k, s) in spheres.iter().enumerate() {
+            let size = e[k].semi_axes * 2.0;
+            assert!(close(&s["size"]["x"], size.x) && close(&s["size"]["z"], size.z));
+            let q = state.bodies.kin.orient[k];
+            let o = &s["pose"]["orientation"];
+            assert!(close(&o["x"], q.x) && close(&o["w"], q.w));
+            let p = &s["pose"]["position"];
+            assert!(close(&p["z"], state.bodies.kin.pos[k].z));
+        }
+        let lines = &v["entities"][1]["lines"][0];
+        assert_eq!(lines["type"], 2, "a cuboid as a line list");
+        assert_eq!(lines["points"].as_array().unwrap().len(), 24);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn trajectory_settings_are_checked_with_their_place_in_the_file() {
+    let bad = |output: &str| {
+        let text = format!(
+            "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),\n\
+             box: Still, run: (duration: Steps(100)),\n\
+             output: {output})"
+        );
+        parse(&text, Path::new("t.ron"))
+            .expect_err("rejected")
+            .to_string()
+    };
+    let e = bad("(trajectory: (every: Strain(0.01)))");
+    assert!(
+        e.contains("t.ron:3:") && e.contains("output.trajectory.every"),
+        "{e}"
+    );
+    assert!(e.contains("Steps(n)"), "{e}");
+    let e = bad("(trajectory: (every: Steps(0)))");
+    assert!(
+        e.contains("output.trajectory.every") && e.contains("at least Steps(1)"),
+        "{e}"
+    );
+    let e = bad("(trajectory: (every: Steps(10), flush_seconds: 0))");
+    assert!(e.contains("output.trajectory.flush_seconds"), "{e}");
+    let e = bad("(trajectory: (evry: Steps(10)))");
+    assert!(e.contains("evry"), "{e}");
+    let ok = parse(
+        "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),
+          box: LeesEdwards(strain_rate: 1e-3), run: (duration: Strain(1.0)),
+          output: (trajectory: (every: Strain(0.1))))",
+        Path::new("t.ron"),
+    )
+    .expect("valid");
+    assert_eq!(ok.trajectory_steps, Some(5000));
+    assert!(
+        ok.to_ron().contains("flush_seconds: 2.0"),
+        "{}",
+        ok.to_ron()
+    );
 }
