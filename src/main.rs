@@ -38,7 +38,8 @@ enum Command {
         long_about = "Run a scene and write its results to the output folder (the scene's `output.dir`, \
         default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
         timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
-        scene.resolved.ron  the scene with every default filled in\n\
+        scene.resolved.ron  the scene with every default filled in\n  \
+        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n\
         A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
         Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
         Exit status: 0 done, 2 bad scene, 3 the run failed, 4 output folder unusable."

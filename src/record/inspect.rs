@@ -243,7 +243,13 @@ impl fmt::Display for Inspection {
         for c in self.channels.values() {
             let time = c
                 .log_time
-                .map(|(a, b)| format!(", log time {} s to {} s", a as f64 * 1e-9, b as f64 * 1e-9))
+                .map(|(a, b)| {
+                    format!(
+                        ", log time {:.3} s to {:.3} s",
+                        a as f64 * 1e-9,
+                        b as f64 * 1e-9
+                    )
+                })
                 .unwrap_or_default();
             writeln!(
                 f,
