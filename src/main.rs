@@ -38,7 +38,8 @@ enum Command {
         long_about = "Run a scene and write its results to the output folder (the scene's `output.dir`, \
         default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
         timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
-        scene.resolved.ron  the scene with every default filled in\n\
+        scene.resolved.ron  the scene with every default filled in\n  \
+        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n\
         A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
         Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
         Exit status: 0 done, 2 bad scene, 3 the run failed, 4 output folder unusable."
@@ -78,6 +79,24 @@ enum Command {
     },
     /// List the systems and observers a scene can name, with their parameters.
     Systems,
+    /// Report what a trajectory (MCAP) holds; reads a truncated file as far as it goes.
+    #[command(
+        long_about = "Report what a trajectory file holds: whether it is complete, its channels and message \
+        counts, the scene, the step and strain range and how the run ended. The file is read from its start, \
+        so one whose writer was killed is read up to its last whole chunk; --recover writes what was read \
+        to a new, complete and indexed file.\n\n\
+        Exit status: 0 read (complete or recovered), 4 the file cannot be read or written."
+    )]
+    Inspect {
+        /// The MCAP file (`trajectory.mcap` in a run's output folder).
+        file: PathBuf,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write every recovered record to this new file, with summary and index.
+        #[arg(long, value_name = "OUT.mcap")]
+        recover: Option<PathBuf>,
+    },
 }
 
 fn load(path: Option<&Path>) -> Result<Resolved, SceneErrors> {
@@ -138,6 +157,31 @@ Particles (scene field `particles`):
   Explicit(shape: Ellipsoid(alpha: 0.2), box_size: [Lx, Ly, Lz],
            particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])
 ";
+
+fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
+    let report = match tumble::record::inspect::inspect(file) {
+        Ok(r) => r,
+        Err(m) => {
+            eprintln!("error: {m}");
+            return ExitCode::from(EXIT_OUTPUT);
+        }
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+    } else {
+        print!("{report}");
+    }
+    if let Some(out) = recover {
+        match tumble::record::inspect::recover(file, out) {
+            Ok(_) => eprintln!("recovered records written to {}", out.display()),
+            Err(m) => {
+                eprintln!("error: {m}");
+                return ExitCode::from(EXIT_OUTPUT);
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -251,5 +295,10 @@ fn main() -> ExitCode {
             print!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
+        Command::Inspect {
+            file,
+            json,
+            recover,
+        } => inspect(&file, json, recover.as_deref()),
     }
 }

@@ -141,3 +141,10 @@ impl<S: Space> ContactList<S> {
         self.commit(1);
     }
 }
+
+impl<S: Space> std::ops::Index<usize> for ContactList<S> {
+    type Output = Contact<S>;
+    fn index(&self, k: usize) -> &Contact<S> {
+        &self.as_slice()[k]
+    }
+}

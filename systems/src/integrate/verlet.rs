@@ -29,7 +29,7 @@
 
 use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
-use crate::contact::Contact;
+use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline};
 use crate::sim_box::SimBox;
@@ -47,7 +47,7 @@ pub struct VelocityVerlet<S: Space> {
     inertia: Vec<S::Inertia>,
     now: Accumulators<S>,
     next: Accumulators<S>,
-    next_contacts: Vec<Contact<S>>,
+    next_contacts: ContactList<S>,
     moved: Kinematics<S>,
     half_vel: Vec<S::Vector>,
     half_momentum: Vec<S::Angular>,
@@ -65,7 +65,7 @@ impl<S: Space> VelocityVerlet<S> {
             inertia: Vec::new(),
             now: Accumulators::default(),
             next: Accumulators::default(),
-            next_contacts: Vec::new(),
+            next_contacts: ContactList::new(),
             moved: Kinematics::default(),
             half_vel: Vec::new(),
             half_momentum: Vec::new(),

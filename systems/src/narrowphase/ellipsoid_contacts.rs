@@ -11,7 +11,7 @@
 
 use super::ellipsoid::{inverse_shape_matrix, perram_wertheim};
 use crate::components::Ellipsoid;
-use crate::contact::Contact;
+use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Configuration, Narrowphase};
 use crate::shapes::shapes_in_order;
@@ -66,7 +66,7 @@ impl Narrowphase<Space3> for PerramWertheim {
         &mut self,
         cfg: &Configuration<Space3>,
         pairs: &[(u32, u32)],
-        out: &mut Vec<Contact<Space3>>,
+        out: &mut ContactList<Space3>,
     ) -> Result<(), SimError> {
         let pos = &cfg.kin.pos;
         let reach = &cfg.bodies.reach;
@@ -151,9 +151,9 @@ mod tests {
             bodies: &bodies,
             geometry: &geom,
         };
-        let mut out = Vec::new();
+        let mut out = ContactList::new();
         np.contacts(&cfg, &[(0, 1)], &mut out).unwrap();
-        out
+        out.as_slice().to_vec()
     }
 
     #[test]
