@@ -257,23 +257,47 @@ pub fn out_dir(name: &str) -> PathBuf {
 }
 
 /// The Python of the project's venv (`.venv/bin/python`, with `mcap`, `jsonschema` and
-/// `numpy`), or `None` with a printed reason; set TUMBLE_REQUIRE_PYTHON=1 to fail instead.
+/// `numpy`), created on first use; `None` with a printed reason if it cannot be set up (set
+/// TUMBLE_REQUIRE_PYTHON=1 to fail instead).
 pub fn python() -> Option<PathBuf> {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    if py.exists() {
-        return Some(py);
+    static READY: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    let ready = READY.get_or_init(|| {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let py = root.join(".venv/bin/python");
+        if !py.exists() {
+            // First use on a fresh machine: make the venv the README's test command relies on.
+            let made = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(root.join(".venv"))
+                .status()
+                .map(|s| s.success())
+                .unwrap_or(false)
+                && Command::new(&py)
+                    .args(["-m", "pip", "install", "-q", "mcap", "jsonschema", "numpy"])
+                    .status()
+                    .map(|s| s.success())
+                    .unwrap_or(false);
+            if !made {
+                return Err(format!(
+                    "skipping the Python reader check: could not set up {}; create it with \
+                     `python3 -m venv .venv && .venv/bin/pip install -q mcap jsonschema numpy`",
+                    py.display()
+                ));
+            }
+        }
+        Ok(py)
+    });
+    match ready {
+        Ok(py) => Some(py.clone()),
+        Err(msg) => {
+            if std::env::var_os("TUMBLE_REQUIRE_PYTHON").is_some() {
+                panic!("{msg}");
+            }
+            println!("{msg}");
+            eprintln!("{msg}");
+            None
+        }
     }
-    let msg = format!(
-        "skipping the Python reader check: {} does not exist; create it with \
-         `python3 -m venv .venv && .venv/bin/pip install -q mcap jsonschema numpy`",
-        py.display()
-    );
-    if std::env::var_os("TUMBLE_REQUIRE_PYTHON").is_some() {
-        panic!("{msg}");
-    }
-    println!("{msg}");
-    eprintln!("{msg}");
-    None
 }
 
 /// Runs tests/python/read_mcap.py on a trajectory and its CSV; returns its JSON report.
