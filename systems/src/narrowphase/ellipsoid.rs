@@ -217,6 +217,25 @@ const MAX_ITER: usize = 64;
 /// because the true force direction is discontinuous there.
 #[inline]
 pub fn perram_wertheim(ri: DVec3, bi_inv: DMat3, rj: DVec3, bj_inv: DMat3) -> PwContact {
+    perram_wertheim_from(ri, bi_inv, rj, bj_inv, f64::NAN)
+}
+
+/// [`perram_wertheim`] with the Newton iteration started at `lambda0` (a NaN or a value
+/// outside `(0, 1)` selects the usual start).
+///
+/// In a simulation `lambda*` of a persisting contact moves by about 1e-6 per step, so the
+/// previous step's value is a far better start than the support-distance estimate (off by
+/// ~1e-3 at alpha = 0.2): the first Newton step is then already small enough for the final
+/// third-order step, which saves one of the two factorisations of a typical call. The result
+/// is the same maximiser to rounding whatever the start; only the last bits may differ.
+#[inline]
+pub fn perram_wertheim_from(
+    ri: DVec3,
+    bi_inv: DMat3,
+    rj: DVec3,
+    bj_inv: DMat3,
+    lambda0: f64,
+) -> PwContact {
     let r = rj - ri;
     let a = Sym3::from_mat(&bi_inv);
     let c = Sym3::from_mat(&bj_inv);
@@ -237,8 +256,14 @@ pub fn perram_wertheim(ri: DVec3, bi_inv: DMat3, rj: DVec3, bj_inv: DMat3) -> Pw
             grad_i: DVec3::ZERO,
         };
     }
-    let (h_i, h_j) = (hi2.sqrt(), hj2.sqrt());
-    let mut lambda = h_i / (h_i + h_j);
+    // A usable start lies strictly inside (0, 1); the margin keeps the polish test, which is
+    // relative to the distance to the nearer end, meaningful.
+    let mut lambda = if lambda0 > 1e-6 && lambda0 < 1.0 - 1e-6 {
+        lambda0
+    } else {
+        let (h_i, h_j) = (hi2.sqrt(), hj2.sqrt());
+        h_i / (h_i + h_j)
+    };
 
     let d = c.sub(&a);
     let (mut lo, mut hi) = (0.0_f64, 1.0_f64);

@@ -8,8 +8,15 @@
 //!    `delta = max_m (m.r) / (h_i(m) + h_j(m))`, gives `delta >= |r| / (h_i(n) + h_j(n))` for
 //!    `n` along `r`, so pairs with `|r| >= h_i(n) + h_j(n)` cannot overlap. For nearly round
 //!    particles the bound is close to `delta` itself.
+//!
+//! The kernel is warm-started from each pair's `lambda*` of the previous call, if the pair
+//! reached the kernel then (see [`perram_wertheim_from`]); that roughly halves its cost. The
+//! starts are kept per candidate pair and carried over, pair by pair, when the neighbor list
+//! is rebuilt. A pair that fails a rejection test forgets its start, so the starts, and with
+//! them the last bits of every result, depend only on the previous configuration evaluated,
+//! not on the neighbor list's rebuild schedule or contents.
 
-use super::ellipsoid::{inverse_shape_matrix, perram_wertheim};
+use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::Contact;
 use crate::error::SimError;
@@ -27,6 +34,10 @@ pub struct PerramWertheim {
     // Inverse shape matrices of the configuration being evaluated, rebuilt on every call
     // (orientations change every step, and a predicted configuration differs from the state).
     inverse_shapes: Vec<DMat3>,
+    // The candidate pairs of the last call and each one's last lambda* (NaN: none yet).
+    warm_pairs: Vec<(u32, u32)>,
+    warm_lambda: Vec<f64>,
+    scratch_lambda: Vec<f64>,
 }
 
 impl PerramWertheim {
@@ -46,6 +57,31 @@ fn quadratic_form(m: &DMat3, v: DVec3) -> f64 {
         + zz * v.z * v.z
 }
 
+impl PerramWertheim {
+    /// Aligns the warm starts with `pairs`: unchanged lists keep them as they are, a rebuilt
+    /// list takes over the values of the pairs it shares with the old one (both lists sorted,
+    /// so one merge pass; any other order only costs cold starts).
+    fn align_warm_starts(&mut self, pairs: &[(u32, u32)]) {
+        if self.warm_pairs == pairs {
+            return;
+        }
+        self.scratch_lambda.clear();
+        self.scratch_lambda.resize(pairs.len(), f64::NAN);
+        let mut old = 0;
+        for (new, pair) in pairs.iter().enumerate() {
+            while old < self.warm_pairs.len() && self.warm_pairs[old] < *pair {
+                old += 1;
+            }
+            if old < self.warm_pairs.len() && self.warm_pairs[old] == *pair {
+                self.scratch_lambda[new] = self.warm_lambda[old];
+            }
+        }
+        std::mem::swap(&mut self.warm_lambda, &mut self.scratch_lambda);
+        self.warm_pairs.clear();
+        self.warm_pairs.extend_from_slice(pairs);
+    }
+}
+
 impl Narrowphase<Space3> for PerramWertheim {
     fn name(&self) -> &'static str {
         "PerramWertheim"
@@ -59,6 +95,8 @@ impl Narrowphase<Space3> for PerramWertheim {
             ));
         }
         self.semi_axes = shapes.iter().map(|s| s.semi_axes).collect();
+        self.warm_pairs.clear();
+        self.warm_lambda.clear();
         Ok(())
     }
 
@@ -78,23 +116,27 @@ impl Narrowphase<Space3> for PerramWertheim {
                 .zip(&self.semi_axes)
                 .map(|(q, b)| inverse_shape_matrix(*q, *b)),
         );
+        self.align_warm_starts(pairs);
         let shapes = &self.inverse_shapes;
-        for &(i, j) in pairs {
+        for (&(i, j), warm) in pairs.iter().zip(self.warm_lambda.iter_mut()) {
             let (iu, ju) = (i as usize, j as usize);
             let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
             let dist2 = d.length_squared();
             let bound = reach[iu] + reach[ju];
             if dist2 >= bound * bound {
+                *warm = f64::NAN;
                 continue;
             }
             let (ai, aj) = (&shapes[iu], &shapes[ju]);
             // Test 2 without dividing: |d| >= h_i + h_j with h = sqrt(d.B^-1.d) / |d|.
             let support = quadratic_form(ai, d).sqrt() + quadratic_form(aj, d).sqrt();
             if dist2 >= support {
+                *warm = f64::NAN;
                 continue;
             }
             // Relative to the center of i, so the contact point is the moment arm directly.
-            let pw = perram_wertheim(DVec3::ZERO, *ai, -d, *aj);
+            let pw = perram_wertheim_from(DVec3::ZERO, *ai, -d, *aj, *warm);
+            *warm = pw.lambda;
             if pw.delta >= 1.0 {
                 continue;
             }
@@ -144,7 +186,7 @@ mod tests {
         .geometry(0.0);
         let mut np = PerramWertheim {
             semi_axes: vec![shape.semi_axes; 2],
-            inverse_shapes: Vec::new(),
+            ..Default::default()
         };
         let cfg = Configuration {
             kin: &bodies.kin,
@@ -172,6 +214,47 @@ mod tests {
         // Contact point midway for equal spheres; arms from each center.
         assert!((c[0].arm_i - DVec3::new(0.3, -0.25, 0.1)).length() < 1e-14);
         assert!((c[0].arm_j + DVec3::new(0.3, -0.25, 0.1)).length() < 1e-14);
+    }
+
+    #[test]
+    fn warm_starts_give_the_cold_result() {
+        use crate::narrowphase::ellipsoid::perram_wertheim;
+        // A small deterministic generator: the check needs variety, not statistics.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut unif = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let mut quat = || {
+                DQuat::from_xyzw(unif() - 0.5, unif() - 0.5, unif() - 0.5, unif() - 0.5).normalize()
+            };
+            let (qi, qj) = (quat(), quat());
+            let bi = Ellipsoid::from_alpha(1.0, 0.7).semi_axes;
+            let bj = Ellipsoid::from_alpha(1.4, 0.7).semi_axes;
+            let (ai, aj) = (inverse_shape_matrix(qi, bi), inverse_shape_matrix(qj, bj));
+            let r = DVec3::new(unif() - 0.5, unif() - 0.5, unif() - 0.5) * 2.5;
+            let cold = perram_wertheim(DVec3::ZERO, ai, r, aj);
+            for start in [
+                cold.lambda,
+                cold.lambda + 1e-6,
+                cold.lambda - 3e-3,
+                0.02,
+                0.98,
+                0.0,
+                1.0,
+                f64::NAN,
+            ] {
+                let warm = perram_wertheim_from(DVec3::ZERO, ai, r, aj, start);
+                assert!((warm.delta - cold.delta).abs() < 1e-13 * cold.delta);
+                assert!((warm.lambda - cold.lambda).abs() < 1e-9, "{start}");
+                assert!((warm.grad_i - cold.grad_i).length() < 1e-12 * cold.grad_i.length());
+                assert!((warm.point - cold.point).length() < 1e-9);
+                assert!((warm.normal - cold.normal).length() < 1e-9);
+            }
+        }
     }
 
     #[test]
