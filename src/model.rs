@@ -133,14 +133,35 @@ impl DimensionSystems for Space3 {
     }
 }
 
+/// Rejects a scene whose particle shape is not of dimension `dim`.
+fn expect_dimension(resolved: &Resolved, dim: usize) -> Result<(), SceneErrors> {
+    let shape = match &resolved.scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    };
+    if shape.dim() == dim {
+        return Ok(());
+    }
+    Err(SceneErrors(vec![SceneError {
+        file: resolved.source.display().to_string(),
+        position: None,
+        field: "particles.shape".into(),
+        message: format!(
+            "a {dim}D simulation was asked for, but the scene's shape is {}D: use `build`, which picks the dimension",
+            shape.dim()
+        ),
+    }]))
+}
+
 /// Builds a 2D spherocylinder simulation.
 pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> {
+    expect_dimension(resolved, 2)?;
     let (world, sim_box) = init::spherocylinders(resolved).map_err(|e| SceneErrors(vec![e]))?;
     assemble::<Space2, Spherocylinder>(resolved, world, sim_box)
 }
 
 /// Builds a 3D ellipsoid simulation.
 pub fn build_3d(resolved: &Resolved) -> Result<Simulation<Space3>, SceneErrors> {
+    expect_dimension(resolved, 3)?;
     let (world, sim_box) = init::ellipsoids(resolved).map_err(|e| SceneErrors(vec![e]))?;
     assemble::<Space3, Ellipsoid>(resolved, world, sim_box)
 }

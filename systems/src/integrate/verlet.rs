@@ -174,7 +174,8 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             buf.clear();
             buf.resize(n, <S::Angular as crate::space::Angular>::ZERO);
         }
-        m.orient.clone_from(&kin.orient);
+        m.orient.clear();
+        m.orient.resize(n, Default::default());
         for k in 0..n {
             let (v, w, q) = (kin.vel[k], kin.omega[k], kin.orient[k]);
             let (f, tau) = (self.now.force[k], self.now.torque[k]);
