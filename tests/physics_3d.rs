@@ -690,6 +690,53 @@ fn runs_are_bitwise_identical() {
     assert!(!a.state.contacts.is_empty());
 }
 
+#[test]
+fn random_start_fills_the_cube_with_isotropic_axes() {
+    let text = |seed: u64| {
+        format!(
+            "(seed: {seed}, particles: Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 4096, phi: 0.65),
+              box: LeesEdwards(strain_rate: 1e-4), run: (duration: Steps(10)))"
+        )
+    };
+    let sim = sim3(&text(3));
+    let kin = &sim.state.bodies.kin;
+    let n = kin.pos.len() as f64;
+    // Packing fraction as asked, in a cube.
+    let geom = sim.state.geometry();
+    let volume: f64 = sim.state.bodies.measure.iter().sum();
+    assert!((volume / geom.volume() - 0.65).abs() < 1e-12);
+    assert!(geom.sides.x == geom.sides.y && geom.sides.y == geom.sides.z);
+    // Axes uniform on the sphere: <a_k^2> = 1/3, <a_x a_y> = 0, and so no nematic order
+    // beyond the finite-N bias.
+    let mut second = DVec3::ZERO;
+    let mut xy = 0.0;
+    for q in &kin.orient {
+        let a = *q * DVec3::X;
+        second += a * a;
+        xy += a.x * a.y;
+    }
+    let second = second / n;
+    for k in 0..3 {
+        assert!((second[k] - 1.0 / 3.0).abs() < 0.02, "{second}");
+    }
+    assert!((xy / n).abs() < 0.02);
+    // Positions fill the box evenly (each half holds about half the particles).
+    for k in 0..3 {
+        let upper = kin.pos.iter().filter(|r| r[k] > 0.0).count() as f64;
+        assert!((upper / n - 0.5).abs() < 0.03);
+    }
+    // Seeded: the same seed gives the same start, another seed another one.
+    assert_eq!(sim3(&text(3)).state.bodies.kin, sim.state.bodies.kin);
+    assert_ne!(
+        sim3(&text(4)).state.bodies.kin.pos,
+        sim.state.bodies.kin.pos
+    );
+    // The start moves with the host flow (the affine profile), without spin.
+    for (r, v) in kin.pos.iter().zip(&kin.vel) {
+        assert!((*v - DVec3::new(1e-4 * r.y, 0.0, 0.0)).length() < 1e-18);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Observers and the contacts report on a 3D state.
 

@@ -517,6 +517,26 @@ mod tests {
     }
 
     #[test]
+    fn lab_frame_inertia_is_the_rotated_body_tensor() {
+        let q = DQuat::from_euler(glam::EulerRot::ZYX, 0.3, -0.7, 1.1);
+        let inertia = DVec3::new(0.2, 0.5, 0.7);
+        let r = DMat3::from_quat(q);
+        let lab = r * DMat3::from_diagonal(inertia) * r.transpose();
+        let w = DVec3::new(0.4, -1.3, 0.6);
+        let tau = DVec3::new(-0.2, 0.1, 0.9);
+        let l = Space3::angular_momentum(&inertia, &q, w);
+        assert!((l - lab * w).length() < 1e-14);
+        assert!((Space3::angular_velocity(&inertia, &q, l) - w).length() < 1e-14);
+        // Euler: I dw/dt = tau - w x (I w).
+        let w_dot = Space3::angular_acceleration(&inertia, &q, w, tau);
+        assert!((lab * w_dot - (tau - w.cross(lab * w))).length() < 1e-14);
+        assert_eq!(
+            Space2::angular_acceleration(&2.0, &Angle2::new(0.3), 5.0, 3.0),
+            1.5
+        );
+    }
+
+    #[test]
     fn cross_products_agree_with_3d() {
         let a = DVec2::new(0.3, -1.2);
         let b = DVec2::new(2.0, 0.7);
