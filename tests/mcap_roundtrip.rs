@@ -449,3 +449,21 @@ fn trajectory_settings_are_checked_with_their_place_in_the_file() {
         ok.to_ron()
     );
 }
+
+fn build_3d_sim(resolved: &Resolved) -> Simulation<tumble_systems::space::Space3> {
+    tumble::model::build_3d(resolved).expect("the scene builds")
+}
+
+#[test]
+fn a_3d_trajectory_reads_back_as_the_engine_state() {
+    let scene = r#"(
+        name: "roundtrip3d",
+        seed: 5,
+        particles: Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 128, phi: 0.6),
+        box: LeesEdwards(strain_rate: 1e-2),
+        run: (duration: Steps(300), sample_every: Steps(25)),
+        output: (trajectory: (every: Steps(100))),
+    )"#;
+    // 300 steps, a frame every 100: steps 0, 100, 200, 300.
+    assert_eq!(round_trip("roundtrip3d", scene, build_3d_sim), 4);
+}
