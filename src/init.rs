@@ -16,6 +16,28 @@ use tumble_systems::shapes::Shape;
 use tumble_systems::sim_box::{Deformation, Geometry, SimBox};
 use tumble_systems::space::{Angle2, Angular, Space, Space2, Space3, Vector};
 
+/// Index order for particles drawn at `positions` (box centred, sides `sides`): slabs of
+/// thickness `slab` in y, then in z, then x. Neighbors then sit close in memory, which keeps
+/// the contact kernels in cache at large N; under shear the slabs persist (the flow moves
+/// particles along x) and only diffusion slowly mixes them.
+fn locality_order(positions: &[DVec3], slab: f64, sides: DVec3) -> Vec<usize> {
+    let key = |p: DVec3| {
+        (
+            ((p.y + 0.5 * sides.y) / slab).floor() as i64,
+            ((p.z + 0.5 * sides.z) / slab).floor() as i64,
+        )
+    };
+    let mut order: Vec<usize> = (0..positions.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (pa, pb) = (positions[a], positions[b]);
+        key(pa)
+            .cmp(&key(pb))
+            .then(pa.x.total_cmp(&pb.x))
+            .then(a.cmp(&b))
+    });
+    order
+}
+
 /// A uniform double in `[0, 1)` from the top 53 bits.
 fn uniform(rng: &mut Xoshiro256PlusPlus) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
@@ -65,6 +87,7 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
             let lx = (box_area / aspect).sqrt();
             let sides = DVec2::new(lx, aspect * lx);
             let mut placed: Vec<(DVec2, DVec2, Spherocylinder)> = Vec::with_capacity(n);
+            let mut drawn: Vec<(DVec2, Angle2, Spherocylinder, usize)> = Vec::with_capacity(n);
             let unit = small.measure();
             let sim_box = SimBox::<Space2> {
                 sides,
@@ -109,11 +132,22 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
                 };
                 let orient = Angle2::new(theta);
                 placed.push((pos, orient.axis, shape));
+                drawn.push((pos, orient, shape, k));
+            }
+            for (rank, &at) in locality_order(
+                &drawn.iter().map(|d| d.0.extend(0.0)).collect::<Vec<_>>(),
+                2.0 * big.reach(),
+                sides.extend(0.0),
+            )
+            .iter()
+            .enumerate()
+            {
+                let (pos, orient, shape, k) = drawn[at];
                 let mass = shape.measure() / unit;
                 spawn::<Space2, _>(
                     &mut world,
                     &geom,
-                    k,
+                    rank,
                     if k % 2 == 0 {
                         Species::Small
                     } else {
@@ -257,6 +291,7 @@ pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), 
             let geom = sim_box.geometry(0.0);
             let unit = small.measure();
             let mut placed: Vec<DVec3> = Vec::with_capacity(n);
+            let mut drawn: Vec<(DVec3, DQuat, Ellipsoid, usize)> = Vec::with_capacity(n);
             for k in 0..n {
                 let shape = if k % 2 == 0 { small } else { big };
                 let mut tries = 0;
@@ -283,11 +318,18 @@ pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), 
                 };
                 let orient = random_rotation(&mut rng);
                 placed.push(pos);
+                drawn.push((pos, orient, shape, k));
+            }
+            for (rank, &at) in locality_order(&placed, 2.0 * big.reach(), DVec3::splat(side))
+                .iter()
+                .enumerate()
+            {
+                let (pos, orient, shape, k) = drawn[at];
                 let mass = shape.measure() / unit;
                 spawn::<Space3, _>(
                     &mut world,
                     &geom,
-                    k,
+                    rank,
                     if k % 2 == 0 {
                         Species::Small
                     } else {
