@@ -109,19 +109,21 @@ impl<S: Space> ContactList<S> {
         use rayon::prelude::*;
         const CHUNK: usize = 1024;
         // Waking worker threads costs more than the work of a few chunks (measured: two
-        // threads slower than one at N = 1024), so small systems stay on one thread.
+        // threads slower than one at N = 1024), so small systems stay on one thread; on one
+        // thread the chunked path would only add the compaction copies.
         const PARALLEL_FROM: usize = 8 * CHUNK;
         let start = self.len;
         let slots = self.slots(pairs.len());
-        let results: Vec<(usize, Option<E>)> = if pairs.len() >= PARALLEL_FROM {
-            pairs
-                .par_chunks(CHUNK)
-                .zip(slots.par_chunks_mut(CHUNK))
-                .map(|(p, s)| kernel(p, s))
-                .collect()
-        } else {
-            vec![kernel(pairs, slots)]
-        };
+        let results: Vec<(usize, Option<E>)> =
+            if pairs.len() >= PARALLEL_FROM && rayon::current_num_threads() > 1 {
+                pairs
+                    .par_chunks(CHUNK)
+                    .zip(slots.par_chunks_mut(CHUNK))
+                    .map(|(p, s)| kernel(p, s))
+                    .collect()
+            } else {
+                vec![kernel(pairs, slots)]
+            };
         let mut end = start;
         for (k, (kept, failure)) in results.into_iter().enumerate() {
             if let Some(e) = failure {
