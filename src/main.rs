@@ -14,6 +14,28 @@ const EXIT_RUN_FAILED: u8 = 3;
 /// Exit status of an output folder or file that could not be used.
 const EXIT_OUTPUT: u8 = 4;
 
+/// Writes to standard output; a closed pipe (`tumble contacts x.ron | head`) ends the program
+/// quietly instead of panicking, any other write error is reported.
+fn write_stdout(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to standard output: {e}");
+        std::process::exit(EXIT_OUTPUT as i32);
+    }
+}
+
+macro_rules! out {
+    ($($t:tt)*) => { write_stdout(&format!($($t)*)) };
+}
+
+macro_rules! outln {
+    ($($t:tt)*) => { write_stdout(&format!("{}\n", format_args!($($t)*))) };
+}
+
 #[derive(Parser)]
 #[command(
     name = "tumble",
@@ -167,9 +189,9 @@ fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
         }
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&report).expect("json"));
     } else {
-        print!("{report}");
+        out!("{report}");
     }
     if let Some(out) = recover {
         match tumble::record::inspect::recover(file, out) {
@@ -224,7 +246,7 @@ fn main() -> ExitCode {
                         (Some(m), None) => format!("{m:.4}"),
                         _ => "n/a".into(),
                     };
-                    println!(
+                    outln!(
                         "done: {} steps to strain {:.4} in {:.1} s ({:.3e} particle-steps/s)",
                         summary["steps"],
                         summary["strain"].as_f64().unwrap_or(0.0),
@@ -235,14 +257,14 @@ fn main() -> ExitCode {
                             .as_f64()
                             .unwrap_or(0.0)
                     );
-                    println!(
+                    outln!(
                         "steady state: S2 {}  theta2 {}  rotation {}  pressure {}",
                         show("S2"),
                         show("theta2"),
                         show("rotation"),
                         show("pressure")
                     );
-                    println!("results in {}", dir.display());
+                    outln!("results in {}", dir.display());
                     ExitCode::SUCCESS
                 }
                 Err(e @ RunError::Simulation(..)) => {
@@ -270,7 +292,7 @@ fn main() -> ExitCode {
             };
             match out {
                 Ok(v) => {
-                    println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+                    outln!("{}", serde_json::to_string_pretty(&v).expect("json"));
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -281,8 +303,8 @@ fn main() -> ExitCode {
         }
         Command::Check { scene } => match load(Some(&scene)).and_then(|r| build(&r).map(|_| r)) {
             Ok(r) => {
-                print!("{}", r.to_ron());
-                println!();
+                out!("{}", r.to_ron());
+                outln!("");
                 eprintln!(
                     "ok: {} steps, a sample every {} steps, steady state from step {}",
                     r.steps, r.sample_steps, r.discard_steps
@@ -292,7 +314,7 @@ fn main() -> ExitCode {
             Err(e) => scene_failure(e),
         },
         Command::Systems => {
-            print!("{SYSTEMS_HELP}");
+            out!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
         Command::Inspect {

@@ -533,3 +533,33 @@ fn pure_shear_aspect_is_refused_for_explicit_particles() {
     let fine = good.replacen("box: Still", "box: PureShear(strain_rate: 1e-3)", 1);
     assert!(tumble::scene::parse(&fine, std::path::Path::new("x.ron")).is_ok());
 }
+
+/// `tumble contacts big.ron | head` closes the pipe early: the program ends quietly, it does
+/// not panic.
+#[test]
+fn a_closed_output_pipe_ends_the_program_quietly() {
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let dir = temp_dir("pipe");
+    let file = dir.join("many.ron");
+    fs::write(
+        &file,
+        "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 512, phi: 0.85),
+          box: Still, run: (duration: Steps(1)))",
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tumble"))
+        .args(["contacts", file.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // The read end is dropped here, with far more than a pipe buffer still to come.
+    let out = child.wait_with_output().unwrap();
+    let err = text(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let _ = fs::remove_dir_all(&dir);
+}
