@@ -150,6 +150,9 @@ pub fn run<S: RecordSpace>(
             sim.prepare()?;
             let sampled = step % resolved.sample_steps == 0 || step == steps;
             if sampled {
+                // The world is the state of record: bring it up to date for everything that
+                // reads the sample (observers, recorder).
+                sim.state.sync_world();
                 let steady = step >= resolved.discard_steps;
                 row.clear();
                 row.push(step as f64);

@@ -1,8 +1,9 @@
 //! The hot working copy of the particle state: contiguous arrays indexed by [`ParticleIndex`].
 //!
-//! The `hecs` world is the state of record; the schedule gathers it here before stepping and
-//! scatters it back before anything outside the integrator reads it (observers, recorders,
-//! checkpoints), so inner loops run over plain slices.
+//! The `hecs` world is the state of record. The arrays are gathered from it when a simulation
+//! is assembled, systems advance them step by step over plain slices, and the run brings the
+//! world up to date ([`Bodies::scatter`]) at every sample and at the end; code that edits the
+//! world between steps gathers it back with [`Bodies::gather`].
 
 use crate::components::{
     AngularVelocity, Force, Orientation, ParticleIndex, Position, Species, Torque, Velocity,
