@@ -16,28 +16,6 @@ use tumble_systems::shapes::Shape;
 use tumble_systems::sim_box::{Deformation, Geometry, SimBox};
 use tumble_systems::space::{Angle2, Angular, Space, Space2, Space3, Vector};
 
-/// Index order for particles drawn at `positions` (box centred, sides `sides`): slabs of
-/// thickness `slab` in y, then in z, then x. Neighbors then sit close in memory, which keeps
-/// the contact kernels in cache at large N; under shear the slabs persist (the flow moves
-/// particles along x) and only diffusion slowly mixes them.
-fn locality_order(positions: &[DVec3], slab: f64, sides: DVec3) -> Vec<usize> {
-    let key = |p: DVec3| {
-        (
-            ((p.y + 0.5 * sides.y) / slab).floor() as i64,
-            ((p.z + 0.5 * sides.z) / slab).floor() as i64,
-        )
-    };
-    let mut order: Vec<usize> = (0..positions.len()).collect();
-    order.sort_by(|&a, &b| {
-        let (pa, pb) = (positions[a], positions[b]);
-        key(pa)
-            .cmp(&key(pb))
-            .then(pa.x.total_cmp(&pb.x))
-            .then(a.cmp(&b))
-    });
-    order
-}
-
 /// A uniform double in `[0, 1)` from the top 53 bits.
 fn uniform(rng: &mut Xoshiro256PlusPlus) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
@@ -87,7 +65,7 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
             let lx = (box_area / aspect).sqrt();
             let sides = DVec2::new(lx, aspect * lx);
             let mut placed: Vec<(DVec2, DVec2, Spherocylinder)> = Vec::with_capacity(n);
-            let mut drawn: Vec<(DVec2, Angle2, Spherocylinder, usize)> = Vec::with_capacity(n);
+            let mut drawn: Vec<Drawn<Spherocylinder>> = Vec::with_capacity(n);
             let unit = small.measure();
             let sim_box = SimBox::<Space2> {
                 sides,
@@ -132,32 +110,14 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
                 };
                 let orient = Angle2::new(theta);
                 placed.push((pos, orient.axis, shape));
-                drawn.push((pos, orient, shape, k));
-            }
-            for (rank, &at) in locality_order(
-                &drawn.iter().map(|d| d.0.extend(0.0)).collect::<Vec<_>>(),
-                2.0 * big.reach(),
-                sides.extend(0.0),
-            )
-            .iter()
-            .enumerate()
-            {
-                let (pos, orient, shape, k) = drawn[at];
-                let mass = shape.measure() / unit;
-                spawn::<Space2, _>(
-                    &mut world,
-                    &geom,
-                    rank,
-                    if k % 2 == 0 {
-                        Species::Small
-                    } else {
-                        Species::Big
-                    },
-                    (shape, mass, shape.moment_of_inertia(mass)),
+                drawn.push(Drawn {
                     pos,
                     orient,
-                );
+                    shape,
+                    species: alternating_species(k),
+                });
             }
+            spawn_all(&mut world, &geom, &drawn, unit, Some(2.0 * big.reach()));
             Ok((world, sim_box))
         }
         Particles::Explicit {
@@ -174,21 +134,19 @@ pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space
             };
             let geom = sim_box.geometry(0.0);
             let unit = Spherocylinder::from_alpha(1.0, alpha).measure();
-            for (k, p) in particles.iter().enumerate() {
-                let (species, diameter) = species_and_diameter(p.size, *size_ratio);
-                let (pos, _) = geom.wrap(DVec2::new(p.position[0], p.position[1]));
-                let shape = Spherocylinder::from_alpha(diameter, alpha);
-                let mass = shape.measure() / unit;
-                spawn::<Space2, _>(
-                    &mut world,
-                    &geom,
-                    k,
-                    species,
-                    (shape, mass, shape.moment_of_inertia(mass)),
-                    pos,
-                    Angle2::new(p.angle),
-                );
-            }
+            let drawn: Vec<Drawn<Spherocylinder>> = particles
+                .iter()
+                .map(|p| {
+                    let (species, diameter) = species_and_diameter(p.size, *size_ratio);
+                    Drawn {
+                        pos: geom.wrap(DVec2::new(p.position[0], p.position[1])).0,
+                        orient: Angle2::new(p.angle),
+                        shape: Spherocylinder::from_alpha(diameter, alpha),
+                        species,
+                    }
+                })
+                .collect();
+            spawn_all(&mut world, &geom, &drawn, unit, None);
             Ok((world, sim_box))
         }
     }
@@ -211,33 +169,97 @@ fn species_and_diameter(size: Size, size_ratio: f64) -> (Species, f64) {
     }
 }
 
-/// Spawns one particle entity. Masses are proportional to the area (volume), the small
-/// species having mass 1; every particle carries its mass and inertia so that any integrator
-/// can be registered. The initial velocity is that of the host flow at the particle's center
-/// (no spin): inertial dynamics then starts from the affine profile instead of having to
-/// build it up from the boundaries; overdamped dynamics recomputes velocities anyway.
-fn spawn<S: Space, Sh: Shape>(
-    world: &mut hecs::World,
-    geom: &Geometry<S>,
-    index: usize,
+/// A particle shape with the inertia of its dimension's rigid body.
+trait Body: Shape {
+    /// The dimension it lives in.
+    type S: Space;
+    /// Moment(s) of inertia at mass `mass`.
+    fn inertia(&self, mass: f64) -> <Self::S as Space>::Inertia;
+}
+
+impl Body for Spherocylinder {
+    type S = Space2;
+    fn inertia(&self, mass: f64) -> f64 {
+        self.moment_of_inertia(mass)
+    }
+}
+
+impl Body for Ellipsoid {
+    type S = Space3;
+    fn inertia(&self, mass: f64) -> DVec3 {
+        self.principal_inertia(mass)
+    }
+}
+
+/// One particle before it becomes an entity.
+struct Drawn<B: Body> {
+    pos: <B::S as Space>::Vector,
+    orient: <B::S as Space>::Orientation,
+    shape: B,
     species: Species,
-    (shape, mass, inertia): (Sh, f64, S::Inertia),
-    pos: S::Vector,
-    orient: S::Orientation,
+}
+
+/// Spawns the particles as entities. Masses are proportional to the area (volume), with mass
+/// `unit` mapping to 1 (the small species); every particle carries its mass and inertia so
+/// that any integrator can be registered. The initial velocity is that of the host flow at
+/// the particle's center (no spin): inertial dynamics then starts from the affine profile
+/// instead of having to build it up from the boundaries; overdamped dynamics recomputes
+/// velocities anyway.
+///
+/// With `slab`, indices follow space (slabs of that thickness in y, then z, then x): neighbors
+/// then sit close in memory, which keeps the contact kernels in cache at large N; under shear
+/// the slabs persist (the flow moves particles along x) and only diffusion slowly mixes them.
+/// Without it, indices follow the list (explicit placement keeps the user's order).
+fn spawn_all<B: Body>(
+    world: &mut hecs::World,
+    geom: &Geometry<B::S>,
+    drawn: &[Drawn<B>],
+    unit: f64,
+    slab: Option<f64>,
 ) {
-    world.spawn((
-        ParticleIndex(index as u32),
-        species,
-        shape,
-        Mass(mass),
-        BodyInertia::<S>(inertia),
-        Position::<S>(pos),
-        Orientation::<S>(orient),
-        Velocity::<S>(geom.flow_velocity(pos)),
-        AngularVelocity::<S>(S::Angular::ZERO),
-        Force::<S>(S::Vector::ZERO),
-        Torque::<S>(S::Angular::ZERO),
-    ));
+    let mut order: Vec<usize> = (0..drawn.len()).collect();
+    if let Some(slab) = slab {
+        let sides = geom.sides;
+        let layer = |p: <B::S as Space>::Vector, k: usize| -> i64 {
+            if k < <B::S as Space>::DIM {
+                ((p.get(k) + 0.5 * sides.get(k)) / slab).floor() as i64
+            } else {
+                0
+            }
+        };
+        order.sort_by(|&a, &b| {
+            let (pa, pb) = (drawn[a].pos, drawn[b].pos);
+            (layer(pa, 1), layer(pa, 2))
+                .cmp(&(layer(pb, 1), layer(pb, 2)))
+                .then(pa.get(0).total_cmp(&pb.get(0)))
+                .then(a.cmp(&b))
+        });
+    }
+    for (index, &at) in order.iter().enumerate() {
+        let d = &drawn[at];
+        let mass = d.shape.measure() / unit;
+        world.spawn((
+            ParticleIndex(index as u32),
+            d.species,
+            d.shape,
+            Mass(mass),
+            BodyInertia::<B::S>(d.shape.inertia(mass)),
+            Position::<B::S>(d.pos),
+            Orientation::<B::S>(d.orient),
+            Velocity::<B::S>(geom.flow_velocity(d.pos)),
+            AngularVelocity::<B::S>(<<B::S as Space>::Angular as Angular>::ZERO),
+            Force::<B::S>(<<B::S as Space>::Vector as Vector>::ZERO),
+            Torque::<B::S>(<<B::S as Space>::Angular as Angular>::ZERO),
+        ));
+    }
+}
+
+fn alternating_species(k: usize) -> Species {
+    if k % 2 == 0 {
+        Species::Small
+    } else {
+        Species::Big
+    }
 }
 
 /// A uniformly random rotation (Shoemake's method): uniform on SO(3), so the symmetry axis is
@@ -291,7 +313,7 @@ pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), 
             let geom = sim_box.geometry(0.0);
             let unit = small.measure();
             let mut placed: Vec<DVec3> = Vec::with_capacity(n);
-            let mut drawn: Vec<(DVec3, DQuat, Ellipsoid, usize)> = Vec::with_capacity(n);
+            let mut drawn: Vec<Drawn<Ellipsoid>> = Vec::with_capacity(n);
             for k in 0..n {
                 let shape = if k % 2 == 0 { small } else { big };
                 let mut tries = 0;
@@ -318,28 +340,14 @@ pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), 
                 };
                 let orient = random_rotation(&mut rng);
                 placed.push(pos);
-                drawn.push((pos, orient, shape, k));
-            }
-            for (rank, &at) in locality_order(&placed, 2.0 * big.reach(), DVec3::splat(side))
-                .iter()
-                .enumerate()
-            {
-                let (pos, orient, shape, k) = drawn[at];
-                let mass = shape.measure() / unit;
-                spawn::<Space3, _>(
-                    &mut world,
-                    &geom,
-                    rank,
-                    if k % 2 == 0 {
-                        Species::Small
-                    } else {
-                        Species::Big
-                    },
-                    (shape, mass, shape.principal_inertia(mass)),
+                drawn.push(Drawn {
                     pos,
                     orient,
-                );
+                    shape,
+                    species: alternating_species(k),
+                });
             }
+            spawn_all(&mut world, &geom, &drawn, unit, Some(2.0 * big.reach()));
             Ok((world, sim_box))
         }
         Particles::Explicit {
@@ -355,26 +363,26 @@ pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), 
             };
             let geom = sim_box.geometry(0.0);
             let unit = Ellipsoid::from_alpha(1.0, alpha).measure();
-            for (k, p) in particles.iter().enumerate() {
-                let (species, diameter) = species_and_diameter(p.size, *size_ratio);
-                let (pos, _) = geom.wrap(DVec3::new(p.position[0], p.position[1], p.position[2]));
-                let axis = p
-                    .axis
-                    .as_ref()
-                    .map(|a| DVec3::new(a[0], a[1], a[2]).normalize())
-                    .unwrap_or(DVec3::X);
-                let shape = Ellipsoid::from_alpha(diameter, alpha);
-                let mass = shape.measure() / unit;
-                spawn::<Space3, _>(
-                    &mut world,
-                    &geom,
-                    k,
-                    species,
-                    (shape, mass, shape.principal_inertia(mass)),
-                    pos,
-                    DQuat::from_rotation_arc(DVec3::X, axis),
-                );
-            }
+            let drawn: Vec<Drawn<Ellipsoid>> = particles
+                .iter()
+                .map(|p| {
+                    let (species, diameter) = species_and_diameter(p.size, *size_ratio);
+                    let axis = p
+                        .axis
+                        .as_ref()
+                        .map(|a| DVec3::new(a[0], a[1], a[2]).normalize())
+                        .unwrap_or(DVec3::X);
+                    Drawn {
+                        pos: geom
+                            .wrap(DVec3::new(p.position[0], p.position[1], p.position[2]))
+                            .0,
+                        orient: DQuat::from_rotation_arc(DVec3::X, axis),
+                        shape: Ellipsoid::from_alpha(diameter, alpha),
+                        species,
+                    }
+                })
+                .collect();
+            spawn_all(&mut world, &geom, &drawn, unit, None);
             Ok((world, sim_box))
         }
     }
