@@ -10,7 +10,7 @@ use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::sim_box::Geometry;
 use crate::space::{Angular, Space, Vector};
-use crate::system::Totals;
+use crate::system::{State, Totals};
 use hecs::World;
 
 /// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
@@ -101,6 +101,32 @@ impl<S: Space> ForcePipeline<S> {
     /// Reads static data for every stage.
     pub fn init(&mut self, world: &World) -> Result<(), SimError> {
         self.narrowphase.init(world)
+    }
+
+    /// Evaluates the state's current configuration: its contacts into `state.contacts`, the
+    /// sums into `acc`. Errors, and any force that is not finite, are attributed to the
+    /// current step.
+    pub fn evaluate_current(
+        &mut self,
+        state: &mut State<S>,
+        acc: &mut Accumulators<S>,
+    ) -> Result<(), SimError> {
+        let step = state.clock.step;
+        let geom = state.geometry();
+        let State {
+            bodies,
+            neighbors,
+            contacts,
+            ..
+        } = state;
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies,
+            geometry: &geom,
+        };
+        self.evaluate(&cfg, &neighbors.pairs, contacts, acc)
+            .map_err(|e| e.at_step(step))?;
+        check_finite(acc, step)
     }
 
     /// Contacts, per-particle forces and torques, energy and virial of configuration `cfg`.

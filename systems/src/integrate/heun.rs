@@ -59,23 +59,14 @@ impl<S: Space> Integrator<S> for Heun<S> {
     }
 
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
-        let step = state.clock.step;
+        self.pipeline.evaluate_current(state, &mut self.start)?;
         let geom = state.geometry();
-        let State {
-            bodies,
-            neighbors,
-            contacts,
-            ..
-        } = state;
+        let bodies = &mut state.bodies;
         let cfg = Configuration {
             kin: &bodies.kin,
             bodies,
             geometry: &geom,
         };
-        self.pipeline
-            .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.start)
-            .map_err(|e| e.at_step(step))?;
-        check_finite(&self.start, step)?;
         let mut vel = std::mem::take(&mut self.end_vel);
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);

@@ -134,22 +134,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             )));
         }
         if !self.is_current(state) {
-            let geom = state.geometry();
-            let State {
-                bodies,
-                neighbors,
-                contacts,
-                ..
-            } = state;
-            let cfg = Configuration {
-                kin: &bodies.kin,
-                bodies,
-                geometry: &geom,
-            };
-            self.pipeline
-                .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.now)
-                .map_err(|e| e.at_step(step))?;
-            check_finite(&self.now, step)?;
+            self.pipeline.evaluate_current(state, &mut self.now)?;
             self.evaluated = Some((state.bodies.kin.clone(), step, state.sim_box));
         }
         state.force.clone_from(&self.now.force);
