@@ -8,8 +8,8 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 
-/// Operations every position/force vector supports.
-pub trait Vector:
+/// Elements of a real vector space that the engine stores, sends across threads and saves.
+pub trait Linear:
     Copy
     + Debug
     + Default
@@ -26,6 +26,29 @@ pub trait Vector:
     + SubAssign
     + 'static
 {
+}
+
+impl<T> Linear for T where
+    T: Copy
+        + Debug
+        + Default
+        + PartialEq
+        + Send
+        + Sync
+        + Serialize
+        + DeserializeOwned
+        + Add<Output = T>
+        + Sub<Output = T>
+        + Neg<Output = T>
+        + Mul<f64, Output = T>
+        + AddAssign
+        + SubAssign
+        + 'static
+{
+}
+
+/// Operations every position/force vector supports.
+pub trait Vector: Linear {
     /// The zero vector.
     const ZERO: Self;
     /// Scalar product.
@@ -84,23 +107,7 @@ impl Vector for DVec3 {
 }
 
 /// Angular quantities: a scalar (z component) in 2D, a vector in 3D.
-pub trait Angular:
-    Copy
-    + Debug
-    + Default
-    + PartialEq
-    + Send
-    + Sync
-    + Serialize
-    + DeserializeOwned
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Neg<Output = Self>
-    + Mul<f64, Output = Self>
-    + AddAssign
-    + SubAssign
-    + 'static
-{
+pub trait Angular: Linear {
     /// Zero angular quantity.
     const ZERO: Self;
     /// The z component (the vorticity axis of simple shear).
