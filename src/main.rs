@@ -166,6 +166,10 @@ Observers (scene field `observers`):
   Rotation    -<omega_z>/gammadot
   Stress      virial pressure, shear stress, normal-stress difference, compressive-axis angle
   Energy      elastic energy and contacts per particle
+  ContactAngles(bins: 72)           P(vartheta): contacts per unit surface at polar angle vartheta
+                                    from the axis (1 everywhere for a sphere) -> contact_angles.csv
+  DensityCorrelation(layer: 0.025)  transverse density correlation C(y) -> density_correlation.csv
+                                    (not with PureShear)
 
 Boxes (scene field `box`):
   LeesEdwards(strain_rate: r)            simple shear, flow x, gradient y

@@ -1,7 +1,9 @@
 //! The registry: from a resolved scene's names to systems, and the schedule they make.
 
 use crate::init;
-use crate::scene::{ObserverSpec, Particles, Resolved, SceneError, SceneErrors, SystemSpec};
+use crate::scene::{
+    ObserverSpec, Particles, Resolved, SceneError, SceneErrors, ShapeSpec, SystemSpec,
+};
 use tumble_systems::bodies::Bodies;
 use tumble_systems::broadphase::{CellList, NeighborList};
 use tumble_systems::components::{Ellipsoid, Spherocylinder};
@@ -13,6 +15,8 @@ use tumble_systems::integrate::heun::Heun;
 use tumble_systems::integrate::verlet::VelocityVerlet;
 use tumble_systems::narrowphase::ellipsoid_contacts::PerramWertheim;
 use tumble_systems::narrowphase::spherocylinder::SpineContacts;
+use tumble_systems::observe::contact_angles::ContactAngles;
+use tumble_systems::observe::density::DensityCorrelation;
 use tumble_systems::observe::energy::Energy;
 use tumble_systems::observe::nematic::Nematic;
 use tumble_systems::observe::rotation::Rotation;
@@ -73,18 +77,41 @@ pub enum Model {
     Three(Simulation<Space3>),
 }
 
-fn observers<S: Space>(specs: &[ObserverSpec]) -> Vec<Box<dyn Observer<S>>> {
+fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn Observer<S>>> {
     specs
         .iter()
         .map(|o| -> Box<dyn Observer<S>> {
-            match o {
+            match *o {
                 ObserverSpec::Nematic => Box::new(Nematic::<S>::new()),
                 ObserverSpec::Rotation => Box::new(Rotation::new()),
                 ObserverSpec::Stress => Box::new(Stress::new()),
                 ObserverSpec::Energy => Box::new(Energy::new()),
+                ObserverSpec::ContactAngles { bins } => {
+                    // Big and small share the shape up to scale, so one surface serves both.
+                    let (surface, range) = match *shape {
+                        ShapeSpec::Spherocylinder { alpha } => (
+                            Spherocylinder::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
+                            std::f64::consts::TAU,
+                        ),
+                        ShapeSpec::Ellipsoid { alpha } => (
+                            Ellipsoid::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
+                            std::f64::consts::PI,
+                        ),
+                    };
+                    Box::new(ContactAngles::<S>::new(surface, range))
+                }
+                ObserverSpec::DensityCorrelation { layer } => {
+                    Box::new(DensityCorrelation::<S>::new(layer))
+                }
             }
         })
         .collect()
+}
+
+fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
+    match &scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    }
 }
 
 /// Builds the simulation a resolved scene describes.
@@ -288,6 +315,6 @@ fn assemble<S: DimensionSystems, Sh: Shape>(
         state,
         systems,
         integrator,
-        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[])),
+        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[]), &shape_of(scene)),
     })
 }

@@ -62,13 +62,15 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> RunError {
 }
 
 /// Files a finished or failed run writes; an earlier run's are replaced only when asked.
-const RESULT_FILES: [&str; 6] = [
+const RESULT_FILES: [&str; 8] = [
     crate::record::FILE_NAME,
     "summary.json",
     "timeseries.csv",
     "scene.resolved.ron",
     "error.txt",
     "last_good_state.csv",
+    "contact_angles.csv",
+    "density_correlation.csv",
 ];
 
 /// Makes the output folder ready, refusing to mix results with an earlier run's.
@@ -207,6 +209,12 @@ pub fn run<S: RecordSpace>(
     }
 
     sim.state.sync_world();
+    for table in sim.observers.iter().flat_map(|o| o.tables()) {
+        write_atomically(
+            &dir.join(format!("{}.csv", table.name)),
+            table_csv(&table).as_bytes(),
+        )?;
+    }
     let summary = summarise(resolved, &sim, wall, samples, n);
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
@@ -216,6 +224,18 @@ pub fn run<S: RecordSpace>(
         )));
     }
     Ok(summary)
+}
+
+/// A table as CSV, numbers with full round-trip precision.
+fn table_csv(table: &tumble_systems::observe::Table) -> String {
+    let mut out = table.columns.join(",");
+    out.push('\n');
+    for row in &table.rows {
+        let cells: Vec<String> = row.iter().map(|v| format_value(*v)).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
 }
 
 fn status_line(strain: f64, s2: Option<f64>, p: Option<f64>) -> String {

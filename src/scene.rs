@@ -255,7 +255,8 @@ impl SystemSpec {
 }
 
 /// The registry of observers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum ObserverSpec {
     /// Nematic order `S2` and director angle `theta_2`.
     Nematic,
@@ -265,6 +266,27 @@ pub enum ObserverSpec {
     Stress,
     /// Elastic energy and contacts per particle.
     Energy,
+    /// Where contacts sit on the surface: `P(vartheta)` per unit surface, written to
+    /// `contact_angles.csv` (over `[0, 2 pi)` in 2D, `[0, pi]` in 3D).
+    ContactAngles {
+        /// Number of polar-angle bins.
+        #[serde(default = "default_angle_bins")]
+        bins: usize,
+    },
+    /// Transverse density correlation `C(y)` over layers `layer` thick, written to
+    /// `density_correlation.csv` (not for pure shear, whose box height changes).
+    DensityCorrelation {
+        /// Layer width `Delta y` (the paper: 0.01 to 0.025 in 2D, 0.18 in 3D).
+        #[serde(default = "default_layer")]
+        layer: f64,
+    },
+}
+
+fn default_angle_bins() -> usize {
+    72
+}
+fn default_layer() -> f64 {
+    0.025
 }
 
 /// An amount of run, in strain or in steps.
@@ -718,7 +740,30 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             ObserverSpec::Rotation,
             ObserverSpec::Stress,
             ObserverSpec::Energy,
+            ObserverSpec::ContactAngles {
+                bins: default_angle_bins(),
+            },
         ]);
+    }
+    for o in scene.observers.iter().flatten() {
+        match *o {
+            ObserverSpec::ContactAngles { bins } if bins == 0 || bins > 100_000 => {
+                c.fail(
+                    "bins",
+                    format!("{bins} is not accepted: give between 1 and 100000 bins, e.g. 72"),
+                );
+            }
+            ObserverSpec::DensityCorrelation { layer } => {
+                c.positive("layer", layer, "the layer width Delta y, e.g. 0.025");
+                if matches!(scene.sim_box, BoxSpec::PureShear { .. }) {
+                    c.fail(
+                        "observers",
+                        "DensityCorrelation needs a box of fixed height: not available with PureShear",
+                    );
+                }
+            }
+            _ => {}
+        }
     }
 
     let dt = integrator_dt(&dynamics).unwrap_or(f64::NAN);

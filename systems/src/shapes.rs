@@ -54,6 +54,40 @@ impl Spherocylinder {
     }
 }
 
+impl Spherocylinder {
+    /// Fraction of the perimeter whose polar angle (from the center, counter-clockwise from
+    /// the spine) falls in each of `bins` equal bins of `[0, 2 pi)`.
+    pub fn surface_by_polar_angle(&self, bins: usize) -> Vec<f64> {
+        let (h, r) = (0.5 * self.spine_length, 0.5 * self.diameter);
+        let mut weights = vec![0.0; bins];
+        let mut add = |x: f64, y: f64, ds: f64| {
+            let angle = <crate::space::Space2 as crate::space::Space>::polar_angle(
+                glam::DVec2::X,
+                glam::DVec2::new(x, y),
+            );
+            let k = ((angle / std::f64::consts::TAU * bins as f64) as usize).min(bins - 1);
+            weights[k] += ds;
+        };
+        // Midpoint rule along the boundary: the two flat sides, then the two caps.
+        // Fine enough that a bin's share is right to about 1e-5 of itself at 72 bins.
+        let m = 400_000;
+        let flat = 2.0 * h / m as f64;
+        for k in 0..m {
+            let x = -h + (k as f64 + 0.5) * flat;
+            add(x, r, flat);
+            add(x, -r, flat);
+        }
+        let arc = PI / m as f64;
+        for k in 0..m {
+            let phi = -0.5 * PI + (k as f64 + 0.5) * arc;
+            add(h + r * phi.cos(), r * phi.sin(), r * arc);
+            add(-h - r * phi.cos(), r * phi.sin(), r * arc);
+        }
+        let total: f64 = weights.iter().sum();
+        weights.iter().map(|w| w / total).collect()
+    }
+}
+
 impl Shape for Spherocylinder {
     fn reach(&self) -> f64 {
         0.5 * (self.spine_length + self.diameter)
@@ -82,6 +116,28 @@ impl Ellipsoid {
             mass * (b.x * b.x + b.z * b.z) / 5.0,
             mass * (b.x * b.x + b.y * b.y) / 5.0,
         )
+    }
+}
+
+impl Ellipsoid {
+    /// Fraction of the surface area whose polar angle from the symmetry axis falls in each of
+    /// `bins` equal bins of `[0, pi]` (the ellipsoid is one of revolution about body x).
+    pub fn surface_by_polar_angle(&self, bins: usize) -> Vec<f64> {
+        let (a, b) = (self.semi_axes.x, self.semi_axes.y);
+        let mut weights = vec![0.0; bins];
+        // The generating ellipse (a cos t, b sin t); area element 2 pi rho ds.
+        let m = 400_000;
+        let dt = PI / m as f64;
+        for k in 0..m {
+            let t = (k as f64 + 0.5) * dt;
+            let (x, rho) = (a * t.cos(), b * t.sin());
+            let ds = (a * a * t.sin().powi(2) + b * b * t.cos().powi(2)).sqrt() * dt;
+            let angle = rho.atan2(x);
+            let bin = ((angle / PI * bins as f64) as usize).min(bins - 1);
+            weights[bin] += 2.0 * PI * rho * ds;
+        }
+        let total: f64 = weights.iter().sum();
+        weights.iter().map(|w| w / total).collect()
     }
 }
 
@@ -222,6 +278,45 @@ mod tests {
                 "{moments} vs {exact}"
             );
         }
+    }
+
+    #[test]
+    fn surface_fractions_are_uniform_for_round_shapes_and_sum_to_one() {
+        // Quadrature assigns whole samples to bins: about 1e-5 of slack.
+        let disk = Spherocylinder::from_alpha(1.0, 0.0).surface_by_polar_angle(36);
+        assert!((disk.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(
+            disk.iter().all(|x| (x - 1.0 / 36.0).abs() < 2e-5),
+            "{disk:?}"
+        );
+        // A sphere: the share of a polar-angle band is half its width in cos(theta).
+        let sphere = Ellipsoid::from_alpha(1.0, 0.0).surface_by_polar_angle(36);
+        assert!((sphere.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        for (k, x) in sphere.iter().enumerate() {
+            let (t0, t1) = (PI * k as f64 / 36.0, PI * (k + 1) as f64 / 36.0);
+            assert!(
+                (x - 0.5 * (t0.cos() - t1.cos())).abs() < 2e-5,
+                "band {k}: {x}"
+            );
+        }
+    }
+
+    #[test]
+    fn spherocylinder_flat_sides_hold_their_share_of_the_perimeter() {
+        // alpha = 2, D = 1: flat sides of length 2 each, caps of total length pi. Seen from
+        // the center, the upper flat side spans polar angles atan2(0.5, 1) .. pi - that.
+        let s = Spherocylinder::from_alpha(1.0, 2.0);
+        let bins = 3600;
+        let w = s.surface_by_polar_angle(bins);
+        let edge = 0.5f64.atan2(1.0);
+        let inside = |k: usize| {
+            let lo = std::f64::consts::TAU * k as f64 / bins as f64;
+            let hi = std::f64::consts::TAU * (k + 1) as f64 / bins as f64;
+            lo >= edge && hi <= PI - edge
+        };
+        let upper: f64 = (0..bins).filter(|&k| inside(k)).map(|k| w[k]).sum();
+        let expected = 2.0 / (4.0 + PI);
+        assert!((upper - expected).abs() < 2e-3, "{upper} vs {expected}");
     }
 
     #[test]

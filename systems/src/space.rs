@@ -189,6 +189,9 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn max_eigen(a: &Self::Tensor) -> (f64, Self::Vector);
     /// Volume (area in 2D) of a box with these side lengths.
     fn volume(sides: Self::Vector) -> f64;
+    /// Polar angle of the point `arm` (relative to a particle's center) from the particle's
+    /// `axis`: in `[0, 2 pi)` counter-clockwise in 2D, in `[0, pi]` in 3D.
+    fn polar_angle(axis: Self::Vector, arm: Self::Vector) -> f64;
     /// A vector with every component `v`.
     fn splat(v: f64) -> Self::Vector;
 
@@ -335,6 +338,14 @@ impl Space for Space2 {
     fn volume(sides: DVec2) -> f64 {
         sides.x * sides.y
     }
+    fn polar_angle(axis: DVec2, arm: DVec2) -> f64 {
+        let angle = axis.perp_dot(arm).atan2(axis.dot(arm));
+        if angle < 0.0 {
+            angle + std::f64::consts::TAU
+        } else {
+            angle
+        }
+    }
     fn splat(v: f64) -> DVec2 {
         DVec2::splat(v)
     }
@@ -404,6 +415,10 @@ impl Space for Space3 {
     }
     fn volume(sides: DVec3) -> f64 {
         sides.x * sides.y * sides.z
+    }
+    fn polar_angle(axis: DVec3, arm: DVec3) -> f64 {
+        // atan2 of |cross| and dot: accurate near 0 and pi, where acos is not.
+        axis.cross(arm).length().atan2(axis.dot(arm))
     }
     fn splat(v: f64) -> DVec3 {
         DVec3::splat(v)

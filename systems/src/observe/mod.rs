@@ -1,6 +1,8 @@
 //! Observers: sample the state at their cadence, write time-series columns, and estimate
 //! steady-state averages with block-average error bars.
 
+pub mod contact_angles;
+pub mod density;
 pub mod energy;
 pub mod nematic;
 pub mod rotation;
@@ -33,6 +35,21 @@ pub trait Observer<S: Space>: Send {
     fn sample(&mut self, state: &State<S>, steady: bool, row: &mut Vec<f64>);
     /// Steady-state estimates from the accumulated samples, errors from `blocks` blocks.
     fn summary(&self, blocks: usize) -> Vec<Estimate>;
+    /// Steady-state distributions (a histogram, a correlation function), one table each.
+    fn tables(&self) -> Vec<Table> {
+        Vec::new()
+    }
+}
+
+/// A steady-state distribution: named columns of numbers, one row per bin.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    /// File stem the table is written under (`<name>.csv`).
+    pub name: &'static str,
+    /// Column names.
+    pub columns: Vec<&'static str>,
+    /// Rows, each as long as `columns`.
+    pub rows: Vec<Vec<f64>>,
 }
 
 /// Splits `n` samples into `blocks` contiguous blocks of equal length (dropping the remainder
