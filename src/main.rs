@@ -168,6 +168,7 @@ Observers (scene field `observers`):
   Energy      elastic energy and contacts per particle
   ContactAngles(bins: 72)           P(vartheta): contacts per unit surface at polar angle vartheta
                                     from the axis (1 everywhere for a sphere) -> contact_angles.csv
+  Spectrum                          Fourier spectra of S2 and theta2 vs omega/gammadot -> spectrum.csv
   DensityCorrelation(layer: 0.025)  transverse density correlation C(y) -> density_correlation.csv
                                     (not with PureShear)
 

@@ -20,6 +20,7 @@ use tumble_systems::observe::density::DensityCorrelation;
 use tumble_systems::observe::energy::Energy;
 use tumble_systems::observe::nematic::Nematic;
 use tumble_systems::observe::rotation::Rotation;
+use tumble_systems::observe::spectrum::Spectrum;
 use tumble_systems::observe::stress::Stress;
 use tumble_systems::observe::Observer;
 use tumble_systems::shapes::Shape;
@@ -100,6 +101,7 @@ fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn
                     };
                     Box::new(ContactAngles::<S>::new(surface, range))
                 }
+                ObserverSpec::Spectrum => Box::new(Spectrum::<S>::new()),
                 ObserverSpec::DensityCorrelation { layer } => {
                     Box::new(DensityCorrelation::<S>::new(layer))
                 }

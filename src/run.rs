@@ -62,7 +62,7 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> RunError {
 }
 
 /// Files a finished or failed run writes; an earlier run's are replaced only when asked.
-const RESULT_FILES: [&str; 8] = [
+const RESULT_FILES: [&str; 9] = [
     crate::record::FILE_NAME,
     "summary.json",
     "timeseries.csv",
@@ -71,6 +71,7 @@ const RESULT_FILES: [&str; 8] = [
     "last_good_state.csv",
     "contact_angles.csv",
     "density_correlation.csv",
+    "spectrum.csv",
 ];
 
 /// Makes the output folder ready, refusing to mix results with an earlier run's.

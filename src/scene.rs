@@ -273,6 +273,9 @@ pub enum ObserverSpec {
         #[serde(default = "default_angle_bins")]
         bins: usize,
     },
+    /// Fourier spectra of `S2(gamma)` and `theta_2(gamma)` over the steady state against
+    /// `omega/gammadot`, written to `spectrum.csv`.
+    Spectrum,
     /// Transverse density correlation `C(y)` over layers `layer` thick, written to
     /// `density_correlation.csv` (not for pure shear, whose box height changes).
     DensityCorrelation {
@@ -743,6 +746,7 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             ObserverSpec::ContactAngles {
                 bins: default_angle_bins(),
             },
+            ObserverSpec::Spectrum,
         ]);
     }
     for o in scene.observers.iter().flatten() {

@@ -6,6 +6,7 @@ pub mod density;
 pub mod energy;
 pub mod nematic;
 pub mod rotation;
+pub mod spectrum;
 pub mod stress;
 
 use crate::space::Space;
