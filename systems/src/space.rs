@@ -178,6 +178,8 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn tensor_scale(a: Self::Tensor, s: f64) -> Self::Tensor;
     /// Component (row, column).
     fn tensor_get(a: &Self::Tensor, row: usize, col: usize) -> f64;
+    /// Sets component (row, column), bit for bit (checkpoints rebuild tensors with it).
+    fn tensor_set(a: &mut Self::Tensor, row: usize, col: usize, value: f64);
     /// Largest eigenvalue of a symmetric tensor and its unit eigenvector.
     fn max_eigen(a: &Self::Tensor) -> (f64, Self::Vector);
     /// Volume (area in 2D) of a box with these side lengths.
@@ -314,6 +316,10 @@ impl Space for Space2 {
     fn tensor_get(a: &DMat2, row: usize, col: usize) -> f64 {
         a.col(col)[row]
     }
+    #[inline]
+    fn tensor_set(a: &mut DMat2, row: usize, col: usize, value: f64) {
+        a.col_mut(col)[row] = value;
+    }
     fn max_eigen(a: &DMat2) -> (f64, DVec2) {
         // Symmetric part only: the tensors passed here are symmetric up to rounding.
         let xx = a.x_axis.x;
@@ -391,6 +397,10 @@ impl Space for Space3 {
     #[inline]
     fn tensor_get(a: &DMat3, row: usize, col: usize) -> f64 {
         a.col(col)[row]
+    }
+    #[inline]
+    fn tensor_set(a: &mut DMat3, row: usize, col: usize, value: f64) {
+        a.col_mut(col)[row] = value;
     }
     fn max_eigen(a: &DMat3) -> (f64, DVec3) {
         symmetric_max_eigen3(a)

@@ -6,7 +6,7 @@
 //! configuration) and `advance` (the move to the next step), observers may sample a state in
 //! which positions, contacts, forces and velocities all belong to the same instant.
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Kinematics};
 use crate::broadphase::NeighborList;
 use crate::contact::ContactList;
 use crate::error::SimError;
@@ -113,6 +113,25 @@ pub trait Integrator<S: Space>: Send {
     /// Moves the state by one step; `prepare` has run on the current configuration. On error
     /// the state is left as it was before the step.
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+    /// What the integrator carries from one step to the next beyond the state's own
+    /// kinematics, for a checkpoint taken between `advance` and the next `prepare`: the
+    /// kinematics its cached forces were evaluated at, if it keeps any (velocity Verlet
+    /// evaluates them at predicted velocities, which the state does not hold). `None` for a
+    /// scheme that recomputes everything from the state.
+    fn carried(&self) -> Option<Kinematics<S>> {
+        None
+    }
+    /// Takes back what [`carried`](Self::carried) returned, so that the next `prepare`
+    /// reproduces the cached forces bit for bit. The default accepts only `None`.
+    fn resume(&mut self, carried: Option<Kinematics<S>>) -> Result<(), SimError> {
+        match carried {
+            None => Ok(()),
+            Some(_) => Err(SimError::Config(format!(
+                "{} keeps no state between steps, yet the checkpoint holds some",
+                self.name()
+            ))),
+        }
+    }
 }
 
 /// One full step: pre-step systems, then the integrator.

@@ -53,6 +53,12 @@ pub struct VelocityVerlet<S: Space> {
     half_momentum: Vec<S::Angular>,
     // The state `now` belongs to: its kinematics, step and box.
     evaluated: Option<(Kinematics<S>, u64, SimBox<S>)>,
+    // The predicted velocities `now` was evaluated at (after `advance`): a checkpoint saves
+    // them, since the corrected velocities of the state give different dissipative forces.
+    eval_vel: Vec<S::Vector>,
+    eval_omega: Vec<S::Angular>,
+    // Kinematics of a checkpoint to evaluate `now` at in the next `prepare` (see `resume`).
+    pending: Option<Kinematics<S>>,
 }
 
 impl<S: Space> VelocityVerlet<S> {
@@ -70,6 +76,9 @@ impl<S: Space> VelocityVerlet<S> {
             half_vel: Vec::new(),
             half_momentum: Vec::new(),
             evaluated: None,
+            eval_vel: Vec::new(),
+            eval_omega: Vec::new(),
+            pending: None,
         }
     }
 
@@ -135,6 +144,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         }
         if !self.is_current(state) {
             let geom = state.geometry();
+            // After a resume, the forces are those of the checkpoint's predicted velocities,
+            // as they were when the run went straight through.
+            let pending = self.pending.take().filter(|p| {
+                p.pos == state.bodies.kin.pos
+                    && p.orient == state.bodies.kin.orient
+                    && p.vel.len() == state.len()
+                    && p.omega.len() == state.len()
+            });
             let State {
                 bodies,
                 neighbors,
@@ -142,7 +159,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 ..
             } = state;
             let cfg = Configuration {
-                kin: &bodies.kin,
+                kin: pending.as_ref().unwrap_or(&bodies.kin),
                 bodies,
                 geometry: &geom,
             };
@@ -150,6 +167,16 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.now)
                 .map_err(|e| e.at_step(step))?;
             check_finite(&self.now, step)?;
+            match pending {
+                Some(p) => {
+                    self.eval_vel = p.vel;
+                    self.eval_omega = p.omega;
+                }
+                None => {
+                    self.eval_vel.clone_from(&state.bodies.kin.vel);
+                    self.eval_omega.clone_from(&state.bodies.kin.omega);
+                }
+            }
             self.evaluated = Some((state.bodies.kin.clone(), step, state.sim_box));
         }
         state.force.clone_from(&self.now.force);
@@ -207,6 +234,9 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             )
             .map_err(|e| e.at_step(step))?;
         check_finite(&self.next, step)?;
+        let (vel, omega) = (&self.moved.vel, &self.moved.omega);
+        self.eval_vel.clone_from(vel);
+        self.eval_omega.clone_from(omega);
         // Corrector, into the moved buffers; the state is replaced only if all is finite.
         for k in 0..n {
             let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
@@ -245,6 +275,22 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 self.evaluated = Some((state.bodies.kin.clone(), state.clock.step, state.sim_box))
             }
         }
+        Ok(())
+    }
+
+    fn carried(&self) -> Option<Kinematics<S>> {
+        let (kin, _, _) = self.evaluated.as_ref()?;
+        Some(Kinematics {
+            pos: kin.pos.clone(),
+            orient: kin.orient.clone(),
+            vel: self.eval_vel.clone(),
+            omega: self.eval_omega.clone(),
+        })
+    }
+
+    fn resume(&mut self, carried: Option<Kinematics<S>>) -> Result<(), SimError> {
+        self.evaluated = None;
+        self.pending = carried;
         Ok(())
     }
 }

@@ -1,6 +1,6 @@
 //! Elastic energy per particle and contacts per particle.
 
-use super::{scalar_estimate, Estimate, Observer};
+use super::{check_series, scalar_estimate, Estimate, Observer};
 use crate::space::Space;
 use crate::system::State;
 
@@ -44,5 +44,16 @@ impl<S: Space> Observer<S> for Energy {
             scalar_estimate("energy", &self.energy, blocks),
             scalar_estimate("contacts_per_particle", &self.contacts, blocks),
         ]
+    }
+
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![self.energy.clone(), self.contacts.clone()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        check_series("Energy", series, 2)?;
+        self.energy.clone_from(&series[0]);
+        self.contacts.clone_from(&series[1]);
+        Ok(())
     }
 }

@@ -33,6 +33,26 @@ pub trait Observer<S: Space>: Send {
     fn sample(&mut self, state: &State<S>, steady: bool, row: &mut Vec<f64>);
     /// Steady-state estimates from the accumulated samples, errors from `blocks` blocks.
     fn summary(&self, blocks: usize) -> Vec<Estimate>;
+    /// The accumulated samples as flat series of numbers, for a checkpoint: what
+    /// [`restore`](Self::restore) needs to continue as if the run had never stopped.
+    fn save(&self) -> Vec<Vec<f64>>;
+    /// Replaces the accumulated samples with series written by [`save`](Self::save); refuses
+    /// (and keeps its own) series of the wrong number or shape.
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String>;
+}
+
+/// Checks that `series` holds `count` series of equal length (what scalar observers save).
+pub fn check_series(name: &str, series: &[Vec<f64>], count: usize) -> Result<(), String> {
+    if series.len() != count {
+        return Err(format!(
+            "{name} keeps {count} series of samples, the checkpoint holds {}",
+            series.len()
+        ));
+    }
+    if series.iter().any(|s| s.len() != series[0].len()) {
+        return Err(format!("{name}: the saved series differ in length"));
+    }
+    Ok(())
 }
 
 /// Splits `n` samples into `blocks` contiguous blocks of equal length (dropping the remainder

@@ -5,7 +5,7 @@
 //! mean of the instantaneous `S2` is reported beside it, and is biased upward by finite-N
 //! fluctuations (about `sqrt(pi/(4N))` in 2D for a disordered system).
 
-use super::{block_ranges, scalar_estimate, standard_error, Estimate, Observer};
+use super::{block_ranges, check_series, scalar_estimate, standard_error, Estimate, Observer};
 use crate::space::{Space, Vector};
 use crate::system::State;
 
@@ -109,6 +109,47 @@ impl<S: Space> Observer<S> for Nematic<S> {
             },
             scalar_estimate("S2_instantaneous_mean", &self.instantaneous, blocks),
         ]
+    }
+
+    /// Two series: the tensors, `DIM * DIM` components each in row-major order, and the
+    /// instantaneous `S2` values.
+    fn save(&self) -> Vec<Vec<f64>> {
+        let d = S::DIM;
+        let mut flat = Vec::with_capacity(self.tensors.len() * d * d);
+        for t in &self.tensors {
+            for r in 0..d {
+                for c in 0..d {
+                    flat.push(S::tensor_get(t, r, c));
+                }
+            }
+        }
+        vec![flat, self.instantaneous.clone()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        let d = S::DIM;
+        if series.len() != 2 || series[0].len() != series[1].len() * d * d {
+            check_series("Nematic", series, 2)?;
+            return Err(format!(
+                "Nematic: {} tensor components do not make {} tensors of {d}x{d}",
+                series[0].len(),
+                series[1].len()
+            ));
+        }
+        self.tensors = series[0]
+            .chunks_exact(d * d)
+            .map(|w| {
+                let mut t = S::Tensor::default();
+                for r in 0..d {
+                    for c in 0..d {
+                        S::tensor_set(&mut t, r, c, w[r * d + c]);
+                    }
+                }
+                t
+            })
+            .collect();
+        self.instantaneous.clone_from(&series[1]);
+        Ok(())
     }
 }
 

@@ -2,7 +2,7 @@
 //! samples). Clockwise rotation, the sense simple shear drives, gives positive values; a free
 //! disk gives 1/2. With no strain rate the column holds `-<omega_z>` itself.
 
-use super::{scalar_estimate, Estimate, Observer};
+use super::{check_series, scalar_estimate, Estimate, Observer};
 use crate::space::{Angular, Space};
 use crate::system::State;
 
@@ -41,5 +41,15 @@ impl<S: Space> Observer<S> for Rotation {
 
     fn summary(&self, blocks: usize) -> Vec<Estimate> {
         vec![scalar_estimate("rotation", &self.samples, blocks)]
+    }
+
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![self.samples.clone()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        check_series("Rotation", series, 1)?;
+        self.samples.clone_from(&series[0]);
+        Ok(())
     }
 }

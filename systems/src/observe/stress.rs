@@ -3,7 +3,7 @@
 //! packing resists simple shear), normal-stress difference `P_xx - P_yy`, and the angle from
 //! +x of the minimal stress axis of `sigma = -P` (the most compressive direction).
 
-use super::{scalar_estimate, Estimate, Observer};
+use super::{check_series, scalar_estimate, Estimate, Observer};
 use crate::space::{Space, Vector};
 use crate::system::State;
 
@@ -79,5 +79,18 @@ impl<S: Space> Observer<S> for Stress {
             scalar_estimate("normal_stress_difference", &self.normal_difference, blocks),
             scalar_estimate("stress_angle", &self.angle, blocks),
         ]
+    }
+
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![self.pressure.clone(), self.shear.clone(), self.normal_difference.clone(), self.angle.clone()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        check_series("Stress", series, 4)?;
+        self.pressure.clone_from(&series[0]);
+        self.shear.clone_from(&series[1]);
+        self.normal_difference.clone_from(&series[2]);
+        self.angle.clone_from(&series[3]);
+        Ok(())
     }
 }
