@@ -87,8 +87,47 @@ fn observers<S: Space>(specs: &[ObserverSpec]) -> Vec<Box<dyn Observer<S>>> {
         .collect()
 }
 
+/// A generous estimate of the memory one particle costs while running: the world's
+/// components, the working arrays and the integrator's copies of them (about 1 kB), plus
+/// neighbor pairs and contacts (tens per particle, up to 200 bytes each).
+pub const BYTES_PER_PARTICLE: u64 = 8 << 10;
+
+/// Bytes the operating system says are available (`MemAvailable` in /proc/meminfo), if known.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// Refuses a scene whose particles would not fit in the memory the machine has, before
+/// anything is allocated for them.
+fn check_memory(resolved: &Resolved) -> Result<(), SceneErrors> {
+    let n = match &resolved.scene.particles {
+        Particles::Bidisperse { count, .. } => *count,
+        Particles::Explicit { particles, .. } => particles.len(),
+    } as u64;
+    let need = n.saturating_mul(BYTES_PER_PARTICLE);
+    if let Some(have) = available_memory() {
+        if need > have {
+            return Err(SceneErrors(vec![SceneError {
+                file: resolved.source.display().to_string(),
+                position: None,
+                field: "particles.count".into(),
+                message: format!(
+                    "{n} particles need about {} MB, more than the {} MB this machine has available: use fewer particles",
+                    need >> 20,
+                    have >> 20
+                ),
+            }]));
+        }
+    }
+    Ok(())
+}
+
 /// Builds the simulation a resolved scene describes.
 pub fn build(resolved: &Resolved) -> Result<Model, SceneErrors> {
+    check_memory(resolved)?;
     let shape = match &resolved.scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
     };

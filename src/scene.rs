@@ -157,6 +157,10 @@ pub enum BoxSpec {
     Still,
 }
 
+/// Largest particle count a scene may ask for; memory is checked too, before anything is
+/// allocated (see [`crate::model::build`]).
+pub const MAX_PARTICLES: usize = 1 << 26;
+
 /// Default initial aspect ratio of a pure-shear box.
 pub const DEFAULT_ASPECT: f64 = 8.0;
 
@@ -317,6 +321,29 @@ pub struct OutputSpec {
     /// Record a trajectory (`trajectory.mcap`) at this cadence; none by default.
     #[serde(default)]
     pub trajectory: Option<TrajectorySpec>,
+    /// Write checkpoints (`checkpoint-<step>.tmbck`) at this cadence, keeping the last two;
+    /// none by default (a stopped run writes one anyway). See the README, Checkpoints.
+    #[serde(default)]
+    pub checkpoint: Option<CheckpointSpec>,
+}
+
+/// How often a run writes a checkpoint it can be resumed from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointSpec {
+    /// Interval between checkpoints.
+    pub every: CheckpointEvery,
+}
+
+/// A checkpoint interval: in strain, in steps, or in wall time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum CheckpointEvery {
+    /// Accumulated strain.
+    Strain(f64),
+    /// Integration steps.
+    Steps(u64),
+    /// Wall-clock seconds (what a job's time limit is counted in).
+    Seconds(f64),
 }
 
 /// A trajectory in MCAP: frames (the Foxglove scene and the full state) at a cadence, and
@@ -399,6 +426,17 @@ pub struct Resolved {
     pub discard_steps: u64,
     /// Steps between trajectory frames, if a trajectory is recorded.
     pub trajectory_steps: Option<u64>,
+    /// Checkpoint cadence in steps or in wall time, if the scene asks for checkpoints.
+    pub checkpoint: Option<CheckpointCadence>,
+}
+
+/// A resolved checkpoint cadence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CheckpointCadence {
+    /// Every this many steps.
+    Steps(u64),
+    /// Every this many wall-clock seconds.
+    Seconds(f64),
 }
 
 impl Resolved {
@@ -590,7 +628,12 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
     }
     match &scene.particles {
         Particles::Bidisperse { count, phi, .. } => {
-            if *count == 0 || count % 2 == 1 {
+            if *count > MAX_PARTICLES {
+                c.fail(
+                    "particles.count",
+                    format!("{count} is not accepted: at most {MAX_PARTICLES} particles (particle indices are 32-bit and every particle costs about {} bytes)", crate::model::BYTES_PER_PARTICLE),
+                );
+            } else if *count == 0 || count % 2 == 1 {
                 c.fail(
                     "particles.count",
                     format!("{count} is not accepted: a bidisperse fill needs an even number > 0 of particles (equal numbers of small and big), e.g. 1024"),
@@ -792,6 +835,30 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
         }
         n
     });
+    let checkpoint = scene.output.checkpoint.map(|cp| {
+        let field = "output.checkpoint.every";
+        match cp.every {
+            CheckpointEvery::Steps(n) => {
+                if n == 0 {
+                    c.fail(field, "Steps(0) is not accepted: give at least Steps(1), e.g. Strain(0.5) or Seconds(600)");
+                }
+                CheckpointCadence::Steps(n.max(1))
+            }
+            CheckpointEvery::Strain(g) => {
+                let n = span_steps(&mut c, field, &Span::Strain(g));
+                if n == 0 && c.errors.is_empty() {
+                    c.fail(field, "the interval is shorter than one step: give a longer strain, or Steps(n)");
+                }
+                CheckpointCadence::Steps(n.max(1))
+            }
+            CheckpointEvery::Seconds(t) => {
+                if !(t.is_finite() && t > 0.0 && t <= 1e7) {
+                    c.fail(field, format!("Seconds({t}) is not accepted: give a wall time in seconds, > 0 and at most 1e7, e.g. Seconds(600)"));
+                }
+                CheckpointCadence::Seconds(t)
+            }
+        }
+    });
     scene.run.sample_every = Some(sample_every);
     scene.run.discard = Some(discard);
 
@@ -800,6 +867,18 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "scene".into())
     });
+    // The name becomes a folder under out/: it must not lead anywhere else.
+    if name.is_empty()
+        || name == "."
+        || name == ".."
+        || name.len() > 200
+        || name.chars().any(|ch| matches!(ch, '/' | '\\' | ':') || ch.is_control())
+    {
+        c.fail(
+            "name",
+            format!("{name:?} is not accepted: a scene name becomes the folder out/<name>; use letters, digits, '-', '_' or '.', without '/', '\\' or '..', at most 200 characters"),
+        );
+    }
     scene.name = Some(name.clone());
     if scene.output.dir.is_none() {
         scene.output.dir = Some(format!("out/{name}"));
@@ -813,6 +892,7 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             sample_steps,
             discard_steps,
             trajectory_steps,
+            checkpoint,
         })
     } else {
         Err(SceneErrors(c.errors))

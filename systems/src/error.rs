@@ -21,6 +21,14 @@ pub enum SimError {
     },
     /// A configuration problem detected when systems are assembled.
     Config(String),
+    /// The dynamics went unstable (a move or an overlap far too large for the time step);
+    /// the message names the step, the particles and a time step that would do.
+    Unstable {
+        /// The step at which it was detected.
+        step: u64,
+        /// What happened, to whom, and what to change.
+        message: String,
+    },
 }
 
 impl std::fmt::Display for SimError {
@@ -37,6 +45,7 @@ impl std::fmt::Display for SimError {
                 pair.0, pair.1
             ),
             SimError::Config(msg) => write!(f, "{msg}"),
+            SimError::Unstable { message, .. } => write!(f, "{message}"),
         }
     }
 }
