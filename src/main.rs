@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use tumble::model::{build, Model};
 use tumble::run::{run, RunError, RunOptions};
 use tumble::scene::{self, Resolved, SceneErrors};
@@ -13,6 +15,10 @@ const EXIT_BAD_SCENE: u8 = 2;
 const EXIT_RUN_FAILED: u8 = 3;
 /// Exit status of an output folder or file that could not be used.
 const EXIT_OUTPUT: u8 = 4;
+/// Exit status of a run stopped by a signal with a checkpoint written: `--resume` continues it.
+const EXIT_STOPPED: u8 = 5;
+/// Exit status of a `--resume` that found nothing it could continue from.
+const EXIT_CANNOT_RESUME: u8 = 6;
 
 #[derive(Parser)]
 #[command(
@@ -42,12 +48,25 @@ enum Command {
         trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n\
         A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
         Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
-        Exit status: 0 done, 2 bad scene, 3 the run failed, 4 output folder unusable."
+        Checkpoints (checkpoint-<step>.tmbck, the last two kept) are written at the scene's \
+        `output.checkpoint` cadence and when the run is stopped by SIGINT or SIGTERM (at the next \
+        step boundary; a second SIGINT stops at once). `tumble run --resume OUTDIR` continues a \
+        stopped run; the results are bitwise those of a run straight through.\n\n\
+        Exit status: 0 done, 2 bad scene, 3 the run failed (last checkpoint kept), 4 output folder \
+        unusable, 5 stopped with a checkpoint (resumable), 6 nothing to resume from."
     )]
     Run {
         /// Scene file; without it the built-in quickstart runs (about a minute) and replaces
         /// the results of an earlier quickstart in out/quickstart.
+        #[arg(conflicts_with = "resume")]
         scene: Option<PathBuf>,
+        /// Continue the stopped run in this output folder from its newest good checkpoint.
+        #[arg(long, value_name = "OUTDIR", conflicts_with_all = ["output", "overwrite"])]
+        resume: Option<PathBuf>,
+        /// Testing aid: stop as a SIGTERM would (checkpoint, exit status 5) once this many
+        /// steps have been run.
+        #[arg(long, value_name = "N", hide = true)]
+        stop_after_steps: Option<u64>,
         /// Worker threads (default: all cores). Results are bitwise the same for any count.
         #[arg(long, short = 'j')]
         threads: Option<usize>,
@@ -183,11 +202,26 @@ fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// A flag that SIGINT and SIGTERM set, so that the run stops at the next step boundary with
+/// a checkpoint. The conditional shutdown is registered first: a signal arriving while the
+/// flag is already set (a second Ctrl-C) ends the process at once, with status 1.
+fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&flag))?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    Ok(flag)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run {
             scene,
+            resume,
+            stop_after_steps,
             threads,
             output,
             overwrite,
@@ -197,27 +231,50 @@ fn main() -> ExitCode {
                 eprintln!("error: {m}");
                 return ExitCode::from(EXIT_BAD_SCENE);
             }
-            let resolved = match load(scene.as_deref()) {
-                Ok(r) => r,
-                Err(e) => return scene_failure(e),
+            let stop = match stop_on_signals() {
+                Ok(flag) => flag,
+                Err(e) => {
+                    eprintln!("error: cannot install the signal handlers: {e}");
+                    return ExitCode::from(EXIT_OUTPUT);
+                }
             };
-            let model = match build(&resolved) {
-                Ok(m) => m,
-                Err(e) => return scene_failure(e),
-            };
-            // The quickstart is a demonstration: running it again replaces its own results.
-            let options = RunOptions {
-                overwrite: overwrite || scene.is_none(),
-                quiet,
-                output,
-            };
-            let result = match model {
-                Model::Two(sim) => run(&resolved, sim, &options),
-                Model::Three(sim) => run(&resolved, sim, &options),
+            let result = if let Some(dir) = &resume {
+                let options = RunOptions {
+                    quiet,
+                    stop: Some(stop),
+                    stop_after_steps,
+                    ..Default::default()
+                };
+                tumble::run::resume(dir, &options).map(|s| (s, dir.clone()))
+            } else {
+                let resolved = match load(scene.as_deref()) {
+                    Ok(r) => r,
+                    Err(e) => return scene_failure(e),
+                };
+                let model = match build(&resolved) {
+                    Ok(m) => m,
+                    Err(e) => return scene_failure(e),
+                };
+                // The quickstart is a demonstration: running it again replaces its own results.
+                let options = RunOptions {
+                    overwrite: overwrite || scene.is_none(),
+                    quiet,
+                    output,
+                    stop: Some(stop),
+                    stop_after_steps,
+                };
+                let dir = options
+                    .output
+                    .clone()
+                    .unwrap_or_else(|| resolved.output_dir());
+                match model {
+                    Model::Two(sim) => run(&resolved, sim, &options),
+                    Model::Three(sim) => run(&resolved, sim, &options),
+                }
+                .map(|s| (s, dir))
             };
             match result {
-                Ok(summary) => {
-                    let dir = options.output.unwrap_or_else(|| resolved.output_dir());
+                Ok((summary, dir)) => {
                     let est = &summary["steady_state"]["estimates"];
                     let show = |k: &str| match (est[k]["mean"].as_f64(), est[k]["error"].as_f64()) {
                         (Some(m), Some(e)) => format!("{m:.4} ± {e:.4}"),
@@ -248,6 +305,14 @@ fn main() -> ExitCode {
                 Err(e @ RunError::Simulation(..)) => {
                     eprintln!("error: {e}");
                     ExitCode::from(EXIT_RUN_FAILED)
+                }
+                Err(e @ RunError::Stopped { .. }) => {
+                    eprintln!("{e}");
+                    ExitCode::from(EXIT_STOPPED)
+                }
+                Err(e @ RunError::Resume(..)) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_CANNOT_RESUME)
                 }
                 Err(e) => {
                     eprintln!("error: {e}");

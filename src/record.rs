@@ -212,10 +212,48 @@ pub struct Recorder {
     samples: u64,
     last_frame_step: Option<u64>,
     failed: Option<String>,
+    stopped: bool,
 }
 
 fn mcap_error(path: &Path, e: impl std::fmt::Display) -> String {
     format!("cannot write the trajectory {}: {e}", path.display())
+}
+
+/// File name of trajectory segment `segment`: `trajectory.mcap` for the first, then
+/// `trajectory-001.mcap`, ... for the parts a resumed run writes.
+pub fn segment_name(segment: u32) -> String {
+    if segment == 0 {
+        FILE_NAME.to_string()
+    } else {
+        format!("trajectory-{segment:03}.mcap")
+    }
+}
+
+/// The segment number of a trajectory file name, if it is one.
+pub fn segment_of(name: &str) -> Option<u32> {
+    if name == FILE_NAME {
+        return Some(0);
+    }
+    let digits = name.strip_prefix("trajectory-")?.strip_suffix(".mcap")?;
+    if digits.len() < 3 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok().filter(|n| *n > 0)
+}
+
+/// The trajectory segments in `dir`, in order.
+pub fn segments(dir: &Path) -> Vec<(u32, PathBuf)> {
+    let mut found: Vec<(u32, PathBuf)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name();
+            segment_of(name.to_str()?).map(|s| (s, e.path()))
+        })
+        .collect();
+    found.sort();
+    found
 }
 
 /// Starts the recording a resolved scene asks for, if any, in `dir`.
@@ -224,6 +262,17 @@ pub fn start<S: RecordSpace>(
     resolved: &Resolved,
     state: &State<S>,
     header: &[&str],
+) -> Result<Option<Recorder>, String> {
+    start_segment(dir, resolved, state, header, 0)
+}
+
+/// Starts segment `segment` of the recording a resolved scene asks for, if any, in `dir`.
+pub fn start_segment<S: RecordSpace>(
+    dir: &Path,
+    resolved: &Resolved,
+    state: &State<S>,
+    header: &[&str],
+    segment: u32,
 ) -> Result<Option<Recorder>, String> {
     let (Some(spec), Some(every)) = (&resolved.scene.output.trajectory, resolved.trajectory_steps)
     else {
@@ -234,7 +283,7 @@ pub fn start<S: RecordSpace>(
         last_step: resolved.steps,
         flush_interval: Duration::from_secs_f64(spec.flush_seconds),
     };
-    Recorder::create(&dir.join(FILE_NAME), resolved, state, header, cadence).map(Some)
+    Recorder::create(&dir.join(segment_name(segment)), resolved, state, header, cadence).map(Some)
 }
 
 impl Recorder {
@@ -375,7 +424,14 @@ impl Recorder {
             samples: 0,
             last_frame_step: None,
             failed: None,
+            stopped: false,
         })
+    }
+
+    /// Marks the recording as stopped to be resumed: [`finish`](Self::finish) then records
+    /// status `stopped` (the run continues in the next segment).
+    pub fn set_stopped(&mut self) {
+        self.stopped = true;
     }
 
     /// The file being written.
@@ -502,6 +558,8 @@ impl Recorder {
             }
             outcome.insert("status".into(), "failed".into());
             outcome.insert("error".into(), e.to_string());
+        } else if self.stopped {
+            outcome.insert("status".into(), "stopped".into());
         } else {
             outcome.insert("status".into(), "finished".into());
         }

@@ -9,14 +9,17 @@
 //!   before the failing step) instead of a summary;
 //! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]).
 
+use crate::checkpoint;
 use crate::model::Simulation;
 use crate::record::RecordSpace;
-use crate::scene::Resolved;
+use crate::scene::{CheckpointCadence, Resolved};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{json, Map, Value};
 use std::fs;
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tumble_systems::error::SimError;
 use tumble_systems::observe::Observer;
@@ -31,6 +34,12 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Output folder instead of the scene's.
     pub output: Option<PathBuf>,
+    /// Set (by a SIGINT or SIGTERM handler) to stop at the next step boundary with a
+    /// checkpoint.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Testing aid: behave as if stopped by a signal once this many steps have been run by
+    /// this call (`--stop-after-steps`).
+    pub stop_after_steps: Option<u64>,
 }
 
 /// Why a run did not finish.
@@ -40,16 +49,49 @@ pub enum RunError {
     Output(String),
     /// The simulation failed; the state before the failing step was saved.
     Simulation(SimError, PathBuf),
+    /// The run was stopped (signal or `--stop-after-steps`) at `step` and can be resumed from
+    /// the checkpoint it wrote.
+    Stopped {
+        /// The output folder.
+        dir: PathBuf,
+        /// The step the checkpoint holds.
+        step: u64,
+        /// The checkpoint file.
+        checkpoint: PathBuf,
+    },
+    /// A run could not be resumed (no usable checkpoint, a folder that holds no run).
+    Resume(String),
 }
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RunError::Output(m) => write!(f, "{m}"),
-            RunError::Simulation(e, dir) => write!(
+            RunError::Output(m) | RunError::Resume(m) => write!(f, "{m}"),
+            RunError::Simulation(e, dir) => {
+                write!(
+                    f,
+                    "the run stopped: {e}\nthe last good state is in {}",
+                    dir.join("last_good_state.csv").display()
+                )?;
+                if let Some((_, cp)) = checkpoint::list(dir).first() {
+                    write!(
+                        f,
+                        "\nthe last checkpoint, {}, is kept: `tumble run --resume {}` continues from it (with the same scene)",
+                        cp.display(),
+                        dir.display()
+                    )?;
+                }
+                Ok(())
+            }
+            RunError::Stopped {
+                dir,
+                step,
+                checkpoint,
+            } => write!(
                 f,
-                "the run stopped: {e}\nthe last good state is in {}",
-                dir.join("last_good_state.csv").display()
+                "stopped at step {step}; checkpoint {} written: `tumble run --resume {}` continues the run",
+                checkpoint.display(),
+                dir.display()
             ),
         }
     }
@@ -71,23 +113,40 @@ const RESULT_FILES: [&str; 6] = [
     "last_good_state.csv",
 ];
 
+/// Every file of an earlier run in `dir`: results, checkpoints and trajectory segments.
+fn earlier_results(dir: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = RESULT_FILES
+        .iter()
+        .map(|f| dir.join(f))
+        .filter(|p| p.exists())
+        .collect();
+    out.extend(checkpoint::list(dir).into_iter().map(|(_, p)| p));
+    out.extend(
+        crate::record::segments(dir)
+            .into_iter()
+            .filter(|(k, _)| *k > 0)
+            .map(|(_, p)| p),
+    );
+    out
+}
+
 /// Makes the output folder ready, refusing to mix results with an earlier run's.
 pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), RunError> {
-    let existing: Vec<&str> = RESULT_FILES
-        .iter()
-        .copied()
-        .filter(|f| dir.join(f).exists())
-        .collect();
+    let existing = earlier_results(dir);
     if !existing.is_empty() {
         if !overwrite {
+            let names: Vec<String> = existing
+                .iter()
+                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .collect();
             return Err(RunError::Output(format!(
-                "{} already holds results of a run ({}); pass --overwrite to replace them or choose another folder with --output",
+                "{} already holds results of a run ({}); pass --overwrite to replace them, choose another folder with --output, or continue a stopped run with --resume",
                 dir.display(),
-                existing.join(", ")
+                names.join(", ")
             )));
         }
         for f in existing {
-            fs::remove_file(dir.join(f)).map_err(|e| io_error("remove", &dir.join(f), e))?;
+            fs::remove_file(&f).map_err(|e| io_error("remove", &f, e))?;
         }
     }
     fs::create_dir_all(dir).map_err(|e| io_error("create", dir, e))
@@ -111,7 +170,7 @@ fn format_value(v: f64) -> String {
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
 pub fn run<S: RecordSpace>(
     resolved: &Resolved,
-    mut sim: Simulation<S>,
+    sim: Simulation<S>,
     options: &RunOptions,
 ) -> Result<Value, RunError> {
     let dir = options
@@ -119,94 +178,539 @@ pub fn run<S: RecordSpace>(
         .clone()
         .unwrap_or_else(|| resolved.output_dir());
     prepare_output(&dir, options.overwrite)?;
-    fs::write(dir.join("scene.resolved.ron"), resolved.to_ron())
-        .map_err(|e| io_error("write", &dir.join("scene.resolved.ron"), e))?;
+    let scene_text = resolved.to_ron();
+    let scene_path = dir.join("scene.resolved.ron");
+    fs::write(&scene_path, &scene_text).map_err(|e| io_error("write", &scene_path, e))?;
     let csv_path = dir.join("timeseries.csv");
     let csv_file = fs::File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
-    let mut csv = BufWriter::new(csv_file);
-    let columns = sim.columns();
-    let header: Vec<&str> = ["step", "time", "strain"]
-        .into_iter()
-        .chain(columns.iter().copied())
-        .collect();
-    writeln!(csv, "{}", header.join(",")).map_err(|e| io_error("write", &csv_path, e))?;
-    let mut recorder =
-        crate::record::start(&dir, resolved, &sim.state, &header).map_err(RunError::Output)?;
+    let header = csv_header(&sim);
+    let mut csv = Csv::new(csv_file, csv_path, 0);
+    csv.line(&header.join(","))?;
+    let recorder = crate::record::start(&dir, resolved, &sim.state, &header_refs(&header))
+        .map_err(RunError::Output)?;
+    drive(
+        resolved,
+        sim,
+        options,
+        Start {
+            dir,
+            scene_text,
+            csv,
+            recorder,
+            samples: 0,
+            segment: 0,
+        },
+    )
+}
 
+/// Continues the stopped run in `dir` from its newest good checkpoint (the older one if the
+/// newest is unreadable, saying so): the simulation is rebuilt from `dir/scene.resolved.ron`,
+/// the checkpoint applied, `timeseries.csv` cut back to the rows written before it, and the
+/// trajectory continued in a new segment. Returns the summary, as [`run`] does.
+pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
+    let scene_path = dir.join("scene.resolved.ron");
+    if !dir.is_dir() {
+        return Err(RunError::Resume(format!(
+            "{} is not a folder: give the output folder of a stopped run",
+            dir.display()
+        )));
+    }
+    if dir.join("summary.json").exists() {
+        return Err(RunError::Resume(format!(
+            "{} holds a finished run (summary.json): there is nothing to resume",
+            dir.display()
+        )));
+    }
+    let scene_text = fs::read_to_string(&scene_path).map_err(|e| {
+        RunError::Resume(format!(
+            "cannot read {}: {e}; --resume needs the output folder of a run that wrote checkpoints",
+            scene_path.display()
+        ))
+    })?;
+    let resolved = crate::scene::parse(&scene_text, &scene_path)
+        .map_err(|e| RunError::Resume(format!("{e}\n(the run's resolved scene is unusable)")))?;
+    if resolved.to_ron() != scene_text {
+        return Err(RunError::Resume(format!(
+            "{} was edited after the run started: a run resumes only with its own scene",
+            scene_path.display()
+        )));
+    }
+    let candidates = checkpoint::list(dir);
+    if candidates.is_empty() {
+        return Err(RunError::Resume(format!(
+            "{} holds no checkpoint (checkpoint-<step>.tmbck): the run cannot be resumed; start it again with --overwrite",
+            dir.display()
+        )));
+    }
+    match crate::model::build(&resolved)
+        .map_err(|e| RunError::Resume(format!("{e}")))?
+    {
+        crate::model::Model::Two(sim) => {
+            resume_with(&resolved, sim, dir, &scene_text, &candidates, options)
+        }
+        crate::model::Model::Three(sim) => {
+            resume_with(&resolved, sim, dir, &scene_text, &candidates, options)
+        }
+    }
+}
+
+fn resume_with<S: RecordSpace>(
+    resolved: &Resolved,
+    first: Simulation<S>,
+    dir: &Path,
+    scene_text: &str,
+    candidates: &[(u64, PathBuf)],
+    options: &RunOptions,
+) -> Result<Value, RunError> {
+    let mut fresh = Some(first);
+    let mut problems = Vec::new();
+    for (_, path) in candidates {
+        let mut sim = match fresh.take() {
+            Some(s) => s,
+            None => match crate::model::build(resolved) {
+                Ok(crate::model::Model::Two(s)) => into_space::<S, _>(s)?,
+                Ok(crate::model::Model::Three(s)) => into_space::<S, _>(s)?,
+                Err(e) => return Err(RunError::Resume(e.to_string())),
+            },
+        };
+        let attempt = checkpoint::read(path)
+            .and_then(|bytes| checkpoint::decode(&bytes, resolved, scene_text, &sim))
+            .and_then(|cp| {
+                let progress = checkpoint::Progress {
+                    samples: cp.samples,
+                    csv_bytes: cp.csv_bytes,
+                    trajectory_segment: cp.trajectory_segment,
+                };
+                checkpoint::apply(cp, &mut sim).map(|_| progress)
+            });
+        match attempt {
+            Ok(progress) => {
+                if !problems.is_empty() && !options.quiet {
+                    eprintln!(
+                        "warning: resuming from the older checkpoint {}",
+                        path.display()
+                    );
+                }
+                return continue_from(resolved, sim, dir, scene_text, progress, options);
+            }
+            Err(m) => {
+                if !options.quiet {
+                    eprintln!("warning: checkpoint {} refused: {m}", path.display());
+                }
+                problems.push(format!("{}: {m}", path.display()));
+            }
+        }
+    }
+    Err(RunError::Resume(format!(
+        "no usable checkpoint in {}:\n  {}",
+        dir.display(),
+        problems.join("\n  ")
+    )))
+}
+
+/// The simulation of a rebuilt model, in the dimension the caller works in.
+fn into_space<S: Space, T: Space>(sim: Simulation<T>) -> Result<Simulation<S>, RunError> {
+    let boxed: Box<dyn std::any::Any> = Box::new(sim);
+    boxed
+        .downcast::<Simulation<S>>()
+        .map(|b| *b)
+        .map_err(|_| RunError::Resume("the scene changed dimension".into()))
+}
+
+fn continue_from<S: RecordSpace>(
+    resolved: &Resolved,
+    sim: Simulation<S>,
+    dir: &Path,
+    scene_text: &str,
+    progress: checkpoint::Progress,
+    options: &RunOptions,
+) -> Result<Value, RunError> {
+    let csv_path = dir.join("timeseries.csv");
+    let file = fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&csv_path)
+        .map_err(|e| RunError::Resume(format!("cannot open {}: {e}", csv_path.display())))?;
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    if len < progress.csv_bytes {
+        return Err(RunError::Resume(format!(
+            "{} has {len} bytes, fewer than the {} the checkpoint was taken after: the time series was cut; the run cannot be continued bit for bit",
+            csv_path.display(),
+            progress.csv_bytes
+        )));
+    }
+    // Rows written after the checkpoint are written again by the resumed run.
+    file.set_len(progress.csv_bytes)
+        .map_err(|e| io_error("truncate", &csv_path, e))?;
+    let mut file = file;
+    std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0))
+        .map_err(|e| io_error("seek", &csv_path, e))?;
+    let csv = Csv::new(file, csv_path, progress.csv_bytes);
+    for f in ["error.txt", "last_good_state.csv"] {
+        let _ = fs::remove_file(dir.join(f));
+    }
+    let header = csv_header(&sim);
+    // A new segment after every one on disk, so that none is overwritten (falling back to an
+    // older checkpoint leaves the later segment's overlapping frames in place).
+    let segment = crate::record::segments(dir)
+        .last()
+        .map(|(k, _)| k + 1)
+        .unwrap_or(0)
+        .max(progress.trajectory_segment + 1);
+    let recorder = crate::record::start_segment(
+        dir,
+        resolved,
+        &sim.state,
+        &header_refs(&header),
+        segment,
+    )
+    .map_err(RunError::Output)?;
+    drive(
+        resolved,
+        sim,
+        options,
+        Start {
+            dir: dir.to_path_buf(),
+            scene_text: scene_text.to_string(),
+            csv,
+            recorder,
+            samples: progress.samples as usize,
+            segment,
+        },
+    )
+}
+
+fn csv_header<S: Space>(sim: &Simulation<S>) -> Vec<String> {
+    ["step", "time", "strain"]
+        .into_iter()
+        .chain(sim.columns())
+        .map(String::from)
+        .collect()
+}
+
+fn header_refs(h: &[String]) -> Vec<&str> {
+    h.iter().map(String::as_str).collect()
+}
+
+/// `timeseries.csv`, counting the bytes written so that a checkpoint can say where it was.
+struct Csv {
+    out: BufWriter<fs::File>,
+    path: PathBuf,
+    bytes: u64,
+}
+
+impl Csv {
+    fn new(file: fs::File, path: PathBuf, bytes: u64) -> Self {
+        Csv {
+            out: BufWriter::new(file),
+            path,
+            bytes,
+        }
+    }
+    fn line(&mut self, text: &str) -> Result<(), RunError> {
+        self.out
+            .write_all(text.as_bytes())
+            .and_then(|_| self.out.write_all(b"\n"))
+            .map_err(|e| io_error("write", &self.path, e))?;
+        self.bytes += text.len() as u64 + 1;
+        Ok(())
+    }
+    fn flush(&mut self) -> Result<(), RunError> {
+        self.out
+            .flush()
+            .and_then(|_| self.out.get_ref().sync_data())
+            .map_err(|e| io_error("write", &self.path, e))
+    }
+}
+
+/// Where a run starts: a fresh one or a resumed one.
+struct Start {
+    dir: PathBuf,
+    scene_text: String,
+    csv: Csv,
+    recorder: Option<crate::record::Recorder>,
+    samples: usize,
+    segment: u32,
+}
+
+/// How the step loop ended.
+enum Ended {
+    Finished,
+    Stopped(u64, PathBuf),
+    Failed(SimError),
+    Output(RunError),
+}
+
+/// Largest non-affine move in one step, as a fraction of the particle's size, before the run
+/// is stopped as unstable: a stable step moves particles by a few percent of their size.
+const MAX_STEP_FRACTION: f64 = 0.25;
+/// Move per step, as a fraction of a particle's size, that a suggested time step aims at.
+const SAFE_STEP_FRACTION: f64 = 0.05;
+/// Deepest overlap `1 - xi` tolerated once the initial configuration has relaxed.
+const MAX_OVERLAP: f64 = 0.5;
+/// Simulated time given to the random initial configuration to relax its overlaps.
+const RELAX_TIME: f64 = 50.0;
+
+/// Size of each particle: the diameter of the disk (sphere) of the same area (volume).
+fn sizes<S: Space>(sim: &Simulation<S>) -> Vec<f64> {
+    sim.state
+        .bodies
+        .measure
+        .iter()
+        .map(|m| {
+            if S::DIM == 2 {
+                2.0 * (m / std::f64::consts::PI).sqrt()
+            } else {
+                (6.0 * m / std::f64::consts::PI).cbrt()
+            }
+        })
+        .collect()
+}
+
+/// Catches a time step too large for the dynamics before it produces NaN: a particle whose
+/// velocity (beyond the host flow) would carry it a large part of its size in one step, a
+/// contact overlapping far more than a relaxed packing allows, or a box deformed too far.
+fn check_health<S: Space>(
+    sim: &Simulation<S>,
+    size: &[f64],
+    relax_steps: u64,
+    needed_width: f64,
+) -> Result<(), SimError> {
+    let st = &sim.state;
+    let step = st.clock.step;
+    let dt = st.clock.dt;
+    let geom = st.geometry();
+    let kin = &st.bodies.kin;
+    let mut worst = (0.0f64, 0usize);
+    for k in 0..kin.pos.len() {
+        let v = kin.vel[k] - geom.flow_velocity(kin.pos[k]);
+        let frac = v.length_squared().sqrt() * dt / size[k];
+        if frac > worst.0 {
+            worst = (frac, k);
+        }
+    }
+    if worst.0 > MAX_STEP_FRACTION {
+        let (frac, k) = worst;
+        return Err(SimError::Unstable {
+            step,
+            message: format!(
+                "particle {k} would move {:.3} ({:.0}% of its size) in one step at step {step}: the time step dt = {dt} is too large for the forces present (the dynamics is unstable); dt = {:.3e} keeps every move below {:.0}% of a particle's size",
+                frac * size[k],
+                100.0 * frac,
+                dt * SAFE_STEP_FRACTION / frac,
+                100.0 * SAFE_STEP_FRACTION
+            ),
+        });
+    }
+    if step >= relax_steps {
+        if let Some(c) = st
+            .contacts
+            .as_slice()
+            .iter()
+            .max_by(|a, b| (1.0 - a.xi).total_cmp(&(1.0 - b.xi)))
+        {
+            let overlap = 1.0 - c.xi;
+            if overlap > MAX_OVERLAP {
+                return Err(SimError::Unstable {
+                    step,
+                    message: format!(
+                        "particles {} and {} overlap by {overlap:.3} (1 - xi; relaxed packings stay below {MAX_OVERLAP}) at step {step}, after the initial relaxation of {relax_steps} steps: the time step dt = {dt} is too large for this strain rate and packing; try dt = {:.3e}",
+                        c.i,
+                        c.j,
+                        dt * 0.25
+                    ),
+                });
+            }
+        }
+    }
+    let width = geom.min_width();
+    if width <= needed_width {
+        return Err(SimError::Unstable {
+            step,
+            message: format!(
+                "the box is deformed past its limit at step {step} (strain {:.4}): its narrowest side {width:.3} is below the {needed_width:.3} the particles and the skin need; shorten the pure-shear run or start from a less elongated box",
+                st.strain()
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn drive<S: RecordSpace>(
+    resolved: &Resolved,
+    mut sim: Simulation<S>,
+    options: &RunOptions,
+    start: Start,
+) -> Result<Value, RunError> {
+    let Start {
+        dir,
+        scene_text,
+        mut csv,
+        mut recorder,
+        mut samples,
+        segment,
+    } = start;
+    let columns = sim.columns();
     let steps = resolved.steps;
     let n = sim.state.len();
+    let first_step = sim.state.clock.step;
     let progress = progress_bar(steps, options.quiet);
+    progress.set_position(first_step);
     let s2_column = columns.iter().position(|c| *c == "S2");
     let p_column = columns.iter().position(|c| *c == "pressure");
+    let size = sizes(&sim);
+    let dt = sim.state.clock.dt;
+    let relax_steps = (RELAX_TIME / dt).ceil().min(u64::MAX as f64) as u64;
+    let max_reach = sim.state.bodies.reach.iter().cloned().fold(0.0, f64::max);
+    let needed_width = 2.0 * (2.0 * max_reach + sim.state.neighbors.skin);
     let started = Instant::now();
     let mut last_report = Instant::now();
     let mut last_plain = Instant::now();
+    let mut last_checkpoint = Instant::now();
     let mut row: Vec<f64> = Vec::with_capacity(columns.len() + 3);
     let mut last_row: Vec<f64> = Vec::new();
-    let mut samples = 0usize;
 
-    let outcome: Result<(), SimError> = (|| {
-        for step in 0..=steps {
-            sim.prepare()?;
-            let sampled = step % resolved.sample_steps == 0 || step == steps;
-            if sampled {
-                let steady = step >= resolved.discard_steps;
-                row.clear();
-                row.push(step as f64);
-                row.push(sim.state.clock.time());
-                row.push(sim.state.strain());
-                for o in sim.observers.iter_mut() {
-                    o.sample(&sim.state, steady, &mut row);
+    let write_checkpoint =
+        |sim: &Simulation<S>, csv: &mut Csv, samples: usize| -> Result<PathBuf, RunError> {
+            csv.flush()?;
+            let progress = checkpoint::Progress {
+                samples: samples as u64,
+                csv_bytes: csv.bytes,
+                trajectory_segment: segment,
+            };
+            let cp = checkpoint::capture(resolved, &scene_text, sim, progress);
+            checkpoint::write(&dir, sim.state.clock.step, &checkpoint::encode(&cp))
+                .map_err(RunError::Output)
+        };
+
+    let mut ended = Ended::Finished;
+    for step in first_step..=steps {
+        // A step boundary: the state has moved to `step` and is not yet prepared.
+        if step > first_step {
+            let stop = options
+                .stop
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+                || options.stop_after_steps == Some(step - first_step);
+            let due = match resolved.checkpoint {
+                Some(CheckpointCadence::Steps(k)) => step % k == 0,
+                Some(CheckpointCadence::Seconds(t)) => {
+                    step % 64 == 0 && last_checkpoint.elapsed().as_secs_f64() >= t
                 }
-                let line: Vec<String> = std::iter::once(step.to_string())
-                    .chain(row[1..].iter().map(|v| format_value(*v)))
-                    .collect();
-                let _ = writeln!(csv, "{}", line.join(","));
-                last_row.clone_from(&row);
-                samples += 1;
+                None => false,
+            };
+            if stop || due {
+                match write_checkpoint(&sim, &mut csv, samples) {
+                    Ok(path) => {
+                        last_checkpoint = Instant::now();
+                        if stop {
+                            ended = Ended::Stopped(step, path);
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        ended = Ended::Output(e);
+                        break;
+                    }
+                }
             }
-            if let Some(r) = recorder.as_mut() {
-                r.on_step(&sim.state, step, sampled.then_some(&row[..]));
+        }
+        if let Err(e) = sim
+            .prepare()
+            .and_then(|_| check_health(&sim, &size, relax_steps, needed_width))
+        {
+            ended = Ended::Failed(e);
+            break;
+        }
+        let sampled = step % resolved.sample_steps == 0 || step == steps;
+        if sampled {
+            let steady = step >= resolved.discard_steps;
+            row.clear();
+            row.push(step as f64);
+            row.push(sim.state.clock.time());
+            row.push(sim.state.strain());
+            for o in sim.observers.iter_mut() {
+                o.sample(&sim.state, steady, &mut row);
             }
-            if step == steps {
+            let line: Vec<String> = std::iter::once(step.to_string())
+                .chain(row[1..].iter().map(|v| format_value(*v)))
+                .collect();
+            if let Err(e) = csv.line(&line.join(",")) {
+                ended = Ended::Output(e);
                 break;
             }
-            sim.advance()?;
-            if step % 256 == 0 && last_report.elapsed() > Duration::from_millis(200) {
-                last_report = Instant::now();
-                let pick = |c: Option<usize>| c.and_then(|k| last_row.get(k + 3)).copied();
-                let msg = status_line(sim.state.strain(), pick(s2_column), pick(p_column));
-                progress.set_position(step);
-                progress.set_message(msg.clone());
-                if progress.is_hidden()
-                    && !options.quiet
-                    && last_plain.elapsed() > Duration::from_secs(30)
-                {
-                    last_plain = Instant::now();
-                    eprintln!("step {step}/{steps} {msg}");
-                }
+            last_row.clone_from(&row);
+            samples += 1;
+        }
+        if let Some(r) = recorder.as_mut() {
+            r.on_step(&sim.state, step, sampled.then_some(&row[..]));
+        }
+        if step == steps {
+            break;
+        }
+        if let Err(e) = sim.advance() {
+            ended = Ended::Failed(e);
+            break;
+        }
+        if step % 256 == 0 && last_report.elapsed() > Duration::from_millis(200) {
+            last_report = Instant::now();
+            let pick = |c: Option<usize>| c.and_then(|k| last_row.get(k + 3)).copied();
+            let msg = status_line(sim.state.strain(), pick(s2_column), pick(p_column));
+            progress.set_position(step);
+            progress.set_message(msg.clone());
+            if progress.is_hidden() && !options.quiet && last_plain.elapsed() > Duration::from_secs(30)
+            {
+                last_plain = Instant::now();
+                eprintln!("step {step}/{steps} {msg}");
             }
         }
-        Ok(())
-    })();
+    }
     progress.finish_and_clear();
-    csv.flush().map_err(|e| io_error("write", &csv_path, e))?;
+    let flushed = csv.flush();
     let wall = started.elapsed().as_secs_f64();
-    let recorded = recorder.map(|r| r.finish(&sim.state, outcome.as_ref().err()));
-
-    if let Err(e) = outcome {
-        if let Some(Err(m)) = recorded {
+    let failure = match &ended {
+        Ended::Failed(e) => Some(e),
+        _ => None,
+    };
+    let recorded = recorder.map(|mut r| {
+        if matches!(ended, Ended::Stopped(..)) {
+            r.set_stopped();
+        }
+        r.finish(&sim.state, failure)
+    });
+    if let Some(Err(m)) = &recorded {
+        if !matches!(ended, Ended::Finished) {
             eprintln!("warning: {m}");
         }
-        let _ = fs::write(dir.join("error.txt"), format!("{e}\n"));
-        write_last_good_state(&dir.join("last_good_state.csv"), &sim)?;
-        return Err(RunError::Simulation(e, dir));
     }
+
+    match ended {
+        Ended::Failed(e) => {
+            let _ = fs::write(dir.join("error.txt"), format!("{e}\n"));
+            write_last_good_state(&dir.join("last_good_state.csv"), &sim)?;
+            return Err(RunError::Simulation(e, dir));
+        }
+        Ended::Output(e) => return Err(e),
+        Ended::Stopped(step, checkpoint) => {
+            flushed?;
+            return Err(RunError::Stopped {
+                dir,
+                step,
+                checkpoint,
+            });
+        }
+        Ended::Finished => {}
+    }
+    flushed?;
 
     sim.state.sync_world();
     let summary = summarise(resolved, &sim, wall, samples, n);
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
+    // A finished run needs no checkpoints: its results are complete.
+    for (_, cp) in checkpoint::list(&dir) {
+        let _ = fs::remove_file(cp);
+    }
     if let Some(Err(m)) = recorded {
         return Err(RunError::Output(format!(
             "{m}\nthe other results are complete; `tumble inspect` reads what was recorded"
