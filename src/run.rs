@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use tumble_systems::bodies::Kinematics;
 use tumble_systems::error::SimError;
 use tumble_systems::observe::Observer;
 use tumble_systems::space::{Space, Vector};
@@ -467,34 +468,33 @@ fn sizes<S: Space>(sim: &Simulation<S>) -> Vec<f64> {
         .collect()
 }
 
-/// Catches a time step too large for the dynamics before it produces NaN: a particle whose
-/// velocity (beyond the host flow) would carry it a large part of its size in one step, a
-/// contact overlapping far more than a relaxed packing allows, or a box deformed too far.
-fn check_health<S: Space>(
+/// Catches a time step too large for the dynamics before it produces NaN: a step that moved
+/// a particle (beyond the host flow) by a large part of its size. `before` is the state
+/// before the step, `sim` the state after it.
+fn check_step<S: Space>(
+    before: &Kinematics<S>,
     sim: &Simulation<S>,
     size: &[f64],
-    relax_steps: u64,
-    needed_width: f64,
 ) -> Result<(), SimError> {
     let st = &sim.state;
-    let step = st.clock.step;
+    let step = st.clock.step - 1;
     let dt = st.clock.dt;
+    let from = st.strain_at(step);
     let geom = st.geometry();
-    let kin = &st.bodies.kin;
     let mut worst = (0.0f64, 0usize);
-    for k in 0..kin.pos.len() {
-        let v = kin.vel[k] - geom.flow_velocity(kin.pos[k]);
-        let frac = v.length_squared().sqrt() * dt / size[k];
-        if frac > worst.0 {
+    for (k, (r, r0)) in st.bodies.kin.pos.iter().zip(&before.pos).enumerate() {
+        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+        let frac = d.length_squared().sqrt() / size[k];
+        if frac > worst.0 || frac.is_nan() {
             worst = (frac, k);
         }
     }
-    if worst.0 > MAX_STEP_FRACTION {
+    if worst.0 > MAX_STEP_FRACTION || worst.0.is_nan() {
         let (frac, k) = worst;
         return Err(SimError::Unstable {
             step,
             message: format!(
-                "particle {k} would move {:.3} ({:.0}% of its size) in one step at step {step}: the time step dt = {dt} is too large for the forces present (the dynamics is unstable); dt = {:.3e} keeps every move below {:.0}% of a particle's size",
+                "particle {k} moved {:.3} beyond the host flow ({:.0}% of its size) in step {step}: the time step dt = {dt} is too large for the forces present (the dynamics is unstable); dt = {:.3e} keeps every move below {:.0}% of a particle's size",
                 frac * size[k],
                 100.0 * frac,
                 dt * SAFE_STEP_FRACTION / frac,
@@ -502,6 +502,20 @@ fn check_health<S: Space>(
             ),
         });
     }
+    Ok(())
+}
+
+/// Catches what a prepared state shows of a time step too large: a contact overlapping far
+/// more than a relaxed packing allows; and a box deformed past what its particles need.
+fn check_health<S: Space>(
+    sim: &Simulation<S>,
+    relax_steps: u64,
+    needed_width: f64,
+) -> Result<(), SimError> {
+    let st = &sim.state;
+    let step = st.clock.step;
+    let dt = st.clock.dt;
+    let geom = st.geometry();
     if step >= relax_steps {
         if let Some(c) = st
             .contacts
@@ -569,6 +583,7 @@ fn drive<S: RecordSpace>(
     let mut last_checkpoint = Instant::now();
     let mut row: Vec<f64> = Vec::with_capacity(columns.len() + 3);
     let mut last_row: Vec<f64> = Vec::new();
+    let mut before = Kinematics::<S>::default();
 
     let write_checkpoint =
         |sim: &Simulation<S>, csv: &mut Csv, samples: usize| -> Result<PathBuf, RunError> {
@@ -617,7 +632,7 @@ fn drive<S: RecordSpace>(
         }
         if let Err(e) = sim
             .prepare()
-            .and_then(|_| check_health(&sim, &size, relax_steps, needed_width))
+            .and_then(|_| check_health(&sim, relax_steps, needed_width))
         {
             ended = Ended::Failed(e);
             break;
@@ -648,7 +663,13 @@ fn drive<S: RecordSpace>(
         if step == steps {
             break;
         }
-        if let Err(e) = sim.advance() {
+        before.clone_from(&sim.state.bodies.kin);
+        if let Err(e) = sim.advance().and_then(|_| check_step(&before, &sim, &size)) {
+            if sim.state.clock.step > step {
+                // The step went through but moved too far: keep the state before it.
+                std::mem::swap(&mut sim.state.bodies.kin, &mut before);
+                sim.state.clock.step = step;
+            }
             ended = Ended::Failed(e);
             break;
         }
