@@ -106,7 +106,9 @@ impl<S: Space> SavedKinematics<S> {
                 || !Angular::is_finite(self.omega[k])
                 || !S::orientation_is_finite(&self.orient[k])
             {
-                return Err(format!("{what}: particle {k} has a number that is not finite"));
+                return Err(format!(
+                    "{what}: particle {k} has a number that is not finite"
+                ));
             }
             let axis = S::axis(&self.orient[k]).length_squared();
             if (axis - 1.0).abs() > 1e-6 {
@@ -255,7 +257,8 @@ pub fn decode<S: Space>(
     if &bytes[..8] != MAGIC {
         return Err("not a tumble checkpoint (wrong magic)".into());
     }
-    let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+    let u32_at =
+        |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
     let u64_at = |o: usize| {
         let mut b = [0u8; 8];
         b.copy_from_slice(&bytes[o..o + 8]);
@@ -282,8 +285,9 @@ pub fn decode<S: Space>(
             u64_at(24)
         ));
     }
-    let cp: Checkpoint<S> = serde_json::from_slice(payload)
-        .map_err(|e| format!("unreadable payload (checksum fine, so written by another build?): {e}"))?;
+    let cp: Checkpoint<S> = serde_json::from_slice(payload).map_err(|e| {
+        format!("unreadable payload (checksum fine, so written by another build?): {e}")
+    })?;
     validate(&cp, resolved, scene_text, sim)?;
     Ok(cp)
 }
@@ -296,11 +300,7 @@ fn validate<S: Space>(
 ) -> Result<(), String> {
     let n = sim.state.len();
     if cp.dim != S::DIM {
-        return Err(format!(
-            "a {}D checkpoint for a {}D scene",
-            cp.dim,
-            S::DIM
-        ));
+        return Err(format!("a {}D checkpoint for a {}D scene", cp.dim, S::DIM));
     }
     if cp.particles != n {
         return Err(format!(

@@ -107,7 +107,8 @@ enum Command {
         Exit status: 0 read (complete or recovered), 4 the file cannot be read or written."
     )]
     Inspect {
-        /// The MCAP file (`trajectory.mcap` in a run's output folder).
+        /// The MCAP file (`trajectory.mcap` in a run's output folder), or the output folder
+        /// itself: then every trajectory segment of a resumed run, in order.
         file: PathBuf,
         /// Print the report as JSON.
         #[arg(long)]
@@ -177,7 +178,75 @@ Particles (scene field `particles`):
            particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])
 ";
 
+/// `tumble inspect` on a run's folder: every trajectory segment in order (a resumed run
+/// writes `trajectory.mcap`, then `trajectory-001.mcap`, ...), and their sum.
+fn inspect_folder(dir: &Path, json: bool) -> ExitCode {
+    let segments = tumble::record::segments(dir);
+    if segments.is_empty() {
+        eprintln!(
+            "error: {} holds no trajectory (trajectory.mcap)",
+            dir.display()
+        );
+        return ExitCode::from(EXIT_OUTPUT);
+    }
+    let mut reports = Vec::new();
+    for (_, path) in &segments {
+        match tumble::record::inspect::inspect(path) {
+            Ok(r) => reports.push((path.clone(), r)),
+            Err(m) => {
+                eprintln!("error: {m}");
+                return ExitCode::from(EXIT_OUTPUT);
+            }
+        }
+    }
+    if json {
+        let list: Vec<serde_json::Value> = reports
+            .iter()
+            .map(|(p, r)| serde_json::json!({ "file": p.display().to_string(), "report": r }))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&list).expect("json"));
+        return ExitCode::SUCCESS;
+    }
+    let names: Vec<String> = segments
+        .iter()
+        .filter_map(|(_, p)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    println!(
+        "segments: {} ({}), one trajectory in this order",
+        segments.len(),
+        names.join(", ")
+    );
+    for (path, r) in &reports {
+        println!("== {}", path.display());
+        print!("{r}");
+    }
+    let steps = reports
+        .iter()
+        .filter_map(|(_, r)| r.steps)
+        .fold(None, |acc: Option<(u64, u64)>, (a, b)| {
+            Some(acc.map_or((a, b), |(x, y)| (x.min(a), y.max(b))))
+        });
+    let frames: u64 = reports
+        .iter()
+        .map(|(_, r)| r.messages(tumble::record::STATE_TOPIC))
+        .sum();
+    println!("== all segments");
+    if let Some((a, b)) = steps {
+        println!("steps: {a} to {b}, {frames} frames");
+    }
+    let last = reports.last().and_then(|(_, r)| r.outcome.as_ref());
+    let status = last
+        .and_then(|o| o.get("status"))
+        .map(String::as_str)
+        .unwrap_or("no outcome recorded");
+    println!("run: {status}");
+    ExitCode::SUCCESS
+}
+
 fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
+    if file.is_dir() && recover.is_none() {
+        return inspect_folder(file, json);
+    }
     let report = match tumble::record::inspect::inspect(file) {
         Ok(r) => r,
         Err(m) => {

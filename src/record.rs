@@ -283,7 +283,14 @@ pub fn start_segment<S: RecordSpace>(
         last_step: resolved.steps,
         flush_interval: Duration::from_secs_f64(spec.flush_seconds),
     };
-    Recorder::create(&dir.join(segment_name(segment)), resolved, state, header, cadence).map(Some)
+    Recorder::create(
+        &dir.join(segment_name(segment)),
+        resolved,
+        state,
+        header,
+        cadence,
+    )
+    .map(Some)
 }
 
 impl Recorder {

@@ -243,9 +243,7 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
             dir.display()
         )));
     }
-    match crate::model::build(&resolved)
-        .map_err(|e| RunError::Resume(format!("{e}")))?
-    {
+    match crate::model::build(&resolved).map_err(|e| RunError::Resume(format!("{e}")))? {
         crate::model::Model::Two(sim) => {
             resume_with(&resolved, sim, dir, &scene_text, &candidates, options)
         }
@@ -358,14 +356,9 @@ fn continue_from<S: RecordSpace>(
         .map(|(k, _)| k + 1)
         .unwrap_or(0)
         .max(progress.trajectory_segment + 1);
-    let recorder = crate::record::start_segment(
-        dir,
-        resolved,
-        &sim.state,
-        &header_refs(&header),
-        segment,
-    )
-    .map_err(RunError::Output)?;
+    let recorder =
+        crate::record::start_segment(dir, resolved, &sim.state, &header_refs(&header), segment)
+            .map_err(RunError::Output)?;
     drive(
         resolved,
         sim,
@@ -679,7 +672,9 @@ fn drive<S: RecordSpace>(
             let msg = status_line(sim.state.strain(), pick(s2_column), pick(p_column));
             progress.set_position(step);
             progress.set_message(msg.clone());
-            if progress.is_hidden() && !options.quiet && last_plain.elapsed() > Duration::from_secs(30)
+            if progress.is_hidden()
+                && !options.quiet
+                && last_plain.elapsed() > Duration::from_secs(30)
             {
                 last_plain = Instant::now();
                 eprintln!("step {step}/{steps} {msg}");

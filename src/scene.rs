@@ -872,7 +872,9 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
         || name == "."
         || name == ".."
         || name.len() > 200
-        || name.chars().any(|ch| matches!(ch, '/' | '\\' | ':') || ch.is_control())
+        || name
+            .chars()
+            .any(|ch| matches!(ch, '/' | '\\' | ':') || ch.is_control())
     {
         c.fail(
             "name",

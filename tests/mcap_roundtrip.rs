@@ -97,6 +97,7 @@ fn round_trip<S: RecordSpace>(
         overwrite: false,
         quiet: true,
         output: Some(dir.clone()),
+        ..Default::default()
     };
     run(&resolved, build(&resolved), &options).expect("the run finishes");
     let read = read_back(&dir.join(record::FILE_NAME));
@@ -334,6 +335,7 @@ fn a_failed_run_closes_its_file_with_the_last_good_state() {
         overwrite: false,
         quiet: true,
         output: Some(dir.clone()),
+        ..Default::default()
     };
     let err = run(&resolved, build_2d_sim(&resolved), &options).expect_err("the run fails");
     assert!(

@@ -750,6 +750,7 @@ fn inertial_spherocylinder_scene_runs() {
         overwrite: true,
         quiet: true,
         output: Some(dir.clone()),
+        ..Default::default()
     };
     let summary = tumble::run::run(&resolved, sim, &options).expect("runs");
     let est = &summary["steady_state"]["estimates"];

@@ -82,7 +82,12 @@ impl<S: Space> Observer<S> for Stress {
     }
 
     fn save(&self) -> Vec<Vec<f64>> {
-        vec![self.pressure.clone(), self.shear.clone(), self.normal_difference.clone(), self.angle.clone()]
+        vec![
+            self.pressure.clone(),
+            self.shear.clone(),
+            self.normal_difference.clone(),
+            self.angle.clone(),
+        ]
     }
 
     fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {

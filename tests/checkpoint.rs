@@ -1,0 +1,354 @@
+//! Checkpoints and resume, end to end through the `tumble` binary: a run stopped and resumed
+//! any number of times gives bitwise the results of one run straight through (2D and 3D);
+//! SIGTERM stops a run with a checkpoint and a closed trajectory; a run that blows up keeps
+//! its last checkpoint and says what happened; corrupt and truncated checkpoints are refused.
+
+mod common;
+
+use common::{out_dir, tumble};
+use serde_json::Value;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+use std::time::{Duration, Instant};
+use tumble::record::{self, inspect::inspect};
+
+const SCENE_2D: &str = r#"(
+    name: "resume2d",
+    seed: 11,
+    particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),
+    box: LeesEdwards(strain_rate: 0.01),
+    run: (duration: Steps(300), sample_every: Steps(7), discard: Steps(50), blocks: 4),
+    output: (checkpoint: (every: Steps(40)), trajectory: (every: Steps(25))),
+)"#;
+
+const SCENE_PURE: &str = r#"(
+    name: "resumepure",
+    seed: 12,
+    particles: Bidisperse(shape: Spherocylinder(alpha: 2.0), count: 64, phi: 0.8),
+    box: PureShear(strain_rate: 0.01, aspect: 2.0),
+    run: (duration: Steps(200), sample_every: Steps(5), discard: Steps(20), blocks: 4),
+    output: (checkpoint: (every: Strain(0.1)), trajectory: (every: Steps(25))),
+)"#;
+
+const SCENE_3D: &str = r#"(
+    name: "resume3d",
+    seed: 4,
+    particles: Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 64, phi: 0.6),
+    box: LeesEdwards(strain_rate: 0.01),
+    run: (duration: Steps(200), sample_every: Steps(6), discard: Steps(30), blocks: 4),
+    output: (checkpoint: (every: Steps(30)), trajectory: (every: Steps(20))),
+)"#;
+
+fn run(args: &[&str], dir_args: &[&Path]) -> Output {
+    let mut cmd = tumble();
+    cmd.args(["run", "-q", "-j", "1"]).args(args);
+    for p in dir_args {
+        cmd.arg(p);
+    }
+    cmd.output().expect("tumble runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// Every `/state` message of a run's trajectory, over all its segments in order.
+fn states(dir: &Path) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    for (_, path) in record::segments(dir) {
+        let bytes = fs::read(&path).unwrap();
+        for m in mcap::MessageStream::new(&bytes).expect("the segment opens") {
+            let m = m.expect("every message reads");
+            if m.channel.topic == record::STATE_TOPIC {
+                out.push(m.data.into_owned());
+            }
+        }
+    }
+    out
+}
+
+/// The uninterrupted run of `scene` in `dir/straight`.
+fn straight(scene: &Path, dir: &Path) -> PathBuf {
+    let out = dir.join("straight");
+    let o = run(&["-o"], &[&out, scene]);
+    assert!(o.status.success(), "straight run: {}", text(&o));
+    out
+}
+
+/// Compares a resumed run's results with the uninterrupted run's, bit for bit.
+#[track_caller]
+fn assert_same(a: &Path, b: &Path) {
+    let csv_a = fs::read(a.join("timeseries.csv")).unwrap();
+    let csv_b = fs::read(b.join("timeseries.csv")).unwrap();
+    assert!(
+        csv_a == csv_b,
+        "timeseries.csv differs between {} and {}",
+        a.display(),
+        b.display()
+    );
+    let sum = |d: &Path| -> Value {
+        serde_json::from_slice(&fs::read(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let (sa, sb) = (sum(a), sum(b));
+    assert_eq!(sa["steady_state"], sb["steady_state"]);
+    for k in ["samples", "steps", "strain", "particles"] {
+        assert_eq!(sa[k], sb[k], "{k}");
+    }
+    // Every frame, the last one (the final state) included: positions, orientations (2D: the
+    // unwrapped angle and the axis), velocities, angular velocities, as raw doubles.
+    let (fa, fb) = (states(a), states(b));
+    assert!(!fa.is_empty());
+    assert_eq!(fa.len(), fb.len(), "number of trajectory frames");
+    for (k, (x, y)) in fa.iter().zip(&fb).enumerate() {
+        assert!(x == y, "trajectory frame {k} differs");
+    }
+    // A finished run keeps no checkpoints.
+    assert!(tumble::checkpoint::list(b).is_empty());
+}
+
+/// Runs `scene` stopped after each of `stops` steps (one invocation each) and resumed to the
+/// end; returns the output folder.
+fn split(scene: &Path, dir: &Path, name: &str, stops: &[u64]) -> PathBuf {
+    let out = dir.join(name);
+    for (k, n) in stops.iter().enumerate() {
+        let n = n.to_string();
+        let o = if k == 0 {
+            run(&["--stop-after-steps", &n, "-o"], &[&out, scene])
+        } else {
+            run(&["--stop-after-steps", &n, "--resume"], &[&out])
+        };
+        assert_eq!(o.status.code(), Some(5), "stop {k}: {}", text(&o));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+        assert!(!tumble::checkpoint::list(&out).is_empty());
+        assert!(!out.join("summary.json").exists());
+    }
+    let o = run(&["--resume"], &[&out]);
+    assert!(o.status.success(), "final resume: {}", text(&o));
+    out
+}
+
+fn scene_file(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("scene.ron");
+    fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn resumed_2d_runs_are_bitwise_the_uninterrupted_run() {
+    let dir = out_dir("resume2d");
+    let scene = scene_file(&dir, SCENE_2D);
+    let a = straight(&scene, &dir);
+    assert_same(&a, &split(&scene, &dir, "once", &[137]));
+    // Off and on the checkpoint and sampling grids, a stop right after a resume, and one at
+    // the last step.
+    assert_same(&a, &split(&scene, &dir, "many", &[23, 57, 1, 40, 100, 79]));
+}
+
+#[test]
+fn resumed_pure_shear_runs_are_bitwise_the_uninterrupted_run() {
+    let dir = out_dir("resumepure");
+    let scene = scene_file(&dir, SCENE_PURE);
+    let a = straight(&scene, &dir);
+    assert_same(&a, &split(&scene, &dir, "many", &[33, 50, 64]));
+}
+
+#[test]
+fn resumed_3d_runs_are_bitwise_the_uninterrupted_run() {
+    // Velocity Verlet keeps forces evaluated at predicted velocities between steps: the
+    // checkpoint carries those velocities, or the dissipative forces would differ.
+    let dir = out_dir("resume3d");
+    let scene = scene_file(&dir, SCENE_3D);
+    let a = straight(&scene, &dir);
+    assert_same(&a, &split(&scene, &dir, "once", &[101]));
+    assert_same(&a, &split(&scene, &dir, "many", &[17, 21, 30, 1, 90]));
+}
+
+#[test]
+fn sigterm_stops_with_a_checkpoint_and_a_closed_trajectory() {
+    let dir = out_dir("sigterm");
+    let scene = scene_file(
+        &dir,
+        r#"(
+            name: "sigterm",
+            seed: 2,
+            particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 256, phi: 0.8),
+            box: LeesEdwards(strain_rate: 1e-3),
+            run: (duration: Steps(20000), sample_every: Steps(50)),
+            output: (trajectory: (every: Steps(1000), flush_seconds: 0.5)),
+        )"#,
+    );
+    let out = dir.join("stopped");
+    let mut child = tumble()
+        .args(["run", "-q", "-j", "1", "-o"])
+        .arg(&out)
+        .arg(&scene)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("tumble starts");
+    // Wait until it is well under way (20 rows, step 1000), then send what Slurm sends.
+    let started = Instant::now();
+    loop {
+        let rows = fs::read_to_string(out.join("timeseries.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if rows > 20 {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        assert!(started.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("stopped at step"), "{stderr}");
+    let checkpoints = tumble::checkpoint::list(&out);
+    assert_eq!(checkpoints.len(), 1, "{checkpoints:?}");
+    let step = checkpoints[0].0;
+    assert!(step > 0 && step < 20000, "stopped at step {step}");
+
+    // The trajectory was closed properly: complete, indexed, with its outcome.
+    let report = inspect(&out.join(record::FILE_NAME)).expect("the trajectory reads");
+    assert!(report.end.complete, "{:?}", report.end);
+    let outcome = report.outcome.as_ref().expect("an outcome is recorded");
+    assert_eq!(outcome.get("status").map(String::as_str), Some("stopped"));
+    assert_eq!(outcome.get("last_step"), Some(&step.to_string()));
+
+    // Resumed to the end, it is the run straight through.
+    let o = run(&["--resume"], &[&out]);
+    assert!(o.status.success(), "{}", text(&o));
+    let a = straight(&scene, &dir);
+    assert_same(&a, &out);
+    // `tumble inspect` on the folder reads the segments as one trajectory.
+    let o = tumble().arg("inspect").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(report.contains("segments: 2"), "{report}");
+    assert!(report.contains("run: finished"), "{report}");
+}
+
+#[test]
+fn a_run_that_blows_up_names_the_step_particle_and_a_time_step_and_keeps_its_checkpoint() {
+    // Two disks sheared into each other with a stiffness far too high for dt = 0.5: the
+    // contact throws them apart by several diameters in one step.
+    let dir = out_dir("blowup");
+    let scene = scene_file(
+        &dir,
+        r#"(
+            name: "blowup",
+            particles: Explicit(
+                shape: Spherocylinder(alpha: 0.0),
+                box_size: [20.0, 20.0],
+                particles: [
+                    (size: Small, position: [-3.0, 0.3], angle: 0.0),
+                    (size: Small, position: [3.0, -0.3], angle: 0.0),
+                ],
+            ),
+            box: LeesEdwards(strain_rate: 0.2),
+            dynamics: [CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: 1000.0),
+                       MeanFieldDrag(k_d: 1.0), Heun(dt: 0.5)],
+            run: (duration: Steps(400), sample_every: Steps(1)),
+            output: (checkpoint: (every: Steps(10))),
+        )"#,
+    );
+    let out = dir.join("out");
+    let o = run(&["-o"], &[&out, &scene]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for needle in [
+        "step 86",
+        "particle 0",
+        "too large",
+        "dt = ",
+        "checkpoint",
+        "is kept",
+    ] {
+        assert!(
+            stderr.contains(needle),
+            "{needle:?} missing from:\n{stderr}"
+        );
+    }
+    let checkpoints = tumble::checkpoint::list(&out);
+    assert_eq!(
+        checkpoints.iter().map(|c| c.0).collect::<Vec<_>>(),
+        vec![80, 70]
+    );
+    assert!(fs::read_to_string(out.join("error.txt"))
+        .unwrap()
+        .contains("step 86"));
+    // The last good state is the state before the failing step (still close together).
+    let last = fs::read_to_string(out.join("last_good_state.csv")).unwrap();
+    let x0: f64 = last
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(x0.abs() < 1.0, "{last}");
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn corrupt_and_truncated_checkpoints_are_refused() {
+    let dir = out_dir("corrupt");
+    let scene = scene_file(&dir, SCENE_2D);
+    let a = straight(&scene, &dir);
+
+    // A flipped byte in the newest checkpoint: refused, and the older one is used.
+    let out = dir.join("flipped");
+    let o = run(&["--stop-after-steps", "130", "-o"], &[&out, &scene]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    let cps = tumble::checkpoint::list(&out);
+    assert_eq!(cps.iter().map(|c| c.0).collect::<Vec<_>>(), vec![130, 120]);
+    let mut bytes = fs::read(&cps[0].1).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x10;
+    fs::write(&cps[0].1, &bytes).unwrap();
+    let o = tumble()
+        .args(["run", "-j", "1", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("corrupt"), "{stderr}");
+    assert!(stderr.contains("older checkpoint"), "{stderr}");
+    assert_same(&a, &out);
+
+    // Both truncated: nothing to resume from, and the reason for each.
+    let out = dir.join("truncated");
+    let o = run(&["--stop-after-steps", "130", "-o"], &[&out, &scene]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    for (_, path) in tumble::checkpoint::list(&out) {
+        let bytes = fs::read(&path).unwrap();
+        fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+    }
+    let o = run(&["--resume"], &[&out]);
+    assert_eq!(o.status.code(), Some(6), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("no usable checkpoint"), "{stderr}");
+    assert!(stderr.contains("truncated"), "{stderr}");
+    assert!(!out.join("summary.json").exists());
+
+    // A folder that holds no run, and one that holds a finished run.
+    let o = run(&["--resume"], &[&dir.join("nothing-here")]);
+    assert_eq!(o.status.code(), Some(6), "{}", text(&o));
+    let o = run(&["--resume"], &[&a]);
+    assert_eq!(o.status.code(), Some(6), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("finished"));
+}
