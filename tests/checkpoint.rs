@@ -84,6 +84,18 @@ fn straight(scene: &Path, dir: &Path) -> PathBuf {
 /// Compares a resumed run's results with the uninterrupted run's, bit for bit.
 #[track_caller]
 fn assert_same(a: &Path, b: &Path) {
+    assert_same_frames(a, b, false)
+}
+
+/// The step of a `/state` message.
+fn frame_step(m: &[u8]) -> u64 {
+    record::state::peek_strain(m).expect("a state message").0
+}
+
+/// As [`assert_same`]; with `overlap`, frames a later segment writes again (after falling
+/// back to an older checkpoint) are dropped from the earlier segment first.
+#[track_caller]
+fn assert_same_frames(a: &Path, b: &Path, overlap: bool) {
     let csv_a = fs::read(a.join("timeseries.csv")).unwrap();
     let csv_b = fs::read(b.join("timeseries.csv")).unwrap();
     assert!(
@@ -102,7 +114,17 @@ fn assert_same(a: &Path, b: &Path) {
     }
     // Every frame, the last one (the final state) included: positions, orientations (2D: the
     // unwrapped angle and the axis), velocities, angular velocities, as raw doubles.
-    let (fa, fb) = (states(a), states(b));
+    let (fa, mut fb) = (states(a), states(b));
+    if overlap {
+        let mut kept: Vec<Vec<u8>> = Vec::new();
+        for f in fb {
+            while kept.last().is_some_and(|k| frame_step(k) >= frame_step(&f)) {
+                kept.pop();
+            }
+            kept.push(f);
+        }
+        fb = kept;
+    }
     assert!(!fa.is_empty());
     assert_eq!(fa.len(), fb.len(), "number of trajectory frames");
     for (k, (x, y)) in fa.iter().zip(&fb).enumerate() {
@@ -328,7 +350,8 @@ fn corrupt_and_truncated_checkpoints_are_refused() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("corrupt"), "{stderr}");
     assert!(stderr.contains("older checkpoint"), "{stderr}");
-    assert_same(&a, &out);
+    // The trajectory segment of the first part has frames past step 120, written again.
+    assert_same_frames(&a, &out, true);
 
     // Both truncated: nothing to resume from, and the reason for each.
     let out = dir.join("truncated");
