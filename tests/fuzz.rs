@@ -178,14 +178,21 @@ fn try_scene(text: &str) {
     match tumble::scene::parse(text, Path::new("fuzz.ron")) {
         Err(e) => assert!(!e.to_string().trim().is_empty(), "an empty rejection"),
         Ok(r) => {
+            SCENES_ACCEPTED.fetch_add(1, Ordering::Relaxed);
             assert!(r.steps > 0);
             if particle_count(&r) > BUILD_AT_MOST {
                 return;
             }
             match build(&r) {
                 Err(e) => assert!(!e.to_string().trim().is_empty(), "an empty rejection"),
-                Ok(Model::Two(mut sim)) => step_a_little(&mut sim),
-                Ok(Model::Three(mut sim)) => step_a_little(&mut sim),
+                Ok(Model::Two(mut sim)) => {
+                    SCENES_BUILT.fetch_add(1, Ordering::Relaxed);
+                    step_a_little(&mut sim)
+                }
+                Ok(Model::Three(mut sim)) => {
+                    SCENES_BUILT.fetch_add(1, Ordering::Relaxed);
+                    step_a_little(&mut sim)
+                }
             }
         }
     }
@@ -202,17 +209,22 @@ fn step_a_little<S: Space>(sim: &mut Simulation<S>) {
 
 static SCENES_TRIED: AtomicUsize = AtomicUsize::new(0);
 static CHECKPOINTS_TRIED: AtomicUsize = AtomicUsize::new(0);
+static SCENES_ACCEPTED: AtomicUsize = AtomicUsize::new(0);
+static SCENES_BUILT: AtomicUsize = AtomicUsize::new(0);
+static CHECKPOINTS_ACCEPTED: AtomicUsize = AtomicUsize::new(0);
 
 #[test]
 fn mutated_and_random_scenes_never_panic() {
     let seeds = seeds();
-    let mut runner = TestRunner::new(Config {
-        cases: CASES,
-        failure_persistence: None,
-        ..Config::default()
-    });
+    let runner = || {
+        TestRunner::new(Config {
+            cases: CASES,
+            failure_persistence: None,
+            ..Config::default()
+        })
+    };
     let strategy = (0..seeds.len(), prop::collection::vec(edit(), 1..6));
-    runner
+    runner()
         .run(&strategy, |(k, edits)| {
             SCENES_TRIED.fetch_add(1, Ordering::Relaxed);
             try_scene(&mutate(&seeds[k], &edits));
@@ -221,7 +233,7 @@ fn mutated_and_random_scenes_never_panic() {
         .unwrap();
     // Wholly random text, and random token soup.
     let soup = prop::collection::vec(0..TOKENS.len(), 0..40);
-    runner
+    runner()
         .run(&(".{0,200}", soup), |(random, tokens)| {
             SCENES_TRIED.fetch_add(2, Ordering::Relaxed);
             try_scene(&random);
@@ -231,8 +243,10 @@ fn mutated_and_random_scenes_never_panic() {
         })
         .unwrap();
     println!(
-        "scene inputs tried: {}",
-        SCENES_TRIED.load(Ordering::Relaxed)
+        "scene inputs tried: {} ({} accepted by validation, {} built and stepped)",
+        SCENES_TRIED.load(Ordering::Relaxed),
+        SCENES_ACCEPTED.load(Ordering::Relaxed),
+        SCENES_BUILT.load(Ordering::Relaxed)
     );
 }
 
@@ -279,6 +293,7 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         match checkpoint::decode(bytes, &resolved, &scene_text, &probe) {
             Err(m) => assert!(!m.is_empty()),
             Ok(cp) => {
+                CHECKPOINTS_ACCEPTED.fetch_add(1, Ordering::Relaxed);
                 let mut sim = fresh();
                 if checkpoint::apply(cp, &mut sim).is_ok() {
                     step_a_little(&mut sim);
@@ -287,14 +302,16 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         }
     };
 
-    let mut runner = TestRunner::new(Config {
-        cases: CASES,
-        failure_persistence: None,
-        ..Config::default()
-    });
+    let runner = || {
+        TestRunner::new(Config {
+            cases: CASES,
+            failure_persistence: None,
+            ..Config::default()
+        })
+    };
     // Raw mutations (flips, cuts, insertions): the checksum must catch them.
     let raw = prop::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 1..6);
-    runner
+    runner()
         .run(&raw, |edits| {
             let mut b = good.clone();
             for (at, v, kind) in edits {
@@ -315,7 +332,7 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
     let payload = good[checkpoint::HEADER_BYTES..].to_vec();
     let text = String::from_utf8(payload).unwrap();
     let edits = prop::collection::vec(edit(), 1..4);
-    runner
+    runner()
         .run(&edits, |edits| {
             let p = mutate(&text, &edits).into_bytes();
             let mut b = good[..checkpoint::HEADER_BYTES].to_vec();
@@ -327,7 +344,7 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         })
         .unwrap();
     // Random bytes, with and without the magic.
-    runner
+    runner()
         .run(&prop::collection::vec(any::<u8>(), 0..400), |mut b| {
             try_bytes(&b);
             if b.len() >= 8 {
@@ -338,7 +355,8 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         })
         .unwrap();
     println!(
-        "checkpoint inputs tried: {}",
-        CHECKPOINTS_TRIED.load(Ordering::Relaxed)
+        "checkpoint inputs tried: {} ({} passed validation and were applied)",
+        CHECKPOINTS_TRIED.load(Ordering::Relaxed),
+        CHECKPOINTS_ACCEPTED.load(Ordering::Relaxed)
     );
 }
