@@ -413,7 +413,7 @@ pub fn list(dir: &Path) -> Vec<(u64, PathBuf)> {
             step_of(name.to_str()?).map(|s| (s, e.path()))
         })
         .collect();
-    found.sort_by(|a, b| b.0.cmp(&a.0));
+    found.sort_by_key(|c| std::cmp::Reverse(c.0));
     found
 }
 
