@@ -455,5 +455,16 @@ pub fn read(path: &Path) -> Result<Vec<u8>, String> {
             meta.len()
         ));
     }
+    // Reading it and parsing it takes about twice its size: refuse what the machine cannot hold.
+    if let Some(have) = crate::model::available_memory() {
+        if meta.len().saturating_mul(2) > have {
+            return Err(format!(
+                "{} is {} MB, more than this machine can load ({} MB available)",
+                path.display(),
+                meta.len() >> 20,
+                have >> 20
+            ));
+        }
+    }
     fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
 }

@@ -7,7 +7,10 @@
 //!   atomically, so a folder without it holds no finished run;
 //! - on failure, `error.txt` (what went wrong) and `last_good_state.csv` (the particles
 //!   before the failing step) instead of a summary;
-//! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]).
+//! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]), continued in
+//!   `trajectory-001.mcap`, ... by resumed runs;
+//! - `checkpoint-<step>.tmbck`, the last two, while the run is not finished (see
+//!   [`crate::checkpoint`] and [`resume`]).
 
 use crate::checkpoint;
 use crate::model::Simulation;
@@ -689,7 +692,7 @@ fn drive<S: RecordSpace>(
         _ => None,
     };
     let recorded = recorder.map(|mut r| {
-        if matches!(ended, Ended::Stopped(..)) {
+        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
             r.set_stopped();
         }
         r.finish(&sim.state, failure)
