@@ -230,12 +230,12 @@ pub fn rows_before(resolved: &Resolved, step: u64) -> (u64, u64) {
         }
         let first = from.div_ceil(every);
         let last = (step - 1) / every;
-        let mut n = if last >= first { last - first + 1 } else { 0 };
-        // The last step is sampled even off the grid.
-        if resolved.steps < step && resolved.steps >= from && resolved.steps % every != 0 {
-            n += 1;
+        // The last step, sampled even off the grid, is never before `step <= steps`.
+        if last >= first {
+            last - first + 1
+        } else {
+            0
         }
-        n
     };
     (count(0), count(resolved.discard_steps))
 }
@@ -310,7 +310,7 @@ fn validate<S: Space>(
     }
     if cp.scene != scene_text {
         return Err(
-            "the checkpoint belongs to another scene: its resolved scene differs from scene.resolved.ron"
+            "the checkpoint belongs to another scene: its resolved scene differs from scene.resolved.ron (edited since the run started?)"
                 .into(),
         );
     }
@@ -467,4 +467,60 @@ pub fn read(path: &Path) -> Result<Vec<u8>, String> {
         }
     }
     fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn fnv1a64_matches_the_reference_values() {
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    #[test]
+    fn file_names_carry_their_step() {
+        for step in [0, 7, 123_456_789, u64::MAX] {
+            assert_eq!(step_of(&file_name(step)), Some(step));
+        }
+        assert_eq!(step_of("checkpoint-12.tmbck"), None);
+        assert_eq!(step_of("checkpoint-0000000000000000000x.tmbck"), None);
+    }
+
+    #[test]
+    fn rows_before_counts_what_the_run_loop_writes() {
+        for (steps, every, discard) in
+            [(50, 7, 10), (300, 7, 50), (40, 1, 0), (12, 5, 3), (7, 9, 1)]
+        {
+            let text = format!(
+                "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5), \
+                 box: LeesEdwards(strain_rate: 0.01), run: (duration: Steps({steps}), \
+                 sample_every: Steps({every}), discard: Steps({discard})))"
+            );
+            let r = crate::scene::parse(&text, Path::new("t.ron")).unwrap();
+            for step in 0..=steps {
+                let sampled = |s: u64| s % every == 0 || s == steps;
+                let rows = (0..step).filter(|s| sampled(*s)).count() as u64;
+                let steady = (discard..step).filter(|s| sampled(*s)).count() as u64;
+                assert_eq!(
+                    rows_before(&r, step),
+                    (rows, steady),
+                    "{steps} {every} {discard} {step}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_write_that_fails_names_the_file() {
+        let dir = Path::new("/nonexistent-tumble-folder/run");
+        let err = write(dir, 10, b"x").unwrap_err();
+        assert!(
+            err.contains("/nonexistent-tumble-folder/run/checkpoint-"),
+            "{err}"
+        );
+    }
 }

@@ -233,12 +233,7 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
     })?;
     let resolved = crate::scene::parse(&scene_text, &scene_path)
         .map_err(|e| RunError::Resume(format!("{e}\n(the run's resolved scene is unusable)")))?;
-    if resolved.to_ron() != scene_text {
-        return Err(RunError::Resume(format!(
-            "{} was edited after the run started: a run resumes only with its own scene",
-            scene_path.display()
-        )));
-    }
+    // An edited scene is caught by the checkpoint, which holds the text it was taken with.
     let candidates = checkpoint::list(dir);
     if candidates.is_empty() {
         return Err(RunError::Resume(format!(
