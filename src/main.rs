@@ -281,6 +281,13 @@ fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
         signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&flag))?;
         signal_hook::flag::register(sig, Arc::clone(&flag))?;
     }
+    // A write past the file-size limit (`ulimit -f`, a quota) would kill the process with
+    // SIGXFSZ; with a handler installed the write fails instead (EFBIG), and the run stops
+    // with the path like for a full disk, keeping its checkpoints.
+    signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        Arc::new(AtomicBool::new(false)),
+    )?;
     Ok(flag)
 }
 

@@ -375,3 +375,44 @@ fn corrupt_and_truncated_checkpoints_are_refused() {
     assert_eq!(o.status.code(), Some(6), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("finished"));
 }
+
+#[test]
+fn a_write_error_stops_the_run_with_the_path_and_keeps_the_checkpoints() {
+    // A file-size limit stands in for a full disk: the time series outgrows 96 kB.
+    let dir = out_dir("fsize");
+    let scene = scene_file(
+        &dir,
+        r#"(
+            name: "fsize",
+            particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),
+            box: LeesEdwards(strain_rate: 0.01),
+            run: (duration: Steps(3000), sample_every: Steps(1)),
+            output: (checkpoint: (every: Steps(50))),
+        )"#,
+    );
+    let out = dir.join("out");
+    let o = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 96 && exec {} run -q -j 1 -o {} {}",
+            env!("CARGO_BIN_EXE_tumble"),
+            out.display(),
+            scene.display()
+        ))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("timeseries.csv"), "{stderr}");
+    let checkpoints = tumble::checkpoint::list(&out);
+    assert_eq!(checkpoints.len(), 2, "{checkpoints:?}");
+    assert!(!out.join("summary.json").exists());
+    // Once there is room again, the run continues from its last checkpoint to the end.
+    let o = run(&["--resume"], &[&out]);
+    assert!(o.status.success(), "{}", text(&o));
+    let a = straight(&scene, &dir);
+    assert_eq!(
+        fs::read(a.join("timeseries.csv")).unwrap(),
+        fs::read(out.join("timeseries.csv")).unwrap()
+    );
+}
