@@ -445,9 +445,15 @@ pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, String> {
     Ok(path)
 }
 
-/// Reads a checkpoint file, refusing one larger than [`MAX_BYTES`].
+/// Reads a checkpoint file, refusing what is not a regular file and one larger than
+/// [`MAX_BYTES`] or than the memory available; never reads past the size it had when opened
+/// (plus one byte, so that a file still growing fails its length check).
 pub fn read(path: &Path) -> Result<Vec<u8>, String> {
     let meta = fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        // A device or a pipe (a symlink to /dev/zero) would never end.
+        return Err(format!("{} is not a regular file", path.display()));
+    }
     if meta.len() > MAX_BYTES {
         return Err(format!(
             "{} is {} bytes, larger than any checkpoint",
@@ -466,7 +472,13 @@ pub fn read(path: &Path) -> Result<Vec<u8>, String> {
             ));
         }
     }
-    fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+    let mut bytes = Vec::new();
+    fs::File::open(path)
+        .and_then(|f| {
+            std::io::Read::read_to_end(&mut std::io::Read::take(f, meta.len() + 1), &mut bytes)
+        })
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    Ok(bytes)
 }
 
 #[cfg(test)]

@@ -282,7 +282,8 @@ fn resume_with<S: RecordSpace>(
             });
         match attempt {
             Ok(progress) => {
-                if !problems.is_empty() && !options.quiet {
+                // Said even with --quiet: the run continues from further back than asked.
+                if !problems.is_empty() {
                     eprintln!(
                         "warning: resuming from the older checkpoint {}",
                         path.display()
@@ -291,9 +292,7 @@ fn resume_with<S: RecordSpace>(
                 return continue_from(resolved, sim, dir, scene_text, progress, options);
             }
             Err(m) => {
-                if !options.quiet {
-                    eprintln!("warning: checkpoint {} refused: {m}", path.display());
-                }
+                eprintln!("warning: checkpoint {} refused: {m}", path.display());
                 problems.push(format!("{}: {m}", path.display()));
             }
         }
@@ -704,7 +703,17 @@ fn drive<S: RecordSpace>(
             write_last_good_state(&dir.join("last_good_state.csv"), &sim)?;
             return Err(RunError::Simulation(e, dir));
         }
-        Ended::Output(e) => return Err(e),
+        Ended::Output(e) => {
+            let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
+            if let Some((_, cp)) = checkpoint::list(&dir).first() {
+                m.push_str(&format!(
+                    "; its last checkpoint, {}, is kept: `tumble run --resume {}` continues from it once the problem is fixed",
+                    cp.display(),
+                    dir.display()
+                ));
+            }
+            return Err(RunError::Output(m));
+        }
         Ended::Stopped(step, checkpoint) => {
             flushed?;
             return Err(RunError::Stopped {
