@@ -494,17 +494,43 @@ pub fn default_dynamics(shape: &ShapeSpec) -> Vec<SystemSpec> {
     }
 }
 
+/// Largest scene file read: far above any hand-written scene or explicit list of particles
+/// the engine can run, and a bound on what a wrong path (a device, a huge file) can cost.
+pub const MAX_SCENE_BYTES: u64 = 256 << 20;
+
 /// Reads, parses and validates a scene file.
 pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    let fail = |message: String| {
         SceneErrors(vec![SceneError {
             file: file.clone(),
             position: None,
             field: String::new(),
-            message: format!("cannot read the scene file: {e}"),
+            message,
         }])
-    })?;
+    };
+    let meta =
+        std::fs::metadata(path).map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
+    if !meta.is_file() {
+        return Err(fail(
+            "cannot read the scene file: it is not a regular file".into(),
+        ));
+    }
+    if meta.len() > MAX_SCENE_BYTES {
+        return Err(fail(format!(
+            "the scene file is {} MB, more than the {} MB a scene may have",
+            meta.len() >> 20,
+            MAX_SCENE_BYTES >> 20
+        )));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| {
+            std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCENE_BYTES), &mut bytes)
+        })
+        .map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))?;
     parse(&text, path)
 }
 
