@@ -511,9 +511,18 @@ pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
     };
     let meta =
         std::fs::metadata(path).map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
-    if !meta.is_file() {
+    // A pipe ends (`tumble run <(generate-scene)`); a device such as /dev/zero need not.
+    #[cfg(unix)]
+    let device = {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        t.is_char_device() || t.is_block_device()
+    };
+    #[cfg(not(unix))]
+    let device = false;
+    if meta.is_dir() || device {
         return Err(fail(
-            "cannot read the scene file: it is not a regular file".into(),
+            "cannot read the scene file: it is a folder or a device, not a file".into(),
         ));
     }
     if meta.len() > MAX_SCENE_BYTES {
