@@ -243,17 +243,38 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
     }
     match crate::model::build(&resolved).map_err(|e| RunError::Resume(format!("{e}")))? {
         crate::model::Model::Two(sim) => {
-            resume_with(&resolved, sim, dir, &scene_text, &candidates, options)
+            let rebuild = || crate::model::build_2d(&resolved);
+            resume_with(
+                &resolved,
+                sim,
+                &rebuild,
+                dir,
+                &scene_text,
+                &candidates,
+                options,
+            )
         }
         crate::model::Model::Three(sim) => {
-            resume_with(&resolved, sim, dir, &scene_text, &candidates, options)
+            let rebuild = || crate::model::build_3d(&resolved);
+            resume_with(
+                &resolved,
+                sim,
+                &rebuild,
+                dir,
+                &scene_text,
+                &candidates,
+                options,
+            )
         }
     }
 }
 
+/// Tries the checkpoints newest first, each on a freshly built simulation (`first`, then
+/// what `rebuild` makes), so that a refused one leaves nothing behind.
 fn resume_with<S: RecordSpace>(
     resolved: &Resolved,
     first: Simulation<S>,
+    rebuild: &dyn Fn() -> Result<Simulation<S>, crate::scene::SceneErrors>,
     dir: &Path,
     scene_text: &str,
     candidates: &[(u64, PathBuf)],
@@ -264,11 +285,7 @@ fn resume_with<S: RecordSpace>(
     for (_, path) in candidates {
         let mut sim = match fresh.take() {
             Some(s) => s,
-            None => match crate::model::build(resolved) {
-                Ok(crate::model::Model::Two(s)) => into_space::<S, _>(s)?,
-                Ok(crate::model::Model::Three(s)) => into_space::<S, _>(s)?,
-                Err(e) => return Err(RunError::Resume(e.to_string())),
-            },
+            None => rebuild().map_err(|e| RunError::Resume(e.to_string()))?,
         };
         let attempt = checkpoint::read(path)
             .and_then(|bytes| checkpoint::decode(&bytes, resolved, scene_text, &sim))
@@ -302,15 +319,6 @@ fn resume_with<S: RecordSpace>(
         dir.display(),
         problems.join("\n  ")
     )))
-}
-
-/// The simulation of a rebuilt model, in the dimension the caller works in.
-fn into_space<S: Space, T: Space>(sim: Simulation<T>) -> Result<Simulation<S>, RunError> {
-    let boxed: Box<dyn std::any::Any> = Box::new(sim);
-    boxed
-        .downcast::<Simulation<S>>()
-        .map(|b| *b)
-        .map_err(|_| RunError::Resume("the scene changed dimension".into()))
 }
 
 fn continue_from<S: RecordSpace>(
