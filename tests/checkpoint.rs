@@ -416,3 +416,62 @@ fn a_write_error_stops_the_run_with_the_path_and_keeps_the_checkpoints() {
         fs::read(out.join("timeseries.csv")).unwrap()
     );
 }
+
+#[test]
+fn wall_time_cadence_checkpoints_on_its_step_grid() {
+    // Wall-time checkpoints are taken at the first multiple of 64 steps after the interval:
+    // with a microsecond interval, at every one.
+    let dir = out_dir("walltime");
+    let scene = scene_file(
+        &dir,
+        &SCENE_2D.replace("every: Steps(40)", "every: Seconds(0.000001)"),
+    );
+    let out = dir.join("out");
+    let o = run(&["--stop-after-steps", "200", "-o"], &[&out, &scene]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    let steps: Vec<u64> = tumble::checkpoint::list(&out).iter().map(|c| c.0).collect();
+    assert_eq!(steps, vec![200, 192]);
+}
+
+#[test]
+fn checkpoint_cadences_are_checked_with_their_place_in_the_file() {
+    let cases = [
+        (
+            "every: Steps(40)",
+            "every: Steps(0)",
+            "Steps(0) is not accepted",
+        ),
+        (
+            "every: Steps(40)",
+            "every: Seconds(-1.0)",
+            "Seconds(-1) is not accepted",
+        ),
+        (
+            "every: Steps(40)",
+            "every: Strain(-0.5)",
+            "Strain(-0.5) is not accepted",
+        ),
+        (
+            "every: Steps(40)",
+            "every: Strain(1e-9)",
+            "shorter than one step",
+        ),
+        ("every: Steps(40)", "every: Steps(40), keep: 3", "keep"),
+    ];
+    for (from, to, needle) in cases {
+        let text = SCENE_2D.replace(from, to);
+        let err = tumble::scene::parse(&text, Path::new("cp.ron"))
+            .expect_err(to)
+            .to_string();
+        assert!(err.contains(needle), "{to}: {err}");
+        assert!(err.starts_with("error: cp.ron:7:"), "{to}: {err}");
+    }
+    // A span in strain needs a strain rate.
+    let still = SCENE_2D
+        .replace("LeesEdwards(strain_rate: 0.01)", "Still")
+        .replace("every: Steps(40)", "every: Strain(0.1)");
+    let err = tumble::scene::parse(&still, Path::new("cp.ron"))
+        .expect_err("strain in a still box")
+        .to_string();
+    assert!(err.contains("output.checkpoint.every"), "{err}");
+}
