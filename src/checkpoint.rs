@@ -33,6 +33,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use tumble_systems::bodies::Kinematics;
+use tumble_systems::forces::WarmStarts;
 use tumble_systems::space::{Angular, Space, Vector};
 
 /// First bytes of every checkpoint file.
@@ -121,6 +122,16 @@ impl<S: Space> SavedKinematics<S> {
     }
 }
 
+/// Warm starts as saved: pairs and one value each.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedWarmStarts {
+    /// Pairs `(i, j)`, sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// One start per pair.
+    pub values: Vec<f64>,
+}
+
 /// One observer's accumulated samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -157,6 +168,9 @@ pub struct Checkpoint<S: Space> {
     pub kinematics: SavedKinematics<S>,
     /// What the integrator carries between steps, if anything.
     pub integrator: Option<SavedKinematics<S>>,
+    /// Narrowphase warm starts the next evaluation begins from (Perram-Wertheim `lambda*`
+    /// per pair), if the narrowphase keeps any.
+    pub warm_starts: Option<SavedWarmStarts>,
     /// The observers, in schedule order.
     pub observers: Vec<SavedObserver>,
 }
@@ -191,6 +205,10 @@ pub fn capture<S: Space>(
         neighbor_builds: sim.state.neighbors.builds,
         kinematics: SavedKinematics::of(&sim.state.bodies.kin),
         integrator: sim.integrator.carried().map(|k| SavedKinematics::of(&k)),
+        warm_starts: sim.integrator.warm_starts().map(|w| SavedWarmStarts {
+            pairs: w.pairs,
+            values: w.values,
+        }),
         observers: sim
             .observers
             .iter()
@@ -320,7 +338,7 @@ fn validate<S: Space>(
             cp.step, cp.steps, resolved.steps
         ));
     }
-    let (rows, steady) = rows_before(resolved, cp.step);
+    let (rows, _) = rows_before(resolved, cp.step);
     if cp.samples != rows {
         return Err(format!(
             "{} time-series rows recorded, but {rows} are written before step {}",
@@ -352,16 +370,6 @@ fn validate<S: Space>(
                 o.name()
             ));
         }
-        if saved.series.last().map(|s| s.len() as u64) != Some(steady)
-            && !(saved.series.is_empty() && steady == 0)
-        {
-            return Err(format!(
-                "observer {}: {:?} steady-state samples saved, {steady} are taken before step {}",
-                saved.name,
-                saved.series.last().map(|s| s.len()),
-                cp.step
-            ));
-        }
     }
     Ok(())
 }
@@ -380,6 +388,14 @@ pub fn apply<S: Space>(cp: Checkpoint<S>, sim: &mut Simulation<S>) -> Result<(),
     sim.integrator
         .resume(cp.integrator.map(SavedKinematics::into_kinematics))
         .map_err(|e| e.to_string())?;
+    if let Some(w) = cp.warm_starts {
+        sim.integrator
+            .set_warm_starts(WarmStarts {
+                pairs: w.pairs,
+                values: w.values,
+            })
+            .map_err(|e| e.to_string())?;
+    }
     sim.state.bodies.kin = cp.kinematics.into_kinematics();
     sim.state.clock.step = cp.step;
     sim.state.neighbors.invalidate();

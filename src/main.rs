@@ -20,6 +20,28 @@ const EXIT_STOPPED: u8 = 5;
 /// Exit status of a `--resume` that found nothing it could continue from.
 const EXIT_CANNOT_RESUME: u8 = 6;
 
+/// Writes to standard output; a closed pipe (`tumble contacts x.ron | head`) ends the program
+/// quietly instead of panicking, any other write error is reported.
+fn write_stdout(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to standard output: {e}");
+        std::process::exit(EXIT_OUTPUT as i32);
+    }
+}
+
+macro_rules! out {
+    ($($t:tt)*) => { write_stdout(&format!($($t)*)) };
+}
+
+macro_rules! outln {
+    ($($t:tt)*) => { write_stdout(&format!("{}\n", format_args!($($t)*))) };
+}
+
 #[derive(Parser)]
 #[command(
     name = "tumble",
@@ -164,6 +186,10 @@ Observers (scene field `observers`):
   Rotation    -<omega_z>/gammadot
   Stress      virial pressure, shear stress, normal-stress difference, compressive-axis angle
   Energy      elastic energy and contacts per particle
+  ContactAngles(bins: 72)           P(vartheta): contacts per unit surface at polar angle vartheta
+                                    from the axis (1 everywhere for a sphere) -> contact_angles.csv
+  DensityCorrelation(layer: 0.025)  transverse density correlation C(y) -> density_correlation.csv
+                                    (not with PureShear)
 
 Boxes (scene field `box`):
   LeesEdwards(strain_rate: r)            simple shear, flow x, gradient y
@@ -255,9 +281,9 @@ fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
         }
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&report).expect("json"));
+        outln!("{}", serde_json::to_string_pretty(&report).expect("json"));
     } else {
-        print!("{report}");
+        out!("{report}");
     }
     if let Some(out) = recover {
         match tumble::record::inspect::recover(file, out) {
@@ -357,7 +383,7 @@ fn main() -> ExitCode {
                         (Some(m), None) => format!("{m:.4}"),
                         _ => "n/a".into(),
                     };
-                    println!(
+                    outln!(
                         "done: {} steps to strain {:.4} in {:.1} s ({:.3e} particle-steps/s)",
                         summary["steps"],
                         summary["strain"].as_f64().unwrap_or(0.0),
@@ -368,14 +394,14 @@ fn main() -> ExitCode {
                             .as_f64()
                             .unwrap_or(0.0)
                     );
-                    println!(
+                    outln!(
                         "steady state: S2 {}  theta2 {}  rotation {}  pressure {}",
                         show("S2"),
                         show("theta2"),
                         show("rotation"),
                         show("pressure")
                     );
-                    println!("results in {}", dir.display());
+                    outln!("results in {}", dir.display());
                     ExitCode::SUCCESS
                 }
                 Err(e @ RunError::Simulation(..)) => {
@@ -411,7 +437,7 @@ fn main() -> ExitCode {
             };
             match out {
                 Ok(v) => {
-                    println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+                    outln!("{}", serde_json::to_string_pretty(&v).expect("json"));
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -422,8 +448,8 @@ fn main() -> ExitCode {
         }
         Command::Check { scene } => match load(Some(&scene)).and_then(|r| build(&r).map(|_| r)) {
             Ok(r) => {
-                print!("{}", r.to_ron());
-                println!();
+                out!("{}", r.to_ron());
+                outln!("");
                 eprintln!(
                     "ok: {} steps, a sample every {} steps, steady state from step {}",
                     r.steps, r.sample_steps, r.discard_steps
@@ -433,7 +459,7 @@ fn main() -> ExitCode {
             Err(e) => scene_failure(e),
         },
         Command::Systems => {
-            print!("{SYSTEMS_HELP}");
+            out!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
         Command::Inspect {

@@ -1,7 +1,9 @@
 //! The registry: from a resolved scene's names to systems, and the schedule they make.
 
 use crate::init;
-use crate::scene::{ObserverSpec, Particles, Resolved, SceneError, SceneErrors, SystemSpec};
+use crate::scene::{
+    ObserverSpec, Particles, Resolved, SceneError, SceneErrors, ShapeSpec, SystemSpec,
+};
 use tumble_systems::bodies::Bodies;
 use tumble_systems::broadphase::{CellList, NeighborList};
 use tumble_systems::components::{Ellipsoid, Spherocylinder};
@@ -13,6 +15,8 @@ use tumble_systems::integrate::heun::Heun;
 use tumble_systems::integrate::verlet::VelocityVerlet;
 use tumble_systems::narrowphase::ellipsoid_contacts::PerramWertheim;
 use tumble_systems::narrowphase::spherocylinder::SpineContacts;
+use tumble_systems::observe::contact_angles::ContactAngles;
+use tumble_systems::observe::density::DensityCorrelation;
 use tumble_systems::observe::energy::Energy;
 use tumble_systems::observe::nematic::Nematic;
 use tumble_systems::observe::rotation::Rotation;
@@ -73,15 +77,32 @@ pub enum Model {
     Three(Simulation<Space3>),
 }
 
-fn observers<S: Space>(specs: &[ObserverSpec]) -> Vec<Box<dyn Observer<S>>> {
+fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn Observer<S>>> {
     specs
         .iter()
         .map(|o| -> Box<dyn Observer<S>> {
-            match o {
+            match *o {
                 ObserverSpec::Nematic => Box::new(Nematic::<S>::new()),
                 ObserverSpec::Rotation => Box::new(Rotation::new()),
                 ObserverSpec::Stress => Box::new(Stress::new()),
                 ObserverSpec::Energy => Box::new(Energy::new()),
+                ObserverSpec::ContactAngles { bins } => {
+                    // Big and small share the shape up to scale, so one surface serves both.
+                    let (surface, range) = match *shape {
+                        ShapeSpec::Spherocylinder { alpha } => (
+                            Spherocylinder::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
+                            std::f64::consts::TAU,
+                        ),
+                        ShapeSpec::Ellipsoid { alpha } => (
+                            Ellipsoid::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
+                            std::f64::consts::PI,
+                        ),
+                    };
+                    Box::new(ContactAngles::<S>::new(surface, range))
+                }
+                ObserverSpec::DensityCorrelation { layer } => {
+                    Box::new(DensityCorrelation::<S>::new(layer))
+                }
             }
         })
         .collect()
@@ -123,6 +144,12 @@ fn check_memory(resolved: &Resolved) -> Result<(), SceneErrors> {
         }
     }
     Ok(())
+}
+
+fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
+    match &scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    }
 }
 
 /// Builds the simulation a resolved scene describes.
@@ -172,14 +199,35 @@ impl DimensionSystems for Space3 {
     }
 }
 
+/// Rejects a scene whose particle shape is not of dimension `dim`.
+fn expect_dimension(resolved: &Resolved, dim: usize) -> Result<(), SceneErrors> {
+    let shape = match &resolved.scene.particles {
+        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
+    };
+    if shape.dim() == dim {
+        return Ok(());
+    }
+    Err(SceneErrors(vec![SceneError {
+        file: resolved.source.display().to_string(),
+        position: None,
+        field: "particles.shape".into(),
+        message: format!(
+            "a {dim}D simulation was asked for, but the scene's shape is {}D: use `build`, which picks the dimension",
+            shape.dim()
+        ),
+    }]))
+}
+
 /// Builds a 2D spherocylinder simulation.
 pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> {
+    expect_dimension(resolved, 2)?;
     let (world, sim_box) = init::spherocylinders(resolved).map_err(|e| SceneErrors(vec![e]))?;
     assemble::<Space2, Spherocylinder>(resolved, world, sim_box)
 }
 
 /// Builds a 3D ellipsoid simulation.
 pub fn build_3d(resolved: &Resolved) -> Result<Simulation<Space3>, SceneErrors> {
+    expect_dimension(resolved, 3)?;
     let (world, sim_box) = init::ellipsoids(resolved).map_err(|e| SceneErrors(vec![e]))?;
     assemble::<Space3, Ellipsoid>(resolved, world, sim_box)
 }
@@ -306,6 +354,6 @@ fn assemble<S: DimensionSystems, Sh: Shape>(
         state,
         systems,
         integrator,
-        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[])),
+        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[]), &shape_of(scene)),
     })
 }

@@ -10,7 +10,7 @@ use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::sim_box::Geometry;
 use crate::space::{Angular, Space, Vector};
-use crate::system::Totals;
+use crate::system::{State, Totals};
 use hecs::World;
 
 /// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
@@ -38,6 +38,33 @@ pub trait Narrowphase<S: Space>: Send {
         pairs: &[(u32, u32)],
         out: &mut ContactList<S>,
     ) -> Result<(), SimError>;
+    /// The per-pair warm starts the last call began from and those it left, if this
+    /// narrowphase keeps any: a checkpoint saves the ones the next evaluation must begin from,
+    /// so that a resumed run continues bit for bit.
+    fn warm_starts(&self) -> Option<(WarmStarts, WarmStarts)> {
+        None
+    }
+    /// Sets the warm starts the next call begins from (pairs it does not list start cold).
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        if starts.pairs.is_empty() {
+            Ok(())
+        } else {
+            Err(SimError::Config(format!(
+                "{} keeps no warm starts, yet the checkpoint holds some",
+                self.name()
+            )))
+        }
+    }
+}
+
+/// Warm starts of an iterative narrowphase: sorted candidate pairs and a value each (pairs
+/// without a start are left out).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStarts {
+    /// Pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// The start of each pair.
+    pub values: Vec<f64>,
 }
 
 /// Per-particle sums a force law adds to.
@@ -101,6 +128,32 @@ impl<S: Space> ForcePipeline<S> {
     /// Reads static data for every stage.
     pub fn init(&mut self, world: &World) -> Result<(), SimError> {
         self.narrowphase.init(world)
+    }
+
+    /// Evaluates the state's current configuration: its contacts into `state.contacts`, the
+    /// sums into `acc`. Errors, and any force that is not finite, are attributed to the
+    /// current step.
+    pub fn evaluate_current(
+        &mut self,
+        state: &mut State<S>,
+        acc: &mut Accumulators<S>,
+    ) -> Result<(), SimError> {
+        let step = state.clock.step;
+        let geom = state.geometry();
+        let State {
+            bodies,
+            neighbors,
+            contacts,
+            ..
+        } = state;
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies,
+            geometry: &geom,
+        };
+        self.evaluate(&cfg, &neighbors.pairs, contacts, acc)
+            .map_err(|e| e.at_step(step))?;
+        check_finite(acc, step)
     }
 
     /// Contacts, per-particle forces and torques, energy and virial of configuration `cfg`.

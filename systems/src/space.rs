@@ -8,8 +8,8 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 
-/// Operations every position/force vector supports.
-pub trait Vector:
+/// Elements of a real vector space that the engine stores, sends across threads and saves.
+pub trait Linear:
     Copy
     + Debug
     + Default
@@ -26,6 +26,29 @@ pub trait Vector:
     + SubAssign
     + 'static
 {
+}
+
+impl<T> Linear for T where
+    T: Copy
+        + Debug
+        + Default
+        + PartialEq
+        + Send
+        + Sync
+        + Serialize
+        + DeserializeOwned
+        + Add<Output = T>
+        + Sub<Output = T>
+        + Neg<Output = T>
+        + Mul<f64, Output = T>
+        + AddAssign
+        + SubAssign
+        + 'static
+{
+}
+
+/// Operations every position/force vector supports.
+pub trait Vector: Linear {
     /// The zero vector.
     const ZERO: Self;
     /// Scalar product.
@@ -84,23 +107,7 @@ impl Vector for DVec3 {
 }
 
 /// Angular quantities: a scalar (z component) in 2D, a vector in 3D.
-pub trait Angular:
-    Copy
-    + Debug
-    + Default
-    + PartialEq
-    + Send
-    + Sync
-    + Serialize
-    + DeserializeOwned
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Neg<Output = Self>
-    + Mul<f64, Output = Self>
-    + AddAssign
-    + SubAssign
-    + 'static
-{
+pub trait Angular: Linear {
     /// Zero angular quantity.
     const ZERO: Self;
     /// The z component (the vorticity axis of simple shear).
@@ -184,6 +191,9 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn max_eigen(a: &Self::Tensor) -> (f64, Self::Vector);
     /// Volume (area in 2D) of a box with these side lengths.
     fn volume(sides: Self::Vector) -> f64;
+    /// Polar angle of the point `arm` (relative to a particle's center) from the particle's
+    /// `axis`: in `[0, 2 pi)` counter-clockwise in 2D, in `[0, pi]` in 3D.
+    fn polar_angle(axis: Self::Vector, arm: Self::Vector) -> f64;
     /// A vector with every component `v`.
     fn splat(v: f64) -> Self::Vector;
 
@@ -334,6 +344,14 @@ impl Space for Space2 {
     fn volume(sides: DVec2) -> f64 {
         sides.x * sides.y
     }
+    fn polar_angle(axis: DVec2, arm: DVec2) -> f64 {
+        let angle = axis.perp_dot(arm).atan2(axis.dot(arm));
+        if angle < 0.0 {
+            angle + std::f64::consts::TAU
+        } else {
+            angle
+        }
+    }
     fn splat(v: f64) -> DVec2 {
         DVec2::splat(v)
     }
@@ -407,6 +425,10 @@ impl Space for Space3 {
     }
     fn volume(sides: DVec3) -> f64 {
         sides.x * sides.y * sides.z
+    }
+    fn polar_angle(axis: DVec3, arm: DVec3) -> f64 {
+        // atan2 of |cross| and dot: accurate near 0 and pi, where acos is not.
+        axis.cross(arm).length().atan2(axis.dot(arm))
     }
     fn splat(v: f64) -> DVec3 {
         DVec3::splat(v)
@@ -524,6 +546,26 @@ mod tests {
         let (l, v) = Space3::max_eigen(&t);
         assert!((l - 1.5).abs() < 1e-13);
         assert!(v.dot(r.col(1)).abs() > 1.0 - 1e-13);
+    }
+
+    #[test]
+    fn lab_frame_inertia_is_the_rotated_body_tensor() {
+        let q = DQuat::from_euler(glam::EulerRot::ZYX, 0.3, -0.7, 1.1);
+        let inertia = DVec3::new(0.2, 0.5, 0.7);
+        let r = DMat3::from_quat(q);
+        let lab = r * DMat3::from_diagonal(inertia) * r.transpose();
+        let w = DVec3::new(0.4, -1.3, 0.6);
+        let tau = DVec3::new(-0.2, 0.1, 0.9);
+        let l = Space3::angular_momentum(&inertia, &q, w);
+        assert!((l - lab * w).length() < 1e-14);
+        assert!((Space3::angular_velocity(&inertia, &q, l) - w).length() < 1e-14);
+        // Euler: I dw/dt = tau - w x (I w).
+        let w_dot = Space3::angular_acceleration(&inertia, &q, w, tau);
+        assert!((lab * w_dot - (tau - w.cross(lab * w))).length() < 1e-14);
+        assert_eq!(
+            Space2::angular_acceleration(&2.0, &Angle2::new(0.3), 5.0, 3.0),
+            1.5
+        );
     }
 
     #[test]

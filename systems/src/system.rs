@@ -10,6 +10,7 @@ use crate::bodies::{Bodies, Kinematics};
 use crate::broadphase::NeighborList;
 use crate::contact::ContactList;
 use crate::error::SimError;
+use crate::forces::WarmStarts;
 use crate::sim_box::{Geometry, SimBox};
 use crate::space::Space;
 use hecs::World;
@@ -120,6 +121,24 @@ pub trait Integrator<S: Space>: Send {
     /// scheme that recomputes everything from the state.
     fn carried(&self) -> Option<Kinematics<S>> {
         None
+    }
+    /// The narrowphase warm starts the next force evaluation must begin from for a resumed
+    /// run to continue bit for bit (see [`Narrowphase::warm_starts`]), if it keeps any.
+    ///
+    /// [`Narrowphase::warm_starts`]: crate::forces::Narrowphase::warm_starts
+    fn warm_starts(&self) -> Option<WarmStarts> {
+        None
+    }
+    /// Takes back what [`warm_starts`](Self::warm_starts) returned.
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        if starts.pairs.is_empty() {
+            Ok(())
+        } else {
+            Err(SimError::Config(format!(
+                "{} keeps no warm starts, yet the checkpoint holds some",
+                self.name()
+            )))
+        }
     }
     /// Takes back what [`carried`](Self::carried) returned, so that the next `prepare`
     /// reproduces the cached forces bit for bit. The default accepts only `None`.

@@ -5,7 +5,9 @@
 use crate::bodies::Kinematics;
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, Mobility};
+use crate::forces::{
+    check_finite, Accumulators, Configuration, ForcePipeline, Mobility, WarmStarts,
+};
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
 use hecs::World;
@@ -59,23 +61,14 @@ impl<S: Space> Integrator<S> for Heun<S> {
     }
 
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
-        let step = state.clock.step;
+        self.pipeline.evaluate_current(state, &mut self.start)?;
         let geom = state.geometry();
-        let State {
-            bodies,
-            neighbors,
-            contacts,
-            ..
-        } = state;
+        let bodies = &mut state.bodies;
         let cfg = Configuration {
             kin: &bodies.kin,
             bodies,
             geometry: &geom,
         };
-        self.pipeline
-            .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.start)
-            .map_err(|e| e.at_step(step))?;
-        check_finite(&self.start, step)?;
         let mut vel = std::mem::take(&mut self.end_vel);
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);
@@ -148,5 +141,18 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
         state.clock.step += 1;
         Ok(())
+    }
+
+    // Every evaluation begins from the starts the previous one left, the predictor's
+    // included, and `prepare` evaluates afresh: the next one begins from those.
+    fn warm_starts(&self) -> Option<WarmStarts> {
+        self.pipeline
+            .narrowphase
+            .warm_starts()
+            .map(|(_, after)| after)
+    }
+
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        self.pipeline.narrowphase.set_warm_starts(starts)
     }
 }

@@ -31,7 +31,7 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline};
+use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, WarmStarts};
 use crate::sim_box::SimBox;
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
@@ -201,7 +201,8 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             buf.clear();
             buf.resize(n, <S::Angular as crate::space::Angular>::ZERO);
         }
-        m.orient.clone_from(&kin.orient);
+        m.orient.clear();
+        m.orient.resize(n, Default::default());
         for k in 0..n {
             let (v, w, q) = (kin.vel[k], kin.omega[k], kin.orient[k]);
             let (f, tau) = (self.now.force[k], self.now.torque[k]);
@@ -286,6 +287,21 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             vel: self.eval_vel.clone(),
             omega: self.eval_omega.clone(),
         })
+    }
+
+    // A resumed run evaluates the cached configuration again (see `resume`): it must begin
+    // from the starts that evaluation began from, not from those it left.
+    fn warm_starts(&self) -> Option<WarmStarts> {
+        let (before, after) = self.pipeline.narrowphase.warm_starts()?;
+        Some(if self.evaluated.is_some() {
+            before
+        } else {
+            after
+        })
+    }
+
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        self.pipeline.narrowphase.set_warm_starts(starts)
     }
 
     fn resume(&mut self, carried: Option<Kinematics<S>>) -> Result<(), SimError> {

@@ -1,6 +1,8 @@
 //! Observers: sample the state at their cadence, write time-series columns, and estimate
 //! steady-state averages with block-average error bars.
 
+pub mod contact_angles;
+pub mod density;
 pub mod energy;
 pub mod nematic;
 pub mod rotation;
@@ -39,6 +41,10 @@ pub trait Observer<S: Space>: Send {
     /// Replaces the accumulated samples with series written by [`save`](Self::save); refuses
     /// (and keeps its own) series of the wrong number or shape.
     fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String>;
+    /// Steady-state distributions (a histogram, a correlation function), one table each.
+    fn tables(&self) -> Vec<Table> {
+        Vec::new()
+    }
 }
 
 /// Checks that `series` holds `count` series of equal length (what scalar observers save).
@@ -53,6 +59,17 @@ pub fn check_series(name: &str, series: &[Vec<f64>], count: usize) -> Result<(),
         return Err(format!("{name}: the saved series differ in length"));
     }
     Ok(())
+}
+
+/// A steady-state distribution: named columns of numbers, one row per bin.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    /// File stem the table is written under (`<name>.csv`).
+    pub name: &'static str,
+    /// Column names.
+    pub columns: Vec<&'static str>,
+    /// Rows, each as long as `columns`.
+    pub rows: Vec<Vec<f64>>,
 }
 
 /// Splits `n` samples into `blocks` contiguous blocks of equal length (dropping the remainder
