@@ -18,6 +18,7 @@ const SCENE_2D: &str = r#"(
     seed: 11,
     particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),
     box: LeesEdwards(strain_rate: 0.01),
+    observers: [Nematic, Rotation, Stress, Energy, ContactAngles(bins: 36), DensityCorrelation(layer: 0.5)],
     run: (duration: Steps(300), sample_every: Steps(7), discard: Steps(50), blocks: 4),
     output: (checkpoint: (every: Steps(40)), trajectory: (every: Steps(25))),
 )"#;
@@ -36,6 +37,7 @@ const SCENE_3D: &str = r#"(
     seed: 4,
     particles: Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 64, phi: 0.6),
     box: LeesEdwards(strain_rate: 0.01),
+    observers: [Nematic, Rotation, Stress, Energy, ContactAngles(bins: 36), DensityCorrelation(layer: 0.5)],
     run: (duration: Steps(200), sample_every: Steps(6), discard: Steps(30), blocks: 4),
     output: (checkpoint: (every: Steps(30)), trajectory: (every: Steps(20))),
 )"#;
@@ -104,6 +106,15 @@ fn assert_same_frames(a: &Path, b: &Path, overlap: bool) {
         a.display(),
         b.display()
     );
+    // The observers' tables, from their restored accumulators.
+    for table in ["contact_angles.csv", "density_correlation.csv"] {
+        if a.join(table).exists() {
+            assert!(
+                fs::read(a.join(table)).unwrap() == fs::read(b.join(table)).unwrap(),
+                "{table} differs"
+            );
+        }
+    }
     let sum = |d: &Path| -> Value {
         serde_json::from_slice(&fs::read(d.join("summary.json")).unwrap()).unwrap()
     };
@@ -464,7 +475,7 @@ fn checkpoint_cadences_are_checked_with_their_place_in_the_file() {
             .expect_err(to)
             .to_string();
         assert!(err.contains(needle), "{to}: {err}");
-        assert!(err.starts_with("error: cp.ron:7:"), "{to}: {err}");
+        assert!(err.starts_with("error: cp.ron:8:"), "{to}: {err}");
     }
     // A span in strain needs a strain rate.
     let still = SCENE_2D
