@@ -360,3 +360,37 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         CHECKPOINTS_ACCEPTED.load(Ordering::Relaxed)
     );
 }
+
+#[test]
+fn hostile_values_and_paths_are_refused_with_messages() {
+    let base = r#"(name: "ok", particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5),
+        box: LeesEdwards(strain_rate: 0.01), run: (duration: Steps(10)))"#;
+    let parse = |text: &str| tumble::scene::parse(text, Path::new("h.ron"));
+    assert!(parse(base).is_ok());
+    for (from, to, needle) in [
+        ("\"ok\"", "\"../../etc\"", "name"),
+        ("\"ok\"", "\"a/b\"", "name"),
+        ("\"ok\"", "\"..\"", "name"),
+        ("count: 16", "count: 4000000000", "at most"),
+        ("count: 16", "count: -16", ""),
+        ("phi: 0.5", "phi: 1e400", ""),
+        ("Steps(10)", "Steps(-1)", ""),
+    ] {
+        let err = parse(&base.replace(from, to)).expect_err(to).to_string();
+        assert!(
+            err.contains(needle) && err.starts_with("error: h.ron"),
+            "{to}: {err}"
+        );
+    }
+    // More particles than the machine has memory for: refused before anything is allocated.
+    let huge = parse(&base.replace("count: 16", "count: 60000000")).expect("valid text");
+    let err = build(&huge).err().expect("refused").to_string();
+    assert!(err.contains("MB"), "{err}");
+    // Paths that are not scene files.
+    for path in ["/dev/zero", "/", "/nonexistent/scene.ron"] {
+        let err = tumble::scene::load(Path::new(path))
+            .expect_err(path)
+            .to_string();
+        assert!(err.contains("cannot read the scene file"), "{path}: {err}");
+    }
+}
