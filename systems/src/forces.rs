@@ -38,6 +38,33 @@ pub trait Narrowphase<S: Space>: Send {
         pairs: &[(u32, u32)],
         out: &mut ContactList<S>,
     ) -> Result<(), SimError>;
+    /// The per-pair warm starts the last call began from and those it left, if this
+    /// narrowphase keeps any: a checkpoint saves the ones the next evaluation must begin from,
+    /// so that a resumed run continues bit for bit.
+    fn warm_starts(&self) -> Option<(WarmStarts, WarmStarts)> {
+        None
+    }
+    /// Sets the warm starts the next call begins from (pairs it does not list start cold).
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        if starts.pairs.is_empty() {
+            Ok(())
+        } else {
+            Err(SimError::Config(format!(
+                "{} keeps no warm starts, yet the checkpoint holds some",
+                self.name()
+            )))
+        }
+    }
+}
+
+/// Warm starts of an iterative narrowphase: sorted candidate pairs and a value each (pairs
+/// without a start are left out).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStarts {
+    /// Pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: Vec<(u32, u32)>,
+    /// The start of each pair.
+    pub values: Vec<f64>,
 }
 
 /// Per-particle sums a force law adds to.

@@ -20,7 +20,7 @@ use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
-use crate::forces::{Configuration, Narrowphase};
+use crate::forces::{Configuration, Narrowphase, WarmStarts};
 use crate::shapes::shapes_in_order;
 use crate::space::Space3;
 use glam::{DMat3, DVec3};
@@ -38,6 +38,9 @@ pub struct PerramWertheim {
     warm_pairs: Vec<(u32, u32)>,
     warm_lambda: Vec<f64>,
     scratch_lambda: Vec<f64>,
+    // The starts the last call began from (aligned with `warm_pairs`), for a checkpoint of an
+    // integrator that evaluates that configuration again on resuming.
+    start_lambda: Vec<f64>,
 }
 
 impl PerramWertheim {
@@ -87,6 +90,39 @@ impl Narrowphase<Space3> for PerramWertheim {
         "PerramWertheim"
     }
 
+    fn warm_starts(&self) -> Option<(WarmStarts, WarmStarts)> {
+        let known = |values: &[f64]| {
+            let mut out = WarmStarts::default();
+            for (p, v) in self.warm_pairs.iter().zip(values) {
+                if !v.is_nan() {
+                    out.pairs.push(*p);
+                    out.values.push(*v);
+                }
+            }
+            out
+        };
+        Some((known(&self.start_lambda), known(&self.warm_lambda)))
+    }
+
+    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+        let n = self.semi_axes.len() as u32;
+        let sorted = starts.pairs.windows(2).all(|w| w[0] < w[1]);
+        if starts.pairs.len() != starts.values.len()
+            || !sorted
+            || starts.pairs.iter().any(|&(i, j)| !(i < j && j < n))
+            || starts.values.iter().any(|v| !v.is_finite())
+        {
+            return Err(SimError::Config(
+                "PerramWertheim: the saved warm starts are not sorted pairs of particles with finite values"
+                    .into(),
+            ));
+        }
+        self.warm_pairs = starts.pairs;
+        self.warm_lambda = starts.values;
+        self.start_lambda.clone_from(&self.warm_lambda);
+        Ok(())
+    }
+
     fn init(&mut self, world: &World) -> Result<(), SimError> {
         let shapes = shapes_in_order::<Ellipsoid>(world);
         if shapes.is_empty() {
@@ -117,6 +153,7 @@ impl Narrowphase<Space3> for PerramWertheim {
                 .map(|(q, b)| inverse_shape_matrix(*q, *b)),
         );
         self.align_warm_starts(pairs);
+        self.start_lambda.clone_from(&self.warm_lambda);
         let shapes = &self.inverse_shapes;
         for (&(i, j), warm) in pairs.iter().zip(self.warm_lambda.iter_mut()) {
             let (iu, ju) = (i as usize, j as usize);

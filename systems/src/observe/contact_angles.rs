@@ -6,7 +6,7 @@
 //! Both particles of a contact count, each at the polar angle of the contact point seen from
 //! its own center. `vartheta = pi/2` is the particle's waist (its narrowest width).
 
-use super::{Estimate, Observer, Table};
+use super::{check_series, Estimate, Observer, Table};
 use crate::space::Space;
 use crate::system::State;
 use std::marker::PhantomData;
@@ -71,6 +71,31 @@ impl<S: Space> Observer<S> for ContactAngles<S> {
 
     fn summary(&self, _blocks: usize) -> Vec<Estimate> {
         Vec::new()
+    }
+
+    /// One series: the counts per bin (exact as doubles below 2^53).
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![self.counts.iter().map(|c| *c as f64).collect()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        check_series("ContactAngles", series, 1)?;
+        let bins = self.counts.len();
+        let counts = &series[0];
+        if counts.len() != bins {
+            return Err(format!(
+                "ContactAngles has {bins} bins, the checkpoint {}",
+                counts.len()
+            ));
+        }
+        if counts
+            .iter()
+            .any(|c| !(c.is_finite() && *c >= 0.0 && c.fract() == 0.0 && *c < 9.0e15))
+        {
+            return Err("ContactAngles: a saved count is not a whole number >= 0".into());
+        }
+        self.counts = counts.iter().map(|c| *c as u64).collect();
+        Ok(())
     }
 
     fn tables(&self) -> Vec<Table> {

@@ -111,6 +111,52 @@ impl<S: Space> Observer<S> for DensityCorrelation<S> {
         Vec::new()
     }
 
+    /// Two series: the summed products per separation, and the scalars (layers, density sum,
+    /// samples, height, cross-section, number density).
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![
+            self.products.clone(),
+            vec![
+                self.layers as f64,
+                self.density_sum,
+                self.samples as f64,
+                self.height,
+                self.cross_section,
+                self.number_density,
+            ],
+        ]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        if series.len() != 2 || series[1].len() != 6 {
+            return Err(
+                "DensityCorrelation keeps its products and 6 numbers; the checkpoint holds another layout"
+                    .into(),
+            );
+        }
+        let v = &series[1];
+        let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 1e15;
+        if !whole(v[0]) || !whole(v[2]) || v.iter().any(|x| !x.is_finite()) {
+            return Err("DensityCorrelation: a saved count is not a whole number >= 0".into());
+        }
+        let layers = v[0] as usize;
+        let expected = if layers == 0 { 0 } else { layers / 2 + 1 };
+        if series[0].len() != expected || series[0].iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "DensityCorrelation: {} products saved for {layers} layers",
+                series[0].len()
+            ));
+        }
+        self.products.clone_from(&series[0]);
+        self.layers = layers;
+        self.density_sum = v[1];
+        self.samples = v[2] as usize;
+        self.height = v[3];
+        self.cross_section = v[4];
+        self.number_density = v[5];
+        Ok(())
+    }
+
     fn tables(&self) -> Vec<Table> {
         vec![Table {
             name: "density_correlation",
