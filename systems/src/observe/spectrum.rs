@@ -8,7 +8,7 @@
 //! `omega/gammadot` up to a constant, so spectra of runs of different lengths compare.
 
 use super::nematic::{nematic_tensor, order_and_director};
-use super::{Estimate, Observer, Table};
+use super::{check_series, Estimate, Observer, Table};
 use crate::space::Space;
 use crate::system::State;
 use rustfft::{num_complex::Complex, FftPlanner};
@@ -74,6 +74,21 @@ impl<S: Space> Observer<S> for Spectrum<S> {
 
     fn summary(&self, _blocks: usize) -> Vec<Estimate> {
         Vec::new()
+    }
+
+    fn save(&self) -> Vec<Vec<f64>> {
+        vec![self.order.clone(), self.angle.clone(), self.strain.clone()]
+    }
+
+    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+        check_series("Spectrum", series, 3)?;
+        if series.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("Spectrum: the saved samples are not all finite".into());
+        }
+        self.order.clone_from(&series[0]);
+        self.angle.clone_from(&series[1]);
+        self.strain.clone_from(&series[2]);
+        Ok(())
     }
 
     fn tables(&self) -> Vec<Table> {
