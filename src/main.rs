@@ -67,7 +67,8 @@ enum Command {
         default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
         timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
         scene.resolved.ron  the scene with every default filled in\n  \
-        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n\
+        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n  \
+        contact_angles.csv, spectrum.csv, density_correlation.csv: tables of the observers of those names\n\
         A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
         Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
         Checkpoints (checkpoint-<step>.tmbck, the last two kept) are written at the scene's \
