@@ -19,6 +19,7 @@ pub mod checkpoint;
 pub mod contacts;
 pub mod init;
 pub mod model;
+pub mod plot;
 pub mod record;
 pub mod run;
 pub mod scene;

@@ -121,6 +121,20 @@ enum Command {
     },
     /// List the systems and observers a scene can name, with their parameters.
     Systems,
+    /// Draw a run's figures (SVG, in OUTDIR/figures): time series and observer tables.
+    #[command(
+        long_about = "Draw the figures of a run from the files in its output folder, as SVG in OUTDIR/figures:\n  \
+        timeseries.svg           S2 and theta2, rotation, pressure and shear stress, energy against strain\n  \
+        contact_angles.svg       P(vartheta), if the run had the ContactAngles observer\n  \
+        density_correlation.svg  C(y), if it had DensityCorrelation\n  \
+        spectrum.svg             spectra of S2 and theta2 (log-log), if it had Spectrum\n\
+        `tumble run` draws them at the end of every finished run; this redraws them at any time, also for \
+        a run still going or stopped."
+    )]
+    Plot {
+        /// The run's output folder.
+        outdir: PathBuf,
+    },
     /// Report what a trajectory (MCAP) holds; reads a truncated file as far as it goes.
     #[command(
         long_about = "Report what a trajectory file holds: whether it is complete, its channels and message \
@@ -403,7 +417,18 @@ fn main() -> ExitCode {
                         show("rotation"),
                         show("pressure")
                     );
-                    outln!("results in {}", dir.display());
+                    // Figures are a convenience: a failure to draw them does not fail the run.
+                    match tumble::plot::figures(&dir) {
+                        Ok(_) => outln!(
+                            "results in {} (figures in {})",
+                            dir.display(),
+                            dir.join("figures").display()
+                        ),
+                        Err(e) => {
+                            eprintln!("warning: no figures: {e}");
+                            outln!("results in {}", dir.display());
+                        }
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e @ RunError::Simulation(..)) => {
@@ -464,6 +489,18 @@ fn main() -> ExitCode {
             out!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
+        Command::Plot { outdir } => match tumble::plot::figures(&outdir) {
+            Ok(files) => {
+                for f in files {
+                    outln!("{}", f.display());
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(EXIT_OUTPUT)
+            }
+        },
         Command::Inspect {
             file,
             json,

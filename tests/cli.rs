@@ -563,3 +563,51 @@ fn a_closed_output_pipe_ends_the_program_quietly() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     let _ = fs::remove_dir_all(&dir);
 }
+
+/// A finished run draws its figures; `tumble plot` redraws them from the files alone.
+#[test]
+fn runs_leave_figures_and_plot_redraws_them() {
+    let dir = temp_dir("plot");
+    let scene = dir.join("plot.ron");
+    fs::write(
+        &scene,
+        "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8),
+          box: LeesEdwards(strain_rate: 1e-2), run: (duration: Steps(400), sample_every: Steps(10)),
+          observers: [Nematic, Rotation, Stress, Energy, ContactAngles(bins: 36), Spectrum,
+                      DensityCorrelation(layer: 0.1)])",
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let out = tumble(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--output",
+        out_dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_success(&out, "run");
+    let names = [
+        "timeseries",
+        "contact_angles",
+        "spectrum",
+        "density_correlation",
+    ];
+    for name in names {
+        let svg = fs::read_to_string(out_dir.join("figures").join(format!("{name}.svg")))
+            .unwrap_or_else(|e| panic!("{name}.svg: {e}"));
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polyline"),
+            "{name}.svg"
+        );
+    }
+    fs::remove_dir_all(out_dir.join("figures")).unwrap();
+    let out = tumble(&["plot", out_dir.to_str().unwrap()]);
+    assert_success(&out, "plot");
+    assert_eq!(text(&out.stdout).lines().count(), names.len());
+    assert!(out_dir.join("figures/timeseries.svg").exists());
+    // Nothing to plot: a clear error, not a panic.
+    let out = tumble(&["plot", dir.join("nowhere").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(4));
+    assert!(text(&out.stderr).contains("timeseries.csv"));
+    let _ = fs::remove_dir_all(&dir);
+}
