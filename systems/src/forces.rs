@@ -151,7 +151,20 @@ impl<S: Space> ForcePipeline<S> {
             bodies,
             geometry: &geom,
         };
-        self.evaluate(&cfg, &neighbors.pairs, contacts, acc)
+        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step)
+    }
+
+    /// [`evaluate`](Self::evaluate) for a configuration reached during step `step`: errors,
+    /// and any force that is not finite, are attributed to that step.
+    pub fn evaluate_at_step(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        contacts: &mut ContactList<S>,
+        acc: &mut Accumulators<S>,
+        step: u64,
+    ) -> Result<(), SimError> {
+        self.evaluate(cfg, pairs, contacts, acc)
             .map_err(|e| e.at_step(step))?;
         check_finite(acc, step)
     }

@@ -5,9 +5,7 @@
 use crate::bodies::Kinematics;
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{
-    check_finite, Accumulators, Configuration, ForcePipeline, Mobility, WarmStarts,
-};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, WarmStarts};
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
 use hecs::World;
@@ -109,15 +107,13 @@ impl<S: Space> Integrator<S> for Heun<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        self.pipeline
-            .evaluate(
-                &cfg,
-                &state.neighbors.pairs,
-                &mut self.end_contacts,
-                &mut self.end,
-            )
-            .map_err(|e| e.at_step(step))?;
-        check_finite(&self.end, step)?;
+        self.pipeline.evaluate_at_step(
+            &cfg,
+            &state.neighbors.pairs,
+            &mut self.end_contacts,
+            &mut self.end,
+            step,
+        )?;
         self.mobility
             .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.

@@ -31,7 +31,7 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, WarmStarts};
 use crate::sim_box::SimBox;
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
@@ -163,10 +163,13 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 bodies,
                 geometry: &geom,
             };
-            self.pipeline
-                .evaluate(&cfg, &neighbors.pairs, contacts, &mut self.now)
-                .map_err(|e| e.at_step(step))?;
-            check_finite(&self.now, step)?;
+            self.pipeline.evaluate_at_step(
+                &cfg,
+                &neighbors.pairs,
+                contacts,
+                &mut self.now,
+                step,
+            )?;
             match pending {
                 Some(p) => {
                     self.eval_vel = p.vel;
@@ -226,15 +229,13 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        self.pipeline
-            .evaluate(
-                &cfg,
-                &state.neighbors.pairs,
-                &mut self.next_contacts,
-                &mut self.next,
-            )
-            .map_err(|e| e.at_step(step))?;
-        check_finite(&self.next, step)?;
+        self.pipeline.evaluate_at_step(
+            &cfg,
+            &state.neighbors.pairs,
+            &mut self.next_contacts,
+            &mut self.next,
+            step,
+        )?;
         let (vel, omega) = (&self.moved.vel, &self.moved.omega);
         self.eval_vel.clone_from(vel);
         self.eval_omega.clone_from(omega);
