@@ -161,6 +161,9 @@ pub enum BoxSpec {
 /// allocated (see [`crate::model::build`]).
 pub const MAX_PARTICLES: usize = 1 << 26;
 
+/// Largest total strain a run may reach (see the check in `resolve`).
+pub const MAX_STRAIN: f64 = 1e9;
+
 /// Default initial aspect ratio of a pure-shear box.
 pub const DEFAULT_ASPECT: f64 = 8.0;
 
@@ -873,6 +876,17 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
         }
     };
     let steps = span_steps(&mut c, "run.duration", &run.duration);
+    // Past this the Lees-Edwards offset, strain times box height, keeps no digit below the
+    // particle size: the run would be meaningless (and beyond ~1e308 not even a number).
+    let total_strain = strain_per_step * steps as f64;
+    if total_strain > MAX_STRAIN {
+        c.fail(
+            "run.duration",
+            format!(
+                "the run reaches a strain of {total_strain:.3e}, beyond the {MAX_STRAIN:.0e} that double precision resolves: lower the strain rate or the number of steps"
+            ),
+        );
+    }
     if steps == 0 && c.errors.is_empty() {
         c.fail(
             "run.duration",

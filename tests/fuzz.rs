@@ -3,7 +3,7 @@
 //! may panic, and every rejection must be a message. Bounded: a fixed number of cases each.
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use tumble::checkpoint;
@@ -217,11 +217,15 @@ static CHECKPOINTS_ACCEPTED: AtomicUsize = AtomicUsize::new(0);
 fn mutated_and_random_scenes_never_panic() {
     let seeds = seeds();
     let runner = || {
-        TestRunner::new(Config {
-            cases: CASES,
-            failure_persistence: None,
-            ..Config::default()
-        })
+        // A fixed generator: CI tries the same inputs every time, so a failure reproduces.
+        TestRunner::new_with_rng(
+            Config {
+                cases: CASES,
+                failure_persistence: None,
+                ..Config::default()
+            },
+            TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+        )
     };
     let strategy = (0..seeds.len(), prop::collection::vec(edit(), 1..6));
     runner()
@@ -303,11 +307,15 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
     };
 
     let runner = || {
-        TestRunner::new(Config {
-            cases: CASES,
-            failure_persistence: None,
-            ..Config::default()
-        })
+        // A fixed generator: CI tries the same inputs every time, so a failure reproduces.
+        TestRunner::new_with_rng(
+            Config {
+                cases: CASES,
+                failure_persistence: None,
+                ..Config::default()
+            },
+            TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+        )
     };
     // Raw mutations (flips, cuts, insertions): the checksum must catch them.
     let raw = prop::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 1..6);
@@ -375,6 +383,9 @@ fn hostile_values_and_paths_are_refused_with_messages() {
         ("count: 16", "count: -16", ""),
         ("phi: 0.5", "phi: 1e400", ""),
         ("Steps(10)", "Steps(-1)", ""),
+        // Found by the fuzzer: a strain so large the Lees-Edwards offset is not a number, which
+        // once gave the cell grid zero cells and a panic.
+        ("strain_rate: 0.01", "strain_rate: 1e300", "strain of"),
     ] {
         let err = parse(&base.replace(from, to)).expect_err(to).to_string();
         assert!(
@@ -382,6 +393,16 @@ fn hostile_values_and_paths_are_refused_with_messages() {
             "{to}: {err}"
         );
     }
+    // The broadphase itself survives a non-finite box (the all-pairs path takes it).
+    // (Large enough that the y direction alone would take the cell grid.)
+    let wide = base.replace("count: 16", "count: 400");
+    let mut sim = match build(&parse(&wide).unwrap()).unwrap() {
+        tumble::model::Model::Two(sim) => sim,
+        _ => unreachable!("a 2D scene"),
+    };
+    let mut geom = sim.state.geometry();
+    geom.le_offset = f64::NAN;
+    sim.state.neighbors.build(&sim.state.bodies, &geom);
     // More particles than the machine has memory for: refused before anything is allocated.
     let huge = parse(&base.replace("count: 16", "count: 60000000")).expect("valid text");
     let err = build(&huge).err().expect("refused").to_string();

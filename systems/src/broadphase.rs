@@ -103,7 +103,9 @@ impl<S: Space> NeighborList<S> {
         for (k, dim) in dims.iter_mut().enumerate().take(S::DIM) {
             let width = if k == 0 { range * (1.0 + slant) } else { range };
             let cells = (geom.sides.get(k) / width).floor();
-            if cells < 3.0 {
+            // A non-finite geometry goes to the all-pairs path too, which needs no cell
+            // arithmetic (a NaN count would make a grid of zero cells).
+            if cells.is_nan() || cells < 3.0 {
                 brute = true;
             }
             *dim = cells.clamp(1.0, 4096.0) as usize;
