@@ -57,6 +57,10 @@ pub enum Particles {
         /// Big-to-small size ratio.
         #[serde(default = "default_size_ratio")]
         size_ratio: f64,
+        /// How the fill reaches `phi`: compressed without overlap (default) or drawn
+        /// overlapping.
+        #[serde(default)]
+        start: Start,
     },
     /// Particles placed one by one in a box of given sides.
     Explicit {
@@ -74,6 +78,21 @@ pub enum Particles {
 
 fn default_size_ratio() -> f64 {
     1.4
+}
+
+/// How a bidisperse fill reaches its packing fraction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Start {
+    /// Random sequential placement without overlap at a low packing fraction, then
+    /// compression to `phi` in small steps with a FIRE energy minimisation after each: no
+    /// crossed spines, and only the overlaps a packing at `phi` needs. Costs a few seconds at
+    /// N = 1024 (see the README).
+    #[default]
+    Compressed,
+    /// Random positions and orientations drawn directly at `phi`, overlapping (only exactly
+    /// crossing spines or coincident centers are redrawn); the dynamics removes the overlaps.
+    /// Long particles (alpha of 2 and more) at high `phi` can stay tangled.
+    Overlapping,
 }
 
 /// A particle shape and its asphericity.

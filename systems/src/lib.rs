@@ -19,6 +19,7 @@ pub mod forces;
 pub mod integrate;
 pub mod narrowphase;
 pub mod observe;
+pub mod relax;
 pub mod shapes;
 pub mod sim_box;
 pub mod space;

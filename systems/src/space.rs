@@ -114,6 +114,8 @@ pub trait Angular: Linear {
     fn z(self) -> f64;
     /// Whether every component is finite.
     fn is_finite(self) -> bool;
+    /// Scalar product (the power of a torque on a spin).
+    fn dot(self, other: Self) -> f64;
 }
 
 impl Angular for f64 {
@@ -126,6 +128,10 @@ impl Angular for f64 {
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        self * other
+    }
 }
 
 impl Angular for DVec3 {
@@ -137,6 +143,10 @@ impl Angular for DVec3 {
     #[inline]
     fn is_finite(self) -> bool {
         DVec3::is_finite(self)
+    }
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        DVec3::dot(self, other)
     }
 }
 
