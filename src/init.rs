@@ -629,19 +629,19 @@ fn relax_to<B: Body>(
     let fire = Fire::for_particles(thickness, mass);
     let plan = Compression {
         max_step: 0.02,
-        max_shift: 0.1 * thickness,
+        max_shift: 0.2 * thickness,
         between: Fire {
             force_tolerance: 1e-4,
             overlap_tolerance: 0.02,
             stall: 1e-2,
-            max_iterations: 1000,
+            max_iterations: 300,
             ..fire
         },
         last: Fire {
             force_tolerance: 1e-6,
             overlap_tolerance: 0.02,
             stall: 1e-3,
-            max_iterations: 5000,
+            max_iterations: 2000,
             ..fire
         },
     };

@@ -72,7 +72,7 @@ impl Fire {
     pub fn for_particles(thickness: f64, mass: f64) -> Self {
         let dt_max = 0.5 * thickness * mass.sqrt();
         Fire {
-            dt_start: 0.1 * dt_max,
+            dt_start: 0.3 * dt_max,
             dt_max,
             max_move: 0.1 * thickness,
             force_tolerance: 0.0,
