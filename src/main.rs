@@ -215,6 +215,7 @@ Boxes (scene field `box`):
 Particles (scene field `particles`):
   Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 1024, phi: 0.84, size_ratio: 1.4)
   Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 1024, phi: 0.65)       3D, cubic box
+    start: Compressed (default: placed apart, compressed to phi with FIRE; seconds at N = 1024) or Overlapping
   Explicit(shape: ..., box_size: [Lx, Ly], particles: [(size: Small, position: [x, y], angle: 0.0), ...])
   Explicit(shape: Ellipsoid(alpha: 0.2), box_size: [Lx, Ly, Lz],
            particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])

@@ -611,6 +611,9 @@ fn explain_parse_error(code: &ron::Error) -> String {
     let base = code.to_string();
     match code {
         ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } => base,
+        ron::Error::NoSuchEnumVariant { outer, .. } if outer.as_deref() == Some("Start") => {
+            format!("{base} (`start` of a bidisperse fill; see `tumble systems`)")
+        }
         ron::Error::NoSuchEnumVariant { .. } => format!(
             "{base} (systems are listed in `dynamics`, observers in `observers`; see `tumble systems`)"
         ),

@@ -70,7 +70,7 @@ impl Fire {
     /// tolerances are left at zero (the force tolerance then ends nothing short of a
     /// perfect minimum) and the iterations at 1000.
     pub fn for_particles(thickness: f64, mass: f64) -> Self {
-        let dt_max = 0.5 * thickness * mass.sqrt();
+        let dt_max = 0.35 * thickness * mass.sqrt();
         Fire {
             dt_start: 0.3 * dt_max,
             dt_max,
@@ -121,6 +121,9 @@ pub struct Compression {
     pub between: Fire,
     /// Minimisation once the target is reached.
     pub last: Fire,
+    /// Largest overlap `1 - xi` carried into the next step: above it the minimisation is
+    /// repeated (while it lowers the energy), so that overlaps do not pile up step after step.
+    pub guard: f64,
 }
 
 /// A FIRE minimiser with its force pipeline, neighbor list and scratch.
@@ -342,10 +345,10 @@ impl<S: Space> Relaxer<S> {
         }
     }
 
-    /// Compresses `bodies` from a still box of sides `from` (a multiple of `to`, at least 1)
-    /// to one of sides `to`: affine steps of the positions with the box, each followed by a
-    /// minimisation. `progress` hears the ratio of the current side to the target one after
-    /// every step.
+    /// Compresses `bodies` from a still box of sides `from` (`to` times a factor of at
+    /// least 1) to one of sides `to`: affine steps of the positions with the box, each followed
+    /// by a minimisation, repeated while the largest overlap stays above `plan.guard`.
+    /// `progress` hears the ratio of the current side to the target one after every step.
     pub fn compress(
         &mut self,
         bodies: &mut Bodies<S>,
@@ -360,7 +363,7 @@ impl<S: Space> Relaxer<S> {
             .min(plan.max_shift / (2.0 * max_reach).max(f64::MIN_POSITIVE));
         let mut scale = from.get(0) / to.get(0);
         let mut done = Compressed::default();
-        while scale > 1.0 {
+        loop {
             let next = (scale * (1.0 - step)).max(1.0);
             let factor = next / scale;
             scale = next;
@@ -375,26 +378,33 @@ impl<S: Space> Relaxer<S> {
             } else {
                 &plan.last
             };
-            let m = self.minimise(bodies, sides, fire)?;
-            if std::env::var_os("TUMBLE_STEP_DEBUG").is_some() {
-                eprintln!(
-                    "step scale {scale:.4} its {} E {:.3e} ov {:.3e} conv {}",
-                    m.iterations, m.energy, m.max_overlap, m.converged
-                );
+            let mut m = self.minimise(bodies, sides, fire)?;
+            done.iterations += m.iterations;
+            // Overlaps the next step would add to: relax further first, while that helps.
+            for _ in 0..GUARD_ROUNDS {
+                if m.max_overlap <= plan.guard {
+                    break;
+                }
+                let again = self.minimise(bodies, sides, fire)?;
+                done.iterations += again.iterations;
+                let helped = again.energy < m.energy * (1.0 - 1e-3);
+                m = again;
+                if !helped {
+                    break;
+                }
             }
             done.steps += 1;
-            done.iterations += m.iterations;
             done.last = m;
             progress(scale);
+            if scale <= 1.0 {
+                return Ok(done);
+            }
         }
-        if done.steps == 0 {
-            let m = self.minimise(bodies, to, &plan.last)?;
-            done.iterations += m.iterations;
-            done.last = m;
-        }
-        Ok(done)
     }
 }
+
+/// Most extra minimisations after a compression step that left overlaps above the guard.
+const GUARD_ROUNDS: usize = 10;
 
 /// A still box of these sides.
 fn still<S: Space>(sides: S::Vector) -> SimBox<S> {
