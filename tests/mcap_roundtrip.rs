@@ -318,11 +318,12 @@ fn build_2d_sim(resolved: &Resolved) -> Simulation<tumble_systems::space::Space2
 
 #[test]
 fn a_failed_run_closes_its_file_with_the_last_good_state() {
-    // A time step far too large for the overlaps of a random start: the run fails within a
-    // few steps (at step 1 with this engine and seed).
+    // A time step far too large for the overlaps of a random overlapping start: the run
+    // fails within a few steps (at step 1 with this engine and seed).
     let scene = r#"(
         name: "fails",
-        particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.9),
+        particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.9,
+                              start: Overlapping),
         box: LeesEdwards(strain_rate: 1e-2),
         dynamics: [CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: 1.0),
                    MeanFieldDrag(k_d: 1.0), Heun(dt: 0.8)],

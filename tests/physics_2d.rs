@@ -443,7 +443,12 @@ fn forces_and_torques_are_minus_the_energy_gradient() {
 /// `k_d v_i I_i theta_dot_i = -dU/dtheta_i`, so `dU/dt <= 0`; Heun at small dt follows it
 /// wherever `U` is smooth.
 fn relax(alpha: f64, phi: f64, steps: usize, kink_allowance: bool) -> Vec<f64> {
-    let text = bidisperse_scene(alpha, 64, phi, "Still", 11, 100_000);
+    // The overlapping start: these tests follow the relaxation of its overlaps.
+    let text = bidisperse_scene(alpha, 64, phi, "Still", 11, 100_000).replace(
+        &format!("phi: {phi:?})"),
+        &format!("phi: {phi:?}, start: Overlapping)"),
+    );
+    assert!(text.contains("start: Overlapping"));
     let mut sim = build(&text);
     let mut energies = Vec::with_capacity(steps);
     let mut before: Option<(Vec<f64>, Vec<tumble_systems::contact::Contact<Space2>>)> = None;

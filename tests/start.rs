@@ -271,3 +271,138 @@ fn the_overlapping_start_keeps_the_earlier_configurations() {
     );
     assert_eq!(fnv(&positions_3d(&sim)), 0x2be2_c285_618c_2e07);
 }
+
+// ---------------------------------------------------------------------------------------
+// The scene option, other boxes, and particles too long for their box.
+
+#[test]
+fn the_start_option_is_validated_and_shown() {
+    let resolved = resolve(&scene("Spherocylinder", 1.0, 64, 0.8, 1, ""));
+    assert!(
+        resolved.to_ron().contains("start: Compressed"),
+        "the default is written out:\n{}",
+        resolved.to_ron()
+    );
+    let overlapping = resolve(&scene(
+        "Spherocylinder",
+        1.0,
+        64,
+        0.8,
+        1,
+        ", start: Overlapping",
+    ));
+    assert!(overlapping.to_ron().contains("start: Overlapping"));
+    let text = scene("Spherocylinder", 1.0, 64, 0.8, 1, ", start: Squeezed");
+    let err = parse(&text, Path::new("bad.ron")).unwrap_err().to_string();
+    assert!(
+        err.contains("bad.ron:1:")
+            && err.contains("Squeezed")
+            && err.contains("Compressed")
+            && err.contains("Overlapping"),
+        "{err}"
+    );
+    // Explicit particles are placed as given: they take no start.
+    let explicit =
+        "(particles: Explicit(shape: Spherocylinder(alpha: 1.0), box_size: [10.0, 10.0], \
+         particles: [(size: Small, position: [0.0, 0.0])], start: Compressed), box: Still, \
+         run: (duration: Steps(10)))";
+    let err = parse(explicit, Path::new("x.ron")).unwrap_err().to_string();
+    assert!(err.contains("start"), "{err}");
+}
+
+#[test]
+fn rods_longer_than_the_box_are_refused_with_both_lengths_and_the_fix() {
+    for start in ["", ", start: Overlapping"] {
+        let text = scene("Spherocylinder", 1e6, 1024, 0.84, 1, start);
+        let err = match build(&resolve(&text)) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("a rod longer than its box was accepted"),
+        };
+        assert!(
+            err.contains("particles.count")
+                && err.contains("1.4000e6 long")
+                && err.contains("longer than the box")
+                && err.contains("4.2476e4 wide")
+                && err.contains("particles or more")
+                && err.contains("alpha of at most"),
+            "{err}"
+        );
+    }
+    // The advice holds: with the count it names the box is wide enough (the rods still
+    // cannot be placed apart at this density), and the largest alpha it names builds.
+    let text = scene("Spherocylinder", 100.0, 64, 0.5, 1, ", start: Overlapping");
+    let err = match build(&resolve(&text)) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a rod longer than its box was accepted"),
+    };
+    let number_after = |key: &str| -> f64 {
+        let tail = err.rsplit(key).next().unwrap();
+        let digits: String = tail
+            .chars()
+            .take_while(|c| c.is_ascii_digit() || *c == '.')
+            .collect();
+        digits
+            .trim_end_matches('.')
+            .parse()
+            .unwrap_or_else(|_| panic!("{key} in: {err}"))
+    };
+    let count = number_after("use about ") as usize;
+    let alpha = number_after("alpha of at most ");
+    let text = scene(
+        "Spherocylinder",
+        100.0,
+        count,
+        0.5,
+        1,
+        ", start: Overlapping",
+    );
+    if let Err(e) = build(&resolve(&text)) {
+        assert!(!e.to_string().contains("longer than"), "N = {count}: {e}");
+    }
+    let text = scene("Spherocylinder", alpha, 64, 0.5, 1, "");
+    if let Err(e) = build(&resolve(&text)) {
+        panic!("alpha = {alpha} does not build: {e}");
+    }
+}
+
+/// A pure-shear box starts eight times taller than wide: the compression keeps that shape.
+#[test]
+fn a_pure_shear_box_starts_compressed_too() {
+    let text = "(seed: 2, particles: Bidisperse(shape: Spherocylinder(alpha: 4.0), count: 256, phi: 0.84), \
+         box: PureShear(strain_rate: 1e-3), observers: [Energy], \
+         run: (duration: Strain(0.2), sample_every: Strain(0.01)))";
+    let resolved = resolve(text);
+    let Ok(Model::Two(mut sim)) = build(&resolved) else {
+        panic!("2D")
+    };
+    let sides = sim.state.sim_box.sides;
+    assert!((sides.y / sides.x - 8.0).abs() < 1e-12, "{sides}");
+    let area: f64 = sim.state.bodies.measure.iter().sum();
+    assert!((area / (sides.x * sides.y) - 0.84).abs() < 1e-12);
+    check_start_2d(&mut sim, "pure shear");
+    shear(&resolved, sim, "pure shear");
+}
+
+/// The compression moves particles by less than their size per step and has no preferred
+/// direction: the start stays isotropic (no nematic order beyond the finite-N bias) and fills
+/// the box evenly.
+#[test]
+fn the_compressed_start_is_isotropic() {
+    let resolved = resolve(&scene("Spherocylinder", 4.0, 1024, 0.84, 3, ""));
+    let Ok(Model::Two(sim)) = build(&resolved) else {
+        panic!("2D")
+    };
+    let kin = &sim.state.bodies.kin;
+    let n = kin.pos.len() as f64;
+    let (c, s) = kin.orient.iter().fold((0.0, 0.0), |(c, s), q| {
+        let u = q.axis;
+        (c + u.x * u.x - u.y * u.y, s + 2.0 * u.x * u.y)
+    });
+    // S2 of a 2D sample: |<(cos 2 theta, sin 2 theta)>|; isotropic gives about sqrt(pi/(4N)).
+    let s2 = (c * c + s * s).sqrt() / n;
+    assert!(s2 < 0.08, "S2 = {s2} at the start");
+    for k in 0..2 {
+        let upper = kin.pos.iter().filter(|r| r[k] > 0.0).count() as f64;
+        assert!((upper / n - 0.5).abs() < 0.05, "axis {k}: {upper}");
+    }
+}

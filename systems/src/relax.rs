@@ -490,11 +490,16 @@ mod tests {
         // d_ij = 1.2, r = 0.5: U = (1/2)(1 - 0.5/1.2)^2.
         assert!((before - 0.5 * (0.7f64 / 1.2).powi(2)).abs() < 1e-14);
         let c0 = center(&bodies);
-        let m = relaxer.minimise(&mut bodies, sides, &tight(10_000)).unwrap();
+        let m = relaxer
+            .minimise(&mut bodies, sides, &tight(10_000))
+            .unwrap();
         assert!(m.converged, "{m:?}");
         let r = bodies.kin.pos[1] - bodies.kin.pos[0];
         assert!(r.length() >= 1.2 && r.length() < 1.4, "{}", r.length());
-        assert!(r.normalize().dot(dir) > 1.0 - 1e-12, "moved along the normal");
+        assert!(
+            r.normalize().dot(dir) > 1.0 - 1e-12,
+            "moved along the normal"
+        );
         assert!((center(&bodies) - c0).length() < 1e-12);
         assert!(m.energy < 1e-20 && m.max_overlap < 1e-9);
     }
@@ -504,18 +509,22 @@ mod tests {
         // A T: the lower end of the vertical rod 0.3 above the horizontal one's spine.
         let (mut relaxer, mut bodies) = rods(&[
             (1.0, 4.0, DVec2::ZERO, 0.0),
-            (1.0, 2.0, DVec2::new(0.5, 1.3), std::f64::consts::FRAC_PI_2 + 0.1),
+            (
+                1.0,
+                2.0,
+                DVec2::new(0.5, 1.3),
+                std::f64::consts::FRAC_PI_2 + 0.1,
+            ),
         ]);
         let sides = DVec2::splat(20.0);
-        let m = relaxer.minimise(&mut bodies, sides, &tight(20_000)).unwrap();
+        let m = relaxer
+            .minimise(&mut bodies, sides, &tight(20_000))
+            .unwrap();
         assert!(m.converged, "{m:?}");
         assert!(m.energy < 1e-20, "{m:?}");
         let (lower, upper) = (&bodies.kin, 1);
         let axis = lower.orient[upper].axis;
-        let ends = [
-            lower.pos[upper] + axis * 1.0,
-            lower.pos[upper] - axis * 1.0,
-        ];
+        let ends = [lower.pos[upper] + axis * 1.0, lower.pos[upper] - axis * 1.0];
         // The standing rod ends above the lying one, both ends, at no less than contact.
         for e in ends {
             assert!(e.y - lower.pos[0].y > 1.0 - 1e-6, "{e:?}");
@@ -524,7 +533,12 @@ mod tests {
 
     /// Equal disks on a triangular lattice of spacing `a`, `cols` by `rows`, each moved by up to
     /// `jitter` in x and y, in the periodic box that fits the lattice.
-    fn lattice(a: f64, cols: usize, rows: usize, jitter: f64) -> (Vec<(f64, f64, DVec2, f64)>, DVec2) {
+    fn lattice(
+        a: f64,
+        cols: usize,
+        rows: usize,
+        jitter: f64,
+    ) -> (Vec<(f64, f64, DVec2, f64)>, DVec2) {
         let h = a * 3f64.sqrt() / 2.0;
         let sides = DVec2::new(a * cols as f64, h * rows as f64);
         let mut x: u64 = 0x2545_f491_4f6c_dd1d;
@@ -541,7 +555,12 @@ mod tests {
                     (c as f64 + 0.5 * (r % 2) as f64) * a - 0.5 * sides.x,
                     r as f64 * h - 0.5 * sides.y,
                 );
-                list.push((1.0, 0.0, p + DVec2::new(unif(), unif()) * (2.0 * jitter), 0.0));
+                list.push((
+                    1.0,
+                    0.0,
+                    p + DVec2::new(unif(), unif()) * (2.0 * jitter),
+                    0.0,
+                ));
             }
         }
         (list, sides)
@@ -557,9 +576,15 @@ mod tests {
         relaxer.evaluate(&bodies, sides).unwrap();
         let exact = 64.0 * 3.0 * 0.5 * (1.0 - a) * (1.0 - a);
         assert!(relaxer.energy() > exact * 1.05, "the jitter costs energy");
-        let m = relaxer.minimise(&mut bodies, sides, &tight(20_000)).unwrap();
+        let m = relaxer
+            .minimise(&mut bodies, sides, &tight(20_000))
+            .unwrap();
         assert!(m.converged, "{m:?}");
-        assert!((m.energy - exact).abs() < 1e-9 * exact, "{} vs {exact}", m.energy);
+        assert!(
+            (m.energy - exact).abs() < 1e-9 * exact,
+            "{} vs {exact}",
+            m.energy
+        );
         assert_eq!(relaxer.contacts.len(), 64 * 3);
     }
 
