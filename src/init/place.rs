@@ -103,8 +103,8 @@ impl<S: Space> Grid<S> {
 const TRIES: usize = 1000;
 
 /// The overlapping start: random positions and orientations at the target density, redrawing
-/// only pairs without a contact normal. Draws exactly as it always has, so a seed keeps its
-/// configuration.
+/// only pairs without a contact normal. The order of its draws is part of the configuration a
+/// seed names: keep it.
 pub(super) fn overlapping<B: Body>(
     rng: &mut Xoshiro256PlusPlus,
     shapes: &[B; 2],
@@ -259,7 +259,41 @@ const MAX_START_OVERLAP: f64 = 0.5;
 /// Overlap `1 - xi` beyond that of a sheared packing: a start deeper than this is warned of.
 const DEEP_START_OVERLAP: f64 = 0.3;
 
+/// The compression schedule for particles of smallest width `thickness` and smallest mass
+/// (area or volume) `mass`.
+///
+/// Steps shrink pair separations by at most a fifth of the thickness; after each, FIRE runs
+/// until no overlap exceeds 2% (or 300 iterations: a jammed packing never gets there), and
+/// again while overlaps above a quarter remain. At the target it runs until the overlaps are
+/// below 2% or the forces below 1e-6, for at most 2000 iterations. Tuned on rods of alpha = 4
+/// and 10 at phi = 0.84: slower schedules lower the largest overlap of a jammed start by a
+/// tenth or so, at several times the cost.
+fn schedule(thickness: f64, mass: f64) -> Compression {
+    let fire = Fire::for_particles(thickness, mass);
+    Compression {
+        guard: 0.25,
+        max_step: 0.02,
+        max_shift: 0.2 * thickness,
+        between: Fire {
+            force_tolerance: 1e-4,
+            overlap_tolerance: 0.02,
+            stall: 1e-2,
+            max_iterations: 300,
+            ..fire
+        },
+        last: Fire {
+            force_tolerance: 1e-6,
+            overlap_tolerance: 0.02,
+            stall: 1e-3,
+            max_iterations: 2000,
+            ..fire
+        },
+    }
+}
+
 /// Compresses the placed particles from a still box of sides `from` to one of sides `to`.
+/// Every force evaluation goes through the engine's narrowphase, which refuses crossed
+/// spines: a compression that returns holds none.
 fn relax_to<B: Body>(
     drawn: &mut [Drawn<B>],
     from: <B::S as Space>::Vector,
@@ -295,26 +329,7 @@ fn relax_to<B: Body>(
         .iter()
         .map(|d| d.shape.measure())
         .fold(f64::INFINITY, f64::min);
-    let fire = Fire::for_particles(thickness, mass);
-    let plan = Compression {
-        guard: 0.25,
-        max_step: 0.02,
-        max_shift: 0.2 * thickness,
-        between: Fire {
-            force_tolerance: 1e-4,
-            overlap_tolerance: 0.02,
-            stall: 1e-2,
-            max_iterations: 300,
-            ..fire
-        },
-        last: Fire {
-            force_tolerance: 1e-6,
-            overlap_tolerance: 0.02,
-            stall: 1e-3,
-            max_iterations: 2000,
-            ..fire
-        },
-    };
+    let plan = schedule(thickness, mass);
     let mut relaxer = Relaxer::new(pipeline, 0.5 * thickness);
     let began = Instant::now();
     let mut told = false;
