@@ -266,3 +266,41 @@ fn overlapping_ellipsoids_end_apart() {
     );
     assert!(pw.delta >= 1.0 && pw.delta < 1.2, "{}", pw.delta);
 }
+
+/// Long rods placed apart at random angles and compressed to phi = 0.8 (near their jamming
+/// density) settle with small overlaps only by turning along their torques: translations
+/// alone leave overlaps of about half a diameter, as does a turn of the wrong sign.
+#[test]
+fn compressed_rods_turn_into_place() {
+    let (mut list, sides) = lattice(7.0, 8, 8, 0.1);
+    for (k, p) in list.iter_mut().enumerate() {
+        p.0 = if k % 2 == 0 { 1.0 } else { 1.4 };
+        p.1 = 4.0;
+        p.3 = 2.4 * k as f64;
+    }
+    let (mut relaxer, mut bodies) = rods(&list);
+    relaxer.evaluate(&bodies, sides).unwrap();
+    assert_eq!(relaxer.energy(), 0.0, "placed apart");
+    let area: f64 = bodies.measure.iter().sum();
+    let to = sides * (area / (0.8 * sides.x * sides.y)).sqrt();
+    let fire = Fire::for_particles(1.0, std::f64::consts::FRAC_PI_4 + 4.0);
+    let plan = Compression {
+        max_step: 0.02,
+        max_shift: 0.2,
+        between: Fire {
+            overlap_tolerance: 0.02,
+            max_iterations: 300,
+            ..fire
+        },
+        last: Fire {
+            overlap_tolerance: 0.02,
+            max_iterations: 2000,
+            ..fire
+        },
+        guard: 0.25,
+    };
+    let done = relaxer
+        .compress(&mut bodies, sides, to, &plan, &mut |_| {})
+        .unwrap();
+    assert!(done.last.max_overlap < 0.1, "{done:?}");
+}
