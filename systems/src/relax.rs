@@ -8,7 +8,9 @@
 //! dynamics will see. The metric is that of rigid bodies with mass `m_i = v_i` (the particle's
 //! area or volume) and one moment `m_i reach_i^2` about every axis: a turn then moves the
 //! particle's farthest point about as much as a push of the same generalized force moves its
-//! center, so long rods relax as fast as round particles.
+//! center, so long rods relax as fast as round particles. A particle that turns past a
+//! minimum of its angle stops turning, alone (the kink of side-by-side rods at parallel
+//! spines would otherwise make it chatter and hold the whole packing at small steps).
 //!
 //! [`Relaxer::compress`] shrinks the box toward target sides in small affine steps and
 //! minimises after each: no step pushes a pair into each other by more than a small fraction of
@@ -65,8 +67,10 @@ pub const STALL_WINDOW: usize = 500;
 
 impl Fire {
     /// Settings for particles of smallest width `thickness` and smallest mass (area or
-    /// volume) `mass` under a unit contact stiffness: time steps up to about a quarter of the
-    /// period of a contact, moves of at most a tenth of the thickness per iteration. The
+    /// volume) `mass` under a unit contact stiffness: time steps up to about a twentieth of
+    /// the period `2 pi thickness sqrt(mass)` of a contact's oscillation (larger ones made
+    /// FIRE restart over and over in packings of long rods), moves of at most a tenth of the
+    /// thickness per iteration. The
     /// tolerances are left at zero (the force tolerance then ends nothing short of a
     /// perfect minimum) and the iterations at 1000.
     pub fn for_particles(thickness: f64, mass: f64) -> Self {
