@@ -5,7 +5,7 @@
 //! | offset | bytes | field                                                  |
 //! |-------:|------:|--------------------------------------------------------|
 //! |      0 |     8 | magic `TUMBLECK`                                        |
-//! |      8 |     4 | format version, 1                                       |
+//! |      8 |     4 | format version, 2 (version 1 is read too)               |
 //! |     12 |     4 | reserved, 0                                             |
 //! |     16 |     8 | payload length in bytes                                 |
 //! |     24 |     8 | FNV-1a 64 of the payload                                |
@@ -25,7 +25,13 @@
 //! simulation it is meant for (particle count, dimension, lengths, finite numbers, unit axes,
 //! the step within the run, the scene text), before anything is applied: a corrupt or
 //! truncated file is refused with a message, never half loaded.
+//!
+//! Version 2 adds what the driver carries across segments: the wall time spent so far
+//! (`wall_seconds`), the number of segments (`run_segments`) and the deep overlaps seen
+//! (`overlaps`). A version-1 file lacks them and is read with zero wall time, one segment and
+//! no overlaps; the summary of a run resumed from one then counts wall time from there on.
 
+use crate::health::OverlapWatch;
 use crate::model::Simulation;
 use crate::scene::Resolved;
 use serde::{Deserialize, Serialize};
@@ -38,8 +44,10 @@ use tumble_systems::space::{Angular, Space, Vector};
 
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"TUMBLECK";
-/// Format version written and read.
-pub const VERSION: u32 = 1;
+/// Format version written.
+pub const VERSION: u32 = 2;
+/// Oldest format version read.
+pub const OLDEST_VERSION: u32 = 1;
 /// Length of the fixed header.
 pub const HEADER_BYTES: usize = 32;
 /// Checkpoints kept in an output folder; older ones are removed after a new one is written.
@@ -173,10 +181,23 @@ pub struct Checkpoint<S: Space> {
     pub warm_starts: Option<SavedWarmStarts>,
     /// The observers, in schedule order.
     pub observers: Vec<SavedObserver>,
+    /// Wall time of the run up to this checkpoint, over all its segments (s).
+    #[serde(default)]
+    pub wall_seconds: f64,
+    /// Segments (invocations of `tumble run`) up to this checkpoint, this one included.
+    #[serde(default = "one_segment")]
+    pub run_segments: u32,
+    /// Deep overlaps seen so far.
+    #[serde(default)]
+    pub overlaps: OverlapWatch,
+}
+
+fn one_segment() -> u32 {
+    1
 }
 
 /// Where the run stands besides the simulation: what a checkpoint records of the driver.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Progress {
     /// Time-series rows written.
     pub samples: u64,
@@ -184,6 +205,12 @@ pub struct Progress {
     pub csv_bytes: u64,
     /// Trajectory segment being written.
     pub trajectory_segment: u32,
+    /// Wall time of the run so far, over all segments (s).
+    pub wall_seconds: f64,
+    /// Segments so far, the current one included.
+    pub run_segments: u32,
+    /// Deep overlaps seen so far.
+    pub overlaps: OverlapWatch,
 }
 
 /// The checkpoint of a simulation at its current step.
@@ -202,6 +229,9 @@ pub fn capture<S: Space>(
         samples: progress.samples,
         csv_bytes: progress.csv_bytes,
         trajectory_segment: progress.trajectory_segment,
+        wall_seconds: progress.wall_seconds,
+        run_segments: progress.run_segments,
+        overlaps: progress.overlaps,
         neighbor_builds: sim.state.neighbors.builds,
         kinematics: SavedKinematics::of(&sim.state.bodies.kin),
         integrator: sim.integrator.carried().map(|k| SavedKinematics::of(&k)),
@@ -283,9 +313,9 @@ pub fn decode<S: Space>(
         u64::from_le_bytes(b)
     };
     let version = u32_at(8);
-    if version != VERSION {
+    if !(OLDEST_VERSION..=VERSION).contains(&version) {
         return Err(format!(
-            "checkpoint format version {version}; this build reads version {VERSION}"
+            "checkpoint format version {version}; this build reads versions {OLDEST_VERSION} to {VERSION} (written by a newer tumble? resume with that one)"
         ));
     }
     let len = u64_at(16);
@@ -343,6 +373,12 @@ fn validate<S: Space>(
         return Err(format!(
             "{} time-series rows recorded, but {rows} are written before step {}",
             cp.samples, cp.step
+        ));
+    }
+    if !(cp.wall_seconds.is_finite() && cp.wall_seconds >= 0.0) || cp.run_segments == 0 {
+        return Err(format!(
+            "wall time {} s over {} segments is not a run's",
+            cp.wall_seconds, cp.run_segments
         ));
     }
     cp.kinematics.check("kinematics", n)?;

@@ -17,12 +17,17 @@
 
 pub mod checkpoint;
 pub mod contacts;
+pub mod health;
 pub mod init;
+pub mod lock;
 pub mod model;
 pub mod plot;
+pub mod progress;
 pub mod record;
 pub mod run;
 pub mod scene;
+pub mod stability;
+pub mod summary;
 
 /// The built-in quickstart scene, run by `tumble run` without a scene file.
 pub const QUICKSTART: &str = include_str!("../scenes/quickstart.ron");

@@ -9,7 +9,9 @@ use tumble::model::{build, Model};
 use tumble::run::{run, RunError, RunOptions};
 use tumble::scene::{self, Resolved, SceneErrors};
 
-/// Exit status of a scene that could not be accepted.
+/// Exit status of a command line that could not be understood (sysexits `EX_USAGE`).
+const EXIT_USAGE: u8 = 64;
+/// Exit status of a scene (or an input file) that could not be accepted.
 const EXIT_BAD_SCENE: u8 = 2;
 /// Exit status of a run that failed part way (its last good state was kept).
 const EXIT_RUN_FAILED: u8 = 3;
@@ -19,6 +21,8 @@ const EXIT_OUTPUT: u8 = 4;
 const EXIT_STOPPED: u8 = 5;
 /// Exit status of a `--resume` that found nothing it could continue from.
 const EXIT_CANNOT_RESUME: u8 = 6;
+/// Exit status of a run refused because another run is writing to its output folder.
+const EXIT_IN_USE: u8 = 7;
 
 /// Writes to standard output; a closed pipe (`tumble contacts x.ron | head`) ends the program
 /// quietly instead of panicking, any other write error is reported.
@@ -75,8 +79,14 @@ enum Command {
         `output.checkpoint` cadence and when the run is stopped by SIGINT or SIGTERM (at the next \
         step boundary; a second SIGINT stops at once). `tumble run --resume OUTDIR` continues a \
         stopped run; the results are bitwise those of a run straight through.\n\n\
+        A run holds a lock on its output folder (run.lock, with its pid and host) for as long as it \
+        runs: a second run or a --resume on a folder in use is refused; the lock of a killed run is \
+        taken over.\n\n\
+        Without a terminal, a plain progress line (step, %, strain, rate, ETA) is printed every \
+        --progress-every seconds.\n\n\
         Exit status: 0 done, 2 bad scene, 3 the run failed (last checkpoint kept), 4 output folder \
-        unusable, 5 stopped with a checkpoint (resumable), 6 nothing to resume from."
+        unusable, 5 stopped with a checkpoint (resumable), 6 nothing to resume from, 7 output \
+        folder in use by another run, 64 bad command line (an unknown flag, a missing value)."
     )]
     Run {
         /// Scene file; without it the built-in quickstart runs (about a minute) and replaces
@@ -102,6 +112,10 @@ enum Command {
         /// No progress output.
         #[arg(long, short = 'q')]
         quiet: bool,
+        /// Seconds between plain progress lines when standard error is not a terminal
+        /// (a batch job's log).
+        #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = positive_seconds)]
+        progress_every: f64,
     },
     /// Print every contact of a scene's initial configuration as JSON.
     #[command(
@@ -141,7 +155,10 @@ enum Command {
         counts, the scene, the step and strain range and how the run ended. The file is read from its start, \
         so one whose writer was killed is read up to its last whole chunk; --recover writes what was read \
         to a new, complete and indexed file.\n\n\
-        Exit status: 0 read (complete or recovered), 4 the file cannot be read or written."
+        A run's output folder is read as one trajectory over its segments, with the frames and samples \
+        missing from it (by step) and the segments that had to be closed after their writer was killed.\n\n\
+        Exit status: 0 read (complete or recovered), 2 the file is not an MCAP file, 4 the file cannot \
+        be read or written, 64 bad command line."
     )]
     Inspect {
         /// The MCAP file (`trajectory.mcap` in a run's output folder), or the output folder
@@ -154,6 +171,15 @@ enum Command {
         #[arg(long, value_name = "OUT.mcap")]
         recover: Option<PathBuf>,
     },
+}
+
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 1e7 => Ok(v),
+        _ => Err(format!(
+            "{text:?} is not a number of seconds > 0 (at most 1e7)"
+        )),
+    }
 }
 
 fn load(path: Option<&Path>) -> Result<Resolved, SceneErrors> {
@@ -220,6 +246,32 @@ Particles (scene field `particles`):
            particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])
 ";
 
+/// The line a finished run ends with: steps, strain, wall time and speed of this segment,
+/// and the whole run's wall time when it took several segments.
+fn done_line(summary: &serde_json::Value) -> String {
+    let perf = &summary["performance"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0);
+    let speed = tumble::progress::rate(f(&perf["particle_steps_per_second"]), "particle-steps");
+    let mut line = format!(
+        "done: {} steps to strain {:.4}",
+        summary["steps"],
+        f(&summary["strain"])
+    );
+    let segments = perf["segments"].as_u64().unwrap_or(1);
+    if segments > 1 {
+        line.push_str(&format!(
+            "; this segment ran steps {} to {} in {:.1} s ({speed}), the whole run {:.1} s over {segments} segments",
+            perf["segment_first_step"],
+            summary["steps"],
+            f(&perf["wall_seconds"]),
+            f(&perf["total_wall_seconds"])
+        ));
+    } else {
+        line.push_str(&format!(" in {:.1} s ({speed})", f(&perf["wall_seconds"])));
+    }
+    line
+}
+
 /// `tumble inspect` on a run's folder: every trajectory segment in order (a resumed run
 /// writes `trajectory.mcap`, then `trajectory-001.mcap`, ...), and their sum.
 fn inspect_folder(dir: &Path, json: bool) -> ExitCode {
@@ -235,32 +287,47 @@ fn inspect_folder(dir: &Path, json: bool) -> ExitCode {
     for (_, path) in &segments {
         match tumble::record::inspect::inspect(path) {
             Ok(r) => reports.push((path.clone(), r)),
-            Err(m) => {
-                eprintln!("error: {m}");
-                return ExitCode::from(EXIT_OUTPUT);
-            }
+            Err(e) => return inspect_failure(e),
         }
     }
+    let refs: Vec<&tumble::record::inspect::Inspection> = reports.iter().map(|(_, r)| r).collect();
+    let gaps = tumble::record::gaps::gaps(&refs);
+    let recovered: Vec<String> = reports
+        .iter()
+        .filter(|(_, r)| r.recovered)
+        .map(|(p, _)| p.display().to_string())
+        .collect();
+    let last = reports.last().and_then(|(_, r)| r.outcome.as_ref());
+    let status = last
+        .and_then(|o| o.get("status"))
+        .map(String::as_str)
+        .unwrap_or("no outcome recorded");
     if json {
         let list: Vec<serde_json::Value> = reports
             .iter()
             .map(|(p, r)| serde_json::json!({ "file": p.display().to_string(), "report": r }))
             .collect();
-        println!("{}", serde_json::to_string_pretty(&list).expect("json"));
+        let all = serde_json::json!({
+            "segments": list,
+            "gaps": gaps,
+            "recovered": recovered,
+            "status": status,
+        });
+        outln!("{}", serde_json::to_string_pretty(&all).expect("json"));
         return ExitCode::SUCCESS;
     }
     let names: Vec<String> = segments
         .iter()
         .filter_map(|(_, p)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
-    println!(
+    outln!(
         "segments: {} ({}), one trajectory in this order",
         segments.len(),
         names.join(", ")
     );
     for (path, r) in &reports {
-        println!("== {}", path.display());
-        print!("{r}");
+        outln!("== {}", path.display());
+        out!("{r}");
     }
     let steps = reports
         .iter()
@@ -272,17 +339,31 @@ fn inspect_folder(dir: &Path, json: bool) -> ExitCode {
         .iter()
         .map(|(_, r)| r.messages(tumble::record::STATE_TOPIC))
         .sum();
-    println!("== all segments");
+    outln!("== all segments");
     if let Some((a, b)) = steps {
-        println!("steps: {a} to {b}, {frames} frames");
+        outln!("steps: {a} to {b}, {frames} frames (a frame written again by a later segment counts twice)");
     }
-    let last = reports.last().and_then(|(_, r)| r.outcome.as_ref());
-    let status = last
-        .and_then(|o| o.get("status"))
-        .map(String::as_str)
-        .unwrap_or("no outcome recorded");
-    println!("run: {status}");
+    if let Some(g) = &gaps {
+        out!("{g}");
+    }
+    if !recovered.is_empty() {
+        outln!(
+            "recovered: {} (closed after their writer was killed; each keeps what it had flushed)",
+            recovered.join(", ")
+        );
+    }
+    outln!("run: {status}");
     ExitCode::SUCCESS
+}
+
+/// Reports why a trajectory could not be inspected: a file that is not MCAP is bad input
+/// (status 2), one that cannot be read or written an output problem (status 4).
+fn inspect_failure(e: tumble::record::inspect::InspectError) -> ExitCode {
+    eprintln!("error: {e}");
+    match e {
+        tumble::record::inspect::InspectError::NotMcap(_) => ExitCode::from(EXIT_BAD_SCENE),
+        tumble::record::inspect::InspectError::Io(_) => ExitCode::from(EXIT_OUTPUT),
+    }
 }
 
 fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
@@ -291,23 +372,20 @@ fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
     }
     let report = match tumble::record::inspect::inspect(file) {
         Ok(r) => r,
-        Err(m) => {
-            eprintln!("error: {m}");
-            return ExitCode::from(EXIT_OUTPUT);
-        }
+        Err(e) => return inspect_failure(e),
     };
     if json {
         outln!("{}", serde_json::to_string_pretty(&report).expect("json"));
     } else {
         out!("{report}");
+        if let Some(g) = tumble::record::gaps::gaps(&[&report]) {
+            out!("{g}");
+        }
     }
     if let Some(out) = recover {
         match tumble::record::inspect::recover(file, out) {
             Ok(_) => eprintln!("recovered records written to {}", out.display()),
-            Err(m) => {
-                eprintln!("error: {m}");
-                return ExitCode::from(EXIT_OUTPUT);
-            }
+            Err(e) => return inspect_failure(e),
         }
     }
     ExitCode::SUCCESS
@@ -333,8 +411,24 @@ fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
+/// Parses the command line; `--help` and `--version` print and end with status 0, a
+/// command line that cannot be understood with [`EXIT_USAGE`].
+fn parse_command_line() -> Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|e| {
+        let _ = e.print();
+        if e.use_stderr() {
+            ExitCode::from(EXIT_USAGE)
+        } else {
+            ExitCode::SUCCESS
+        }
+    })
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse_command_line() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     match cli.command {
         Command::Run {
             scene,
@@ -344,10 +438,12 @@ fn main() -> ExitCode {
             output,
             overwrite,
             quiet,
+            progress_every,
         } => {
+            let progress_every = Some(std::time::Duration::from_secs_f64(progress_every));
             if let Err(m) = set_threads(threads) {
                 eprintln!("error: {m}");
-                return ExitCode::from(EXIT_BAD_SCENE);
+                return ExitCode::from(EXIT_USAGE);
             }
             let stop = match stop_on_signals() {
                 Ok(flag) => flag,
@@ -361,6 +457,7 @@ fn main() -> ExitCode {
                     quiet,
                     stop: Some(stop),
                     stop_after_steps,
+                    progress_every,
                     ..Default::default()
                 };
                 tumble::run::resume(dir, &options).map(|s| (s, dir.clone()))
@@ -380,6 +477,7 @@ fn main() -> ExitCode {
                     output,
                     stop: Some(stop),
                     stop_after_steps,
+                    progress_every,
                 };
                 let dir = options
                     .output
@@ -399,17 +497,7 @@ fn main() -> ExitCode {
                         (Some(m), None) => format!("{m:.4}"),
                         _ => "n/a".into(),
                     };
-                    outln!(
-                        "done: {} steps to strain {:.4} in {:.1} s ({:.3e} particle-steps/s)",
-                        summary["steps"],
-                        summary["strain"].as_f64().unwrap_or(0.0),
-                        summary["performance"]["wall_seconds"]
-                            .as_f64()
-                            .unwrap_or(0.0),
-                        summary["performance"]["particle_steps_per_second"]
-                            .as_f64()
-                            .unwrap_or(0.0)
-                    );
+                    outln!("{}", done_line(&summary));
                     outln!(
                         "steady state: S2 {}  theta2 {}  rotation {}  pressure {}",
                         show("S2"),
@@ -443,6 +531,10 @@ fn main() -> ExitCode {
                     eprintln!("error: {e}");
                     ExitCode::from(EXIT_CANNOT_RESUME)
                 }
+                Err(e @ RunError::InUse(..)) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_IN_USE)
+                }
                 Err(e) => {
                     eprintln!("error: {e}");
                     ExitCode::from(EXIT_OUTPUT)
@@ -473,18 +565,37 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Check { scene } => match load(Some(&scene)).and_then(|r| build(&r).map(|_| r)) {
-            Ok(r) => {
-                out!("{}", r.to_ron());
-                outln!("");
-                eprintln!(
-                    "ok: {} steps, a sample every {} steps, steady state from step {}",
-                    r.steps, r.sample_steps, r.discard_steps
-                );
-                ExitCode::SUCCESS
+        Command::Check { scene } => {
+            let (r, model) = match load(Some(&scene)).and_then(|r| build(&r).map(|m| (r, m))) {
+                Ok(x) => x,
+                Err(e) => return scene_failure(e),
+            };
+            out!("{}", r.to_ron());
+            outln!("");
+            for w in &r.warnings {
+                eprintln!("warning: {w}");
             }
-            Err(e) => scene_failure(e),
-        },
+            let budget = std::time::Duration::from_millis(300);
+            let (rate, how) = match model {
+                Model::Two(mut sim) => tumble::progress::estimate_rate(&mut sim, budget),
+                Model::Three(mut sim) => tumble::progress::estimate_rate(&mut sim, budget),
+            };
+            let particles = match &r.scene.particles {
+                scene::Particles::Bidisperse { count, .. } => *count,
+                scene::Particles::Explicit { particles, .. } => particles.len(),
+            };
+            let seconds = r.steps as f64 * particles as f64 / rate;
+            eprintln!(
+                "ok: {} steps ({:.3e}), a sample every {} steps, steady state from step {}; estimated wall time {} at {} ({how})",
+                r.steps,
+                r.steps as f64,
+                r.sample_steps,
+                r.discard_steps,
+                tumble::progress::duration(seconds),
+                tumble::progress::rate(rate, "particle-steps")
+            );
+            ExitCode::SUCCESS
+        }
         Command::Systems => {
             out!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS

@@ -25,8 +25,11 @@
 //! whose writer was killed has no summary: `tumble inspect` reads it from the start, reports
 //! what it recovered, and `--recover OUT.mcap` writes those messages to a complete file.
 
+pub mod gaps;
 pub mod inspect;
 pub mod scene_update;
+
+pub use gaps::close_segments;
 pub mod state;
 
 use crate::scene::Resolved;
@@ -40,7 +43,6 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tumble_systems::components::{Ellipsoid, Spherocylinder};
-use tumble_systems::error::SimError;
 use tumble_systems::shapes::shapes_in_order;
 use tumble_systems::space::{Angle2, Space, Space2, Space3};
 use tumble_systems::system::State;
@@ -198,6 +200,8 @@ struct Channel {
 /// is prepared, and [`finish`](Self::finish) at the end, whether the run succeeded or not.
 pub struct Recorder {
     writer: Writer<BufWriter<File>>,
+    /// A second handle on the file, to sync it (the writer does not lend its own).
+    sync_handle: File,
     path: PathBuf,
     cadence: Cadence,
     shapes: Shapes,
@@ -304,6 +308,7 @@ impl Recorder {
     ) -> Result<Self, String> {
         let shapes = Shapes::from_world(&state.world, state.len())?;
         let file = File::create(path).map_err(|e| mcap_error(path, e))?;
+        let sync_handle = file.try_clone().map_err(|e| mcap_error(path, e))?;
         let options = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             // Compress in the calling thread: worker threads would compete with rayon's.
@@ -409,6 +414,7 @@ impl Recorder {
             .collect();
         Ok(Recorder {
             writer,
+            sync_handle,
             path: path.to_path_buf(),
             cadence,
             shapes,
@@ -547,12 +553,31 @@ impl Recorder {
         Ok(())
     }
 
+    /// Writes out everything recorded so far and syncs it to disk: called when a checkpoint
+    /// is written, so that a run killed later and resumed from that checkpoint has every frame
+    /// before it on disk (its trajectory has no gap). Reports a write error as
+    /// [`on_step`](Self::on_step) does.
+    pub fn sync(&mut self) {
+        if self.failed.is_some() {
+            return;
+        }
+        let result = self.flush().and_then(|_| {
+            self.sync_handle
+                .sync_data()
+                .map_err(|e| mcap_error(&self.path, e))
+        });
+        if let Err(e) = result {
+            eprintln!("warning: {e}; the run goes on without recording");
+            self.failed = Some(e);
+        }
+    }
+
     /// Ends the recording: after a simulation error, a last frame of the last good state
     /// (unless just recorded), then metadata `tumble.outcome`, the summary and the index.
     pub fn finish<S: RecordSpace>(
         mut self,
         state: &State<S>,
-        error: Option<&SimError>,
+        error: Option<&dyn std::fmt::Display>,
     ) -> Result<Recorded, String> {
         if let Some(e) = self.failed.take() {
             return Err(e);

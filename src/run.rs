@@ -10,24 +10,27 @@
 //! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]), continued in
 //!   `trajectory-001.mcap`, ... by resumed runs;
 //! - `checkpoint-<step>.tmbck`, the last two, while the run is not finished (see
-//!   [`crate::checkpoint`] and [`resume`]).
+//!   [`crate::checkpoint`] and [`resume`]);
+//! - `run.lock` while a run writes to the folder (see [`crate::lock`]).
 
 use crate::checkpoint;
+use crate::health::{Fault, Health, OverlapWatch};
+use crate::lock::{FolderLock, LockError};
 use crate::model::Simulation;
+use crate::progress::Progress;
 use crate::record::RecordSpace;
 use crate::scene::{CheckpointCadence, Resolved};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde_json::{json, Map, Value};
+use crate::summary::{format_value, last_good_state, summarise, table_csv, Timing};
+use serde_json::Value;
 use std::fs;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tumble_systems::bodies::Kinematics;
 use tumble_systems::error::SimError;
-use tumble_systems::observe::Observer;
-use tumble_systems::space::{Space, Vector};
+use tumble_systems::space::Space;
 
 /// How to run.
 #[derive(Clone, Debug, Default)]
@@ -44,6 +47,9 @@ pub struct RunOptions {
     /// Testing aid: behave as if stopped by a signal once this many steps have been run by
     /// this call (`--stop-after-steps`).
     pub stop_after_steps: Option<u64>,
+    /// Wall time between plain progress lines when standard error is not a terminal
+    /// (default [`crate::progress::PLAIN_EVERY`]).
+    pub progress_every: Option<Duration>,
 }
 
 /// Why a run did not finish.
@@ -51,8 +57,10 @@ pub struct RunOptions {
 pub enum RunError {
     /// The output folder cannot be used.
     Output(String),
+    /// Another run holds the output folder (its lock names it).
+    InUse(String),
     /// The simulation failed; the state before the failing step was saved.
-    Simulation(SimError, PathBuf),
+    Simulation(Fault, PathBuf),
     /// The run was stopped (signal or `--stop-after-steps`) at `step` and can be resumed from
     /// the checkpoint it wrote.
     Stopped {
@@ -70,7 +78,7 @@ pub enum RunError {
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RunError::Output(m) | RunError::Resume(m) => write!(f, "{m}"),
+            RunError::Output(m) | RunError::Resume(m) | RunError::InUse(m) => write!(f, "{m}"),
             RunError::Simulation(e, dir) => {
                 write!(
                     f,
@@ -169,9 +177,21 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<(), RunError> {
     fs::rename(&tmp, path).map_err(|e| io_error("rename", path, e))
 }
 
-fn format_value(v: f64) -> String {
-    // Shortest representation that round-trips: bit-exact time series in text.
-    format!("{v:?}")
+/// Takes the lock on `dir` (creating the folder), saying so when it was left by a killed run.
+fn take_lock(dir: &Path) -> Result<FolderLock, RunError> {
+    fs::create_dir_all(dir).map_err(|e| io_error("create", dir, e))?;
+    let lock = crate::lock::acquire(dir).map_err(|e| match e {
+        LockError::InUse(m) => RunError::InUse(m),
+        LockError::Io(m) => RunError::Output(m),
+    })?;
+    if let Some(old) = &lock.taken_over {
+        // Said even with --quiet: the folder may hold a killed run's partial files.
+        eprintln!(
+            "warning: took over the lock {} left by a run that ended without releasing it ({old}): that run was killed or its machine went down",
+            dir.join(crate::lock::LOCK_FILE).display()
+        );
+    }
+    Ok(lock)
 }
 
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
@@ -184,6 +204,9 @@ pub fn run<S: RecordSpace>(
         .output
         .clone()
         .unwrap_or_else(|| resolved.output_dir());
+    // Locked before anything in it is touched: an earlier run's files are replaced only when
+    // no run is writing them.
+    let lock = take_lock(&dir)?;
     prepare_output(&dir, options.overwrite)?;
     let scene_text = resolved.to_ron();
     let scene_path = dir.join("scene.resolved.ron");
@@ -201,19 +224,23 @@ pub fn run<S: RecordSpace>(
         options,
         Start {
             dir,
+            _lock: lock,
             scene_text,
             csv,
             recorder,
             samples: 0,
             segment: 0,
+            earlier: Earlier::default(),
         },
     )
 }
 
 /// Continues the stopped run in `dir` from its newest good checkpoint (the older one if the
 /// newest is unreadable, saying so): the simulation is rebuilt from `dir/scene.resolved.ron`,
-/// the checkpoint applied, `timeseries.csv` cut back to the rows written before it, and the
-/// trajectory continued in a new segment. Returns the summary, as [`run`] does.
+/// the checkpoint applied, `timeseries.csv` cut back to the rows written before it, every
+/// earlier trajectory segment that its writer left open closed (see
+/// [`crate::record::close_segments`]), and the trajectory continued in a new segment.
+/// Returns the summary, as [`run`] does.
 pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
     let scene_path = dir.join("scene.resolved.ron");
     if !dir.is_dir() {
@@ -222,6 +249,7 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
             dir.display()
         )));
     }
+    let lock = take_lock(dir)?;
     if dir.join("summary.json").exists() {
         return Err(RunError::Resume(format!(
             "{} holds a finished run (summary.json): there is nothing to resume",
@@ -244,142 +272,162 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
             dir.display()
         )));
     }
+    let resumed = Resumed {
+        resolved: &resolved,
+        dir,
+        scene_text: &scene_text,
+        candidates: &candidates,
+        options,
+    };
     match crate::model::build(&resolved).map_err(|e| RunError::Resume(format!("{e}")))? {
         crate::model::Model::Two(sim) => {
-            let rebuild = || crate::model::build_2d(&resolved);
-            resume_with(
-                &resolved,
-                sim,
-                &rebuild,
-                dir,
-                &scene_text,
-                &candidates,
-                options,
-            )
+            resumed.with(sim, &|| crate::model::build_2d(&resolved), lock)
         }
         crate::model::Model::Three(sim) => {
-            let rebuild = || crate::model::build_3d(&resolved);
-            resume_with(
-                &resolved,
-                sim,
-                &rebuild,
-                dir,
-                &scene_text,
-                &candidates,
-                options,
-            )
+            resumed.with(sim, &|| crate::model::build_3d(&resolved), lock)
         }
     }
 }
 
-/// Tries the checkpoints newest first, each on a freshly built simulation (`first`, then
-/// what `rebuild` makes), so that a refused one leaves nothing behind.
-fn resume_with<S: RecordSpace>(
-    resolved: &Resolved,
-    first: Simulation<S>,
-    rebuild: &dyn Fn() -> Result<Simulation<S>, crate::scene::SceneErrors>,
-    dir: &Path,
-    scene_text: &str,
-    candidates: &[(u64, PathBuf)],
-    options: &RunOptions,
-) -> Result<Value, RunError> {
-    let mut fresh = Some(first);
-    let mut problems = Vec::new();
-    for (_, path) in candidates {
-        let mut sim = match fresh.take() {
-            Some(s) => s,
-            None => rebuild().map_err(|e| RunError::Resume(e.to_string()))?,
-        };
-        let attempt = checkpoint::read(path)
-            .and_then(|bytes| checkpoint::decode(&bytes, resolved, scene_text, &sim))
-            .and_then(|cp| {
-                let progress = checkpoint::Progress {
-                    samples: cp.samples,
-                    csv_bytes: cp.csv_bytes,
-                    trajectory_segment: cp.trajectory_segment,
-                };
-                checkpoint::apply(cp, &mut sim).map(|_| progress)
-            });
-        match attempt {
-            Ok(progress) => {
-                // Said even with --quiet: the run continues from further back than asked.
-                if !problems.is_empty() {
-                    eprintln!(
-                        "warning: resuming from the older checkpoint {}",
-                        path.display()
-                    );
+/// A run being resumed: its scene, folder and checkpoints.
+struct Resumed<'a> {
+    resolved: &'a Resolved,
+    dir: &'a Path,
+    scene_text: &'a str,
+    candidates: &'a [(u64, PathBuf)],
+    options: &'a RunOptions,
+}
+
+impl Resumed<'_> {
+    /// Tries the checkpoints newest first, each on a freshly built simulation (`first`, then
+    /// what `rebuild` makes), so that a refused one leaves nothing behind.
+    fn with<S: RecordSpace>(
+        &self,
+        first: Simulation<S>,
+        rebuild: &dyn Fn() -> Result<Simulation<S>, crate::scene::SceneErrors>,
+        lock: FolderLock,
+    ) -> Result<Value, RunError> {
+        let mut fresh = Some(first);
+        let mut problems = Vec::new();
+        for (_, path) in self.candidates {
+            let mut sim = match fresh.take() {
+                Some(s) => s,
+                None => rebuild().map_err(|e| RunError::Resume(e.to_string()))?,
+            };
+            let attempt = checkpoint::read(path)
+                .and_then(|bytes| checkpoint::decode(&bytes, self.resolved, self.scene_text, &sim))
+                .and_then(|cp| {
+                    let progress = checkpoint::Progress {
+                        samples: cp.samples,
+                        csv_bytes: cp.csv_bytes,
+                        trajectory_segment: cp.trajectory_segment,
+                        wall_seconds: cp.wall_seconds,
+                        run_segments: cp.run_segments,
+                        overlaps: cp.overlaps.clone(),
+                    };
+                    checkpoint::apply(cp, &mut sim).map(|_| progress)
+                });
+            match attempt {
+                Ok(progress) => {
+                    // Said even with --quiet: the run continues from further back than asked.
+                    if !problems.is_empty() {
+                        eprintln!(
+                            "warning: resuming from the older checkpoint {}",
+                            path.display()
+                        );
+                    }
+                    return self.continue_from(sim, progress, lock);
                 }
-                return continue_from(resolved, sim, dir, scene_text, progress, options);
-            }
-            Err(m) => {
-                eprintln!("warning: checkpoint {} refused: {m}", path.display());
-                problems.push(format!("{}: {m}", path.display()));
+                Err(m) => {
+                    eprintln!("warning: checkpoint {} refused: {m}", path.display());
+                    problems.push(format!("{}: {m}", path.display()));
+                }
             }
         }
+        Err(RunError::Resume(format!(
+            "no usable checkpoint in {}:\n  {}",
+            self.dir.display(),
+            problems.join("\n  ")
+        )))
     }
-    Err(RunError::Resume(format!(
-        "no usable checkpoint in {}:\n  {}",
-        dir.display(),
-        problems.join("\n  ")
-    )))
+
+    fn continue_from<S: RecordSpace>(
+        &self,
+        sim: Simulation<S>,
+        progress: checkpoint::Progress,
+        lock: FolderLock,
+    ) -> Result<Value, RunError> {
+        let dir = self.dir;
+        let csv = cut_timeseries(dir, progress.csv_bytes)?;
+        for f in ["error.txt", "last_good_state.csv"] {
+            let _ = fs::remove_file(dir.join(f));
+        }
+        // Segments a killed writer left open are closed before the next one starts, so
+        // that every segment is a complete file.
+        for note in crate::record::close_segments(dir).map_err(RunError::Output)? {
+            if !self.options.quiet {
+                eprintln!("{note}");
+            }
+        }
+        let header = csv_header(&sim);
+        // A new segment after every one on disk, so that none is overwritten (falling back to an
+        // older checkpoint leaves the later segment's overlapping frames in place).
+        let segment = crate::record::segments(dir)
+            .last()
+            .map(|(k, _)| k + 1)
+            .unwrap_or(0)
+            .max(progress.trajectory_segment + 1);
+        let recorder = crate::record::start_segment(
+            dir,
+            self.resolved,
+            &sim.state,
+            &header_refs(&header),
+            segment,
+        )
+        .map_err(RunError::Output)?;
+        drive(
+            self.resolved,
+            sim,
+            self.options,
+            Start {
+                dir: dir.to_path_buf(),
+                _lock: lock,
+                scene_text: self.scene_text.to_string(),
+                csv,
+                recorder,
+                samples: progress.samples as usize,
+                segment,
+                earlier: Earlier {
+                    wall_seconds: progress.wall_seconds,
+                    segments: progress.run_segments,
+                    overlaps: progress.overlaps,
+                },
+            },
+        )
+    }
 }
 
-fn continue_from<S: RecordSpace>(
-    resolved: &Resolved,
-    sim: Simulation<S>,
-    dir: &Path,
-    scene_text: &str,
-    progress: checkpoint::Progress,
-    options: &RunOptions,
-) -> Result<Value, RunError> {
+/// Opens `timeseries.csv` in `dir` cut back to its first `bytes` bytes (the rows written
+/// before the checkpoint; the resumed run writes the later ones again).
+fn cut_timeseries(dir: &Path, bytes: u64) -> Result<Csv, RunError> {
     let csv_path = dir.join("timeseries.csv");
-    let file = fs::OpenOptions::new()
+    let mut file = fs::OpenOptions::new()
         .read(true)
         .write(true)
         .open(&csv_path)
         .map_err(|e| RunError::Resume(format!("cannot open {}: {e}", csv_path.display())))?;
     let len = file.metadata().map(|m| m.len()).unwrap_or(0);
-    if len < progress.csv_bytes {
+    if len < bytes {
         return Err(RunError::Resume(format!(
-            "{} has {len} bytes, fewer than the {} the checkpoint was taken after: the time series was cut; the run cannot be continued bit for bit",
+            "{} has {len} bytes, fewer than the {bytes} the checkpoint was taken after: the time series was cut; the run cannot be continued bit for bit",
             csv_path.display(),
-            progress.csv_bytes
         )));
     }
-    // Rows written after the checkpoint are written again by the resumed run.
-    file.set_len(progress.csv_bytes)
+    file.set_len(bytes)
         .map_err(|e| io_error("truncate", &csv_path, e))?;
-    let mut file = file;
     std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0))
         .map_err(|e| io_error("seek", &csv_path, e))?;
-    let csv = Csv::new(file, csv_path, progress.csv_bytes);
-    for f in ["error.txt", "last_good_state.csv"] {
-        let _ = fs::remove_file(dir.join(f));
-    }
-    let header = csv_header(&sim);
-    // A new segment after every one on disk, so that none is overwritten (falling back to an
-    // older checkpoint leaves the later segment's overlapping frames in place).
-    let segment = crate::record::segments(dir)
-        .last()
-        .map(|(k, _)| k + 1)
-        .unwrap_or(0)
-        .max(progress.trajectory_segment + 1);
-    let recorder =
-        crate::record::start_segment(dir, resolved, &sim.state, &header_refs(&header), segment)
-            .map_err(RunError::Output)?;
-    drive(
-        resolved,
-        sim,
-        options,
-        Start {
-            dir: dir.to_path_buf(),
-            scene_text: scene_text.to_string(),
-            csv,
-            recorder,
-            samples: progress.samples as usize,
-            segment,
-        },
-    )
+    Ok(Csv::new(file, csv_path, bytes))
 }
 
 fn csv_header<S: Space>(sim: &Simulation<S>) -> Vec<String> {
@@ -425,14 +473,38 @@ impl Csv {
     }
 }
 
+/// What earlier segments of the run carried over (nothing for a fresh run).
+#[derive(Clone, Debug, PartialEq)]
+struct Earlier {
+    /// Their wall time up to the checkpoint this segment starts from (s).
+    wall_seconds: f64,
+    /// Their number.
+    segments: u32,
+    /// The deep overlaps they saw.
+    overlaps: OverlapWatch,
+}
+
+impl Default for Earlier {
+    fn default() -> Self {
+        Earlier {
+            wall_seconds: 0.0,
+            segments: 0,
+            overlaps: OverlapWatch::default(),
+        }
+    }
+}
+
 /// Where a run starts: a fresh one or a resumed one.
 struct Start {
     dir: PathBuf,
+    /// Held for the whole run: one writer per folder.
+    _lock: FolderLock,
     scene_text: String,
     csv: Csv,
     recorder: Option<crate::record::Recorder>,
     samples: usize,
     segment: u32,
+    earlier: Earlier,
 }
 
 /// How the step loop ended.
@@ -443,112 +515,100 @@ enum Ended {
     Output(RunError),
 }
 
-/// Largest non-affine move in one step, as a fraction of the particle's size, before the run
-/// is stopped as unstable: a stable step moves particles by a few percent of their size.
-const MAX_STEP_FRACTION: f64 = 0.25;
-/// Move per step, as a fraction of a particle's size, that a suggested time step aims at.
-const SAFE_STEP_FRACTION: f64 = 0.05;
-/// Deepest overlap `1 - xi` tolerated once the initial configuration has relaxed.
-const MAX_OVERLAP: f64 = 0.5;
-/// Simulated time given to the random initial configuration to relax its overlaps.
-const RELAX_TIME: f64 = 50.0;
-
-/// Size of each particle: the diameter of the disk (sphere) of the same area (volume).
-fn sizes<S: Space>(sim: &Simulation<S>) -> Vec<f64> {
-    sim.state
-        .bodies
-        .measure
-        .iter()
-        .map(|m| {
-            if S::DIM == 2 {
-                2.0 * (m / std::f64::consts::PI).sqrt()
-            } else {
-                (6.0 * m / std::f64::consts::PI).cbrt()
-            }
-        })
-        .collect()
+/// The running segment: what the step loop keeps besides the simulation.
+struct Segment<'a> {
+    resolved: &'a Resolved,
+    options: &'a RunOptions,
+    start: Start,
+    health: Health,
+    first_step: u64,
+    started: Instant,
+    last_checkpoint: Instant,
 }
 
-/// Catches a time step too large for the dynamics before it produces NaN: a step that moved
-/// a particle (beyond the host flow) by a large part of its size. `before` is the state
-/// before the step, `sim` the state after it.
-fn check_step<S: Space>(
-    before: &Kinematics<S>,
-    sim: &Simulation<S>,
-    size: &[f64],
-) -> Result<(), SimError> {
-    let st = &sim.state;
-    let step = st.clock.step - 1;
-    let dt = st.clock.dt;
-    let from = st.strain_at(step);
-    let geom = st.geometry();
-    let mut worst = (0.0f64, 0usize);
-    for (k, (r, r0)) in st.bodies.kin.pos.iter().zip(&before.pos).enumerate() {
-        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-        let frac = d.length_squared().sqrt() / size[k];
-        if frac > worst.0 || frac.is_nan() {
-            worst = (frac, k);
-        }
+impl Segment<'_> {
+    /// Wall time of the run so far, earlier segments included.
+    fn wall_seconds(&self) -> f64 {
+        self.start.earlier.wall_seconds + self.started.elapsed().as_secs_f64()
     }
-    if worst.0 > MAX_STEP_FRACTION || worst.0.is_nan() {
-        let (frac, k) = worst;
-        return Err(SimError::Unstable {
-            step,
-            message: format!(
-                "particle {k} moved {:.3} beyond the host flow ({:.0}% of its size) in step {step}: the time step dt = {dt} is too large for the forces present (the dynamics is unstable); dt = {:.3e} keeps every move below {:.0}% of a particle's size",
-                frac * size[k],
-                100.0 * frac,
-                dt * SAFE_STEP_FRACTION / frac,
-                100.0 * SAFE_STEP_FRACTION
-            ),
-        });
-    }
-    Ok(())
-}
 
-/// Catches what a prepared state shows of a time step too large: a contact overlapping far
-/// more than a relaxed packing allows; and a box deformed past what its particles need.
-fn check_health<S: Space>(
-    sim: &Simulation<S>,
-    relax_steps: u64,
-    needed_width: f64,
-) -> Result<(), SimError> {
-    let st = &sim.state;
-    let step = st.clock.step;
-    let dt = st.clock.dt;
-    let geom = st.geometry();
-    if step >= relax_steps {
-        if let Some(c) = st
-            .contacts
-            .as_slice()
-            .iter()
-            .max_by(|a, b| (1.0 - a.xi).total_cmp(&(1.0 - b.xi)))
-        {
-            let overlap = 1.0 - c.xi;
-            if overlap > MAX_OVERLAP {
-                return Err(SimError::Unstable {
-                    step,
-                    message: format!(
-                        "particles {} and {} overlap by {overlap:.3} (1 - xi; relaxed packings stay below {MAX_OVERLAP}) at step {step}, after the initial relaxation of {relax_steps} steps: the time step dt = {dt} is too large for this strain rate and packing; try dt = {:.3e}",
-                        c.i,
-                        c.j,
-                        dt * 0.25
-                    ),
-                });
+    fn write_checkpoint<S: Space>(&mut self, sim: &Simulation<S>) -> Result<PathBuf, RunError> {
+        self.start.csv.flush()?;
+        // Every frame before the checkpoint is on disk before it: a resume from it leaves no
+        // gap in the trajectory.
+        if let Some(r) = self.start.recorder.as_mut() {
+            r.sync();
+        }
+        let progress = checkpoint::Progress {
+            samples: self.start.samples as u64,
+            csv_bytes: self.start.csv.bytes,
+            trajectory_segment: self.start.segment,
+            wall_seconds: self.wall_seconds(),
+            run_segments: self.start.earlier.segments + 1,
+            overlaps: self.health.overlaps.clone(),
+        };
+        let cp = checkpoint::capture(self.resolved, &self.start.scene_text, sim, progress);
+        let path = checkpoint::write(
+            &self.start.dir,
+            sim.state.clock.step,
+            &checkpoint::encode(&cp),
+        )
+        .map_err(RunError::Output)?;
+        self.last_checkpoint = Instant::now();
+        Ok(path)
+    }
+
+    /// At the boundary before `step` (moved to, not prepared): a checkpoint if one is due or
+    /// the run is asked to stop; `Some` when the loop must end.
+    fn boundary<S: Space>(&mut self, sim: &Simulation<S>, step: u64, first: u64) -> Option<Ended> {
+        let stop = self
+            .options
+            .stop
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+            || self.options.stop_after_steps == Some(step - first);
+        let due = match self.resolved.checkpoint {
+            Some(CheckpointCadence::Steps(k)) => step % k == 0,
+            Some(CheckpointCadence::Seconds(t)) => {
+                step % 64 == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= t
             }
+            None => false,
+        };
+        if !(stop || due) {
+            return None;
+        }
+        match self.write_checkpoint(sim) {
+            Ok(path) if stop => Some(Ended::Stopped(step, path)),
+            Ok(_) => None,
+            Err(e) => Some(Ended::Output(e)),
         }
     }
-    let width = geom.min_width();
-    if width <= needed_width {
-        return Err(SimError::Unstable {
-            step,
-            message: format!(
-                "the box is deformed past its limit at step {step} (strain {:.4}): its narrowest side {width:.3} is below the {needed_width:.3} the particles and the skin need; shorten the pure-shear run or start from a less elongated box",
-                st.strain()
-            ),
-        });
+
+    /// Samples the prepared state at `step` into `row` and writes its time-series line.
+    fn sample<S: Space>(
+        &mut self,
+        sim: &mut Simulation<S>,
+        step: u64,
+        row: &mut Vec<f64>,
+    ) -> Result<(), RunError> {
+        // The world is the state of record: bring it up to date for everything that reads
+        // the sample (observers, recorder).
+        sim.state.sync_world();
+        let steady = step >= self.resolved.discard_steps;
+        row.clear();
+        row.push(step as f64);
+        row.push(sim.state.clock.time());
+        row.push(sim.state.strain());
+        for o in sim.observers.iter_mut() {
+            o.sample(&sim.state, steady, row);
+        }
+        let line: Vec<String> = std::iter::once(step.to_string())
+            .chain(row[1..].iter().map(|v| format_value(*v)))
+            .collect();
+        self.start.csv.line(&line.join(","))?;
+        self.start.samples += 1;
+        Ok(())
     }
-    Ok(())
 }
 
 fn drive<S: RecordSpace>(
@@ -557,118 +617,70 @@ fn drive<S: RecordSpace>(
     options: &RunOptions,
     start: Start,
 ) -> Result<Value, RunError> {
-    let Start {
-        dir,
-        scene_text,
-        mut csv,
-        mut recorder,
-        mut samples,
-        segment,
-    } = start;
+    for w in &resolved.warnings {
+        eprintln!("warning: {w}");
+    }
     let columns = sim.columns();
     let steps = resolved.steps;
-    let n = sim.state.len();
     let first_step = sim.state.clock.step;
-    let progress = progress_bar(steps, options.quiet);
-    progress.set_position(first_step);
+    let mut progress = Progress::new(
+        steps,
+        first_step,
+        sim.state.len(),
+        options.quiet,
+        options
+            .progress_every
+            .unwrap_or(crate::progress::PLAIN_EVERY),
+    );
     let s2_column = columns.iter().position(|c| *c == "S2");
     let p_column = columns.iter().position(|c| *c == "pressure");
-    let size = sizes(&sim);
-    let dt = sim.state.clock.dt;
-    let relax_steps = (RELAX_TIME / dt).ceil().min(u64::MAX as f64) as u64;
-    let max_reach = sim.state.bodies.reach.iter().cloned().fold(0.0, f64::max);
-    let needed_width = 2.0 * (2.0 * max_reach + sim.state.neighbors.skin);
-    let started = Instant::now();
+    let mut health = Health::new(resolved, &sim);
+    health.overlaps = start.earlier.overlaps.clone();
+    let mut seg = Segment {
+        resolved,
+        options,
+        start,
+        health,
+        first_step,
+        started: Instant::now(),
+        last_checkpoint: Instant::now(),
+    };
     let mut last_report = Instant::now();
-    let mut last_plain = Instant::now();
-    let mut last_checkpoint = Instant::now();
     let mut row: Vec<f64> = Vec::with_capacity(columns.len() + 3);
     let mut last_row: Vec<f64> = Vec::new();
     let mut before = Kinematics::<S>::default();
 
-    let write_checkpoint =
-        |sim: &Simulation<S>, csv: &mut Csv, samples: usize| -> Result<PathBuf, RunError> {
-            csv.flush()?;
-            let progress = checkpoint::Progress {
-                samples: samples as u64,
-                csv_bytes: csv.bytes,
-                trajectory_segment: segment,
-            };
-            let cp = checkpoint::capture(resolved, &scene_text, sim, progress);
-            checkpoint::write(&dir, sim.state.clock.step, &checkpoint::encode(&cp))
-                .map_err(RunError::Output)
-        };
-
     let mut ended = Ended::Finished;
     for step in first_step..=steps {
-        // A step boundary: the state has moved to `step` and is not yet prepared.
         if step > first_step {
-            let stop = options
-                .stop
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-                || options.stop_after_steps == Some(step - first_step);
-            let due = match resolved.checkpoint {
-                Some(CheckpointCadence::Steps(k)) => step % k == 0,
-                Some(CheckpointCadence::Seconds(t)) => {
-                    step % 64 == 0 && last_checkpoint.elapsed().as_secs_f64() >= t
-                }
-                None => false,
-            };
-            if stop || due {
-                match write_checkpoint(&sim, &mut csv, samples) {
-                    Ok(path) => {
-                        last_checkpoint = Instant::now();
-                        if stop {
-                            ended = Ended::Stopped(step, path);
-                            break;
-                        }
-                    }
-                    Err(e) => {
-                        ended = Ended::Output(e);
-                        break;
-                    }
-                }
+            if let Some(e) = seg.boundary(&sim, step, first_step) {
+                ended = e;
+                break;
             }
         }
-        if let Err(e) = sim
-            .prepare()
-            .and_then(|_| check_health(&sim, relax_steps, needed_width))
-        {
+        let sampled = step % resolved.sample_steps == 0 || step == steps;
+        if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(&sim, sampled)) {
             ended = Ended::Failed(e);
             break;
         }
-        let sampled = step % resolved.sample_steps == 0 || step == steps;
         if sampled {
-            // The world is the state of record: bring it up to date for everything that
-            // reads the sample (observers, recorder).
-            sim.state.sync_world();
-            let steady = step >= resolved.discard_steps;
-            row.clear();
-            row.push(step as f64);
-            row.push(sim.state.clock.time());
-            row.push(sim.state.strain());
-            for o in sim.observers.iter_mut() {
-                o.sample(&sim.state, steady, &mut row);
-            }
-            let line: Vec<String> = std::iter::once(step.to_string())
-                .chain(row[1..].iter().map(|v| format_value(*v)))
-                .collect();
-            if let Err(e) = csv.line(&line.join(",")) {
+            if let Err(e) = seg.sample(&mut sim, step, &mut row) {
                 ended = Ended::Output(e);
                 break;
             }
             last_row.clone_from(&row);
-            samples += 1;
         }
-        if let Some(r) = recorder.as_mut() {
+        if let Some(r) = seg.start.recorder.as_mut() {
             r.on_step(&sim.state, step, sampled.then_some(&row[..]));
         }
         if step == steps {
             break;
         }
         before.clone_from(&sim.state.bodies.kin);
-        if let Err(e) = sim.advance().and_then(|_| check_step(&before, &sim, &size)) {
+        if let Err(e) = sim
+            .advance()
+            .and_then(|_| seg.health.check_move(&before, &sim))
+        {
             if sim.state.clock.step > step {
                 // The step went through but moved too far: keep the state before it.
                 std::mem::swap(&mut sim.state.bodies.kin, &mut before);
@@ -680,42 +692,61 @@ fn drive<S: RecordSpace>(
         if step % 256 == 0 && last_report.elapsed() > Duration::from_millis(200) {
             last_report = Instant::now();
             let pick = |c: Option<usize>| c.and_then(|k| last_row.get(k + 3)).copied();
-            let msg = status_line(sim.state.strain(), pick(s2_column), pick(p_column));
-            progress.set_position(step);
-            progress.set_message(msg.clone());
-            if progress.is_hidden()
-                && !options.quiet
-                && last_plain.elapsed() > Duration::from_secs(30)
-            {
-                last_plain = Instant::now();
-                eprintln!("step {step}/{steps} {msg}");
-            }
+            progress.update(
+                step,
+                &status_line(sim.state.strain(), pick(s2_column), pick(p_column)),
+            );
         }
     }
-    progress.finish_and_clear();
-    let flushed = csv.flush();
-    let wall = started.elapsed().as_secs_f64();
-    let failure = match &ended {
-        Ended::Failed(e) => Some(e),
+    progress.finish();
+    finish(seg, sim, ended)
+}
+
+/// Closes the files of a segment that ended as `ended` and writes what it leaves: the
+/// summary of a finished run, the last good state of a failed one.
+fn finish<S: RecordSpace>(
+    mut seg: Segment<'_>,
+    mut sim: Simulation<S>,
+    ended: Ended,
+) -> Result<Value, RunError> {
+    let resolved = seg.resolved;
+    let flushed = seg.start.csv.flush();
+    let segment_seconds = seg.started.elapsed().as_secs_f64();
+    let fault = match &ended {
+        Ended::Failed(e) => Some(Fault {
+            advice: seg.health.advice(e, resolved),
+            error: e.clone(),
+        }),
         _ => None,
     };
-    let recorded = recorder.map(|mut r| {
+    let recorded = seg.start.recorder.take().map(|mut r| {
         if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
             r.set_stopped();
         }
-        r.finish(&sim.state, failure)
+        r.finish(
+            &sim.state,
+            fault.as_ref().map(|f| f as &dyn std::fmt::Display),
+        )
     });
     if let Some(Err(m)) = &recorded {
         if !matches!(ended, Ended::Finished) {
             eprintln!("warning: {m}");
         }
     }
-
+    let dir = seg.start.dir.clone();
+    let warnings = seg.health.warnings();
+    if !matches!(ended, Ended::Stopped(..)) {
+        for w in &warnings {
+            eprintln!("warning: {}", w["message"].as_str().unwrap_or_default());
+        }
+    }
     match ended {
-        Ended::Failed(e) => {
-            let _ = fs::write(dir.join("error.txt"), format!("{e}\n"));
-            write_last_good_state(&dir.join("last_good_state.csv"), &sim)?;
-            return Err(RunError::Simulation(e, dir));
+        Ended::Failed(_) => {
+            let fault = fault.expect("a failed run has its fault");
+            let _ = fs::write(dir.join("error.txt"), format!("{fault}\n"));
+            let path = dir.join("last_good_state.csv");
+            fs::write(&path, last_good_state(&sim)).map_err(|e| io_error("write", &path, e))?;
+            return Err(RunError::Simulation(fault, dir));
         }
         Ended::Output(e) => {
             let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
@@ -747,7 +778,13 @@ fn drive<S: RecordSpace>(
             table_csv(&table).as_bytes(),
         )?;
     }
-    let summary = summarise(resolved, &sim, wall, samples, n);
+    let timing = Timing {
+        first_step: seg.first_step,
+        segment_seconds,
+        total_seconds: seg.start.earlier.wall_seconds + segment_seconds,
+        segments: seg.start.earlier.segments + 1,
+    };
+    let summary = summarise(resolved, &sim, timing, seg.start.samples, warnings);
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
     // A finished run needs no checkpoints: its results are complete.
@@ -762,18 +799,6 @@ fn drive<S: RecordSpace>(
     Ok(summary)
 }
 
-/// A table as CSV, numbers with full round-trip precision.
-fn table_csv(table: &tumble_systems::observe::Table) -> String {
-    let mut out = table.columns.join(",");
-    out.push('\n');
-    for row in &table.rows {
-        let cells: Vec<String> = row.iter().map(|v| format_value(*v)).collect();
-        out.push_str(&cells.join(","));
-        out.push('\n');
-    }
-    out
-}
-
 fn status_line(strain: f64, s2: Option<f64>, p: Option<f64>) -> String {
     let mut s = format!("strain {strain:.4}");
     if let Some(v) = s2 {
@@ -783,119 +808,4 @@ fn status_line(strain: f64, s2: Option<f64>, p: Option<f64>) -> String {
         s.push_str(&format!("  p {v:.3e}"));
     }
     s
-}
-
-fn progress_bar(steps: u64, quiet: bool) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr_with_hz(5));
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:28.cyan/blue} {percent:>3}%  {msg}  {per_sec}  ETA {eta}",
-        )
-        .expect("valid template"),
-    );
-    bar
-}
-
-fn estimate_json(obs: &[Box<dyn Observer<impl Space>>], blocks: usize) -> Map<String, Value> {
-    let mut out = Map::new();
-    for o in obs {
-        for e in o.summary(blocks) {
-            out.insert(
-                e.name.to_string(),
-                json!({ "mean": finite_or_null(e.mean), "error": finite_or_null(e.error), "samples": e.samples }),
-            );
-        }
-    }
-    out
-}
-
-fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() {
-        json!(v)
-    } else {
-        Value::Null
-    }
-}
-
-fn summarise<S: Space>(
-    resolved: &Resolved,
-    sim: &Simulation<S>,
-    wall: f64,
-    samples: usize,
-    n: usize,
-) -> Value {
-    let scene = &resolved.scene;
-    let geom = sim.state.geometry();
-    let packing = sim.state.bodies.measure.iter().sum::<f64>() / geom.volume();
-    let blocks = scene.run.blocks;
-    let steps = resolved.steps;
-    let steady_samples = if resolved.sample_steps > 0 {
-        (resolved.discard_steps..=steps)
-            .filter(|s| s % resolved.sample_steps == 0 || *s == steps)
-            .count()
-    } else {
-        0
-    };
-    let rate = steps as f64 / wall.max(1e-9);
-    json!({
-        "scene": scene.name,
-        "dimension": S::DIM,
-        "particles": n,
-        "phi": packing,
-        "alpha": match &scene.particles {
-            crate::scene::Particles::Bidisperse { shape, .. }
-            | crate::scene::Particles::Explicit { shape, .. } => shape.alpha(),
-        },
-        "strain_rate": scene.sim_box.strain_rate(),
-        "dt": resolved.dt(),
-        "seed": scene.seed,
-        "steps": steps,
-        "strain": sim.state.strain(),
-        "samples": samples,
-        "steady_state": {
-            "from_step": resolved.discard_steps,
-            "from_strain": sim.state.strain_at(resolved.discard_steps),
-            "samples": steady_samples,
-            "blocks": blocks,
-            "estimates": Value::Object(estimate_json(&sim.observers, blocks)),
-        },
-        "performance": {
-            "wall_seconds": wall,
-            "steps_per_second": rate,
-            "particle_steps_per_second": rate * n as f64,
-            "threads": rayon::current_num_threads(),
-            "neighbor_list_builds": sim.state.neighbors.builds,
-            "neighbor_pairs": sim.state.neighbors.pairs.len(),
-            "contacts": sim.state.contacts.len(),
-        },
-    })
-}
-
-fn write_last_good_state<S: Space>(path: &Path, sim: &Simulation<S>) -> Result<(), RunError> {
-    let kin = &sim.state.bodies.kin;
-    let mut out = String::new();
-    let dims = ["x", "y", "z"];
-    out.push_str("index,species");
-    for d in dims.iter().take(S::DIM) {
-        out.push_str(&format!(",{d}"));
-    }
-    for d in dims.iter().take(S::DIM) {
-        out.push_str(&format!(",axis_{d}"));
-    }
-    out.push('\n');
-    for k in 0..kin.pos.len() {
-        out.push_str(&format!("{k},{:?}", sim.state.bodies.species[k]));
-        let axis = S::axis(&kin.orient[k]);
-        for d in 0..S::DIM {
-            out.push_str(&format!(",{}", format_value(kin.pos[k].get(d))));
-        }
-        for d in 0..S::DIM {
-            out.push_str(&format!(",{}", format_value(axis.get(d))));
-        }
-        out.push('\n');
-    }
-    fs::write(path, out).map_err(|e| io_error("write", path, e))
 }

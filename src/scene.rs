@@ -456,6 +456,9 @@ pub struct Resolved {
     pub trajectory_steps: Option<u64>,
     /// Checkpoint cadence in steps or in wall time, if the scene asks for checkpoints.
     pub checkpoint: Option<CheckpointCadence>,
+    /// What is allowed but likely to go wrong (a time step close to its stability limit),
+    /// for `check` and `run` to print.
+    pub warnings: Vec<String>,
 }
 
 /// A resolved checkpoint cadence.
@@ -864,7 +867,14 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
                         format!("Strain({g}) is not accepted: give a finite strain >= 0"),
                     );
                     0
-                } else if strain_per_step == 0.0 || !strain_per_step.is_finite() {
+                } else if !(rate.is_finite() && dt.is_finite() && dt > 0.0) {
+                    // The strain rate or the time step is invalid and already reported: a
+                    // span in strain cannot be converted, and saying so would only mislead.
+                    0
+                } else if !strain_per_step.is_finite() {
+                    c.fail(field, format!("the strain per step, strain rate times dt, overflows ({strain_per_step}): lower the strain rate or the time step"));
+                    0
+                } else if strain_per_step == 0.0 {
                     if g > 0.0 {
                         c.fail(field, "a span in strain needs a box with a non-zero strain rate: use Steps(n) instead");
                     }
@@ -959,6 +969,11 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
     });
     scene.run.sample_every = Some(sample_every);
     scene.run.discard = Some(discard);
+    let warnings = if c.errors.is_empty() {
+        check_time_step(&mut c, &scene)
+    } else {
+        Vec::new()
+    };
 
     let name = scene.name.clone().unwrap_or_else(|| {
         path.file_stem()
@@ -993,10 +1008,43 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             discard_steps,
             trajectory_steps,
             checkpoint,
+            warnings,
         })
     } else {
         Err(SceneErrors(c.errors))
     }
+}
+
+/// Refuses a time step beyond the stability limit of one contact (see [`crate::stability`]);
+/// returns a warning for one above the limit a packing is expected to tolerate.
+fn check_time_step(c: &mut Checker, scene: &Scene) -> Vec<String> {
+    use crate::stability::{num, SAFETY};
+    let Some(b) = crate::stability::bound(scene) else {
+        return Vec::new();
+    };
+    let paper = format!("the paper uses dt = {} with {}", b.paper_dt, b.integrator);
+    if b.dt > b.dt_max {
+        c.fail(
+            "dt",
+            format!(
+                "{} is beyond the stability limit of this scene: {}; in a packing, where a particle has several contacts, keep dt below about {} (the limit over {SAFETY}); {paper}",
+                num(b.dt),
+                b.explain(),
+                num(b.advised()),
+            ),
+        );
+        return Vec::new();
+    }
+    if b.dt > b.advised() {
+        return vec![format!(
+            "dt = {} is within the stability limit of one contact ({}) but above {}, the limit over {SAFETY}: a dense packing, where a particle has several contacts, is stiffer and may blow up ({}); {paper}",
+            num(b.dt),
+            num(b.dt_max),
+            num(b.advised()),
+            b.explain(),
+        )];
+    }
+    Vec::new()
 }
 
 /// Fills in both forms of every `ContactDamping` (`k_d` and `Q`, using the stiffness of the

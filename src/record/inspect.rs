@@ -16,6 +16,68 @@ use std::fs::File;
 use std::io::{BufWriter, Read};
 use std::path::Path;
 
+/// The eight bytes every MCAP file starts (and ends) with.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Why a file could not be inspected.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum InspectError {
+    /// The file is readable but is not an MCAP file (no MCAP magic at its start).
+    NotMcap(String),
+    /// The file cannot be opened or read (or, for `recover`, the copy cannot be written).
+    Io(String),
+}
+
+impl fmt::Display for InspectError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            InspectError::NotMcap(m) | InspectError::Io(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for InspectError {}
+
+/// Opens `path` and checks that it starts with the MCAP magic.
+fn open_mcap(path: &Path) -> Result<File, InspectError> {
+    let mut file = File::open(path)
+        .map_err(|e| InspectError::Io(format!("cannot open {}: {e}", path.display())))?;
+    if file.metadata().map(|m| m.is_dir()).unwrap_or(false) {
+        return Err(InspectError::Io(format!(
+            "{} is a folder, not a file",
+            path.display()
+        )));
+    }
+    let mut head = [0u8; 8];
+    let mut got = 0;
+    while got < head.len() {
+        match file.read(&mut head[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) => {
+                return Err(InspectError::Io(format!(
+                    "cannot read {}: {e}",
+                    path.display()
+                )))
+            }
+        }
+    }
+    if &head[..got] != MAGIC {
+        let what = if got == 0 {
+            "it is empty".to_string()
+        } else {
+            "it does not start with the MCAP magic bytes \\x89MCAP0\\r\\n".to_string()
+        };
+        return Err(InspectError::NotMcap(format!(
+            "{} is not an MCAP file ({what}): give a trajectory (trajectory.mcap) or a run's output folder",
+            path.display()
+        )));
+    }
+    std::io::Seek::rewind(&mut file)
+        .map_err(|e| InspectError::Io(format!("cannot read {}: {e}", path.display())))?;
+    Ok(file)
+}
+
 /// Largest read handed to the reader at once: a never-closed chunk claims a length of 2^64
 /// bytes, which must not become one allocation.
 const READ_BYTES: usize = 1 << 20;
@@ -118,6 +180,28 @@ pub struct Inspection {
     pub outcome: Option<BTreeMap<String, String>>,
     /// Total messages according to the summary's statistics (complete files only).
     pub summary_messages: Option<u64>,
+    /// The recording's cadence (metadata `tumble.scene`).
+    pub cadence: Option<RecordedCadence>,
+    /// Whether the file was closed after its writer was killed (`tumble run --resume` does
+    /// that): what came after the writer's last flush is not in it.
+    pub recovered: bool,
+    /// Steps of the frames (`/state` messages) read, in file order.
+    #[serde(skip)]
+    pub frame_steps: Vec<u64>,
+    /// Steps of the samples (`/observables` messages) read, in file order.
+    #[serde(skip)]
+    pub sample_steps: Vec<u64>,
+}
+
+/// How often a run records, from its metadata.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct RecordedCadence {
+    /// Steps between frames.
+    pub frame_every: u64,
+    /// Steps between samples.
+    pub sample_every: u64,
+    /// Steps of the whole run (its last step is always recorded).
+    pub run_steps: u64,
 }
 
 impl Inspection {
@@ -140,8 +224,8 @@ fn widen<T: PartialOrd + Copy>(range: &mut Option<(T, T)>, v: T) {
 
 /// Reads a trajectory from its start and reports its channels, message counts, scene and
 /// strain range; a truncated file is read up to its last whole chunk.
-pub fn inspect(path: &Path) -> Result<Inspection, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+pub fn inspect(path: &Path) -> Result<Inspection, InspectError> {
+    let file = open_mcap(path)?;
     let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     let mut out = Inspection {
@@ -160,6 +244,10 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
         attachments: Vec::new(),
         outcome: None,
         summary_messages: None,
+        cadence: None,
+        recovered: false,
+        frame_steps: Vec::new(),
+        sample_steps: Vec::new(),
     };
     let end = for_each_record(std::io::BufReader::new(file), |record| match record {
         Record::Schema { header, .. } => {
@@ -184,11 +272,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
                 if let Some((step, strain)) = state::peek_strain(&data) {
                     widen(&mut out.steps, step);
                     widen(&mut out.strain, strain);
+                    out.frame_steps.push(step);
                 }
             } else if c.topic == OBSERVABLES_TOPIC {
                 if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&data) {
                     if let Some(s) = v["step"].as_u64() {
                         widen(&mut out.steps, s);
+                        out.sample_steps.push(s);
                     }
                     if let Some(g) = v["strain"].as_f64() {
                         widen(&mut out.strain, g);
@@ -201,8 +291,21 @@ pub fn inspect(path: &Path) -> Result<Inspection, String> {
                 out.scene = m.metadata.get("name").cloned();
                 out.dimension = m.metadata.get("dimension").cloned();
                 out.particles = m.metadata.get("particles").cloned();
+                let get = |k: &str| m.metadata.get(k).and_then(|v| v.parse::<u64>().ok());
+                if let (Some(f), Some(s), Some(n)) = (
+                    get("frame_every_steps"),
+                    get("sample_every_steps"),
+                    get("steps"),
+                ) {
+                    out.cadence = Some(RecordedCadence {
+                        frame_every: f.max(1),
+                        sample_every: s.max(1),
+                        run_steps: n,
+                    });
+                }
             }
             if m.name == OUTCOME_METADATA {
+                out.recovered = m.metadata.get("recovered").is_some_and(|v| v == "true");
                 out.outcome = Some(m.metadata.clone());
             }
             out.metadata.push(m.name);
@@ -271,6 +374,13 @@ impl fmt::Display for Inspection {
                     write!(f, " ({e})")?;
                 }
                 writeln!(f)?;
+                if self.recovered {
+                    writeln!(
+                        f,
+                        "recovered: its writer was killed; `tumble run --resume` closed the file with what had been flushed (up to step {}), the rest of this segment was not written",
+                        o.get("last_step").map(String::as_str).unwrap_or("?")
+                    )?;
+                }
             }
             None => writeln!(
                 f,
@@ -283,18 +393,31 @@ impl fmt::Display for Inspection {
 
 /// Copies every record that can be read from `input` (schemas, channels, messages, metadata,
 /// attachments) into a new, complete and indexed file `output`; returns what was read.
-pub fn recover(input: &Path, output: &Path) -> Result<ReadEnd, String> {
-    let src = File::open(input).map_err(|e| format!("cannot open {}: {e}", input.display()))?;
-    let dst =
-        File::create(output).map_err(|e| format!("cannot create {}: {e}", output.display()))?;
+pub fn recover(input: &Path, output: &Path) -> Result<ReadEnd, InspectError> {
+    copy_readable(input, output, None).map(|(end, _)| end)
+}
+
+/// As [`recover`], with `extra` metadata written after the copied records; returns what was
+/// read and the new file, written out (not yet synced).
+pub fn copy_readable(
+    input: &Path,
+    output: &Path,
+    extra: Option<Metadata>,
+) -> Result<(ReadEnd, File), InspectError> {
+    let src = open_mcap(input)?;
+    let dst = File::create(output)
+        .map_err(|e| InspectError::Io(format!("cannot create {}: {e}", output.display())))?;
+    let fail =
+        |e: &dyn fmt::Display| InspectError::Io(format!("cannot write {}: {e}", output.display()));
     let mut writer = WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .compression_threads(0)
+        .library(format!("tumble {}", env!("CARGO_PKG_VERSION")))
         .create(BufWriter::new(dst))
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| fail(&e))?;
     let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
-    let mut failure: Option<String> = None;
+    let mut failure: Option<mcap::McapError> = None;
     let end = for_each_record(std::io::BufReader::new(src), |record| {
         if failure.is_some() {
             return;
@@ -333,14 +456,19 @@ pub fn recover(input: &Path, output: &Path) -> Result<ReadEnd, String> {
             Ok(())
         })();
         if let Err(e) = result {
-            failure = Some(format!("cannot write {}: {e}", output.display()));
+            failure = Some(e);
         }
     });
     if let Some(e) = failure {
-        return Err(e);
+        return Err(fail(&e));
     }
-    writer
-        .finish()
-        .map_err(|e| format!("cannot write {}: {e}", output.display()))?;
-    Ok(end)
+    if let Some(m) = extra {
+        writer.write_metadata(&m).map_err(|e| fail(&e))?;
+    }
+    writer.finish().map_err(|e| fail(&e))?;
+    let file = writer
+        .into_inner()
+        .into_inner()
+        .map_err(|e| fail(&e.error().to_string()))?;
+    Ok((end, file))
 }

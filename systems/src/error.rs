@@ -36,12 +36,11 @@ impl std::fmt::Display for SimError {
         match self {
             SimError::NonFinite { step, particle, what } => write!(
                 f,
-                "{what} of particle {particle} became NaN or infinite at step {step}; \
-                 the time step is probably too large for the overlaps present (try a smaller dt)"
+                "{what} of particle {particle} became NaN or infinite at step {step}"
             ),
             SimError::SpinesCrossed { step, pair } => write!(
                 f,
-                "the spines of particles {} and {} cross exactly at step {step}: the contact normal is undefined",
+                "the spines of particles {} and {} cross at step {step}: their contact has no normal, and crossed spines feel no force that would part them",
                 pair.0, pair.1
             ),
             SimError::Config(msg) => write!(f, "{msg}"),
