@@ -511,7 +511,8 @@ struct Start {
 enum Ended {
     Finished,
     Stopped(u64, PathBuf),
-    Failed(SimError),
+    /// A fault, and whether it arose while taking a step (not in the state it started from).
+    Failed(SimError, bool),
     Output(RunError),
 }
 
@@ -660,7 +661,7 @@ fn drive<S: RecordSpace>(
         }
         let sampled = step % resolved.sample_steps == 0 || step == steps;
         if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(&sim, sampled)) {
-            ended = Ended::Failed(e);
+            ended = Ended::Failed(e, false);
             break;
         }
         if sampled {
@@ -686,7 +687,7 @@ fn drive<S: RecordSpace>(
                 std::mem::swap(&mut sim.state.bodies.kin, &mut before);
                 sim.state.clock.step = step;
             }
-            ended = Ended::Failed(e);
+            ended = Ended::Failed(e, true);
             break;
         }
         if step % 256 == 0 && last_report.elapsed() > Duration::from_millis(200) {
@@ -713,8 +714,8 @@ fn finish<S: RecordSpace>(
     let flushed = seg.start.csv.flush();
     let segment_seconds = seg.started.elapsed().as_secs_f64();
     let fault = match &ended {
-        Ended::Failed(e) => Some(Fault {
-            advice: seg.health.advice(e, resolved),
+        Ended::Failed(e, in_step) => Some(Fault {
+            advice: seg.health.advice(e, resolved, sim.state.strain(), *in_step),
             error: e.clone(),
         }),
         _ => None,
@@ -734,14 +735,14 @@ fn finish<S: RecordSpace>(
         }
     }
     let dir = seg.start.dir.clone();
-    let warnings = seg.health.warnings();
+    let warnings = seg.health.warnings(resolved.steps);
     if !matches!(ended, Ended::Stopped(..)) {
         for w in &warnings {
             eprintln!("warning: {}", w["message"].as_str().unwrap_or_default());
         }
     }
     match ended {
-        Ended::Failed(_) => {
+        Ended::Failed(..) => {
             let fault = fault.expect("a failed run has its fault");
             let _ = fs::write(dir.join("error.txt"), format!("{fault}\n"));
             let path = dir.join("last_good_state.csv");
