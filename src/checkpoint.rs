@@ -213,6 +213,20 @@ pub struct Progress {
     pub overlaps: OverlapWatch,
 }
 
+impl Default for Progress {
+    /// The start of a fresh run: nothing written, one segment.
+    fn default() -> Self {
+        Progress {
+            samples: 0,
+            csv_bytes: 0,
+            trajectory_segment: 0,
+            wall_seconds: 0.0,
+            run_segments: 1,
+            overlaps: OverlapWatch::default(),
+        }
+    }
+}
+
 /// The checkpoint of a simulation at its current step.
 pub fn capture<S: Space>(
     resolved: &Resolved,

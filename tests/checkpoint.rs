@@ -274,35 +274,33 @@ fn sigterm_stops_with_a_checkpoint_and_a_closed_trajectory() {
 
 #[test]
 fn a_run_that_blows_up_names_the_step_particle_and_a_time_step_and_keeps_its_checkpoint() {
-    // Two disks sheared into each other with a stiffness far too high for dt = 0.5: the
-    // contact throws them apart by several diameters in one step.
+    // Spheres of a random start at phi = 0.7, inertial, with dt = 0.25: within the limit of one
+    // contact (0.73, so `check` accepts it) but far above what a packing tolerates: collisions
+    // throw particles by a fifth of their size per step, and a third by step 9.
     let dir = out_dir("blowup");
-    let scene = scene_file(
-        &dir,
-        r#"(
+    let text_of = |dt: f64, steps: u64| {
+        format!(
+            r#"(
             name: "blowup",
-            particles: Explicit(
-                shape: Spherocylinder(alpha: 0.0),
-                box_size: [20.0, 20.0],
-                particles: [
-                    (size: Small, position: [-3.0, 0.3], angle: 0.0),
-                    (size: Small, position: [3.0, -0.3], angle: 0.0),
-                ],
-            ),
-            box: LeesEdwards(strain_rate: 0.2),
-            dynamics: [CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: 1000.0),
-                       MeanFieldDrag(k_d: 1.0), Heun(dt: 0.5)],
-            run: (duration: Steps(400), sample_every: Steps(1)),
-            output: (checkpoint: (every: Steps(10))),
-        )"#,
-    );
+            seed: 3,
+            particles: Bidisperse(shape: Ellipsoid(alpha: 0.0), count: 64, phi: 0.7),
+            box: LeesEdwards(strain_rate: 0.001),
+            dynamics: [CellList(skin: 0.3), PerramWertheim, HarmonicRepulsion(k_e: 1.0),
+                       ContactDamping(Q: 2.0), VelocityVerlet(dt: {dt:?})],
+            run: (duration: Steps({steps}), sample_every: Steps(1)),
+            output: (checkpoint: (every: Steps(2))),
+        )"#
+        )
+    };
+    let scene = scene_file(&dir, &text_of(0.25, 400));
     let out = dir.join("out");
     let o = run(&["-o"], &[&out, &scene]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let stderr = String::from_utf8_lossy(&o.stderr);
     for needle in [
-        "step 86",
-        "particle 0",
+        "step 9",
+        "particle 34",
+        "after largest moves of",
         "too large",
         "dt = ",
         "checkpoint",
@@ -316,24 +314,27 @@ fn a_run_that_blows_up_names_the_step_particle_and_a_time_step_and_keeps_its_che
     let checkpoints = tumble::checkpoint::list(&out);
     assert_eq!(
         checkpoints.iter().map(|c| c.0).collect::<Vec<_>>(),
-        vec![80, 70]
+        vec![8, 6]
     );
-    assert!(fs::read_to_string(out.join("error.txt"))
-        .unwrap()
-        .contains("step 86"));
-    // The last good state is the state before the failing step (still close together).
+    let error = fs::read_to_string(out.join("error.txt")).unwrap();
+    assert!(error.contains("step 9"), "{error}");
+    // The last good state is the state before the failing step: inside the box.
     let last = fs::read_to_string(out.join("last_good_state.csv")).unwrap();
-    let x0: f64 = last
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .nth(2)
+    assert_eq!(last.lines().count(), 65, "{last}");
+    assert!(!out.join("summary.json").exists());
+    // The time step the message suggests runs the scene well past the failure.
+    let at = error.find("; dt = ").unwrap() + "; dt = ".len();
+    let dt: f64 = error[at..]
+        .split_whitespace()
+        .next()
         .unwrap()
         .parse()
         .unwrap();
-    assert!(x0.abs() < 1.0, "{last}");
-    assert!(!out.join("summary.json").exists());
+    assert!(dt < 0.25, "{error}");
+    let steps = (20.0 / dt).ceil() as u64;
+    let fine = scene_file(&dir, &text_of(dt, steps));
+    let o = run(&["--overwrite", "-o"], &[&out, &fine]);
+    assert!(o.status.success(), "dt = {dt}: {}", text(&o));
 }
 
 #[test]

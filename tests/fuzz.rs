@@ -287,6 +287,7 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
         samples: rows,
         csv_bytes: 100,
         trajectory_segment: 0,
+        ..Default::default()
     };
     let good = checkpoint::encode(&checkpoint::capture(&resolved, &scene_text, &sim, progress));
     let probe = fresh();
