@@ -592,6 +592,49 @@ mod tests {
         }
     }
 
+    /// A file with `payload` under a header of `version`.
+    fn with_header(version: u32, payload: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&version.to_le_bytes());
+        out.extend_from_slice(&0u32.to_le_bytes());
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(&fnv1a64(payload).to_le_bytes());
+        out.extend_from_slice(payload);
+        out
+    }
+
+    #[test]
+    fn version_1_checkpoints_are_read_and_newer_ones_refused() {
+        let text =
+            "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5), \
+                    box: LeesEdwards(strain_rate: 0.01), run: (duration: Steps(50)))";
+        let r = crate::scene::parse(text, Path::new("t.ron")).unwrap();
+        let scene_text = r.to_ron();
+        let sim = crate::model::build_2d(&r).unwrap();
+        let progress = Progress {
+            wall_seconds: 12.5,
+            run_segments: 2,
+            ..Default::default()
+        };
+        let bytes = encode(&capture(&r, &scene_text, &sim, progress));
+        let cp = decode(&bytes, &r, &scene_text, &sim).unwrap();
+        assert_eq!((cp.wall_seconds, cp.run_segments), (12.5, 2));
+        // Version 1 had no wall time, segments or overlaps.
+        let mut payload: serde_json::Value =
+            serde_json::from_slice(&bytes[HEADER_BYTES..]).unwrap();
+        for k in ["wall_seconds", "run_segments", "overlaps"] {
+            payload.as_object_mut().unwrap().remove(k);
+        }
+        let old = with_header(1, &serde_json::to_vec(&payload).unwrap());
+        let cp = decode(&old, &r, &scene_text, &sim).expect("a version-1 checkpoint reads");
+        assert_eq!((cp.wall_seconds, cp.run_segments), (0.0, 1));
+        assert_eq!(cp.overlaps, OverlapWatch::default());
+        let newer = with_header(VERSION + 1, &bytes[HEADER_BYTES..]);
+        let err = decode(&newer, &r, &scene_text, &sim).unwrap_err();
+        assert!(err.contains("version 3") && err.contains("newer"), "{err}");
+    }
+
     #[test]
     fn a_write_that_fails_names_the_file() {
         let dir = Path::new("/nonexistent-tumble-folder/run");

@@ -120,7 +120,15 @@ fn assert_same_frames(a: &Path, b: &Path, overlap: bool) {
     };
     let (sa, sb) = (sum(a), sum(b));
     assert_eq!(sa["steady_state"], sb["steady_state"]);
-    for k in ["samples", "steps", "strain", "particles"] {
+    for k in [
+        "samples",
+        "steps",
+        "strain",
+        "particles",
+        "phi",
+        "phi_realised",
+        "warnings",
+    ] {
         assert_eq!(sa[k], sb[k], "{k}");
     }
     // Every frame, the last one (the final state) included: positions, orientations (2D: the
@@ -486,4 +494,37 @@ fn checkpoint_cadences_are_checked_with_their_place_in_the_file() {
         .expect_err("strain in a still box")
         .to_string();
     assert!(err.contains("output.checkpoint.every"), "{err}");
+}
+
+#[test]
+fn a_resumed_run_reports_its_segments_speed_and_the_whole_runs_wall_time() {
+    let dir = out_dir("speed");
+    let scene = scene_file(&dir, &SCENE_2D.replace("phi: 0.8", "phi: 0.82"));
+    let out = split(&scene, &dir, "split", &[100, 120]);
+    let summary: Value =
+        serde_json::from_slice(&fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let perf = &summary["performance"];
+    // Three segments; the last ran steps 220 to 300.
+    assert_eq!(perf["segments"], 3, "{perf}");
+    assert_eq!(perf["segment_first_step"], 220, "{perf}");
+    assert_eq!(perf["segment_steps"], 80, "{perf}");
+    let wall = perf["wall_seconds"].as_f64().unwrap();
+    let total = perf["total_wall_seconds"].as_f64().unwrap();
+    // The segment's speed is its own steps over its own time.
+    let rate = perf["particle_steps_per_second"].as_f64().unwrap();
+    let expected = 80.0 * 64.0 / wall;
+    assert!((rate - expected).abs() <= 1e-9 * expected, "{perf}");
+    assert!(total > wall, "the earlier segments count: {perf}");
+    // The packing fraction as the scene gave it, and as realised.
+    assert_eq!(summary["phi"], 0.82, "{summary}");
+    let realised = summary["phi_realised"].as_f64().unwrap();
+    assert!((realised - 0.82).abs() < 1e-12, "{summary}");
+    // A run straight through is one segment, whose speed is the run's.
+    let a = straight(&scene, &dir);
+    let summary: Value =
+        serde_json::from_slice(&fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let perf = &summary["performance"];
+    assert_eq!(perf["segments"], 1);
+    assert_eq!(perf["segment_steps"], 300);
+    assert_eq!(perf["wall_seconds"], perf["total_wall_seconds"]);
 }

@@ -264,14 +264,24 @@ pub fn python() -> Option<PathBuf> {
     let ready = READY.get_or_init(|| {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let py = root.join(".venv/bin/python");
-        if !py.exists() {
-            // First use on a fresh machine: make the venv the README's test command relies on.
-            let made = Command::new("python3")
-                .args(["-m", "venv"])
-                .arg(root.join(".venv"))
-                .status()
-                .map(|s| s.success())
+        // Usable only with its packages: a venv whose pip install failed (offline) is
+        // completed on the next try instead of failing the checks that use it.
+        let usable = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import mcap, jsonschema, numpy"])
+                .output()
+                .map(|o| o.status.success())
                 .unwrap_or(false)
+        };
+        if !usable(&py) {
+            // First use on a fresh machine: make the venv the README's test command relies on.
+            let made = (py.exists()
+                || Command::new("python3")
+                    .args(["-m", "venv"])
+                    .arg(root.join(".venv"))
+                    .status()
+                    .map(|s| s.success())
+                    .unwrap_or(false))
                 && Command::new(&py)
                     .args(["-m", "pip", "install", "-q", "mcap", "jsonschema", "numpy"])
                     .status()
