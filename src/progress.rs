@@ -188,7 +188,7 @@ mod tests {
 
     #[test]
     fn rates_have_three_digits_and_a_unit() {
-        assert_eq!(rate(15_304.5803, "steps"), "15.3k steps/s");
+        assert_eq!(rate(15_304.58, "steps"), "15.3k steps/s");
         assert_eq!(rate(153.2, "steps"), "153 steps/s");
         assert_eq!(rate(1.534e7, "particle-steps"), "15.3M particle-steps/s");
         assert_eq!(rate(2.0, "steps"), "2.00 steps/s");
