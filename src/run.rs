@@ -364,10 +364,9 @@ impl Resumed<'_> {
         }
         // Segments a killed writer left open are closed before the next one starts, so
         // that every segment is a complete file.
+        // Said even with --quiet: a file of the run was rewritten.
         for note in crate::record::close_segments(dir).map_err(RunError::Output)? {
-            if !self.options.quiet {
-                eprintln!("{note}");
-            }
+            eprintln!("{note}");
         }
         let header = csv_header(&sim);
         // A new segment after every one on disk, so that none is overwritten (falling back to an
