@@ -469,3 +469,62 @@ impl std::fmt::Display for Fault {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn health() -> Health {
+        let text =
+            "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5), \
+                    box: LeesEdwards(strain_rate: 0.01), run: (duration: Steps(50)))";
+        let r = crate::scene::parse(text, std::path::Path::new("t.ron")).unwrap();
+        let sim = crate::model::build_2d(&r).unwrap();
+        Health::new(&r, &sim)
+    }
+
+    #[test]
+    fn growth_gives_back_the_stiffness_of_the_unstable_mode() {
+        for x in [2.1, 2.5, 4.0] {
+            // Heun: 1 - x + x^2/2 per step.
+            let g = 1.0 - x + 0.5 * x * x;
+            assert!((Scheme::Heun.stiffness_from_growth(g) - x).abs() < 1e-12);
+            // Velocity Verlet: the larger root of mu^2 - (2 - x^2) mu + 1.
+            let b = x * x - 2.0;
+            let mu = 0.5 * (b + (b * b - 4.0).sqrt());
+            assert!((Scheme::Verlet.stiffness_from_growth(mu) - x).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn sustained_growth_over_consecutive_steps_is_evidence_of_instability() {
+        let mut h = health();
+        let g: f64 = 1.625; // lambda dt = 2.5 for Heun
+        for k in 0..3u64 {
+            h.moves.push_back(Move {
+                step: 10 + k,
+                fraction: 0.05 * g.powi(k as i32),
+            });
+        }
+        let frac = 0.05 * g.powi(3);
+        let e = h.evidence(frac, 13);
+        assert!(
+            e.growth_text.contains("1.62 times per step"),
+            "{}",
+            e.growth_text
+        );
+        assert!(
+            e.growth_text.contains("lambda dt = 2.50 > 2"),
+            "{}",
+            e.growth_text
+        );
+        // The suggestion brings lambda dt to 1 at most, and moves below 5%.
+        assert!(e.dt <= h.dt / 2.5 + 1e-15 && e.dt <= h.dt * SAFE_STEP_FRACTION / frac + 1e-15);
+        // A step missing from the history: no evidence of growth.
+        let e = h.evidence(frac, 14);
+        assert!(e.growth_text.is_empty());
+        // Nor from moves that did not grow each step.
+        h.moves[1].fraction = 0.04;
+        assert!(h.evidence(frac, 13).growth_text.is_empty());
+    }
+}
