@@ -17,12 +17,33 @@
 
 pub mod checkpoint;
 pub mod contacts;
+pub mod figure;
 pub mod init;
 pub mod model;
 pub mod plot;
+pub mod plot_sweep;
 pub mod record;
 pub mod run;
 pub mod scene;
+pub mod stationarity;
+pub mod sweep;
+
+/// Exit statuses of the `tumble` commands.
+pub mod exit {
+    /// Everything asked for was done.
+    pub const OK: u8 = 0;
+    /// A scene (or a sweep's point) could not be accepted.
+    pub const BAD_SCENE: u8 = 2;
+    /// A run failed part way (its last good state was kept); for a sweep: some points failed.
+    pub const RUN_FAILED: u8 = 3;
+    /// An output folder or file could not be used.
+    pub const OUTPUT: u8 = 4;
+    /// Stopped by a signal with checkpoints written: the same command (or `--resume`)
+    /// continues.
+    pub const STOPPED: u8 = 5;
+    /// A `--resume` found nothing it could continue from.
+    pub const CANNOT_RESUME: u8 = 6;
+}
 
 /// The built-in quickstart scene, run by `tumble run` without a scene file.
 pub const QUICKSTART: &str = include_str!("../scenes/quickstart.ron");

@@ -10,15 +10,15 @@ use tumble::run::{run, RunError, RunOptions};
 use tumble::scene::{self, Resolved, SceneErrors};
 
 /// Exit status of a scene that could not be accepted.
-const EXIT_BAD_SCENE: u8 = 2;
+const EXIT_BAD_SCENE: u8 = tumble::exit::BAD_SCENE;
 /// Exit status of a run that failed part way (its last good state was kept).
-const EXIT_RUN_FAILED: u8 = 3;
+const EXIT_RUN_FAILED: u8 = tumble::exit::RUN_FAILED;
 /// Exit status of an output folder or file that could not be used.
-const EXIT_OUTPUT: u8 = 4;
+const EXIT_OUTPUT: u8 = tumble::exit::OUTPUT;
 /// Exit status of a run stopped by a signal with a checkpoint written: `--resume` continues it.
-const EXIT_STOPPED: u8 = 5;
+const EXIT_STOPPED: u8 = tumble::exit::STOPPED;
 /// Exit status of a `--resume` that found nothing it could continue from.
-const EXIT_CANNOT_RESUME: u8 = 6;
+const EXIT_CANNOT_RESUME: u8 = tumble::exit::CANNOT_RESUME;
 
 /// Writes to standard output; a closed pipe (`tumble contacts x.ron | head`) ends the program
 /// quietly instead of panicking, any other write error is reported.
@@ -114,6 +114,8 @@ enum Command {
         /// Scene file.
         scene: PathBuf,
     },
+    /// Run a sweep scene: every point as an independent run, N at a time; resumable.
+    Sweep(tumble::sweep::cli::SweepArgs),
     /// Check a scene and print it with every default filled in.
     Check {
         /// Scene file.
@@ -121,18 +123,22 @@ enum Command {
     },
     /// List the systems and observers a scene can name, with their parameters.
     Systems,
-    /// Draw a run's figures (SVG, in OUTDIR/figures): time series and observer tables.
+    /// Draw a run's or a sweep's figures (SVG and PNG, in OUTDIR/figures).
     #[command(
-        long_about = "Draw the figures of a run from the files in its output folder, as SVG in OUTDIR/figures:\n  \
-        timeseries.svg           S2 and theta2, rotation, pressure and shear stress, energy against strain\n  \
-        contact_angles.svg       P(vartheta), if the run had the ContactAngles observer\n  \
-        density_correlation.svg  C(y), if it had DensityCorrelation\n  \
-        spectrum.svg             spectra of S2 and theta2 (log-log), if it had Spectrum\n\
+        long_about = "Draw the figures of a run from the files in its output folder, as SVG and PNG in OUTDIR/figures:\n  \
+        timeseries           S2 and theta2, rotation, pressure and shear stress, energy against strain\n  \
+        contact_angles       P(vartheta), if the run had the ContactAngles observer\n  \
+        density_correlation  C(y), if it had DensityCorrelation\n  \
+        spectrum             spectra of S2 and theta2 (log-log), if it had Spectrum\n\
         `tumble run` draws them at the end of every finished run; this redraws them at any time, also for \
-        a run still going or stopped."
+        a run still going or stopped.\n\n\
+        Given a sweep's output folder (one holding results.csv), it draws the sweep's figures from its \
+        tables instead: S2, -<omega_z>/gammadot, theta2, pressure and shear stress against phi, \
+        S2max with the fit S0 + c alpha^beta and phi_J - phi_max against alpha, P(vartheta), C(y) and \
+        spectra per alpha (whichever the sweep's axes allow); figures/fits.json holds the fits."
     )]
     Plot {
-        /// The run's output folder.
+        /// The run's (or the sweep's) output folder.
         outdir: PathBuf,
     },
     /// Report what a trajectory (MCAP) holds; reads a truncated file as far as it goes.
@@ -489,7 +495,12 @@ fn main() -> ExitCode {
             out!("{SYSTEMS_HELP}");
             ExitCode::SUCCESS
         }
-        Command::Plot { outdir } => match tumble::plot::figures(&outdir) {
+        Command::Sweep(args) => ExitCode::from(tumble::sweep::cli::main(args)),
+        Command::Plot { outdir } => match if tumble::plot_sweep::is_sweep(&outdir) {
+            tumble::plot_sweep::figures(&outdir)
+        } else {
+            tumble::plot::figures(&outdir)
+        } {
             Ok(files) => {
                 for f in files {
                     outln!("{}", f.display());

@@ -1,22 +1,28 @@
-//! Figures of a run's results, as SVG files in `<output>/figures/`: the time series against
-//! strain, and the observers' tables (contact locations, density correlation, spectra).
+//! Figures of a run's results, as SVG and PNG files in `<output>/figures/`: the time series
+//! against strain, and the observers' tables (contact locations, density correlation,
+//! spectra).
 //!
-//! They read only the files a run leaves (`timeseries.csv` and the tables), so they can be
-//! redrawn at any time with `tumble plot OUTDIR`, also for a run still going or stopped.
+//! They read only the files a run leaves (`timeseries.csv`, `summary.json` and the tables),
+//! so they can be redrawn at any time with `tumble plot OUTDIR`, also for a run still going
+//! or stopped. The time series' y ranges are set by the steady part (from the discarded
+//! transient on), so the start transient, clipped at the panel's edge, does not flatten it;
+//! a dashed line marks where averaging starts and dotted lines the steady-state estimates.
 
-use plotters::coord::Shift;
-use plotters::prelude::*;
+use crate::figure::{self, Datum, Plot, Rule, Series, Style};
 use std::fs;
 use std::path::{Path, PathBuf};
 
 /// A CSV file of numbers: header and rows.
-struct Columns {
-    names: Vec<String>,
-    rows: Vec<Vec<f64>>,
+pub struct Columns {
+    /// Column names.
+    pub names: Vec<String>,
+    /// Rows of numbers (NaN for empty or unreadable cells).
+    pub rows: Vec<Vec<f64>>,
 }
 
 impl Columns {
-    fn read(path: &Path) -> Result<Option<Columns>, String> {
+    /// Reads a CSV of numbers; `None` if the file does not exist or is empty.
+    pub fn read(path: &Path) -> Result<Option<Columns>, String> {
         if !path.exists() {
             return Ok(None);
         }
@@ -39,97 +45,154 @@ impl Columns {
         Ok(Some(Columns { names, rows }))
     }
 
-    fn column(&self, name: &str) -> Option<Vec<f64>> {
+    /// One column by name.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let k = self.names.iter().position(|n| n == name)?;
         Some(self.rows.iter().map(|r| r[k]).collect())
     }
 }
 
-fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
+/// Symbol and unit of each time-series column, as axis labels.
+pub fn label(column: &str) -> &'static str {
+    match column {
+        "S2" => "S₂",
+        "theta2" => "θ₂ (rad)",
+        "rotation" => "−⟨ω_z⟩/γ̇",
+        "pressure" => "p (k_e/D_s^d)",
+        "shear_stress" => "σ = −P_xy (k_e/D_s^d)",
+        "normal_stress_difference" => "N₁ (k_e/D_s^d)",
+        "stress_angle" => "stress axis angle (rad)",
+        "energy" => "U per particle (k_e)",
+        "contacts_per_particle" => "contacts per particle",
+        _ => "",
+    }
+}
+
+/// Sorted copy of the finite values.
+fn sorted(values: &[f64]) -> Vec<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// The y range that shows the steady part: its 0.5%-99.5% quantiles and the estimates,
+/// padded; `None` leaves the data's own range.
+fn steady_range(steady: &[&[f64]], marks: &[f64], log: bool) -> Option<(f64, f64)> {
+    let all: Vec<f64> = steady.iter().flat_map(|s| s.iter().copied()).collect();
+    let v = sorted(&all);
+    if v.len() < 10 {
         return None;
     }
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let (mut lo, mut hi) = (q(0.005), q(0.995));
+    for m in marks.iter().filter(|m| m.is_finite()) {
+        lo = lo.min(*m);
+        hi = hi.max(*m);
+    }
+    if log {
+        if lo <= 0.0 {
+            return None;
+        }
+        let (a, b) = (lo.log10(), hi.log10());
+        let pad = 0.1 * (b - a).max(0.05);
+        return Some((10f64.powf(a - pad), 10f64.powf(b + pad)));
+    }
     let pad = if hi > lo {
-        0.05 * (hi - lo)
+        0.1 * (hi - lo)
     } else {
-        lo.abs().max(1.0) * 0.05
+        0.05 * lo.abs().max(1e-12)
     };
     Some((lo - pad, hi + pad))
 }
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+/// Steady-state facts of a run: where averaging starts and the estimates, from summary.json.
+struct Steady {
+    from_strain: Option<f64>,
+    estimates: serde_json::Value,
+}
 
-/// One panel: curves `(label, x, y)` with shared axes.
-fn panel(
-    area: &Area,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    curves: &[(&str, &[f64], &[f64])],
-    log: bool,
-) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {title}: {e}");
-    let transform = |v: f64| if log { v.log10() } else { v };
-    let xs = finite_range(
-        curves
-            .iter()
-            .flat_map(|c| c.1.iter().map(|v| transform(*v))),
-    );
-    let ys = finite_range(
-        curves
-            .iter()
-            .flat_map(|c| c.2.iter().map(|v| transform(*v))),
-    );
-    let (Some((x0, x1)), Some((y0, y1))) = (xs, ys) else {
-        return Ok(());
-    };
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
-    let (xd, yd) = if log {
-        (format!("log10 {x_label}"), format!("log10 {y_label}"))
-    } else {
-        (x_label.to_string(), y_label.to_string())
-    };
-    chart
-        .configure_mesh()
-        .x_desc(xd)
-        .y_desc(yd)
-        .draw()
-        .map_err(|e| err(&e))?;
-    let palette = [BLUE, RED, GREEN, MAGENTA];
-    for (k, (label, x, y)) in curves.iter().enumerate() {
-        let color = palette[k % palette.len()];
-        let points: Vec<(f64, f64)> = x
-            .iter()
-            .zip(y.iter())
-            .map(|(a, b)| (transform(*a), transform(*b)))
-            .filter(|(a, b)| a.is_finite() && b.is_finite())
-            .collect();
-        chart
-            .draw_series(LineSeries::new(points, color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(*label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+fn steady(dir: &Path) -> Steady {
+    let summary: serde_json::Value = fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    Steady {
+        from_strain: summary["steady_state"]["from_strain"].as_f64(),
+        estimates: summary["steady_state"]["estimates"].clone(),
     }
-    if curves.len() > 1 {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(&e))?;
+}
+
+/// One time-series panel: the columns against strain, y range from the steady part.
+fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) -> Option<Plot> {
+    let strain = series.column("strain")?;
+    let from = info.from_strain.unwrap_or_else(|| {
+        let last = strain.iter().copied().fold(0.0, f64::max);
+        0.2 * last
+    });
+    let start = strain.iter().position(|g| *g >= from).unwrap_or(0);
+    let cols: Vec<(&str, Vec<f64>)> = names
+        .iter()
+        .filter_map(|n| series.column(n).map(|c| (*n, c)))
+        .collect();
+    if cols.is_empty() {
+        return None;
     }
-    Ok(())
+    let positive = cols
+        .iter()
+        .all(|(_, c)| c[start..].iter().all(|v| *v > 0.0));
+    let log = names.contains(&"pressure") && positive;
+    let mut plot = Plot {
+        title: title.into(),
+        x_label: "strain γ".into(),
+        y_label: if cols.len() == 1 {
+            label(cols[0].0).into()
+        } else {
+            names.iter().map(|n| label(n)).collect::<Vec<_>>().join(", ")
+        },
+        y_log: log,
+        vlines: vec![Rule {
+            at: from,
+            label: "averaging starts".into(),
+        }],
+        ..Default::default()
+    };
+    let mut marks = Vec::new();
+    for (k, (name, c)) in cols.iter().enumerate() {
+        plot.series.push(Series {
+            label: if cols.len() > 1 {
+                label(name).into()
+            } else {
+                String::new()
+            },
+            data: strain.iter().zip(c).map(|(x, y)| Datum::at(*x, *y)).collect(),
+            style: Style::Line,
+            color: k,
+        });
+        let mean = info.estimates[*name]["mean"].as_f64();
+        if let Some(m) = mean {
+            marks.push(m);
+            plot.hlines.push(Rule {
+                at: m,
+                label: if *name == "S2" {
+                    "S₂ of ⟨T⟩ (steady state)".into()
+                } else {
+                    format!("steady mean of {}", label(name))
+                },
+            });
+        }
+        if *name == "S2" {
+            if let Some(m) = info.estimates["S2_instantaneous_mean"]["mean"].as_f64() {
+                marks.push(m);
+                plot.hlines.push(Rule {
+                    at: m,
+                    label: "⟨S₂(γ)⟩".into(),
+                });
+            }
+        }
+    }
+    let steady_parts: Vec<&[f64]> = cols.iter().map(|(_, c)| &c[start..]).collect();
+    plot.y_range = steady_range(&steady_parts, &marks, log);
+    Some(plot)
 }
 
 /// How one observer table is drawn.
@@ -137,106 +200,114 @@ struct TableFigure {
     name: &'static str,
     x: &'static str,
     x_label: &'static str,
-    ys: &'static [&'static str],
+    ys: &'static [(&'static str, &'static str)],
+    y_label: &'static str,
     title: &'static str,
     log: bool,
+    uniform: Option<f64>,
 }
 
-/// Draws every figure the results in `dir` allow; returns the files written.
+const TABLES: [TableFigure; 3] = [
+    TableFigure {
+        name: "contact_angles",
+        x: "theta",
+        x_label: "contact angle ϑ from the axis (rad)",
+        ys: &[("P", "P(ϑ)")],
+        y_label: "P(ϑ) (contacts per unit surface, uniform = 1)",
+        title: "Contact locations P(ϑ)",
+        log: false,
+        uniform: Some(1.0),
+    },
+    TableFigure {
+        name: "density_correlation",
+        x: "y",
+        x_label: "y (D_s)",
+        ys: &[("C", "C(y)")],
+        y_label: "C(y)",
+        title: "Transverse density correlation C(y)",
+        log: false,
+        uniform: None,
+    },
+    TableFigure {
+        name: "spectrum",
+        x: "omega_over_strain_rate",
+        x_label: "ω/γ̇",
+        ys: &[("power_S2", "F[S₂]"), ("power_theta2", "F[θ₂]")],
+        y_label: "power",
+        title: "Spectra of S₂(γ) and θ₂(γ)",
+        log: true,
+        uniform: None,
+    },
+];
+
+/// Draws every figure the results in `dir` allow, as SVG and PNG; returns the files written.
 pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let out = dir.join("figures");
     let series = Columns::read(&dir.join("timeseries.csv"))?
         .ok_or_else(|| format!("{} has no timeseries.csv to plot", dir.display()))?;
     fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let info = steady(dir);
     let mut written = Vec::new();
-    let strain = series.column("strain").unwrap_or_default();
-
-    let path = out.join("timeseries.svg");
-    {
-        let root = SVGBackend::new(&path, (1100, 800)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let panels = root.split_evenly((2, 2));
-        let pairs: [(&str, &[&str]); 4] = [
-            ("Nematic order", &["S2", "theta2"]),
-            ("Rotation -<omega_z>/gammadot", &["rotation"]),
-            ("Pressure and shear stress", &["pressure", "shear_stress"]),
-            ("Energy per particle", &["energy"]),
-        ];
-        for (area, (title, names)) in panels.iter().zip(pairs) {
-            let cols: Vec<(&str, Vec<f64>)> = names
-                .iter()
-                .filter_map(|n| series.column(n).map(|c| (*n, c)))
-                .collect();
-            let curves: Vec<(&str, &[f64], &[f64])> = cols
-                .iter()
-                .map(|(n, c)| (*n, &strain[..], &c[..]))
-                .collect();
-            panel(area, title, "strain", "", &curves, false)?;
-        }
-        root.present().map_err(|e| e.to_string())?;
-    }
-    written.push(path);
-
-    let tables = [
-        TableFigure {
-            name: "contact_angles",
-            x: "theta",
-            x_label: "vartheta",
-            ys: &["P"],
-            title: "Contact locations P(vartheta)",
-            log: false,
-        },
-        TableFigure {
-            name: "density_correlation",
-            x: "y",
-            x_label: "y",
-            ys: &["C"],
-            title: "Transverse density correlation C(y)",
-            log: false,
-        },
-        TableFigure {
-            name: "spectrum",
-            x: "omega_over_strain_rate",
-            x_label: "omega/gammadot",
-            ys: &["power_S2", "power_theta2"],
-            title: "Spectra of S2 and theta2",
-            log: true,
-        },
+    let panels: [(&str, &[&str]); 6] = [
+        ("Nematic order S₂", &["S2"]),
+        ("Director angle θ₂", &["theta2"]),
+        ("Rotation rate", &["rotation"]),
+        ("Pressure and shear stress", &["pressure", "shear_stress"]),
+        ("Elastic energy", &["energy"]),
+        ("Contacts", &["contacts_per_particle"]),
     ];
-    for TableFigure {
-        name,
-        x: x_name,
-        x_label,
-        ys: y_names,
-        title,
-        log,
-    } in tables
-    {
-        let Some(t) = Columns::read(&dir.join(format!("{name}.csv")))? else {
+    let plots: Vec<Plot> = panels
+        .iter()
+        .filter_map(|(title, names)| series_panel(&series, names, &info, title))
+        .collect();
+    if !plots.is_empty() {
+        let rows = plots.len().div_ceil(2);
+        written.extend(figure::save(
+            &out.join("timeseries"),
+            (rows, 2),
+            (620, 380),
+            &plots,
+        )?);
+    }
+    for t in &TABLES {
+        let Some(table) = Columns::read(&dir.join(format!("{}.csv", t.name)))? else {
             continue;
         };
-        let Some(x) = t.column(x_name) else { continue };
-        let cols: Vec<(&str, Vec<f64>)> = y_names
-            .iter()
-            .filter_map(|n| t.column(n).map(|c| (*n, c)))
-            .collect();
-        let curves: Vec<(&str, &[f64], &[f64])> =
-            cols.iter().map(|(n, c)| (*n, &x[..], &c[..])).collect();
-        let path = out.join(format!("{name}.svg"));
-        {
-            let root = SVGBackend::new(&path, (800, 520)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| e.to_string())?;
-            panel(
-                &root,
-                title,
-                x_label,
-                y_names.join(", ").as_str(),
-                &curves,
-                log,
-            )?;
-            root.present().map_err(|e| e.to_string())?;
+        let Some(x) = table.column(t.x) else { continue };
+        let mut plot = Plot {
+            title: t.title.into(),
+            x_label: t.x_label.into(),
+            y_label: t.y_label.into(),
+            x_log: t.log,
+            y_log: t.log,
+            ..Default::default()
+        };
+        for (k, (col, name)) in t.ys.iter().enumerate() {
+            if let Some(y) = table.column(col) {
+                plot.series.push(Series {
+                    label: if t.ys.len() > 1 {
+                        name.to_string()
+                    } else {
+                        String::new()
+                    },
+                    data: x.iter().zip(&y).map(|(a, b)| Datum::at(*a, *b)).collect(),
+                    style: Style::Line,
+                    color: k,
+                });
+            }
         }
-        written.push(path);
+        if let Some(u) = t.uniform {
+            plot.hlines.push(Rule {
+                at: u,
+                label: "uniform (a sphere)".into(),
+            });
+        }
+        written.extend(figure::save(
+            &out.join(t.name),
+            (1, 1),
+            (800, 520),
+            &[plot],
+        )?);
     }
     Ok(written)
 }

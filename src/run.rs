@@ -747,7 +747,12 @@ fn drive<S: RecordSpace>(
             table_csv(&table).as_bytes(),
         )?;
     }
-    let summary = summarise(resolved, &sim, wall, samples, n);
+    let mut summary = summarise(resolved, &sim, wall, samples, n);
+    summary["steady_state"]["stationarity"] = crate::stationarity::assess(
+        &dir.join("timeseries.csv"),
+        resolved.discard_steps,
+        resolved.scene.run.blocks,
+    );
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
     // A finished run needs no checkpoints: its results are complete.

@@ -35,6 +35,10 @@ pub struct Scene {
     /// Where results go.
     #[serde(default)]
     pub output: OutputSpec,
+    /// Lists of values that make this scene a sweep of many points (`tumble sweep`); see
+    /// [`crate::sweep`]. A point's own scene has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -528,6 +532,11 @@ pub const MAX_SCENE_BYTES: u64 = 256 << 20;
 
 /// Reads, parses and validates a scene file.
 pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
+    parse(&read(path)?, path)
+}
+
+/// Reads a scene file's text: a regular file or a pipe, UTF-8, at most [`MAX_SCENE_BYTES`].
+pub fn read(path: &Path) -> Result<String, SceneErrors> {
     let file = path.display().to_string();
     let fail = |message: String| {
         SceneErrors(vec![SceneError {
@@ -566,13 +575,16 @@ pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
             std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCENE_BYTES), &mut bytes)
         })
         .map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))?;
-    parse(&text, path)
+    String::from_utf8(bytes).map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))
 }
 
 /// Parses and validates scene text; `path` names it in errors and gives the default name.
 pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+    resolve(parse_scene(text, path)?, text, path)
+}
+
+/// Parses scene text without validating its values (see [`resolve`]).
+pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneErrors> {
     let file = path.display().to_string();
     // Optional fields are written plainly (`dir: "out/x"`, not `dir: Some("out/x")`).
     let options =
@@ -585,7 +597,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
             message: explain_parse_error(&e.code),
         }])
     })?;
-    resolve(scene, text, path)
+    Ok(scene)
 }
 
 fn explain_parse_error(code: &ron::Error) -> String {
@@ -661,12 +673,21 @@ fn find_key(text: &str, key: &str) -> Option<usize> {
     None
 }
 
-fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+/// Fills in a scene's defaults and checks its values; `text` (the scene's source, for the
+/// positions of errors) and `path` name it in errors, and the path gives the default name.
+pub fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
     let mut c = Checker {
         text,
         file: path.display().to_string(),
         errors: Vec::new(),
     };
+    if scene.sweep.is_some() {
+        c.fail(
+            "sweep",
+            format!("this scene is a sweep of many points: run it with `tumble sweep {}` (`tumble sweep {} --list` shows its points)", path.display(), path.display()),
+        );
+        return Err(SceneErrors(c.errors));
+    }
     let shape = match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
     };

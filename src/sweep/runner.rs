@@ -1,0 +1,468 @@
+//! Running a sweep: every point as a child process (`tumble sweep SCENE --point I`, the same
+//! command an array task runs), N at a time, with one progress display, and signals passed
+//! on so that stopped points keep checkpoints and the same command resumes them.
+
+use super::status::{self, State};
+use super::{Point, Sweep};
+use crate::exit;
+use crate::run::{RunError, RunOptions};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::VecDeque;
+use std::fs;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How to run a sweep.
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    /// Points run at once (each on one thread).
+    pub jobs: usize,
+    /// Run failed points again (from the start).
+    pub retry_failed: bool,
+    /// No progress display.
+    pub quiet: bool,
+    /// The `--output` the sweep was given, passed on to every point.
+    pub output: Option<PathBuf>,
+}
+
+/// Writes `error.txt` for a point that could not run, so that its folder says it failed.
+fn record_failure(dir: &Path, message: &str) {
+    let _ = fs::create_dir_all(dir);
+    let _ = fs::write(dir.join("error.txt"), format!("{message}\n"));
+}
+
+/// Runs (or resumes) one point in this process, in its folder; returns the exit status of
+/// `tumble run` (0 done, 3 failed, 5 stopped, ...). A finished point is not run again; a
+/// failed one only with `retry_failed` (from the start).
+pub fn run_point(
+    sweep: &Sweep,
+    index: usize,
+    retry_failed: bool,
+    options: RunOptions,
+) -> Result<serde_json::Value, (u8, String)> {
+    let Some(point) = sweep.points.get(index) else {
+        return Err((
+            exit::BAD_SCENE,
+            format!(
+                "the sweep has {} points (0 to {}): there is no point {index}",
+                sweep.points.len(),
+                sweep.points.len().saturating_sub(1)
+            ),
+        ));
+    };
+    let dir = sweep.point_dir(point);
+    let resume = match status::state(point, &dir) {
+        State::Done => {
+            let text = fs::read_to_string(dir.join("summary.json")).unwrap_or_default();
+            return Ok(serde_json::from_str(&text).unwrap_or(serde_json::Value::Null));
+        }
+        State::Changed => {
+            return Err((exit::OUTPUT, changed_message(&dir)));
+        }
+        State::Failed(m) if !retry_failed => {
+            return Err((
+                exit::RUN_FAILED,
+                format!("point {index} ({}) failed earlier: {m}\n(`--retry-failed` runs it again from the start)", point.key),
+            ));
+        }
+        State::Stopped { .. } => true,
+        State::Failed(_) | State::Started { .. } | State::NotStarted => false,
+    };
+    if let Err(e) = fs::create_dir_all(&dir) {
+        return Err((
+            exit::OUTPUT,
+            format!("cannot create {}: {e}", dir.display()),
+        ));
+    }
+    let result = if resume {
+        crate::run::resume(&dir, &options)
+    } else {
+        let options = RunOptions {
+            overwrite: true,
+            ..options
+        };
+        match crate::model::build(&point.resolved) {
+            Ok(crate::model::Model::Two(sim)) => crate::run::run(&point.resolved, sim, &options),
+            Ok(crate::model::Model::Three(sim)) => {
+                crate::run::run(&point.resolved, sim, &options)
+            }
+            Err(e) => {
+                record_failure(&dir, &e.to_string());
+                return Err((exit::BAD_SCENE, e.to_string()));
+            }
+        }
+    };
+    match result {
+        Ok(summary) => {
+            if let Err(e) = crate::plot::figures(&dir) {
+                eprintln!("warning: no figures for point {index}: {e}");
+            }
+            Ok(summary)
+        }
+        Err(e @ RunError::Stopped { .. }) => Err((exit::STOPPED, e.to_string())),
+        Err(e @ RunError::Simulation(..)) => Err((exit::RUN_FAILED, e.to_string())),
+        Err(e @ RunError::Resume(..)) => {
+            record_failure(&dir, &e.to_string());
+            Err((exit::CANNOT_RESUME, e.to_string()))
+        }
+        Err(e @ RunError::Output(..)) => {
+            record_failure(&dir, &e.to_string());
+            Err((exit::OUTPUT, e.to_string()))
+        }
+    }
+}
+
+fn changed_message(dir: &Path) -> String {
+    format!(
+        "{} holds a run of another scene (the sweep scene was edited after it ran): move or remove that folder, or give the sweep another output folder with --output",
+        dir.display()
+    )
+}
+
+/// Counts SIGINT and SIGTERM; the first asks the points to stop with checkpoints, a second
+/// stops them at once.
+fn count_signals() -> std::io::Result<Arc<AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let count = Arc::new(AtomicUsize::new(0));
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])?;
+    let c = Arc::clone(&count);
+    std::thread::spawn(move || {
+        for _ in signals.forever() {
+            c.fetch_add(1, Ordering::SeqCst);
+        }
+    });
+    Ok(count)
+}
+
+fn terminate(child: &Child) {
+    // SAFETY: kill(2) on the id of a child we have not yet waited for (so not reused).
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+}
+
+/// A point being run by a child process.
+struct Running {
+    index: usize,
+    child: Child,
+    started: Instant,
+}
+
+fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Result<Child, String> {
+    let dir = sweep.point_dir(point);
+    fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let log_path = dir.join("log.txt");
+    let mut log = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
+    let _ = writeln!(log, "== tumble sweep --point {}", point.index);
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("sweep")
+        .arg(&sweep.source)
+        .arg("--point")
+        .arg(point.index.to_string())
+        .args(["--threads", "1", "--quiet"]);
+    if let Some(o) = &options.output {
+        cmd.arg("--output").arg(o);
+    }
+    if options.retry_failed {
+        cmd.arg("--retry-failed");
+    }
+    let err = log
+        .try_clone()
+        .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
+    cmd.stdin(Stdio::null()).stdout(log).stderr(err);
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        // Its own process group: a Ctrl-C at the terminal reaches the sweep only, which
+        // passes one SIGTERM on (two signals would stop the point without a checkpoint).
+        cmd.process_group(0);
+        #[cfg(target_os = "linux")]
+        // SAFETY: prctl is async-signal-safe; it only sets the signal the child gets when
+        // the sweep dies, so that an orphaned point stops with a checkpoint.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                Ok(())
+            });
+        }
+    }
+    cmd.spawn().map_err(|e| format!("cannot start point {}: {e}", point.index))
+}
+
+/// How a point's process ended, from its exit status and its folder.
+fn outcome(sweep: &Sweep, point: &Point, code: Option<i32>, signalled: bool) -> State {
+    let dir = sweep.point_dir(point);
+    let st = status::state(point, &dir);
+    match (&st, code) {
+        (State::Done | State::Failed(_) | State::Stopped { .. }, _) => st,
+        (_, Some(c)) if !signalled => {
+            let m = format!(
+                "the point's process exited with status {c} without a result; see {}",
+                dir.join("log.txt").display()
+            );
+            record_failure(&dir, &m);
+            State::Failed(m)
+        }
+        (_, None) if !signalled => {
+            let m = format!(
+                "the point's process was killed by a signal; see {}",
+                dir.join("log.txt").display()
+            );
+            record_failure(&dir, &m);
+            State::Failed(m)
+        }
+        _ => st,
+    }
+}
+
+fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:28.cyan/blue} {percent:>3}%  {msg}  ETA {eta}")
+            .expect("valid template"),
+    );
+    bar
+}
+
+/// Steps done by every point, as far as its folder tells.
+fn steps_done(sweep: &Sweep, point: &Point) -> u64 {
+    let dir = sweep.point_dir(point);
+    if dir.join("summary.json").is_file() {
+        return point.resolved.steps;
+    }
+    status::last_step(&dir.join("timeseries.csv"))
+        .unwrap_or(0)
+        .min(point.resolved.steps)
+}
+
+/// What a finished sweep run tells: counts and the points that need attention.
+#[derive(Debug, Default)]
+pub struct Tally {
+    /// Points done.
+    pub done: usize,
+    /// Points failed, with their errors.
+    pub failed: Vec<(usize, String)>,
+    /// Points stopped or not run because of a signal.
+    pub unfinished: usize,
+}
+
+/// Runs every point that is not done, `options.jobs` at a time; returns the exit status
+/// (0 all done, 3 some failed, 5 stopped by a signal: the same command resumes).
+pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
+    let changed: Vec<String> = sweep
+        .points
+        .iter()
+        .filter(|p| status::state(p, &sweep.point_dir(p)) == State::Changed)
+        .map(|p| changed_message(&sweep.point_dir(p)))
+        .collect();
+    if !changed.is_empty() {
+        for m in changed.iter().take(10) {
+            eprintln!("error: {m}");
+        }
+        if changed.len() > 10 {
+            eprintln!("error: ... and {} more points", changed.len() - 10);
+        }
+        return exit::OUTPUT;
+    }
+    if let Err(m) = super::table::write_sweep_json(sweep) {
+        eprintln!("error: {m}");
+        return exit::OUTPUT;
+    }
+    let signals = match count_signals() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: cannot install the signal handlers: {e}");
+            return exit::OUTPUT;
+        }
+    };
+    let mut tally = Tally::default();
+    let mut queue: VecDeque<usize> = VecDeque::new();
+    for p in &sweep.points {
+        match status::state(p, &sweep.point_dir(p)) {
+            State::Done => tally.done += 1,
+            State::Failed(m) if !options.retry_failed => tally.failed.push((p.index, m)),
+            _ => queue.push_back(p.index),
+        }
+    }
+    let total_steps: u64 = sweep.points.iter().map(|p| p.resolved.steps).sum();
+    let bar = progress_bar(total_steps, options.quiet);
+    let say = |bar: &ProgressBar, line: String| {
+        if bar.is_hidden() {
+            println!("{line}");
+        } else {
+            bar.println(line);
+        }
+    };
+    if !queue.is_empty() {
+        say(
+            &bar,
+            format!(
+                "sweep {}: {} points, {} to run, {} at a time, into {}",
+                sweep.name,
+                sweep.points.len(),
+                queue.len(),
+                options.jobs,
+                sweep.dir.display()
+            ),
+        );
+    }
+    let jobs = options.jobs.max(1);
+    let mut running: Vec<Running> = Vec::new();
+    let mut forwarded = 0usize;
+    let mut last_update = Instant::now() - Duration::from_secs(10);
+    let started = Instant::now();
+    bar.set_position(sweep.points.iter().map(|p| steps_done(sweep, p)).sum());
+    bar.reset_eta();
+    loop {
+        let signalled = signals.load(Ordering::SeqCst);
+        if signalled > forwarded {
+            for r in &running {
+                terminate(&r.child);
+            }
+            forwarded = signalled;
+            tally.unfinished += queue.len();
+            queue.clear();
+        }
+        while signalled == 0 && running.len() < jobs {
+            let Some(index) = queue.pop_front() else { break };
+            let point = &sweep.points[index];
+            match spawn(sweep, point, options) {
+                Ok(child) => running.push(Running {
+                    index,
+                    child,
+                    started: Instant::now(),
+                }),
+                Err(m) => {
+                    record_failure(&sweep.point_dir(point), &m);
+                    tally.failed.push((index, m));
+                }
+            }
+        }
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].child.try_wait() {
+                Ok(None) => k += 1,
+                Ok(Some(status)) => {
+                    let r = running.swap_remove(k);
+                    let point = &sweep.points[r.index];
+                    let secs = r.started.elapsed().as_secs_f64();
+                    let st = outcome(sweep, point, status.code(), forwarded > 0);
+                    let line = match &st {
+                        State::Done => {
+                            tally.done += 1;
+                            format!("point {} {}: done in {secs:.1} s", r.index, point.key)
+                        }
+                        State::Failed(m) => {
+                            tally.failed.push((r.index, m.clone()));
+                            format!("point {} {}: failed: {m}", r.index, point.key)
+                        }
+                        State::Stopped { step } => {
+                            tally.unfinished += 1;
+                            format!(
+                                "point {} {}: stopped at strain {:.4} with a checkpoint",
+                                r.index,
+                                point.key,
+                                status::strain_at(point, *step)
+                            )
+                        }
+                        other => {
+                            tally.unfinished += 1;
+                            format!("point {} {}: {}", r.index, point.key, other.word())
+                        }
+                    };
+                    say(&bar, line);
+                }
+                Err(e) => {
+                    let r = running.swap_remove(k);
+                    let m = format!("cannot wait for point {}: {e}", r.index);
+                    tally.failed.push((r.index, m));
+                }
+            }
+        }
+        if last_update.elapsed() > Duration::from_millis(500) {
+            last_update = Instant::now();
+            let pos: u64 = sweep.points.iter().map(|p| steps_done(sweep, p)).sum();
+            bar.set_position(pos);
+            bar.set_message(format!(
+                "{}/{} done, {} running, {} failed",
+                tally.done,
+                sweep.points.len(),
+                running.len(),
+                tally.failed.len()
+            ));
+        }
+        if running.is_empty() && (queue.is_empty() || signalled > 0) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    bar.finish_and_clear();
+    finish(sweep, &tally, forwarded > 0, started.elapsed().as_secs_f64())
+}
+
+/// Writes the tables and figures and says how the sweep stands; returns the exit status.
+fn finish(sweep: &Sweep, tally: &Tally, stopped: bool, wall: f64) -> u8 {
+    let status = match super::table::collect(sweep) {
+        Ok(report) => {
+            for w in &report.warnings {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "results in {} ({} points done, {} failed, {} not finished; {wall:.1} s)",
+                sweep.dir.join("results.csv").display(),
+                tally.done,
+                tally.failed.len(),
+                sweep.points.len() - tally.done - tally.failed.len()
+            );
+            if stopped {
+                exit::STOPPED
+            } else if tally.failed.is_empty() {
+                exit::OK
+            } else {
+                exit::RUN_FAILED
+            }
+        }
+        Err(m) => {
+            eprintln!("error: {m}");
+            exit::OUTPUT
+        }
+    };
+    for (k, m) in &tally.failed {
+        eprintln!("failed: point {k} ({}): {m}", sweep.points[*k].key);
+    }
+    if stopped {
+        eprintln!(
+            "stopped: run `tumble sweep {}` again to resume (finished points are kept, stopped ones continue from their checkpoints)",
+            sweep.source.display()
+        );
+    }
+    status
+}
+
+/// A flag for the SIGINT and SIGTERM of a point run in this process (`--point I`): the run
+/// stops at the next step boundary with a checkpoint; a second signal ends it at once.
+pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&flag))?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        Arc::new(AtomicBool::new(false)),
+    )?;
+    Ok(flag)
+}
