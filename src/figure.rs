@@ -70,6 +70,8 @@ impl Datum {
 pub enum Style {
     /// A line through the points.
     Line,
+    /// A thin line (noisy time series, where thick joins would spike).
+    Trace,
     /// A dashed line (fits, reference curves).
     Dashed,
     /// Markers (with error bars), joined by a thin line.
@@ -96,6 +98,19 @@ pub struct Rule {
     pub at: f64,
     /// Legend text.
     pub label: String,
+    /// Index into [`PALETTE`]; gray if none.
+    pub color: Option<usize>,
+}
+
+impl Rule {
+    /// A gray reference line.
+    pub fn gray(at: f64, label: impl Into<String>) -> Rule {
+        Rule {
+            at,
+            label: label.into(),
+            color: None,
+        }
+    }
 }
 
 /// One panel.
@@ -270,8 +285,8 @@ impl Plot {
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(err(&self.title))?;
         let (xl, yl) = (self.x_log, self.y_log);
-        let fx = move |v: &f64| tick(undisplay(*v, xl), xl);
-        let fy = move |v: &f64| tick(undisplay(*v, yl), yl);
+        let fx = move |v: &f64| tick(undisplay(*v, xl), xl, x1 - x0);
+        let fy = move |v: &f64| tick(undisplay(*v, yl), yl, y1 - y0);
         chart
             .configure_mesh()
             .x_desc(self.x_label.as_str())
@@ -312,7 +327,9 @@ impl Plot {
         let e = err(&self.title);
         let (xl, yl) = (self.x_log, self.y_log);
         let gray = RGBColor(90, 90, 90);
+        let shade = |r: &Rule| r.color.map_or(gray, |k| PALETTE[k % PALETTE.len()]);
         for r in &self.vlines {
+            let gray = shade(r);
             let x = display(r.at, xl);
             let series = chart
                 .draw_series(DashedLineSeries::new(
@@ -329,6 +346,7 @@ impl Plot {
             }
         }
         for r in &self.hlines {
+            let gray = shade(r);
             let y = display(r.at, yl);
             let series = chart
                 .draw_series(DashedLineSeries::new(
@@ -353,13 +371,18 @@ impl Plot {
                 .collect();
             let pieces = clipped_pieces(&pts, bx, by);
             let width = match s.style {
-                Style::Markers => 1,
+                Style::Markers | Style::Trace => 1,
                 _ => 2,
             };
             let mut labelled = false;
             for piece in pieces {
                 let drawn = if s.style == Style::Dashed {
-                    chart.draw_series(DashedLineSeries::new(piece, 7, 4, color.stroke_width(width)))
+                    chart.draw_series(DashedLineSeries::new(
+                        piece,
+                        7,
+                        4,
+                        color.stroke_width(width),
+                    ))
                 } else {
                     chart.draw_series(LineSeries::new(piece, color.stroke_width(width)))
                 }
@@ -409,9 +432,9 @@ impl Plot {
                     .collect();
                 let drawn = chart.draw_series(marks).map_err(&e)?;
                 if !s.label.is_empty() {
-                    drawn.label(s.label.as_str()).legend(move |(x, y)| {
-                        Circle::new((x + 9, y), 4, color.filled())
-                    });
+                    drawn
+                        .label(s.label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled()));
                 }
             }
         }
@@ -419,8 +442,14 @@ impl Plot {
     }
 }
 
-/// A tick label: plain numbers on linear axes, powers of ten on log axes.
-fn tick(v: f64, log: bool) -> String {
+/// A tick label: plain numbers on linear axes, powers of ten on log axes; `span` (the
+/// axis length in display units) turns rounding noise around zero into 0.
+fn tick(v: f64, log: bool, span: f64) -> String {
+    let v = if !log && v.abs() < 1e-9 * span {
+        0.0
+    } else {
+        v
+    };
     if log {
         let e = v.log10();
         if (e - e.round()).abs() < 1e-6 {
@@ -459,14 +488,16 @@ pub fn save(
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw_all(&root, grid, plots)?;
-        root.present().map_err(|e| format!("cannot write {}: {e}", svg.display()))?;
+        root.present()
+            .map_err(|e| format!("cannot write {}: {e}", svg.display()))?;
     }
     let png = stem.with_extension("png");
     let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
         draw_all(&root, grid, plots)?;
-        root.present().map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
+        root.present()
+            .map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
     }
     write_png(&png, size, &buffer)?;
     Ok(vec![svg, png])
@@ -515,10 +546,11 @@ mod tests {
 
     #[test]
     fn ticks_read_well() {
-        assert_eq!(tick(0.5, false), "0.5");
-        assert_eq!(tick(0.8433, false), "0.8433");
-        assert_eq!(tick(1e-5, true), "1e-5");
-        assert_eq!(tick(2.0e-7, false), "2.0e-7");
+        assert_eq!(tick(0.5, false, 1.0), "0.5");
+        assert_eq!(tick(0.8433, false, 1.0), "0.8433");
+        assert_eq!(tick(1e-5, true, 1.0), "1e-5");
+        assert_eq!(tick(2.0e-7, false, 1e-6), "2.0e-7");
+        assert_eq!(tick(-2.8e-17, false, 1.0), "0");
     }
 
     #[test]

@@ -147,13 +147,14 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
         y_label: if cols.len() == 1 {
             label(cols[0].0).into()
         } else {
-            names.iter().map(|n| label(n)).collect::<Vec<_>>().join(", ")
+            names
+                .iter()
+                .map(|n| label(n))
+                .collect::<Vec<_>>()
+                .join(", ")
         },
         y_log: log,
-        vlines: vec![Rule {
-            at: from,
-            label: "averaging starts".into(),
-        }],
+        vlines: vec![Rule::gray(from, "averaging starts")],
         ..Default::default()
     };
     let mut marks = Vec::new();
@@ -164,8 +165,12 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
             } else {
                 String::new()
             },
-            data: strain.iter().zip(c).map(|(x, y)| Datum::at(*x, *y)).collect(),
-            style: Style::Line,
+            data: strain
+                .iter()
+                .zip(c)
+                .map(|(x, y)| Datum::at(*x, *y))
+                .collect(),
+            style: Style::Trace,
             color: k,
         });
         let mean = info.estimates[*name]["mean"].as_f64();
@@ -178,6 +183,7 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
                 } else {
                     format!("steady mean of {}", label(name))
                 },
+                color: Some(k),
             });
         }
         if *name == "S2" {
@@ -185,7 +191,8 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
                 marks.push(m);
                 plot.hlines.push(Rule {
                     at: m,
-                    label: "⟨S₂(γ)⟩".into(),
+                    label: "⟨S₂(γ)⟩ (steady state)".into(),
+                    color: Some(3),
                 });
             }
         }
@@ -297,10 +304,7 @@ pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
             }
         }
         if let Some(u) = t.uniform {
-            plot.hlines.push(Rule {
-                at: u,
-                label: "uniform (a sphere)".into(),
-            });
+            plot.hlines.push(Rule::gray(u, "uniform (a sphere)"));
         }
         written.extend(figure::save(
             &out.join(t.name),

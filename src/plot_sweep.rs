@@ -192,7 +192,12 @@ fn data_csv(plots: &[Plot]) -> String {
     out
 }
 
-fn save(out: &Path, name: &str, grid: (usize, usize), plots: &[Plot]) -> Result<Vec<PathBuf>, String> {
+fn save(
+    out: &Path,
+    name: &str,
+    grid: (usize, usize),
+    plots: &[Plot],
+) -> Result<Vec<PathBuf>, String> {
     let stem = out.join(name);
     let mut files = figure::save(&stem, grid, (760, 500), plots)?;
     let csv = stem.with_extension("csv");
@@ -214,7 +219,15 @@ fn axis_label(p: &str) -> &'static str {
 }
 
 /// One panel of an estimate against `x`, a curve per group.
-fn estimate_plot(t: &Table, groups: &[Vec<usize>], label_params: &[&str], x: &str, est: &str, title: &str, log: bool) -> Plot {
+fn estimate_plot(
+    t: &Table,
+    groups: &[Vec<usize>],
+    label_params: &[&str],
+    x: &str,
+    est: &str,
+    title: &str,
+    log: bool,
+) -> Plot {
     let mut plot = Plot {
         title: title.into(),
         x_label: axis_label(x).into(),
@@ -225,10 +238,7 @@ fn estimate_plot(t: &Table, groups: &[Vec<usize>], label_params: &[&str], x: &st
     };
     if est == "P_pi2" {
         plot.y_label = "P(π/2)".into();
-        plot.hlines.push(Rule {
-            at: 1.0,
-            label: "sphere (uniform)".into(),
-        });
+        plot.hlines.push(Rule::gray(1.0, "sphere (uniform)"));
     }
     for (k, g) in groups.iter().enumerate() {
         let data: Vec<Datum> = g
@@ -253,10 +263,10 @@ fn estimate_plot(t: &Table, groups: &[Vec<usize>], label_params: &[&str], x: &st
     }
     if x == "phi" {
         let dim = t.num(groups[0][0], "dimension") as usize;
-        plot.vlines.push(Rule {
-            at: phi_jamming(dim),
-            label: format!("φ_J of spheres ({})", phi_jamming(dim)),
-        });
+        plot.vlines.push(Rule::gray(
+            phi_jamming(dim),
+            format!("φ_J of spheres ({})", phi_jamming(dim)),
+        ));
     }
     plot
 }
@@ -371,7 +381,12 @@ fn curve_points(lo: f64, hi: f64, f: impl Fn(f64) -> f64) -> Vec<Datum> {
 }
 
 /// The S2max and phi_J - phi_max figures and their fits.
-fn alpha_figures(t: &Table, out: &Path, rows: &[usize], files: &mut Vec<PathBuf>) -> Result<Value, String> {
+fn alpha_figures(
+    t: &Table,
+    out: &Path,
+    rows: &[usize],
+    files: &mut Vec<PathBuf>,
+) -> Result<Value, String> {
     let others: Vec<&str> = varying(t, rows)
         .into_iter()
         .filter(|p| !["alpha", "phi", "strain_rate"].contains(p))
@@ -416,21 +431,38 @@ fn alpha_figures(t: &Table, out: &Path, rows: &[usize], files: &mut Vec<PathBuf>
         }
         let color = k;
         s2_plot.series.push(Series {
-            label: if label.is_empty() { "S₂,max".into() } else { label.clone() },
+            label: if label.is_empty() {
+                "S₂,max".into()
+            } else {
+                label.clone()
+            },
             data: by_alpha
                 .iter()
-                .map(|p| Datum { x: p.0, y: p.3, error: p.4, hollow: false })
+                .map(|p| Datum {
+                    x: p.0,
+                    y: p.3,
+                    error: p.4,
+                    hollow: false,
+                })
                 .collect(),
             style: Style::Markers,
             color,
         });
         gap_plot.series.push(Series {
-            label: if label.is_empty() { "φ_J − φ_max".into() } else { label.clone() },
-            data: by_alpha.iter().map(|p| Datum::at(p.0, phij - p.2)).collect(),
+            label: if label.is_empty() {
+                "φ_J − φ_max".into()
+            } else {
+                label.clone()
+            },
+            data: by_alpha
+                .iter()
+                .map(|p| Datum::at(p.0, phij - p.2))
+                .collect(),
             style: Style::Markers,
             color,
         });
-        let smallest: Vec<(f64, f64, f64)> = by_alpha.iter().take(5).map(|p| (p.0, p.3, p.4)).collect();
+        let smallest: Vec<(f64, f64, f64)> =
+            by_alpha.iter().take(5).map(|p| (p.0, p.3, p.4)).collect();
         let (lo, hi) = (by_alpha[0].0, by_alpha[by_alpha.len() - 1].0);
         let mut fit = json!({
             "curve": label,
@@ -453,7 +485,8 @@ fn alpha_figures(t: &Table, out: &Path, rows: &[usize], files: &mut Vec<PathBuf>
         let gaps: Vec<(f64, f64)> = by_alpha.iter().take(5).map(|p| (p.0, phij - p.2)).collect();
         if gaps.iter().filter(|g| g.1 > 0.0).count() >= 3 {
             if let Some((a, delta)) = fit_power_law(&gaps) {
-                fit["gap_fit"] = json!({"form": "A alpha^Delta", "A": a, "Delta": delta, "points": gaps.len()});
+                fit["gap_fit"] =
+                    json!({"form": "A alpha^Delta", "A": a, "Delta": delta, "points": gaps.len()});
                 gap_plot.series.push(Series {
                     label: format!("A α^Δ: Δ = {delta:.3}"),
                     data: curve_points(lo, hi, |x| a * x.powf(delta)),
@@ -468,14 +501,21 @@ fn alpha_figures(t: &Table, out: &Path, rows: &[usize], files: &mut Vec<PathBuf>
         return Ok(Value::Null);
     }
     files.extend(save(out, "S2max_vs_alpha", (1, 1), &[s2_plot])?);
-    files.extend(save(out, "phiJ_minus_phimax_vs_alpha", (1, 1), &[gap_plot])?);
+    files.extend(save(
+        out,
+        "phiJ_minus_phimax_vs_alpha",
+        (1, 1),
+        &[gap_plot],
+    )?);
     Ok(Value::Array(fits))
 }
 
 /// One done point per value of `by` for the observer tables: smallest strain rate, phi
 /// nearest the jamming point, first seed.
 fn representatives(t: &Table, by: Option<&str>) -> Vec<usize> {
-    let done: Vec<usize> = (0..t.rows.len()).filter(|&r| t.text(r, "status") == "done").collect();
+    let done: Vec<usize> = (0..t.rows.len())
+        .filter(|&r| t.text(r, "status") == "done")
+        .collect();
     let mut picked: Vec<usize> = Vec::new();
     for r in done {
         let same = |q: usize| by.is_none_or(|b| t.text(q, b) == t.text(r, b));
@@ -506,7 +546,12 @@ fn representatives(t: &Table, by: Option<&str>) -> Vec<usize> {
 }
 
 /// The observer tables of the representative points, one curve each.
-fn table_figures(t: &Table, dir: &Path, out: &Path, files: &mut Vec<PathBuf>) -> Result<(), String> {
+fn table_figures(
+    t: &Table,
+    dir: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), String> {
     let all: Vec<usize> = (0..t.rows.len()).collect();
     let vary = varying(t, &all);
     let by = ["alpha", "strain_rate", "count", "dt", "box"]
@@ -514,9 +559,30 @@ fn table_figures(t: &Table, dir: &Path, out: &Path, files: &mut Vec<PathBuf>) ->
         .find(|p| vary.contains(p));
     let reps = representatives(t, by);
     let specs: [(&str, &str, &[(&str, &str)], &str, &str, bool); 3] = [
-        ("contact_angles", "theta", &[("P", "P(ϑ)")], "contact angle ϑ from the axis (rad)", "P(ϑ)", false),
-        ("density_correlation", "y", &[("C", "C(y)")], "y (D_s)", "C(y)", false),
-        ("spectrum", "omega_over_strain_rate", &[("power_S2", "F[S₂]")], "ω/γ̇", "F[S₂] (power of S₂(γ))", true),
+        (
+            "contact_angles",
+            "theta",
+            &[("P", "P(ϑ)")],
+            "contact angle ϑ from the axis (rad)",
+            "P(ϑ)",
+            false,
+        ),
+        (
+            "density_correlation",
+            "y",
+            &[("C", "C(y)")],
+            "y (D_s)",
+            "C(y)",
+            false,
+        ),
+        (
+            "spectrum",
+            "omega_over_strain_rate",
+            &[("power_S2", "F[S₂]")],
+            "ω/γ̇",
+            "F[S₂] (power of S₂(γ))",
+            true,
+        ),
     ];
     for (name, xcol, ys, xl, yl, log) in specs {
         let mut plot = Plot {
@@ -533,8 +599,12 @@ fn table_figures(t: &Table, dir: &Path, out: &Path, files: &mut Vec<PathBuf>) ->
         };
         for (k, &r) in reps.iter().enumerate() {
             let path = dir.join(t.text(r, "dir")).join(format!("{name}.csv"));
-            let Some(c) = crate::plot::Columns::read(&path)? else { continue };
-            let (Some(x), Some(y)) = (c.column(xcol), c.column(ys[0].0)) else { continue };
+            let Some(c) = crate::plot::Columns::read(&path)? else {
+                continue;
+            };
+            let (Some(x), Some(y)) = (c.column(xcol), c.column(ys[0].0)) else {
+                continue;
+            };
             let mut label = by.map(|b| curve_label(t, r, &[b])).unwrap_or_default();
             label.push_str(&format!(" (φ = {})", short(t.text(r, "phi"))));
             plot.series.push(Series {
@@ -548,7 +618,7 @@ fn table_figures(t: &Table, dir: &Path, out: &Path, files: &mut Vec<PathBuf>) ->
             continue;
         }
         if name == "contact_angles" {
-            plot.hlines.push(Rule { at: 1.0, label: "uniform (a sphere)".into() });
+            plot.hlines.push(Rule::gray(1.0, "uniform (a sphere)"));
         }
         files.extend(save(out, name, (1, 1), &[plot])?);
     }
@@ -584,14 +654,28 @@ pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
             if combined.col(est).is_none() {
                 continue;
             }
-            let mut plots = vec![estimate_plot(&combined, &groups, &others, x, est, title, log)];
+            let mut plots = vec![estimate_plot(
+                &combined, &groups, &others, x, est, title, log,
+            )];
             if est == "pressure" && combined.col("shear_stress").is_some() {
-                plots.push(estimate_plot(&combined, &groups, &others, x, "shear_stress", "Shear stress", true));
+                plots.push(estimate_plot(
+                    &combined,
+                    &groups,
+                    &others,
+                    x,
+                    "shear_stress",
+                    "Shear stress",
+                    true,
+                ));
             }
             if plots[0].series.is_empty() {
                 continue;
             }
-            let name = if est == "pressure" { format!("stress_vs_{x}") } else { format!("{est}_vs_{x}") };
+            let name = if est == "pressure" {
+                format!("stress_vs_{x}")
+            } else {
+                format!("{est}_vs_{x}")
+            };
             files.extend(save(&out, &name, (1, plots.len()), &plots)?);
         }
     }
@@ -601,7 +685,8 @@ pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
     }
     let fits_path = out.join("fits.json");
     let text = serde_json::to_string_pretty(&json!({ "alpha": fits })).expect("json");
-    fs::write(&fits_path, format!("{text}\n")).map_err(|e| format!("cannot write {}: {e}", fits_path.display()))?;
+    fs::write(&fits_path, format!("{text}\n"))
+        .map_err(|e| format!("cannot write {}: {e}", fits_path.display()))?;
     files.push(fits_path);
     table_figures(&results, dir, &out, &mut files)?;
     Ok(files)
@@ -617,12 +702,18 @@ pub fn fit_lines(dir: &Path) -> Vec<String> {
     for f in v["alpha"].as_array().into_iter().flatten() {
         let name = f["curve"].as_str().unwrap_or("");
         let fit = &f["S2max_fit"];
-        if let (Some(s0), Some(c), Some(b)) = (fit["S0"].as_f64(), fit["c"].as_f64(), fit["beta"].as_f64()) {
-            out.push(format!("S2max = S0 + c alpha^beta {name}: S0 = {s0:.4}, c = {c:.4}, beta = {b:.4}"));
+        if let (Some(s0), Some(c), Some(b)) =
+            (fit["S0"].as_f64(), fit["c"].as_f64(), fit["beta"].as_f64())
+        {
+            out.push(format!(
+                "S2max = S0 + c alpha^beta {name}: S0 = {s0:.4}, c = {c:.4}, beta = {b:.4}"
+            ));
         }
         let g = &f["gap_fit"];
         if let (Some(a), Some(d)) = (g["A"].as_f64(), g["Delta"].as_f64()) {
-            out.push(format!("phi_J - phi_max = A alpha^Delta {name}: A = {a:.4}, Delta = {d:.4}"));
+            out.push(format!(
+                "phi_J - phi_max = A alpha^Delta {name}: A = {a:.4}, Delta = {d:.4}"
+            ));
         }
     }
     out

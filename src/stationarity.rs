@@ -119,7 +119,8 @@ fn incomplete_beta(a: f64, b: f64, x: f64) -> f64 {
     if x >= 1.0 {
         return 1.0;
     }
-    let front = (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
+    let front =
+        (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
     if x < (a + 1.0) / (a + b + 2.0) {
         front * beta_fraction(a, b, x) / a
     } else {
@@ -180,7 +181,11 @@ pub fn assess(csv: &Path, from_step: u64, blocks: usize) -> Value {
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n);
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .filter(|r: &Vec<f64>| r.len() == header.len())
         .filter(|r| col("step").is_some_and(|k| r[k] >= from_step as f64))
         .collect();
@@ -195,10 +200,7 @@ pub fn assess(csv: &Path, from_step: u64, blocks: usize) -> Value {
             observables.insert(name.into(), test(&values, b, strain_span / b as f64));
         }
     }
-    let verdicts: Vec<Option<bool>> = observables
-        .values()
-        .map(|o| o["trend"].as_bool())
-        .collect();
+    let verdicts: Vec<Option<bool>> = observables.values().map(|o| o["trend"].as_bool()).collect();
     let stationary = if verdicts.is_empty() || verdicts.iter().any(Option::is_none) {
         Value::Null
     } else {
@@ -233,7 +235,10 @@ mod tests {
             (2.749996, 30.0, 0.01),
         ] {
             let got = t_p_value(t, dof);
-            assert!((got - p).abs() < 2e-6, "t {t} dof {dof}: p {got}, expected {p}");
+            assert!(
+                (got - p).abs() < 2e-6,
+                "t {t} dof {dof}: p {got}, expected {p}"
+            );
         }
         assert_eq!(t_p_value(0.0, 8.0), 1.0);
     }
@@ -243,7 +248,9 @@ mod tests {
         // Deterministic pseudo-noise (a linear congruential sequence in [-0.5, 0.5)).
         let mut state = 12345u64;
         let mut noise = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let flat: Vec<f64> = (0..2000).map(|_| 0.5 + 0.05 * noise()).collect();

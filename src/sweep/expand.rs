@@ -61,7 +61,11 @@ fn factors(spec: &SweepSpec, file: &str, text: &str) -> Result<Vec<Factor>, Scen
             .iter()
             .map(|a| format!("{} has {}", a.field.name(), a.values.len()))
             .collect();
-        if group.0.iter().any(|a| a.values.len() != group.0[0].values.len()) {
+        if group
+            .0
+            .iter()
+            .any(|a| a.values.len() != group.0[0].values.len())
+        {
             errors.push(fail(
                 file,
                 text,
@@ -284,14 +288,12 @@ pub fn points(
     let file = path.display().to_string();
     let (axes, assignments) = assignments(spec, &file, text)?;
     let mut errors: Vec<(SceneError, Vec<String>)> = Vec::new();
-    let mut report = |e: SceneError, point: String| {
-        match errors
-            .iter_mut()
-            .find(|(f, _)| f.field == e.field && f.message == e.message)
-        {
-            Some((_, at)) => at.push(point),
-            None => errors.push((e, vec![point])),
-        }
+    let mut report = |e: SceneError, point: String| match errors
+        .iter_mut()
+        .find(|(f, _)| f.field == e.field && f.message == e.message)
+    {
+        Some((_, at)) => at.push(point),
+        None => errors.push((e, vec![point])),
     };
     let mut points = Vec::with_capacity(assignments.len());
     let mut keys = std::collections::HashMap::new();
@@ -300,7 +302,14 @@ pub fn points(
         let label = format!("point {index} ({key})");
         if let Some(other) = keys.insert(key.clone(), index) {
             report(
-                fail(&file, text, "sweep", format!("points {other} and {index} have the same key {key}: give distinct values")),
+                fail(
+                    &file,
+                    text,
+                    "sweep",
+                    format!(
+                        "points {other} and {index} have the same key {key}: give distinct values"
+                    ),
+                ),
                 label.clone(),
             );
             continue;
@@ -335,7 +344,8 @@ pub fn points(
                     {
                         let at = format!("sweep.{}.{}", origin.section, f.name());
                         e.position = scene::locate(text, &at).or(e.position);
-                        e.message = format!("{}={} set by {at}: {}", f.name(), v.key_text(), e.message);
+                        e.message =
+                            format!("{}={} set by {at}: {}", f.name(), v.key_text(), e.message);
                     }
                     report(e, label.clone());
                 }

@@ -87,9 +87,7 @@ pub fn run_point(
         };
         match crate::model::build(&point.resolved) {
             Ok(crate::model::Model::Two(sim)) => crate::run::run(&point.resolved, sim, &options),
-            Ok(crate::model::Model::Three(sim)) => {
-                crate::run::run(&point.resolved, sim, &options)
-            }
+            Ok(crate::model::Model::Three(sim)) => crate::run::run(&point.resolved, sim, &options),
             Err(e) => {
                 record_failure(&dir, &e.to_string());
                 return Err((exit::BAD_SCENE, e.to_string()));
@@ -195,7 +193,8 @@ fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Result<Child, 
             });
         }
     }
-    cmd.spawn().map_err(|e| format!("cannot start point {}: {e}", point.index))
+    cmd.spawn()
+        .map_err(|e| format!("cannot start point {}: {e}", point.index))
 }
 
 /// How a point's process ended, from its exit status and its folder.
@@ -336,7 +335,9 @@ pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
             queue.clear();
         }
         while signalled == 0 && running.len() < jobs {
-            let Some(index) = queue.pop_front() else { break };
+            let Some(index) = queue.pop_front() else {
+                break;
+            };
             let point = &sweep.points[index];
             match spawn(sweep, point, options) {
                 Ok(child) => running.push(Running {
@@ -409,7 +410,12 @@ pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
         std::thread::sleep(Duration::from_millis(50));
     }
     bar.finish_and_clear();
-    finish(sweep, &tally, forwarded > 0, started.elapsed().as_secs_f64())
+    finish(
+        sweep,
+        &tally,
+        forwarded > 0,
+        started.elapsed().as_secs_f64(),
+    )
 }
 
 /// Writes the tables and figures and says how the sweep stands; returns the exit status.

@@ -257,7 +257,9 @@ fn check_count(n: u64) -> Result<usize, String> {
         return Err("a range of 0 values is empty: give a count of at least 1".into());
     }
     if n as usize > MAX_VALUES {
-        return Err(format!("{n} values are more than the {MAX_VALUES} a list may have"));
+        return Err(format!(
+            "{n} values are more than the {MAX_VALUES} a list may have"
+        ));
     }
     Ok(n as usize)
 }

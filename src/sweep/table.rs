@@ -121,9 +121,18 @@ pub fn waist_density(path: &Path) -> Option<(f64, f64)> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next()?.split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n);
-    let (lo, hi, p, c) = (col("theta_low")?, col("theta_high")?, col("P")?, col("count")?);
+    let (lo, hi, p, c) = (
+        col("theta_low")?,
+        col("theta_high")?,
+        col("P")?,
+        col("count")?,
+    );
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .filter(|r: &Vec<f64>| r.len() == header.len())
         .collect();
     let range = rows.last()?[hi];
@@ -315,7 +324,11 @@ fn combine(rows: &[&Map<String, Value>], name: &str) -> (Value, Value) {
 
 /// Rows of `results-combined.csv`: done points grouped by every parameter but the seed.
 pub fn combined(rows: &[Map<String, Value>], cols: &[String]) -> Vec<Map<String, Value>> {
-    let params: Vec<&str> = PARAMETERS.iter().copied().filter(|p| *p != "seed").collect();
+    let params: Vec<&str> = PARAMETERS
+        .iter()
+        .copied()
+        .filter(|p| *p != "seed")
+        .collect();
     let done: Vec<&Map<String, Value>> = rows
         .iter()
         .filter(|r| r.get("status").and_then(Value::as_str) == Some("done"))
@@ -342,7 +355,10 @@ pub fn combined(rows: &[Map<String, Value>], cols: &[String]) -> Vec<Map<String,
             let mut m = Map::new();
             m.insert("seeds".into(), json!(members.len()));
             for p in &params {
-                m.insert(p.to_string(), members[0].get(*p).cloned().unwrap_or(Value::Null));
+                m.insert(
+                    p.to_string(),
+                    members[0].get(*p).cloned().unwrap_or(Value::Null),
+                );
             }
             for e in &estimates {
                 let (mean, err) = combine(&members, e);
