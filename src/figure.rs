@@ -200,12 +200,10 @@ fn clip(a: (f64, f64), b: (f64, f64), bx: (f64, f64), by: (f64, f64)) -> Option<
             }
         }
     }
-    (t0 <= t1).then(|| {
-        [
-            (a.0 + t0 * dx, a.1 + t0 * dy),
-            (a.0 + t1 * dx, a.1 + t1 * dy),
-        ]
-    })
+    (t0 <= t1).then_some([
+        (a.0 + t0 * dx, a.1 + t0 * dy),
+        (a.0 + t1 * dx, a.1 + t1 * dy),
+    ])
 }
 
 /// Pieces of a polyline inside the box, in display coordinates.

@@ -558,33 +558,27 @@ fn table_figures(
         .into_iter()
         .find(|p| vary.contains(p));
     let reps = representatives(t, by);
-    let specs: [(&str, &str, &[(&str, &str)], &str, &str, bool); 3] = [
+    // (table, x column, y column, x label, y label, log-log)
+    let specs = [
         (
             "contact_angles",
             "theta",
-            &[("P", "P(ϑ)")],
+            "P",
             "contact angle ϑ from the axis (rad)",
             "P(ϑ)",
             false,
         ),
-        (
-            "density_correlation",
-            "y",
-            &[("C", "C(y)")],
-            "y (D_s)",
-            "C(y)",
-            false,
-        ),
+        ("density_correlation", "y", "C", "y (D_s)", "C(y)", false),
         (
             "spectrum",
             "omega_over_strain_rate",
-            &[("power_S2", "F[S₂]")],
+            "power_S2",
             "ω/γ̇",
             "F[S₂] (power of S₂(γ))",
             true,
         ),
     ];
-    for (name, xcol, ys, xl, yl, log) in specs {
+    for (name, xcol, ycol, xl, yl, log) in specs {
         let mut plot = Plot {
             title: match name {
                 "contact_angles" => "Contact locations P(ϑ)".into(),
@@ -602,7 +596,7 @@ fn table_figures(
             let Some(c) = crate::plot::Columns::read(&path)? else {
                 continue;
             };
-            let (Some(x), Some(y)) = (c.column(xcol), c.column(ys[0].0)) else {
+            let (Some(x), Some(y)) = (c.column(xcol), c.column(ycol)) else {
                 continue;
             };
             let mut label = by.map(|b| curve_label(t, r, &[b])).unwrap_or_default();

@@ -364,7 +364,7 @@ fn a_sweep_stopped_by_sigterm_resumes_to_the_table_of_a_run_straight_through() {
     let out = tumble(&dir, &["sweep", scene, "--output", "straight", "-j", "2"]);
     assert_status(&out, 0, "straight sweep");
 
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .current_dir(&dir)
         .args(["sweep", scene, "--output", "split", "-j", "1"])
         .stdout(std::process::Stdio::piped())

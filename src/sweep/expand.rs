@@ -136,12 +136,15 @@ fn factors(spec: &SweepSpec, file: &str, text: &str) -> Result<Vec<Factor>, Scen
 /// The values of one point, in key order, with the section each comes from.
 pub type Assignment = Vec<(Field, Value, Origin)>;
 
+/// The swept fields and their values, in key order.
+pub type SweptAxes = Vec<(Field, Vec<Value>)>;
+
 /// Every point's values, in point order.
 pub fn assignments(
     spec: &SweepSpec,
     file: &str,
     text: &str,
-) -> Result<(Vec<(Field, Vec<Value>)>, Vec<Assignment>), SceneErrors> {
+) -> Result<(SweptAxes, Vec<Assignment>), SceneErrors> {
     let factors = factors(spec, file, text)?;
     let axes = factors
         .iter()
@@ -284,7 +287,7 @@ pub fn points(
     path: &Path,
     dir: &Path,
     name: &str,
-) -> Result<(Vec<(Field, Vec<Value>)>, Vec<Point>), SceneErrors> {
+) -> Result<(SweptAxes, Vec<Point>), SceneErrors> {
     let file = path.display().to_string();
     let (axes, assignments) = assignments(spec, &file, text)?;
     let mut errors: Vec<(SceneError, Vec<String>)> = Vec::new();

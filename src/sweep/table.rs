@@ -333,7 +333,8 @@ pub fn combined(rows: &[Map<String, Value>], cols: &[String]) -> Vec<Map<String,
         .iter()
         .filter(|r| r.get("status").and_then(Value::as_str) == Some("done"))
         .collect();
-    let mut groups: Vec<(Vec<String>, Vec<&Map<String, Value>>)> = Vec::new();
+    type Group<'a> = (Vec<String>, Vec<&'a Map<String, Value>>);
+    let mut groups: Vec<Group> = Vec::new();
     for r in done {
         let id: Vec<String> = params.iter().map(|p| cell(r.get(*p))).collect();
         match groups.iter_mut().find(|(g, _)| *g == id) {
