@@ -630,3 +630,70 @@ fn the_sweep_figures_show_the_series_and_labels_of_a_real_sweep() {
     assert_status(&replot, 0, "tumble plot on a sweep");
     assert!(figs.join("S2_vs_phi.svg").exists());
 }
+
+// ---------------------------------------------------------------------------------------
+// The paper's scenes
+
+/// Every scene of scenes/paper expands and every point passes the single-scene checks; the
+/// full ones use the paper's N = 1024, each has a `-quick` variant, and the quick ones stay
+/// within what two cores do in well under 15 minutes (at 2.5e6 particle-steps/s per core in
+/// 2D and 1e6 in 3D, about half this machine's speeds).
+#[test]
+fn the_paper_scenes_expand_and_their_quick_variants_fit_a_laptop() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper");
+    let mut names: Vec<String> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".ron"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for name in &names {
+        let path = dir.join(name);
+        let sweep = tumble::sweep::load(&path, None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let cost: f64 = sweep
+            .points
+            .iter()
+            .map(|p| {
+                let n = match &p.resolved.scene.particles {
+                    tumble::scene::Particles::Bidisperse { count, .. } => *count,
+                    tumble::scene::Particles::Explicit { particles, .. } => particles.len(),
+                };
+                p.resolved.steps as f64 * n as f64
+            })
+            .sum();
+        let dim = match &sweep.points[0].resolved.scene.particles {
+            tumble::scene::Particles::Bidisperse { shape, .. } => shape.dim(),
+            tumble::scene::Particles::Explicit { shape, .. } => shape.dim(),
+        };
+        if let Some(full) = name.strip_suffix("-quick.ron") {
+            let rate = if dim == 3 { 1e6 } else { 2.5e6 };
+            let seconds = cost / (2.0 * rate);
+            assert!(
+                seconds < 15.0 * 60.0,
+                "{name}: {cost:.2e} particle-steps, {seconds:.0} s on two cores"
+            );
+            assert!(
+                names.contains(&format!("{full}.ron")),
+                "{name} has no full scene"
+            );
+        } else {
+            assert!(
+                names.contains(&name.replace(".ron", "-quick.ron")),
+                "{name} has no -quick variant"
+            );
+            let counts: Vec<usize> = sweep
+                .points
+                .iter()
+                .map(|p| match &p.resolved.scene.particles {
+                    tumble::scene::Particles::Bidisperse { count, .. } => *count,
+                    _ => 0,
+                })
+                .collect();
+            assert!(
+                counts.contains(&1024),
+                "{name}: the paper's N = 1024 is missing"
+            );
+        }
+    }
+}
