@@ -18,6 +18,7 @@
 pub mod checkpoint;
 pub mod contacts;
 pub mod figure;
+pub mod fit;
 pub mod init;
 pub mod model;
 pub mod plot;

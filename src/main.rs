@@ -505,6 +505,9 @@ fn main() -> ExitCode {
                 for f in files {
                     outln!("{}", f.display());
                 }
+                for line in tumble::plot_sweep::fit_lines(&outdir) {
+                    outln!("{line}");
+                }
                 ExitCode::SUCCESS
             }
             Err(e) => {

@@ -278,96 +278,7 @@ fn peak(t: &Table, curve: &[usize]) -> Option<(f64, f64, f64, bool)> {
         .map(|&r| (t.num(r, "phi"), t.num(r, "S2"), t.num(r, "S2_error")))
         .filter(|p| p.0.is_finite() && p.1.is_finite())
         .collect();
-    let (k, best) = pts
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?;
-    if k > 0 && k + 1 < pts.len() {
-        let (x0, y0, _) = pts[k - 1];
-        let (x1, y1, _) = pts[k];
-        let (x2, y2, _) = pts[k + 1];
-        // Parabola through the three points (Lagrange form): vertex where its slope is 0.
-        let d = (x0 - x1) * (x0 - x2) * (x1 - x2);
-        let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / d;
-        let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / d;
-        let c = y1 - a * x1 * x1 - b * x1;
-        if a < 0.0 {
-            let xv = -b / (2.0 * a);
-            if (x0..=x2).contains(&xv) {
-                return Some((xv, a * xv * xv + b * xv + c, best.2, true));
-            }
-        }
-    }
-    Some((best.0, best.1, best.2, false))
-}
-
-/// Least squares of `S0 + c alpha^beta`: for each beta the linear problem in (S0, c) is
-/// solved exactly; beta minimises the weighted residual (golden section on [0.01, 3]).
-pub fn fit_power_offset(points: &[(f64, f64, f64)]) -> Option<(f64, f64, f64, f64)> {
-    let weights: Vec<f64> = points
-        .iter()
-        .map(|p| {
-            if p.2.is_finite() && p.2 > 0.0 {
-                1.0 / (p.2 * p.2)
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    let solve = |beta: f64| -> (f64, f64, f64) {
-        let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for (p, w) in points.iter().zip(&weights) {
-            let x = p.0.powf(beta);
-            sw += w;
-            sx += w * x;
-            sy += w * p.1;
-            sxx += w * x * x;
-            sxy += w * x * p.1;
-        }
-        let det = sw * sxx - sx * sx;
-        let c = (sw * sxy - sx * sy) / det;
-        let s0 = (sy - c * sx) / sw;
-        let rss: f64 = points
-            .iter()
-            .zip(&weights)
-            .map(|(p, w)| w * (p.1 - s0 - c * p.0.powf(beta)).powi(2))
-            .sum();
-        (s0, c, rss)
-    };
-    let (mut lo, mut hi) = (0.01f64, 3.0f64);
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..100 {
-        let (m1, m2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        if solve(m1).2 < solve(m2).2 {
-            hi = m2;
-        } else {
-            lo = m1;
-        }
-    }
-    let beta = 0.5 * (lo + hi);
-    let (s0, c, rss) = solve(beta);
-    (s0.is_finite() && c.is_finite()).then_some((s0, c, beta, rss))
-}
-
-/// Least-squares line through `(ln x, ln y)`: (prefactor, exponent).
-fn fit_power_law(points: &[(f64, f64)]) -> Option<(f64, f64)> {
-    let pts: Vec<(f64, f64)> = points
-        .iter()
-        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
-        .map(|p| (p.0.ln(), p.1.ln()))
-        .collect();
-    if pts.len() < 2 {
-        return None;
-    }
-    let n = pts.len() as f64;
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n,
-        pts.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let slope = sxy / sxx;
-    Some(((my - slope * mx).exp(), slope))
+    crate::fit::peak(&pts)
 }
 
 /// Points of a fit curve over `[lo, hi]`, spaced in log.
@@ -470,7 +381,7 @@ fn alpha_figures(
             "peaks": by_alpha.iter().map(|p| json!({"alpha": p.0, "strain_rate": p.1, "phi_max": p.2, "S2max": p.3, "S2max_error": p.4})).collect::<Vec<_>>(),
         });
         if smallest.len() >= 4 {
-            if let Some((s0, c, beta, rss)) = fit_power_offset(&smallest) {
+            if let Some((s0, c, beta, rss)) = crate::fit::power_offset(&smallest) {
                 fit["S2max_fit"] = json!({"form": "S0 + c alpha^beta", "S0": s0, "c": c, "beta": beta, "weighted_rss": rss, "points": smallest.len()});
                 s2_plot.series.push(Series {
                     label: format!("S₀ + c α^β: S₀ = {s0:.3}, c = {c:.3}, β = {beta:.3}"),
@@ -484,7 +395,7 @@ fn alpha_figures(
         }
         let gaps: Vec<(f64, f64)> = by_alpha.iter().take(5).map(|p| (p.0, phij - p.2)).collect();
         if gaps.iter().filter(|g| g.1 > 0.0).count() >= 3 {
-            if let Some((a, delta)) = fit_power_law(&gaps) {
+            if let Some((a, delta)) = crate::fit::power_law(&gaps) {
                 fit["gap_fit"] =
                     json!({"form": "A alpha^Delta", "A": a, "Delta": delta, "points": gaps.len()});
                 gap_plot.series.push(Series {

@@ -150,6 +150,17 @@ struct Running {
     started: Instant,
 }
 
+/// The binary to run points with: this very one. On Linux `/proc/self/exe` names it even
+/// after the file was replaced (a rebuild while the sweep runs), so every point runs the
+/// same code; elsewhere, its path.
+fn own_binary() -> Result<PathBuf, String> {
+    let proc_exe = Path::new("/proc/self/exe");
+    if cfg!(target_os = "linux") && proc_exe.exists() {
+        return Ok(proc_exe.to_path_buf());
+    }
+    std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))
+}
+
 fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Result<Child, String> {
     let dir = sweep.point_dir(point);
     fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
@@ -160,8 +171,7 @@ fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Result<Child, 
         .open(&log_path)
         .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
     let _ = writeln!(log, "== tumble sweep --point {}", point.index);
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))?;
-    let mut cmd = Command::new(exe);
+    let mut cmd = Command::new(own_binary()?);
     cmd.arg("sweep")
         .arg(&sweep.source)
         .arg("--point")
@@ -257,25 +267,132 @@ pub struct Tally {
     pub unfinished: usize,
 }
 
-/// Runs every point that is not done, `options.jobs` at a time; returns the exit status
-/// (0 all done, 3 some failed, 5 stopped by a signal: the same command resumes).
-pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
+/// The points being run, and what those that ended told.
+struct Pool<'a> {
+    sweep: &'a Sweep,
+    options: &'a SweepOptions,
+    running: Vec<Running>,
+    tally: Tally,
+    bar: ProgressBar,
+}
+
+impl Pool<'_> {
+    /// A line for the user: above the progress bar, or plainly when there is none.
+    fn say(&self, line: String) {
+        if self.bar.is_hidden() {
+            println!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+
+    /// Starts points from the queue until `jobs` run.
+    fn fill(&mut self, queue: &mut VecDeque<usize>) {
+        while self.running.len() < self.options.jobs.max(1) {
+            let Some(index) = queue.pop_front() else {
+                break;
+            };
+            let point = &self.sweep.points[index];
+            match spawn(self.sweep, point, self.options) {
+                Ok(child) => self.running.push(Running {
+                    index,
+                    child,
+                    started: Instant::now(),
+                }),
+                Err(m) => {
+                    record_failure(&self.sweep.point_dir(point), &m);
+                    self.tally.failed.push((index, m));
+                }
+            }
+        }
+    }
+
+    /// Collects the points whose process ended; `signalled`: the sweep passed a signal on.
+    fn reap(&mut self, signalled: bool) {
+        let mut k = 0;
+        while k < self.running.len() {
+            match self.running[k].child.try_wait() {
+                Ok(None) => k += 1,
+                Ok(Some(status)) => {
+                    let r = self.running.swap_remove(k);
+                    let point = &self.sweep.points[r.index];
+                    let st = outcome(self.sweep, point, status.code(), signalled);
+                    let line = self.record(r.index, &st, r.started.elapsed().as_secs_f64());
+                    self.say(line);
+                }
+                Err(e) => {
+                    let r = self.running.swap_remove(k);
+                    let m = format!("cannot wait for point {}: {e}", r.index);
+                    self.tally.failed.push((r.index, m));
+                }
+            }
+        }
+    }
+
+    /// Counts how a point ended; returns the line that says so.
+    fn record(&mut self, index: usize, st: &State, secs: f64) -> String {
+        let point = &self.sweep.points[index];
+        let what = match st {
+            State::Done => {
+                self.tally.done += 1;
+                format!("done in {secs:.1} s")
+            }
+            State::Failed(m) => {
+                self.tally.failed.push((index, m.clone()));
+                format!("failed: {m}")
+            }
+            State::Stopped { step } => {
+                self.tally.unfinished += 1;
+                format!(
+                    "stopped at strain {:.4} with a checkpoint",
+                    status::strain_at(point, *step)
+                )
+            }
+            other => {
+                self.tally.unfinished += 1;
+                other.word().to_string()
+            }
+        };
+        format!("point {index} {}: {what}", point.key)
+    }
+
+    /// Moves the progress display on: steps done by every point, and the counts.
+    fn update(&self) {
+        let sweep = self.sweep;
+        let pos: u64 = sweep.points.iter().map(|p| steps_done(sweep, p)).sum();
+        self.bar.set_position(pos);
+        self.bar.set_message(format!(
+            "{}/{} done, {} running, {} failed",
+            self.tally.done,
+            sweep.points.len(),
+            self.running.len(),
+            self.tally.failed.len()
+        ));
+    }
+}
+
+/// Refuses a sweep whose folders hold runs of another scene; the message lists them.
+fn refuse_changed(sweep: &Sweep) -> Result<(), String> {
     let changed: Vec<String> = sweep
         .points
         .iter()
         .filter(|p| status::state(p, &sweep.point_dir(p)) == State::Changed)
         .map(|p| changed_message(&sweep.point_dir(p)))
         .collect();
-    if !changed.is_empty() {
-        for m in changed.iter().take(10) {
-            eprintln!("error: {m}");
-        }
-        if changed.len() > 10 {
-            eprintln!("error: ... and {} more points", changed.len() - 10);
-        }
-        return exit::OUTPUT;
+    if changed.is_empty() {
+        return Ok(());
     }
-    if let Err(m) = super::table::write_sweep_json(sweep) {
+    let mut m: Vec<String> = changed.iter().take(10).cloned().collect();
+    if changed.len() > 10 {
+        m.push(format!("... and {} more points", changed.len() - 10));
+    }
+    Err(m.join("\nerror: "))
+}
+
+/// Runs every point that is not done, `options.jobs` at a time; returns the exit status
+/// (0 all done, 3 some failed, 5 stopped by a signal: the same command resumes).
+pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
+    if let Err(m) = refuse_changed(sweep).and_then(|_| super::table::write_sweep_json(sweep)) {
         eprintln!("error: {m}");
         return exit::OUTPUT;
     }
@@ -286,133 +403,64 @@ pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
             return exit::OUTPUT;
         }
     };
-    let mut tally = Tally::default();
+    let total_steps: u64 = sweep.points.iter().map(|p| p.resolved.steps).sum();
+    let mut pool = Pool {
+        sweep,
+        options,
+        running: Vec::new(),
+        tally: Tally::default(),
+        bar: progress_bar(total_steps, options.quiet),
+    };
     let mut queue: VecDeque<usize> = VecDeque::new();
     for p in &sweep.points {
         match status::state(p, &sweep.point_dir(p)) {
-            State::Done => tally.done += 1,
-            State::Failed(m) if !options.retry_failed => tally.failed.push((p.index, m)),
+            State::Done => pool.tally.done += 1,
+            State::Failed(m) if !options.retry_failed => pool.tally.failed.push((p.index, m)),
             _ => queue.push_back(p.index),
         }
     }
-    let total_steps: u64 = sweep.points.iter().map(|p| p.resolved.steps).sum();
-    let bar = progress_bar(total_steps, options.quiet);
-    let say = |bar: &ProgressBar, line: String| {
-        if bar.is_hidden() {
-            println!("{line}");
-        } else {
-            bar.println(line);
-        }
-    };
     if !queue.is_empty() {
-        say(
-            &bar,
-            format!(
-                "sweep {}: {} points, {} to run, {} at a time, into {}",
-                sweep.name,
-                sweep.points.len(),
-                queue.len(),
-                options.jobs,
-                sweep.dir.display()
-            ),
-        );
+        pool.say(format!(
+            "sweep {}: {} points, {} to run, {} at a time, into {}",
+            sweep.name,
+            sweep.points.len(),
+            queue.len(),
+            options.jobs,
+            sweep.dir.display()
+        ));
     }
-    let jobs = options.jobs.max(1);
-    let mut running: Vec<Running> = Vec::new();
-    let mut forwarded = 0usize;
-    let mut last_update = Instant::now() - Duration::from_secs(10);
     let started = Instant::now();
-    bar.set_position(sweep.points.iter().map(|p| steps_done(sweep, p)).sum());
-    bar.reset_eta();
+    pool.update();
+    pool.bar.reset_eta();
+    let mut forwarded = 0usize;
+    let mut last_update = Instant::now();
     loop {
         let signalled = signals.load(Ordering::SeqCst);
         if signalled > forwarded {
-            for r in &running {
+            for r in &pool.running {
                 terminate(&r.child);
             }
             forwarded = signalled;
-            tally.unfinished += queue.len();
+            pool.tally.unfinished += queue.len();
             queue.clear();
         }
-        while signalled == 0 && running.len() < jobs {
-            let Some(index) = queue.pop_front() else {
-                break;
-            };
-            let point = &sweep.points[index];
-            match spawn(sweep, point, options) {
-                Ok(child) => running.push(Running {
-                    index,
-                    child,
-                    started: Instant::now(),
-                }),
-                Err(m) => {
-                    record_failure(&sweep.point_dir(point), &m);
-                    tally.failed.push((index, m));
-                }
-            }
+        if signalled == 0 {
+            pool.fill(&mut queue);
         }
-        let mut k = 0;
-        while k < running.len() {
-            match running[k].child.try_wait() {
-                Ok(None) => k += 1,
-                Ok(Some(status)) => {
-                    let r = running.swap_remove(k);
-                    let point = &sweep.points[r.index];
-                    let secs = r.started.elapsed().as_secs_f64();
-                    let st = outcome(sweep, point, status.code(), forwarded > 0);
-                    let line = match &st {
-                        State::Done => {
-                            tally.done += 1;
-                            format!("point {} {}: done in {secs:.1} s", r.index, point.key)
-                        }
-                        State::Failed(m) => {
-                            tally.failed.push((r.index, m.clone()));
-                            format!("point {} {}: failed: {m}", r.index, point.key)
-                        }
-                        State::Stopped { step } => {
-                            tally.unfinished += 1;
-                            format!(
-                                "point {} {}: stopped at strain {:.4} with a checkpoint",
-                                r.index,
-                                point.key,
-                                status::strain_at(point, *step)
-                            )
-                        }
-                        other => {
-                            tally.unfinished += 1;
-                            format!("point {} {}: {}", r.index, point.key, other.word())
-                        }
-                    };
-                    say(&bar, line);
-                }
-                Err(e) => {
-                    let r = running.swap_remove(k);
-                    let m = format!("cannot wait for point {}: {e}", r.index);
-                    tally.failed.push((r.index, m));
-                }
-            }
-        }
+        pool.reap(forwarded > 0);
         if last_update.elapsed() > Duration::from_millis(500) {
             last_update = Instant::now();
-            let pos: u64 = sweep.points.iter().map(|p| steps_done(sweep, p)).sum();
-            bar.set_position(pos);
-            bar.set_message(format!(
-                "{}/{} done, {} running, {} failed",
-                tally.done,
-                sweep.points.len(),
-                running.len(),
-                tally.failed.len()
-            ));
+            pool.update();
         }
-        if running.is_empty() && (queue.is_empty() || signalled > 0) {
+        if pool.running.is_empty() && (queue.is_empty() || signalled > 0) {
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    bar.finish_and_clear();
+    pool.bar.finish_and_clear();
     finish(
         sweep,
-        &tally,
+        &pool.tally,
         forwarded > 0,
         started.elapsed().as_secs_f64(),
     )
