@@ -309,11 +309,38 @@ impl Plot {
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK.mix(0.5))
                 .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::UpperRight)
+                .position(self.legend_corner((x0, x1), (y0, y1)))
                 .draw()
                 .map_err(err(&self.title))?;
         }
         Ok(())
+    }
+
+    /// The corner of the panel whose quarter holds the fewest data points: where the legend
+    /// hides the least.
+    fn legend_corner(&self, bx: (f64, f64), by: (f64, f64)) -> SeriesLabelPosition {
+        let count = |right: bool, upper: bool| {
+            self.series
+                .iter()
+                .flat_map(|s| s.data.iter())
+                .filter(|d| {
+                    let fx = (display(d.x, self.x_log) - bx.0) / (bx.1 - bx.0);
+                    let fy = (display(d.y, self.y_log) - by.0) / (by.1 - by.0);
+                    let in_x = if right { fx > 0.55 } else { fx < 0.45 };
+                    let in_y = if upper { fy > 0.6 } else { fy < 0.4 };
+                    in_x && in_y
+                })
+                .count()
+        };
+        [
+            (SeriesLabelPosition::UpperRight, count(true, true)),
+            (SeriesLabelPosition::UpperLeft, count(false, true)),
+            (SeriesLabelPosition::LowerRight, count(true, false)),
+            (SeriesLabelPosition::LowerLeft, count(false, false)),
+        ]
+        .into_iter()
+        .min_by_key(|c| c.1)
+        .map_or(SeriesLabelPosition::UpperRight, |c| c.0)
     }
 
     fn draw_series<DB: DrawingBackend>(
@@ -450,6 +477,16 @@ fn tick(v: f64, log: bool, span: f64) -> String {
     };
     if log {
         let e = v.log10();
+        if (1e-3..1e4).contains(&v) {
+            // Two significant digits: 0.1, 0.13, 0.16, 0.2, ...
+            let digits = (1 - e.floor() as i32).max(0) as usize;
+            let s = format!("{v:.digits$}");
+            return if s.contains('.') {
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                s
+            };
+        }
         if (e - e.round()).abs() < 1e-6 {
             return format!("1e{}", e.round() as i64);
         }
@@ -547,6 +584,9 @@ mod tests {
         assert_eq!(tick(0.5, false, 1.0), "0.5");
         assert_eq!(tick(0.8433, false, 1.0), "0.8433");
         assert_eq!(tick(1e-5, true, 1.0), "1e-5");
+        assert_eq!(tick(0.1258925, true, 1.0), "0.13");
+        assert_eq!(tick(1.0, true, 1.0), "1");
+        assert_eq!(tick(2.5e-5, true, 1.0), "2.5e-5");
         assert_eq!(tick(2.0e-7, false, 1e-6), "2.0e-7");
         assert_eq!(tick(-2.8e-17, false, 1.0), "0");
     }

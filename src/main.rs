@@ -115,6 +115,7 @@ enum Command {
         scene: PathBuf,
     },
     /// Run a sweep scene: every point as an independent run, N at a time; resumable.
+    #[command(long_about = tumble::sweep::cli::LONG_ABOUT)]
     Sweep(tumble::sweep::cli::SweepArgs),
     /// Check a scene and print it with every default filled in.
     Check {

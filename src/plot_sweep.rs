@@ -605,19 +605,22 @@ pub fn fit_lines(dir: &Path) -> Vec<String> {
     let v: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
     let mut out = Vec::new();
     for f in v["alpha"].as_array().into_iter().flatten() {
-        let name = f["curve"].as_str().unwrap_or("");
+        let name = match f["curve"].as_str().unwrap_or("") {
+            "" => String::new(),
+            n => format!(" ({n})"),
+        };
         let fit = &f["S2max_fit"];
         if let (Some(s0), Some(c), Some(b)) =
             (fit["S0"].as_f64(), fit["c"].as_f64(), fit["beta"].as_f64())
         {
             out.push(format!(
-                "S2max = S0 + c alpha^beta {name}: S0 = {s0:.4}, c = {c:.4}, beta = {b:.4}"
+                "S2max = S0 + c alpha^beta{name}: S0 = {s0:.4}, c = {c:.4}, beta = {b:.4}"
             ));
         }
         let g = &f["gap_fit"];
         if let (Some(a), Some(d)) = (g["A"].as_f64(), g["Delta"].as_f64()) {
             out.push(format!(
-                "phi_J - phi_max = A alpha^Delta {name}: A = {a:.4}, Delta = {d:.4}"
+                "phi_J - phi_max = A alpha^Delta{name}: A = {a:.4}, Delta = {d:.4}"
             ));
         }
     }

@@ -603,7 +603,16 @@ fn runs_leave_figures_and_plot_redraws_them() {
     fs::remove_dir_all(out_dir.join("figures")).unwrap();
     let out = tumble(&["plot", out_dir.to_str().unwrap()]);
     assert_success(&out, "plot");
-    assert_eq!(text(&out.stdout).lines().count(), names.len());
+    // Each figure as SVG and PNG.
+    let listed = text(&out.stdout);
+    assert_eq!(
+        listed.lines().filter(|l| l.ends_with(".svg")).count(),
+        names.len()
+    );
+    assert_eq!(
+        listed.lines().filter(|l| l.ends_with(".png")).count(),
+        names.len()
+    );
     assert!(out_dir.join("figures/timeseries.svg").exists());
     // Nothing to plot: a clear error, not a panic.
     let out = tumble(&["plot", dir.join("nowhere").to_str().unwrap()]);

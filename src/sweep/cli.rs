@@ -5,10 +5,8 @@ use crate::exit;
 use crate::run::RunOptions;
 use std::path::PathBuf;
 
-/// Options of `tumble sweep`.
-#[derive(clap::Args, Debug)]
-#[command(
-    long_about = "Run every point of a sweep scene (a scene with a `sweep` section) as an independent run \
+/// The long help of `tumble sweep`.
+pub const LONG_ABOUT: &str = "Run every point of a sweep scene (a scene with a `sweep` section) as an independent run \
     into <out>/points/<key>/, N at a time (each on one thread), with one progress display. The sweep's \
     output folder is the scene's `output.dir` (default out/<name>).\n\n\
     Stopping (Ctrl-C, SIGTERM) stops the running points with checkpoints; the same command resumes: \
@@ -19,8 +17,10 @@ use std::path::PathBuf;
     (mean and standard error over seeds) and figures/ (S2, rotation, theta2, stresses against phi, \
     S2max and phi_J - phi_max against alpha, P(vartheta), C(y), spectra, as SVG and PNG).\n\n\
     Exit status: 0 all points done, 2 bad scene, 3 some points failed, 4 output folder unusable, \
-    5 stopped by a signal (run the same command to resume)."
-)]
+    5 stopped by a signal (run the same command to resume).";
+
+/// Options of `tumble sweep`.
+#[derive(clap::Args, Debug)]
 pub struct SweepArgs {
     /// The sweep scene.
     pub scene: PathBuf,
