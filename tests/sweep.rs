@@ -677,6 +677,13 @@ fn the_paper_scenes_expand_and_their_quick_variants_fit_a_laptop() {
                 names.contains(&format!("{full}.ron")),
                 "{name} has no full scene"
             );
+            // The first and last points start (the box fits the particles, the start is
+            // valid): what the scene checks cannot see.
+            for p in [&sweep.points[0], sweep.points.last().unwrap()] {
+                if let Err(e) = tumble::model::build(&p.resolved) {
+                    panic!("{name}: point {} ({}) does not start: {e}", p.index, p.key);
+                }
+            }
         } else {
             assert!(
                 names.contains(&name.replace(".ron", "-quick.ron")),
