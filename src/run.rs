@@ -784,7 +784,12 @@ fn finish<S: RecordSpace>(
         total_seconds: seg.start.earlier.wall_seconds + segment_seconds,
         segments: seg.start.earlier.segments + 1,
     };
-    let summary = summarise(resolved, &sim, timing, seg.start.samples, warnings);
+    let mut summary = summarise(resolved, &sim, timing, seg.start.samples, warnings);
+    summary["steady_state"]["stationarity"] = crate::stationarity::assess(
+        &dir.join("timeseries.csv"),
+        resolved.discard_steps,
+        resolved.scene.run.blocks,
+    );
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
     // A finished run needs no checkpoints: its results are complete.
