@@ -282,16 +282,18 @@ fn sigterm_stops_with_a_checkpoint_and_a_closed_trajectory() {
 
 #[test]
 fn a_run_that_blows_up_names_the_step_particle_and_a_time_step_and_keeps_its_checkpoint() {
-    // Spheres of a random start at phi = 0.7, inertial, with dt = 0.25: within the limit of one
-    // contact (0.73, so `check` accepts it) but far above what a packing tolerates: collisions
-    // throw particles by a fifth of their size per step, and a third by step 9.
+    // Spheres of a random overlapping start at phi = 0.7, inertial, with dt = 0.25: within the
+    // limit of one contact (0.73, so `check` accepts it) but far above what a packing
+    // tolerates: collisions throw particles by a fifth of their size per step, and a third by
+    // step 9.
     let dir = out_dir("blowup");
     let text_of = |dt: f64, steps: u64| {
         format!(
             r#"(
             name: "blowup",
             seed: 3,
-            particles: Bidisperse(shape: Ellipsoid(alpha: 0.0), count: 64, phi: 0.7),
+            particles: Bidisperse(shape: Ellipsoid(alpha: 0.0), count: 64, phi: 0.7,
+                                  start: Overlapping),
             box: LeesEdwards(strain_rate: 0.001),
             dynamics: [CellList(skin: 0.3), PerramWertheim, HarmonicRepulsion(k_e: 1.0),
                        ContactDamping(Q: 2.0), VelocityVerlet(dt: {dt:?})],

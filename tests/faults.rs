@@ -294,7 +294,7 @@ fn a_step_too_large_names_its_evidence_and_the_suggested_dt_works() {
     let dir = out_dir("faults-step");
     let scene = |dt: f64, steps: u64| {
         format!(
-            "(name: \"coarse\", seed: 3, particles: Bidisperse(shape: Spherocylinder(alpha: 0.0), count: 64, phi: 0.9), \
+            "(name: \"coarse\", seed: 3, particles: Bidisperse(shape: Spherocylinder(alpha: 0.0), count: 64, phi: 0.9, start: Overlapping), \
              box: LeesEdwards(strain_rate: 0.01), dynamics: {}, run: (duration: Steps({steps}), sample_every: Steps(10)))",
             common::dynamics(1.0, 1.0, dt)
         )

@@ -449,11 +449,11 @@ fn a_sweep_stopped_by_sigterm_resumes_to_the_table_of_a_run_straight_through() {
 #[test]
 fn a_failing_point_is_reported_by_the_table_and_status_while_the_others_finish() {
     // dt = 0.9 is within the stability limit of one contact (about 1.04 for two small
-    // alpha = 1 spherocylinders) but a packing above jamming, stiffer by its several contacts
-    // per particle, blows up.
+    // alpha = 1 spherocylinders) but the overlapping start, stiffer by its many contacts per
+    // particle, blows up.
     let scene = r#"(
     name: "failing",
-    particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.9),
+    particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.9, start: Overlapping),
     box: LeesEdwards(strain_rate: 1e-2),
     observers: [Nematic, Rotation, Stress],
     run: (duration: Steps(3000), sample_every: Steps(100)),
