@@ -1,5 +1,6 @@
 //! `tumble contacts`: every contact of a scene's initial configuration, as JSON.
 
+use crate::dimension::Dimension;
 use crate::model::Simulation;
 use serde_json::{json, Value};
 use tumble_systems::error::SimError;
@@ -12,10 +13,7 @@ fn vector<S: Space>(v: S::Vector) -> Value {
 /// Contacts of the initial configuration with their geometry, forces and torques.
 ///
 /// `kind` names the narrowphase's extra number (`d_ij` for spherocylinders).
-pub fn initial_contacts<S: Space>(sim: &mut Simulation<S>) -> Result<Value, SimError>
-where
-    S::Angular: serde::Serialize,
-{
+pub fn initial_contacts<S: Dimension>(sim: &mut Simulation<S>) -> Result<Value, SimError> {
     sim.prepare()?;
     let state = &sim.state;
     let geom = state.geometry();
@@ -40,12 +38,8 @@ where
                 "torque_on_i": torque_i,
                 "torque_on_j": torque_j,
             });
-            if S::DIM == 2 {
-                entry["d_ij"] = json!(c.aux);
-                entry["r_ij"] = json!(c.xi * c.aux);
-            } else {
-                entry["delta_ij"] = json!(c.xi);
-                entry["lambda"] = json!(c.aux);
+            for (name, value) in S::contact_measures(c) {
+                entry[name] = json!(value);
             }
             entry
         })

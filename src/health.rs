@@ -19,8 +19,9 @@
 //! the number of samples that had one are kept ([`OverlapWatch`], saved in checkpoints) and
 //! reported as a warning.
 
+use crate::dimension::Dimension;
 use crate::model::Simulation;
-use crate::scene::{Particles, Resolved, SystemSpec};
+use crate::scene::{Particles, Resolved};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::VecDeque;
@@ -117,24 +118,18 @@ pub struct Health {
 }
 
 /// Size of each particle: the diameter of the disk (sphere) of the same area (volume).
-fn sizes<S: Space>(sim: &Simulation<S>) -> Vec<f64> {
+fn sizes<S: Dimension>(sim: &Simulation<S>) -> Vec<f64> {
     sim.state
         .bodies
         .measure
         .iter()
-        .map(|m| {
-            if S::DIM == 2 {
-                2.0 * (m / std::f64::consts::PI).sqrt()
-            } else {
-                (6.0 * m / std::f64::consts::PI).cbrt()
-            }
-        })
+        .map(|m| S::equal_measure_diameter(*m))
         .collect()
 }
 
 impl Health {
     /// The watch for `sim`, built from `resolved`.
-    pub fn new<S: Space>(resolved: &Resolved, sim: &Simulation<S>) -> Self {
+    pub fn new<S: Dimension>(resolved: &Resolved, sim: &Simulation<S>) -> Self {
         let dt = sim.state.clock.dt;
         let max_reach = sim.state.bodies.reach.iter().cloned().fold(0.0, f64::max);
         let verlet = resolved
@@ -142,7 +137,7 @@ impl Health {
             .dynamics
             .iter()
             .flatten()
-            .any(|s| matches!(s, SystemSpec::VelocityVerlet { .. }));
+            .any(|s| s.params().info().dynamics == Some(crate::registry::Dynamics::Inertial));
         Health {
             size: sizes(sim),
             relax_steps: (RELAX_TIME / dt).ceil().min(u64::MAX as f64) as u64,

@@ -7,16 +7,15 @@
 //! ```no_run
 //! use std::path::Path;
 //! let resolved = tumble::scene::load(Path::new("scenes/quickstart.ron")).unwrap();
-//! let summary = match tumble::model::build(&resolved).unwrap() {
-//!     tumble::model::Model::Two(sim) => tumble::run::run(&resolved, sim, &Default::default()),
-//!     tumble::model::Model::Three(sim) => tumble::run::run(&resolved, sim, &Default::default()),
-//! }
-//! .unwrap();
+//! let sim = tumble::model::build(&resolved).unwrap();
+//! let summary = sim.run(&resolved, &Default::default()).unwrap();
 //! println!("{}", summary["steady_state"]["estimates"]["S2"]["mean"]);
 //! ```
 
+pub mod assemble;
 pub mod checkpoint;
 pub mod contacts;
+pub mod dimension;
 pub mod figure;
 pub mod fit;
 pub mod health;
@@ -27,8 +26,10 @@ pub mod plot;
 pub mod plot_sweep;
 pub mod progress;
 pub mod record;
+pub mod registry;
 pub mod run;
 pub mod scene;
+pub mod simulation;
 pub mod stability;
 pub mod stationarity;
 pub mod summary;

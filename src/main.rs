@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use tumble::model::{build, Model};
-use tumble::run::{run, RunError, RunOptions};
+use tumble::model::build;
+use tumble::run::{RunError, RunOptions};
 use tumble::scene::{self, Resolved, SceneErrors};
 
 /// Exit status of a command line that could not be understood (sysexits `EX_USAGE`).
@@ -66,28 +66,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene (or, with no scene, the built-in quickstart) and write its results.
-    #[command(
-        long_about = "Run a scene and write its results to the output folder (the scene's `output.dir`, \
-        default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
-        timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
-        scene.resolved.ron  the scene with every default filled in\n  \
-        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n  \
-        contact_angles.csv, spectrum.csv, density_correlation.csv: tables of the observers of those names\n\
-        A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
-        Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
-        Checkpoints (checkpoint-<step>.tmbck, the last two kept) are written at the scene's \
-        `output.checkpoint` cadence and when the run is stopped by SIGINT or SIGTERM (at the next \
-        step boundary; a second SIGINT stops at once). `tumble run --resume OUTDIR` continues a \
-        stopped run; the results are bitwise those of a run straight through.\n\n\
-        A run holds a lock on its output folder (run.lock, with its pid and host) for as long as it \
-        runs: a second run or a --resume on a folder in use is refused; the lock of a killed run is \
-        taken over.\n\n\
-        Without a terminal, a plain progress line (step, %, strain, rate, ETA) is printed every \
-        --progress-every seconds.\n\n\
-        Exit status: 0 done, 2 bad scene, 3 the run failed (last checkpoint kept), 4 output folder \
-        unusable, 5 stopped with a checkpoint (resumable), 6 nothing to resume from, 7 output \
-        folder in use by another run, 64 bad command line (an unknown flag, a missing value)."
-    )]
+    #[command(long_about = run_about())]
     Run {
         /// Scene file; without it the built-in quickstart runs (about a minute) and replaces
         /// the results of an earlier quickstart in out/quickstart.
@@ -140,17 +119,7 @@ enum Command {
     Systems,
     /// Draw a run's or a sweep's figures (SVG and PNG, in OUTDIR/figures).
     #[command(
-        long_about = "Draw the figures of a run from the files in its output folder, as SVG and PNG in OUTDIR/figures:\n  \
-        timeseries           S2 and theta2, rotation, pressure and shear stress, energy against strain\n  \
-        contact_angles       P(vartheta), if the run had the ContactAngles observer\n  \
-        density_correlation  C(y), if it had DensityCorrelation\n  \
-        spectrum             spectra of S2 and theta2 (log-log), if it had Spectrum\n\
-        `tumble run` draws them at the end of every finished run; this redraws them at any time, also for \
-        a run still going or stopped.\n\n\
-        Given a sweep's output folder (one holding results.csv), it draws the sweep's figures from its \
-        tables instead: S2, -<omega_z>/gammadot, theta2, pressure and shear stress against phi, \
-        S2max with the fit S0 + c alpha^beta and phi_J - phi_max against alpha, P(vartheta), C(y) and \
-        spectra per alpha (whichever the sweep's axes allow); figures/fits.json holds the fits."
+        long_about = plot_about()
     )]
     Plot {
         /// The run's (or the sweep's) output folder.
@@ -214,45 +183,47 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
     Ok(())
 }
 
-const SYSTEMS_HELP: &str = "\
-Systems (scene field `dynamics`, run in the order listed; defaults shown):
-  CellList(skin: 0.3)           broadphase: cell list + Verlet skin, valid under Lees-Edwards and pure shear
-  SpineContacts                 narrowphase for 2D spherocylinders: shortest spine-spine distance (Pournin et al.)
-  PerramWertheim                narrowphase for 3D ellipsoids: Perram-Wertheim scale factor delta_ij
-  HarmonicRepulsion(k_e: 1.0)   one-sided harmonic contact force, U = (k_e/2)(1 - xi)^2
-  ContactDamping(k_d: 0.5)      collisional dissipation on the contact-point relative velocity
-                                (or ContactDamping(Q: 2.0), Q = sqrt(m_s k_e)/(k_d D_s)); inertial dynamics only
-  MeanFieldDrag(k_d: 1.0)       overdamped mobility: drag against the host flow and its dissipative torque (2D)
-  Heun(dt: 0.02)                Heun (explicit trapezoid) integrator for overdamped dynamics (needs a mobility)
-  VelocityVerlet(dt: 0.05)      velocity Verlet for inertial rigid bodies, modified for velocity-dependent
-                                forces (no mobility); masses proportional to area/volume, small species mass 1
-Defaults: Spherocylinder -> CellList, SpineContacts, HarmonicRepulsion, MeanFieldDrag, Heun;
-          Ellipsoid      -> CellList, PerramWertheim, HarmonicRepulsion, ContactDamping, VelocityVerlet.
+/// `tumble run --help`: the files a run writes, the observers' tables from the registry.
+fn run_about() -> String {
+    let tables = tumble::registry::help::tables_help();
+    format!(
+        "Run a scene and write its results to the output folder (the scene's `output.dir`, \
+        default out/<scene name>):\n  summary.json        steady-state averages with block-average errors\n  \
+        timeseries.csv      strain, S2, theta2, rotation rate, stress, energy per sample\n  \
+        scene.resolved.ron  the scene with every default filled in\n  \
+        trajectory.mcap     Foxglove scene, observables and full state, if `output.trajectory` asks\n  \
+        {tables}\
+        A run that fails leaves error.txt and last_good_state.csv instead of summary.json.\n\
+        Progress (strain, S2, pressure, steps/s, ETA) is shown on a terminal.\n\n\
+        Checkpoints (checkpoint-<step>.tmbck, the last two kept) are written at the scene's \
+        `output.checkpoint` cadence and when the run is stopped by SIGINT or SIGTERM (at the next \
+        step boundary; a second SIGINT stops at once). `tumble run --resume OUTDIR` continues a \
+        stopped run; the results are bitwise those of a run straight through.\n\n\
+        A run holds a lock on its output folder (run.lock, with its pid and host) for as long as it \
+        runs: a second run or a --resume on a folder in use is refused; the lock of a killed run is \
+        taken over.\n\n\
+        Without a terminal, a plain progress line (step, %, strain, rate, ETA) is printed every \
+        --progress-every seconds.\n\n\
+        Exit status: 0 done, 2 bad scene, 3 the run failed (last checkpoint kept), 4 output folder \
+        unusable, 5 stopped with a checkpoint (resumable), 6 nothing to resume from, 7 output \
+        folder in use by another run, 64 bad command line (an unknown flag, a missing value)."
+    )
+}
 
-Observers (scene field `observers`):
-  Nematic     S2 and director angle theta2 (steady state from the run-averaged tensor)
-  Rotation    -<omega_z>/gammadot
-  Stress      virial pressure, shear stress, normal-stress difference, compressive-axis angle
-  Energy      elastic energy and contacts per particle
-  ContactAngles(bins: 72)           P(vartheta): contacts per unit surface at polar angle vartheta
-                                    from the axis (1 everywhere for a sphere) -> contact_angles.csv
-  Spectrum                          Fourier spectra of S2 and theta2 vs omega/gammadot -> spectrum.csv
-  DensityCorrelation(layer: 0.025)  transverse density correlation C(y) -> density_correlation.csv
-                                    (not with PureShear)
-
-Boxes (scene field `box`):
-  LeesEdwards(strain_rate: r)            simple shear, flow x, gradient y
-  PureShear(strain_rate: r, aspect: 8.0) deforming box, x expands, y compresses (2D)
-  Still                                  periodic, no flow
-
-Particles (scene field `particles`):
-  Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 1024, phi: 0.84, size_ratio: 1.4)
-  Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 1024, phi: 0.65)       3D, cubic box
-    start: Compressed (default: placed apart, compressed to phi with FIRE; seconds at N = 1024) or Overlapping
-  Explicit(shape: ..., box_size: [Lx, Ly], particles: [(size: Small, position: [x, y], angle: 0.0), ...])
-  Explicit(shape: Ellipsoid(alpha: 0.2), box_size: [Lx, Ly, Lz],
-           particles: [(size: Big, position: [x, y, z], axis: [ax, ay, az]), ...])
-";
+/// `tumble plot --help`: the figures, the observers' from the registry.
+fn plot_about() -> String {
+    let figures = tumble::registry::help::figures_help();
+    format!(
+        "Draw the figures of a run from the files in its output folder, as SVG and PNG in OUTDIR/figures:\n  \
+        timeseries           S2 and theta2, rotation, pressure and shear stress, energy against strain{figures}\n\
+        `tumble run` draws them at the end of every finished run; this redraws them at any time, also for \
+        a run still going or stopped.\n\n\
+        Given a sweep's output folder (one holding results.csv), it draws the sweep's figures from its \
+        tables instead: S2, -<omega_z>/gammadot, theta2, pressure and shear stress against phi, \
+        S2max with the fit S0 + c alpha^beta and phi_J - phi_max against alpha, P(vartheta), C(y) and \
+        spectra per alpha (whichever the sweep's axes allow); figures/fits.json holds the fits."
+    )
+}
 
 /// The line a finished run ends with: steps, strain, wall time and speed of this segment,
 /// and the whole run's wall time when it took several segments.
@@ -491,11 +462,7 @@ fn main() -> ExitCode {
                     .output
                     .clone()
                     .unwrap_or_else(|| resolved.output_dir());
-                match model {
-                    Model::Two(sim) => run(&resolved, sim, &options),
-                    Model::Three(sim) => run(&resolved, sim, &options),
-                }
-                .map(|s| (s, dir))
+                model.run(&resolved, &options).map(|s| (s, dir))
             };
             match result {
                 Ok((summary, dir)) => {
@@ -554,14 +521,11 @@ fn main() -> ExitCode {
                 Ok(r) => r,
                 Err(e) => return scene_failure(e),
             };
-            let model = match build(&resolved) {
+            let mut model = match build(&resolved) {
                 Ok(m) => m,
                 Err(e) => return scene_failure(e),
             };
-            let out = match model {
-                Model::Two(mut sim) => tumble::contacts::initial_contacts(&mut sim),
-                Model::Three(mut sim) => tumble::contacts::initial_contacts(&mut sim),
-            };
+            let out = model.contacts();
             match out {
                 Ok(v) => {
                     outln!("{}", serde_json::to_string_pretty(&v).expect("json"));
@@ -574,7 +538,7 @@ fn main() -> ExitCode {
             }
         }
         Command::Check { scene } => {
-            let (r, model) = match load(Some(&scene)).and_then(|r| build(&r).map(|m| (r, m))) {
+            let (r, mut model) = match load(Some(&scene)).and_then(|r| build(&r).map(|m| (r, m))) {
                 Ok(x) => x,
                 Err(e) => return scene_failure(e),
             };
@@ -584,10 +548,7 @@ fn main() -> ExitCode {
                 eprintln!("warning: {w}");
             }
             let budget = std::time::Duration::from_millis(300);
-            let (rate, how) = match model {
-                Model::Two(mut sim) => tumble::progress::estimate_rate(&mut sim, budget),
-                Model::Three(mut sim) => tumble::progress::estimate_rate(&mut sim, budget),
-            };
+            let (rate, how) = model.estimate_rate(budget);
             let particles = match &r.scene.particles {
                 scene::Particles::Bidisperse { count, .. } => *count,
                 scene::Particles::Explicit { particles, .. } => particles.len(),
@@ -605,7 +566,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Systems => {
-            out!("{SYSTEMS_HELP}");
+            out!("{}", tumble::registry::help::systems_help());
             ExitCode::SUCCESS
         }
         Command::Sweep(args) => ExitCode::from(tumble::sweep::cli::main(args)),

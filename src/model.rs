@@ -1,32 +1,14 @@
-//! The registry: from a resolved scene's names to systems, and the schedule they make.
+//! The simulation a scene describes: its state and the schedule that advances and observes
+//! it, built in the dimension the scene's particle shape picks ([`build`]: the one dispatch
+//! on the dimension) from the registry's entries ([`crate::assemble`]).
 
-use crate::init;
-use crate::scene::{
-    ObserverSpec, Particles, Resolved, SceneError, SceneErrors, ShapeSpec, SystemSpec,
-};
-use tumble_systems::bodies::Bodies;
-use tumble_systems::broadphase::{CellList, NeighborList};
-use tumble_systems::components::{Ellipsoid, Spherocylinder};
-use tumble_systems::damping::ContactDamping;
-use tumble_systems::drag::MeanFieldDrag;
+use crate::dimension::{dispatch, Dimension, WithDimension};
+use crate::scene::{Particles, Resolved, SceneError, SceneErrors, ShapeSpec};
+pub use crate::simulation::AnySimulation;
 use tumble_systems::error::SimError;
-use tumble_systems::forces::{ForcePipeline, HarmonicRepulsion, Mobility, Narrowphase, PairLaw};
-use tumble_systems::integrate::heun::Heun;
-use tumble_systems::integrate::verlet::VelocityVerlet;
-use tumble_systems::narrowphase::ellipsoid_contacts::PerramWertheim;
-use tumble_systems::narrowphase::spherocylinder::SpineContacts;
-use tumble_systems::observe::contact_angles::ContactAngles;
-use tumble_systems::observe::density::DensityCorrelation;
-use tumble_systems::observe::energy::Energy;
-use tumble_systems::observe::nematic::Nematic;
-use tumble_systems::observe::rotation::Rotation;
-use tumble_systems::observe::spectrum::Spectrum;
-use tumble_systems::observe::stress::Stress;
 use tumble_systems::observe::Observer;
-use tumble_systems::shapes::Shape;
-use tumble_systems::sim_box::SimBox;
-use tumble_systems::space::{Angular, Space, Space2, Space3};
-use tumble_systems::system::{Clock, Integrator, State, System, Totals};
+use tumble_systems::space::{Space, Space2, Space3};
+use tumble_systems::system::{Integrator, State, System};
 
 /// A state and the schedule that advances and observes it.
 pub struct Simulation<S: Space> {
@@ -70,46 +52,6 @@ impl<S: Space> Simulation<S> {
     }
 }
 
-/// Any built simulation: the dimension is chosen by the scene's particle shape.
-pub enum Model {
-    /// 2D spherocylinders.
-    Two(Simulation<Space2>),
-    /// 3D ellipsoids.
-    Three(Simulation<Space3>),
-}
-
-fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn Observer<S>>> {
-    specs
-        .iter()
-        .map(|o| -> Box<dyn Observer<S>> {
-            match *o {
-                ObserverSpec::Nematic => Box::new(Nematic::<S>::new()),
-                ObserverSpec::Rotation => Box::new(Rotation::new()),
-                ObserverSpec::Stress => Box::new(Stress::new()),
-                ObserverSpec::Energy => Box::new(Energy::new()),
-                ObserverSpec::ContactAngles { bins } => {
-                    // Big and small share the shape up to scale, so one surface serves both.
-                    let (surface, range) = match *shape {
-                        ShapeSpec::Spherocylinder { alpha } => (
-                            Spherocylinder::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
-                            std::f64::consts::TAU,
-                        ),
-                        ShapeSpec::Ellipsoid { alpha } => (
-                            Ellipsoid::from_alpha(1.0, alpha).surface_by_polar_angle(bins),
-                            std::f64::consts::PI,
-                        ),
-                    };
-                    Box::new(ContactAngles::<S>::new(surface, range))
-                }
-                ObserverSpec::Spectrum => Box::new(Spectrum::<S>::new()),
-                ObserverSpec::DensityCorrelation { layer } => {
-                    Box::new(DensityCorrelation::<S>::new(layer))
-                }
-            }
-        })
-        .collect()
-}
-
 /// A generous estimate of the memory one particle costs while running: the world's
 /// components, the working arrays and the integrator's copies of them (about 1 kB), plus
 /// neighbor pairs and contacts (tens per particle, up to 200 bytes each).
@@ -148,64 +90,48 @@ fn check_memory(resolved: &Resolved) -> Result<(), SceneErrors> {
     Ok(())
 }
 
-fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
+/// The particle shape of a scene.
+pub fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
     match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
     }
 }
 
-/// Builds the simulation a resolved scene describes.
-pub fn build(resolved: &Resolved) -> Result<Model, SceneErrors> {
+/// Builds the simulation a resolved scene describes, in the dimension its shape picks.
+pub fn build(resolved: &Resolved) -> Result<Box<dyn AnySimulation>, SceneErrors> {
     check_memory(resolved)?;
-    let shape = match &resolved.scene.particles {
-        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
-    };
-    match shape.dim() {
-        2 => build_2d(resolved).map(Model::Two),
-        _ => build_3d(resolved).map(Model::Three),
-    }
-}
-
-/// The systems that exist in one dimension only; the registry asks the dimension for them.
-trait DimensionSystems: Space {
-    /// The narrowphase a spec names, if it is one of this dimension's.
-    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Self>>>;
-    /// The mobility a spec names, if it is one of this dimension's.
-    fn mobility(spec: &SystemSpec) -> Option<Box<dyn Mobility<Self>>>;
-}
-
-impl DimensionSystems for Space2 {
-    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Space2>>> {
-        match spec {
-            SystemSpec::SpineContacts => Some(Box::new(SpineContacts::new())),
-            _ => None,
+    struct Build<'a>(&'a Resolved);
+    impl WithDimension for Build<'_> {
+        type Output = Result<Box<dyn AnySimulation>, SceneErrors>;
+        fn call<D: Dimension>(self) -> Self::Output {
+            Ok(Box::new(build_as::<D>(self.0)?))
         }
     }
-    fn mobility(spec: &SystemSpec) -> Option<Box<dyn Mobility<Space2>>> {
-        match *spec {
-            SystemSpec::MeanFieldDrag { k_d } => Some(Box::new(MeanFieldDrag::new(k_d))),
-            _ => None,
-        }
-    }
+    dispatch(&shape_of(&resolved.scene), Build(resolved))
 }
 
-impl DimensionSystems for Space3 {
-    fn narrowphase(spec: &SystemSpec) -> Option<Box<dyn Narrowphase<Space3>>> {
-        match spec {
-            SystemSpec::PerramWertheim => Some(Box::new(PerramWertheim::new())),
-            _ => None,
-        }
-    }
-    fn mobility(_spec: &SystemSpec) -> Option<Box<dyn Mobility<Space3>>> {
-        None
-    }
+/// Builds the simulation of a resolved scene in dimension `S` (refused for a scene of the
+/// other dimension): the typed builder, for code that knows the dimension.
+pub fn build_as<S: Dimension>(resolved: &Resolved) -> Result<Simulation<S>, SceneErrors> {
+    expect_dimension(resolved, S::DIM)?;
+    let (world, sim_box) =
+        crate::init::fill::<S::Body>(resolved).map_err(|e| SceneErrors(vec![e]))?;
+    crate::assemble::assemble::<S>(resolved, world, sim_box)
+}
+
+/// Builds a 2D spherocylinder simulation ([`build_as`] in 2D).
+pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> {
+    build_as::<Space2>(resolved)
+}
+
+/// Builds a 3D ellipsoid simulation ([`build_as`] in 3D).
+pub fn build_3d(resolved: &Resolved) -> Result<Simulation<Space3>, SceneErrors> {
+    build_as::<Space3>(resolved)
 }
 
 /// Rejects a scene whose particle shape is not of dimension `dim`.
 fn expect_dimension(resolved: &Resolved, dim: usize) -> Result<(), SceneErrors> {
-    let shape = match &resolved.scene.particles {
-        Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
-    };
+    let shape = shape_of(&resolved.scene);
     if shape.dim() == dim {
         return Ok(());
     }
@@ -218,144 +144,4 @@ fn expect_dimension(resolved: &Resolved, dim: usize) -> Result<(), SceneErrors> 
             shape.dim()
         ),
     }]))
-}
-
-/// Builds a 2D spherocylinder simulation.
-pub fn build_2d(resolved: &Resolved) -> Result<Simulation<Space2>, SceneErrors> {
-    expect_dimension(resolved, 2)?;
-    let (world, sim_box) = init::spherocylinders(resolved).map_err(|e| SceneErrors(vec![e]))?;
-    assemble::<Space2, Spherocylinder>(resolved, world, sim_box)
-}
-
-/// Builds a 3D ellipsoid simulation.
-pub fn build_3d(resolved: &Resolved) -> Result<Simulation<Space3>, SceneErrors> {
-    expect_dimension(resolved, 3)?;
-    let (world, sim_box) = init::ellipsoids(resolved).map_err(|e| SceneErrors(vec![e]))?;
-    assemble::<Space3, Ellipsoid>(resolved, world, sim_box)
-}
-
-/// The integrator a scene names, before its pipeline is attached.
-enum Scheme {
-    Heun(f64),
-    Verlet(f64),
-}
-
-fn assemble<S: DimensionSystems, Sh: Shape>(
-    resolved: &Resolved,
-    world: hecs::World,
-    sim_box: SimBox<S>,
-) -> Result<Simulation<S>, SceneErrors> {
-    let scene = &resolved.scene;
-    let file = resolved.source.display().to_string();
-    let err = |field: &str, message: String| {
-        SceneErrors(vec![SceneError {
-            file: file.clone(),
-            position: None,
-            field: field.into(),
-            message,
-        }])
-    };
-    let bodies = Bodies::<S>::from_world::<Sh>(&world).map_err(|m| err("particles", m))?;
-    let dynamics = scene.dynamics.clone().unwrap_or_default();
-
-    let mut skin = 0.3;
-    let mut systems: Vec<Box<dyn System<S>>> = Vec::new();
-    let mut narrowphase: Option<Box<dyn Narrowphase<S>>> = None;
-    let mut laws: Vec<Box<dyn PairLaw<S>>> = Vec::new();
-    let mut mobility: Option<Box<dyn Mobility<S>>> = None;
-    let mut scheme = None;
-    for spec in &dynamics {
-        match *spec {
-            SystemSpec::CellList { skin: s } => {
-                skin = s;
-                systems.push(Box::new(CellList));
-            }
-            SystemSpec::SpineContacts | SystemSpec::PerramWertheim => {
-                narrowphase = S::narrowphase(spec);
-            }
-            SystemSpec::MeanFieldDrag { .. } => mobility = S::mobility(spec),
-            SystemSpec::HarmonicRepulsion { k_e } => {
-                laws.push(Box::new(HarmonicRepulsion { stiffness: k_e }))
-            }
-            SystemSpec::ContactDamping { k_d, .. } => laws.push(Box::new(ContactDamping {
-                k_d: k_d.unwrap_or(f64::NAN),
-            })),
-            SystemSpec::Heun { dt } => scheme = Some(Scheme::Heun(dt)),
-            SystemSpec::VelocityVerlet { dt } => scheme = Some(Scheme::Verlet(dt)),
-        }
-    }
-    // Validation guarantees a narrowphase of the right dimension and an integrator; a missing
-    // one here is a bug in the registry.
-    let (Some(narrowphase), Some(scheme)) = (narrowphase, scheme) else {
-        return Err(err(
-            "dynamics",
-            "incomplete dynamics (validation should have caught this)".into(),
-        ));
-    };
-    let dt = match scheme {
-        Scheme::Heun(dt) | Scheme::Verlet(dt) => dt,
-    };
-
-    // The minimum image must be unique for every pair in reach, at every strain of the run.
-    let max_reach = bodies.reach.iter().cloned().fold(0.0, f64::max);
-    let needed = 2.0 * (2.0 * max_reach + skin);
-    let end_strain = scene.sim_box.strain_rate() * dt * resolved.steps as f64;
-    let narrowest = sim_box
-        .geometry(0.0)
-        .min_width()
-        .min(sim_box.geometry(end_strain).min_width());
-    if narrowest <= needed {
-        let field = match scene.particles {
-            Particles::Bidisperse { .. } => "particles.count",
-            Particles::Explicit { .. } => "particles.box_size",
-        };
-        return Err(err(
-            field,
-            format!(
-                "the box is too narrow ({narrowest:.3}) for particles reaching {max_reach:.3} from their center with skin {skin}: \
-                 every side must exceed {needed:.3} throughout the run; use more particles, a larger box or a shorter pure-shear run"
-            ),
-        ));
-    }
-
-    let pipeline = ForcePipeline { narrowphase, laws };
-    let integrator: Box<dyn Integrator<S>> = match scheme {
-        Scheme::Heun(dt) => {
-            let Some(mobility) = mobility else {
-                return Err(err(
-                    "dynamics",
-                    "Heun needs a mobility (validation should have caught this)".into(),
-                ));
-            };
-            let mut heun = Heun::new(dt, pipeline, mobility);
-            heun.init(&world)
-                .map_err(|e| err("dynamics", e.to_string()))?;
-            Box::new(heun)
-        }
-        Scheme::Verlet(dt) => {
-            let mut verlet = VelocityVerlet::new(dt, pipeline);
-            verlet
-                .init(&world)
-                .map_err(|e| err("dynamics", e.to_string()))?;
-            Box::new(verlet)
-        }
-    };
-    let n = bodies.len();
-    let state = State {
-        world,
-        bodies,
-        sim_box,
-        clock: Clock { step: 0, dt },
-        neighbors: NeighborList::new(skin),
-        contacts: tumble_systems::contact::ContactList::new(),
-        force: vec![Default::default(); n],
-        torque: vec![S::Angular::ZERO; n],
-        totals: Totals::default(),
-    };
-    Ok(Simulation {
-        state,
-        systems,
-        integrator,
-        observers: observers::<S>(scene.observers.as_deref().unwrap_or(&[]), &shape_of(scene)),
-    })
 }

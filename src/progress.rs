@@ -60,25 +60,15 @@ pub fn duration(seconds: f64) -> String {
     }
 }
 
-/// Particle-steps per second and core of the 2D model (spherocylinders, Heun) measured by
-/// `cargo bench --bench step2d` at N = 1024, phi = 0.84: what an estimate falls back to.
-pub const KNOWN_RATE_2D: f64 = 6e6;
-/// The same for the 3D model (ellipsoids, velocity Verlet), `cargo bench --bench step3d`.
-pub const KNOWN_RATE_3D: f64 = 1.7e6;
-
 /// How long a run of `steps` steps of `sim` will take: a short timing of a few of its steps
 /// (after one to build the neighbor list), at most about `budget` of wall time. Returns the
 /// particle-steps per second and how they were found.
-pub fn estimate_rate<S: tumble_systems::space::Space>(
+pub fn estimate_rate<S: crate::dimension::Dimension>(
     sim: &mut crate::model::Simulation<S>,
     budget: Duration,
 ) -> (f64, String) {
     let n = sim.state.len() as f64;
-    let known = if S::DIM == 2 {
-        KNOWN_RATE_2D
-    } else {
-        KNOWN_RATE_3D
-    };
+    let known = S::KNOWN_RATE;
     let threads = rayon::current_num_threads();
     let fallback = |why: String| {
         (

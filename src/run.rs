@@ -14,11 +14,11 @@
 //! - `run.lock` while a run writes to the folder (see [`crate::lock`]).
 
 use crate::checkpoint;
+use crate::dimension::Dimension;
 use crate::health::{Fault, Health, OverlapWatch};
 use crate::lock::{FolderLock, LockError};
 use crate::model::Simulation;
 use crate::progress::Progress;
-use crate::record::RecordSpace;
 use crate::scene::{CheckpointCadence, Resolved};
 use crate::summary::{format_value, last_good_state, summarise, table_csv, Timing};
 use serde_json::Value;
@@ -115,22 +115,30 @@ fn io_error(what: &str, path: &Path, e: std::io::Error) -> RunError {
     RunError::Output(format!("cannot {what} {}: {e}", path.display()))
 }
 
-/// Files a finished or failed run writes; an earlier run's are replaced only when asked.
-const RESULT_FILES: [&str; 9] = [
+/// Files a finished or failed run writes besides the observers' tables; an earlier run's
+/// are replaced only when asked.
+const RESULT_FILES: [&str; 6] = [
     crate::record::FILE_NAME,
     "summary.json",
     "timeseries.csv",
     "scene.resolved.ron",
     "error.txt",
     "last_good_state.csv",
-    "contact_angles.csv",
-    "density_correlation.csv",
-    "spectrum.csv",
 ];
+
+/// Every file a finished or failed run may write: [`RESULT_FILES`] and the table of every
+/// registered observer.
+fn result_files() -> Vec<String> {
+    RESULT_FILES
+        .iter()
+        .map(|f| f.to_string())
+        .chain(crate::registry::ObserverSpec::all_tables().map(|t| format!("{t}.csv")))
+        .collect()
+}
 
 /// Every file of an earlier run in `dir`: results, checkpoints and trajectory segments.
 fn earlier_results(dir: &Path) -> Vec<PathBuf> {
-    let mut out: Vec<PathBuf> = RESULT_FILES
+    let mut out: Vec<PathBuf> = result_files()
         .iter()
         .map(|f| dir.join(f))
         .filter(|p| p.exists())
@@ -195,7 +203,7 @@ fn take_lock(dir: &Path) -> Result<FolderLock, RunError> {
 }
 
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
-pub fn run<S: RecordSpace>(
+pub fn run<S: Dimension>(
     resolved: &Resolved,
     sim: Simulation<S>,
     options: &RunOptions,
@@ -279,18 +287,13 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
         candidates: &candidates,
         options,
     };
-    match crate::model::build(&resolved).map_err(|e| RunError::Resume(format!("{e}")))? {
-        crate::model::Model::Two(sim) => {
-            resumed.with(sim, &|| crate::model::build_2d(&resolved), lock)
-        }
-        crate::model::Model::Three(sim) => {
-            resumed.with(sim, &|| crate::model::build_3d(&resolved), lock)
-        }
-    }
+    crate::model::build(&resolved)
+        .map_err(|e| RunError::Resume(format!("{e}")))?
+        .resume(&resumed, lock)
 }
 
 /// A run being resumed: its scene, folder and checkpoints.
-struct Resumed<'a> {
+pub struct Resumed<'a> {
     resolved: &'a Resolved,
     dir: &'a Path,
     scene_text: &'a str,
@@ -300,11 +303,10 @@ struct Resumed<'a> {
 
 impl Resumed<'_> {
     /// Tries the checkpoints newest first, each on a freshly built simulation (`first`, then
-    /// what `rebuild` makes), so that a refused one leaves nothing behind.
-    fn with<S: RecordSpace>(
+    /// one built again from the scene), so that a refused one leaves nothing behind.
+    pub fn with<S: Dimension>(
         &self,
         first: Simulation<S>,
-        rebuild: &dyn Fn() -> Result<Simulation<S>, crate::scene::SceneErrors>,
         lock: FolderLock,
     ) -> Result<Value, RunError> {
         let mut fresh = Some(first);
@@ -312,7 +314,8 @@ impl Resumed<'_> {
         for (_, path) in self.candidates {
             let mut sim = match fresh.take() {
                 Some(s) => s,
-                None => rebuild().map_err(|e| RunError::Resume(e.to_string()))?,
+                None => crate::model::build_as::<S>(self.resolved)
+                    .map_err(|e| RunError::Resume(e.to_string()))?,
             };
             let attempt = checkpoint::read(path)
                 .and_then(|bytes| checkpoint::decode(&bytes, self.resolved, self.scene_text, &sim))
@@ -351,7 +354,7 @@ impl Resumed<'_> {
         )))
     }
 
-    fn continue_from<S: RecordSpace>(
+    fn continue_from<S: Dimension>(
         &self,
         sim: Simulation<S>,
         progress: checkpoint::Progress,
@@ -611,7 +614,7 @@ impl Segment<'_> {
     }
 }
 
-fn drive<S: RecordSpace>(
+fn drive<S: Dimension>(
     resolved: &Resolved,
     mut sim: Simulation<S>,
     options: &RunOptions,
@@ -704,7 +707,7 @@ fn drive<S: RecordSpace>(
 
 /// Closes the files of a segment that ended as `ended` and writes what it leaves: the
 /// summary of a finished run, the last good state of a failed one.
-fn finish<S: RecordSpace>(
+fn finish<S: Dimension>(
     mut seg: Segment<'_>,
     mut sim: Simulation<S>,
     ended: Ended,

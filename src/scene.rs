@@ -202,125 +202,7 @@ impl BoxSpec {
     }
 }
 
-/// The registry of dynamics systems: every name a scene may list in `dynamics`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum SystemSpec {
-    /// Broadphase: cell list with a Verlet skin.
-    CellList {
-        /// Skin beyond the bounding circles of a pair.
-        #[serde(default = "default_skin")]
-        skin: f64,
-    },
-    /// Narrowphase for 2D spherocylinders (shortest spine-spine distance).
-    SpineContacts,
-    /// Elastic one-sided harmonic repulsion.
-    HarmonicRepulsion {
-        /// Stiffness `k_e`.
-        #[serde(default = "one")]
-        k_e: f64,
-    },
-    /// Overdamped mean-field drag against the host flow, with its dissipative torque.
-    MeanFieldDrag {
-        /// Drag coefficient `k_d` per unit area.
-        #[serde(default = "one")]
-        k_d: f64,
-    },
-    /// Heun (explicit trapezoid) integrator for overdamped dynamics.
-    Heun {
-        /// Time step.
-        #[serde(default = "default_heun_dt")]
-        dt: f64,
-    },
-    /// Narrowphase for 3D ellipsoids (Perram-Wertheim scale factor `delta_ij`).
-    PerramWertheim,
-    /// Collisional dissipation: viscous damping of the relative velocity at each contact point.
-    /// Give the coefficient `k_d` or the quality factor `Q = sqrt(m_s k_e) / (k_d D_s)`
-    /// (`m_s = D_s = 1`); the resolved scene carries both. Default `k_d = 0.5` (`Q = 2`).
-    ContactDamping {
-        /// Damping coefficient `k_d`.
-        #[serde(default)]
-        k_d: Option<f64>,
-        /// Quality factor `Q` of a collision.
-        #[serde(default, rename = "Q")]
-        quality: Option<f64>,
-    },
-    /// Velocity Verlet for inertial rigid bodies, modified for velocity-dependent forces.
-    VelocityVerlet {
-        /// Time step.
-        #[serde(default = "default_verlet_dt")]
-        dt: f64,
-    },
-}
-
-fn default_skin() -> f64 {
-    0.3
-}
-fn one() -> f64 {
-    1.0
-}
-fn default_heun_dt() -> f64 {
-    0.02
-}
-fn default_verlet_dt() -> f64 {
-    0.05
-}
-/// The paper's collisional damping, `k_d = 0.5` (`Q = 2` in units `m_s = k_e = D_s = 1`).
-const DEFAULT_CONTACT_DAMPING: f64 = 0.5;
-
-impl SystemSpec {
-    /// The variant name, as written in scenes.
-    pub fn name(&self) -> &'static str {
-        match self {
-            SystemSpec::CellList { .. } => "CellList",
-            SystemSpec::SpineContacts => "SpineContacts",
-            SystemSpec::HarmonicRepulsion { .. } => "HarmonicRepulsion",
-            SystemSpec::MeanFieldDrag { .. } => "MeanFieldDrag",
-            SystemSpec::Heun { .. } => "Heun",
-            SystemSpec::PerramWertheim => "PerramWertheim",
-            SystemSpec::ContactDamping { .. } => "ContactDamping",
-            SystemSpec::VelocityVerlet { .. } => "VelocityVerlet",
-        }
-    }
-}
-
-/// The registry of observers.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum ObserverSpec {
-    /// Nematic order `S2` and director angle `theta_2`.
-    Nematic,
-    /// Rotation rate `-<omega_z>/gammadot`.
-    Rotation,
-    /// Virial stress: pressure, shear stress, normal-stress difference, stress axis.
-    Stress,
-    /// Elastic energy and contacts per particle.
-    Energy,
-    /// Where contacts sit on the surface: `P(vartheta)` per unit surface, written to
-    /// `contact_angles.csv` (over `[0, 2 pi)` in 2D, `[0, pi]` in 3D).
-    ContactAngles {
-        /// Number of polar-angle bins.
-        #[serde(default = "default_angle_bins")]
-        bins: usize,
-    },
-    /// Fourier spectra of `S2(gamma)` and `theta_2(gamma)` over the steady state against
-    /// `omega/gammadot`, written to `spectrum.csv`.
-    Spectrum,
-    /// Transverse density correlation `C(y)` over layers `layer` thick, written to
-    /// `density_correlation.csv` (not for pure shear, whose box height changes).
-    DensityCorrelation {
-        /// Layer width `Delta y` (the paper: 0.01 to 0.025 in 2D, 0.18 in 3D).
-        #[serde(default = "default_layer")]
-        layer: f64,
-    },
-}
-
-fn default_angle_bins() -> usize {
-    72
-}
-fn default_layer() -> f64 {
-    0.025
-}
+pub use crate::registry::{ObserverSpec, SystemSpec};
 
 /// An amount of run, in strain or in steps.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -496,7 +378,7 @@ pub enum CheckpointCadence {
 impl Resolved {
     /// The time step of the scene's integrator.
     pub fn dt(&self) -> f64 {
-        integrator_dt(self.scene.dynamics.as_deref().unwrap_or(&[])).unwrap_or(f64::NAN)
+        SystemSpec::time_step_of(self.scene.dynamics.as_deref().unwrap_or(&[])).unwrap_or(f64::NAN)
     }
     /// The output folder.
     pub fn output_dir(&self) -> PathBuf {
@@ -504,48 +386,59 @@ impl Resolved {
     }
     /// The scene as RON, every default written out.
     pub fn to_ron(&self) -> String {
-        let config = ron::ser::PrettyConfig::default()
-            .extensions(ron::extensions::Extensions::IMPLICIT_SOME);
-        ron::ser::to_string_pretty(&self.scene, config).expect("a scene always serialises")
+        // The file names `implicit_some` (so that ron reads it without our options) and
+        // needs no header for newtype variants, which it writes unwrapped either way.
+        let config = ron::ser::PrettyConfig::default().extensions(
+            ron::extensions::Extensions::IMPLICIT_SOME
+                | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
+        );
+        ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+            .to_string_pretty(&self.scene, config)
+            .expect("a scene always serialises")
     }
-}
-
-fn integrator_dt(systems: &[SystemSpec]) -> Option<f64> {
-    systems.iter().find_map(|s| match s {
-        SystemSpec::Heun { dt } | SystemSpec::VelocityVerlet { dt } => Some(*dt),
-        _ => None,
-    })
 }
 
 /// The paper's model for a shape, as the default `dynamics`.
 pub fn default_dynamics(shape: &ShapeSpec) -> Vec<SystemSpec> {
+    use crate::registry::system::*;
     match shape {
         ShapeSpec::Spherocylinder { .. } => vec![
-            SystemSpec::CellList {
-                skin: default_skin(),
-            },
+            SystemSpec::CellList(Default::default()),
             SystemSpec::SpineContacts,
-            SystemSpec::HarmonicRepulsion { k_e: 1.0 },
-            SystemSpec::MeanFieldDrag { k_d: 1.0 },
-            SystemSpec::Heun {
-                dt: default_heun_dt(),
-            },
+            SystemSpec::HarmonicRepulsion(Default::default()),
+            SystemSpec::MeanFieldDrag(Default::default()),
+            SystemSpec::Heun(Default::default()),
         ],
         ShapeSpec::Ellipsoid { .. } => vec![
-            SystemSpec::CellList {
-                skin: default_skin(),
-            },
+            SystemSpec::CellList(Default::default()),
             SystemSpec::PerramWertheim,
-            SystemSpec::HarmonicRepulsion { k_e: 1.0 },
-            SystemSpec::ContactDamping {
-                k_d: Some(DEFAULT_CONTACT_DAMPING),
-                quality: Some(1.0 / DEFAULT_CONTACT_DAMPING),
-            },
-            SystemSpec::VelocityVerlet {
-                dt: default_verlet_dt(),
-            },
+            SystemSpec::HarmonicRepulsion(Default::default()),
+            SystemSpec::ContactDamping(contact_damping::ContactDamping::paper()),
+            SystemSpec::VelocityVerlet(Default::default()),
         ],
     }
+}
+
+/// The observers a scene without `observers` gets.
+pub fn default_observers() -> Vec<ObserverSpec> {
+    vec![
+        ObserverSpec::Nematic,
+        ObserverSpec::Rotation,
+        ObserverSpec::Stress,
+        ObserverSpec::Energy,
+        ObserverSpec::ContactAngles(Default::default()),
+        ObserverSpec::Spectrum,
+    ]
+}
+
+/// The RON options scenes are read and written with: optional fields written plainly
+/// (`dir: "out/x"`, not `dir: Some("out/x")`), and a system's parameters written as its own
+/// (`CellList(skin: 0.3)`, a newtype variant around the parameter struct).
+pub fn ron_options() -> ron::Options {
+    ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
 }
 
 /// Largest scene file read: far above any hand-written scene or explicit list of particles
@@ -608,10 +501,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
 /// Parses scene text without validating its values (see [`resolve`]).
 pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneErrors> {
     let file = path.display().to_string();
-    // Optional fields are written plainly (`dir: "out/x"`, not `dir: Some("out/x")`).
-    let options =
-        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    let scene: Scene = options.from_str(text).map_err(|e| {
+    let scene: Scene = ron_options().from_str(text).map_err(|e| {
         SceneErrors(vec![SceneError {
             file: file.clone(),
             position: Some((e.span.start.line, e.span.start.col)),
@@ -636,14 +526,17 @@ fn explain_parse_error(code: &ron::Error) -> String {
     }
 }
 
-struct Checker<'a> {
+/// Collects the problems of a scene, each located in its text by its field.
+pub struct Checker<'a> {
     text: &'a str,
     file: String,
-    errors: Vec<SceneError>,
+    /// The problems found so far.
+    pub errors: Vec<SceneError>,
 }
 
 impl Checker<'_> {
-    fn fail(&mut self, field: &str, message: impl Into<String>) {
+    /// Records a problem with `field` (a dotted path, located in the text).
+    pub fn fail(&mut self, field: &str, message: impl Into<String>) {
         self.errors.push(SceneError {
             file: self.file.clone(),
             position: locate(self.text, field),
@@ -652,7 +545,8 @@ impl Checker<'_> {
         });
     }
 
-    fn positive(&mut self, field: &str, value: f64, hint: &str) {
+    /// Records a problem unless `value` is finite and > 0 (`hint` says what it is).
+    pub fn positive(&mut self, field: &str, value: f64, hint: &str) {
         if !(value.is_finite() && value > 0.0) {
             self.fail(
                 field,
@@ -861,43 +755,20 @@ pub fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, Sc
         .dynamics
         .clone()
         .unwrap_or_else(|| default_dynamics(&shape));
-    resolve_damping(&mut c, &mut dynamics);
-    check_dynamics(&mut c, &dynamics, &shape);
+    let written = dynamics.clone();
+    for s in dynamics.iter_mut() {
+        s.resolve(&written, &mut c);
+    }
+    crate::registry::checks::check_dynamics(&mut c, &dynamics, &shape);
     scene.dynamics = Some(dynamics.clone());
     if scene.observers.is_none() {
-        scene.observers = Some(vec![
-            ObserverSpec::Nematic,
-            ObserverSpec::Rotation,
-            ObserverSpec::Stress,
-            ObserverSpec::Energy,
-            ObserverSpec::ContactAngles {
-                bins: default_angle_bins(),
-            },
-            ObserverSpec::Spectrum,
-        ]);
+        scene.observers = Some(default_observers());
     }
     for o in scene.observers.iter().flatten() {
-        match *o {
-            ObserverSpec::ContactAngles { bins } if bins == 0 || bins > 100_000 => {
-                c.fail(
-                    "bins",
-                    format!("{bins} is not accepted: give between 1 and 100000 bins, e.g. 72"),
-                );
-            }
-            ObserverSpec::DensityCorrelation { layer } => {
-                c.positive("layer", layer, "the layer width Delta y, e.g. 0.025");
-                if matches!(scene.sim_box, BoxSpec::PureShear { .. }) {
-                    c.fail(
-                        "observers",
-                        "DensityCorrelation needs a box of fixed height: not available with PureShear",
-                    );
-                }
-            }
-            _ => {}
-        }
+        o.params().validate(&scene, &mut c);
     }
 
-    let dt = integrator_dt(&dynamics).unwrap_or(f64::NAN);
+    let dt = SystemSpec::time_step_of(&dynamics).unwrap_or(f64::NAN);
     let strain_per_step = rate.abs() * dt;
     let run = scene.run.clone();
     let span_steps = |c: &mut Checker, field: &str, span: &Span| -> u64 {
@@ -1088,149 +959,4 @@ fn check_time_step(c: &mut Checker, scene: &Scene) -> Vec<String> {
         )];
     }
     Vec::new()
-}
-
-/// Fills in both forms of every `ContactDamping` (`k_d` and `Q`, using the stiffness of the
-/// scene's `HarmonicRepulsion`), and rejects a pair of them that disagree.
-fn resolve_damping(c: &mut Checker, systems: &mut [SystemSpec]) {
-    let k_e = systems
-        .iter()
-        .find_map(|s| match s {
-            SystemSpec::HarmonicRepulsion { k_e } => Some(*k_e),
-            _ => None,
-        })
-        .unwrap_or(1.0);
-    // Q = sqrt(m_s k_e) / (k_d D_s), in units with m_s = D_s = 1.
-    let scale = k_e.sqrt();
-    for s in systems.iter_mut() {
-        if let SystemSpec::ContactDamping { k_d, quality } = s {
-            match (*k_d, *quality) {
-                (None, None) => {
-                    *k_d = Some(DEFAULT_CONTACT_DAMPING);
-                    *quality = Some(scale / DEFAULT_CONTACT_DAMPING);
-                }
-                (Some(k), None) => *quality = Some(scale / k),
-                (None, Some(q)) => {
-                    if !(q.is_finite() && q > 0.0) {
-                        c.fail(
-                            "Q",
-                            format!("{q} is not accepted: the quality factor must be a finite number > 0 (the paper uses Q = 2)"),
-                        );
-                    }
-                    *k_d = Some(scale / q);
-                }
-                (Some(k), Some(q)) => {
-                    let expected = scale / q;
-                    if (k - expected).abs() > 1e-9 * expected.abs() {
-                        c.fail(
-                            "Q",
-                            format!("k_d = {k} and Q = {q} disagree (Q = sqrt(k_e)/k_d gives k_d = {expected} with k_e = {k_e}): give only one of them"),
-                        );
-                    }
-                }
-            }
-        }
-    }
-}
-
-fn check_dynamics(c: &mut Checker, systems: &[SystemSpec], shape: &ShapeSpec) {
-    let count = |pred: &dyn Fn(&SystemSpec) -> bool| systems.iter().filter(|s| pred(s)).count();
-    let broadphase = count(&|s| matches!(s, SystemSpec::CellList { .. }));
-    let spine = count(&|s| matches!(s, SystemSpec::SpineContacts));
-    let perram = count(&|s| matches!(s, SystemSpec::PerramWertheim));
-    let laws = count(&|s| matches!(s, SystemSpec::HarmonicRepulsion { .. }));
-    let damping = count(&|s| matches!(s, SystemSpec::ContactDamping { .. }));
-    let mobility = count(&|s| matches!(s, SystemSpec::MeanFieldDrag { .. }));
-    let heun = count(&|s| matches!(s, SystemSpec::Heun { .. }));
-    let verlet = count(&|s| matches!(s, SystemSpec::VelocityVerlet { .. }));
-    let mut need = |n: usize, what: &str, options: &str| {
-        if n != 1 {
-            c.fail(
-                "dynamics",
-                format!("found {n} {what}; exactly one is needed: {options}"),
-            );
-        }
-    };
-    need(broadphase, "broadphase systems", "CellList(skin: 0.3)");
-    need(
-        spine + perram,
-        "narrowphase systems",
-        "SpineContacts (2D spherocylinders) or PerramWertheim (3D ellipsoids)",
-    );
-    need(
-        heun + verlet,
-        "integrators",
-        "Heun(dt: 0.02) for overdamped dynamics or VelocityVerlet(dt: 0.05) for inertial dynamics",
-    );
-    if laws == 0 {
-        c.fail("dynamics", "no force law: add HarmonicRepulsion(k_e: 1.0)");
-    }
-    if damping > 1 {
-        c.fail(
-            "dynamics",
-            format!("found {damping} ContactDamping systems; give at most one"),
-        );
-    }
-    if heun == 1 && mobility != 1 {
-        c.fail(
-            "dynamics",
-            format!("Heun integrates overdamped dynamics and needs exactly one mobility, found {mobility}: add MeanFieldDrag(k_d: 1.0)"),
-        );
-    }
-    if heun == 1 && damping > 0 {
-        c.fail(
-            "dynamics",
-            "ContactDamping acts on velocities that only inertial dynamics has: use VelocityVerlet(dt: 0.05), or drop ContactDamping (Heun takes its dissipation from MeanFieldDrag)",
-        );
-    }
-    if verlet == 1 && mobility > 0 {
-        c.fail(
-            "dynamics",
-            "VelocityVerlet integrates Newton's equations and takes no mobility: remove MeanFieldDrag (use ContactDamping(k_d: 0.5) for dissipation), or integrate overdamped dynamics with Heun(dt: 0.02)",
-        );
-    }
-    if spine == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
-        c.fail(
-            "dynamics",
-            "SpineContacts works on Spherocylinder particles only: use PerramWertheim for ellipsoids",
-        );
-    }
-    if perram == 1 && !matches!(shape, ShapeSpec::Ellipsoid { .. }) {
-        c.fail(
-            "dynamics",
-            "PerramWertheim works on Ellipsoid particles only: use SpineContacts for spherocylinders",
-        );
-    }
-    if mobility == 1 && !matches!(shape, ShapeSpec::Spherocylinder { .. }) {
-        c.fail(
-            "dynamics",
-            "MeanFieldDrag (the 2D mean-field model) works on Spherocylinder particles only: use ContactDamping with VelocityVerlet for ellipsoids",
-        );
-    }
-    for s in systems {
-        match *s {
-            SystemSpec::CellList { skin } => c.positive("skin", skin, "the Verlet skin, e.g. 0.3"),
-            SystemSpec::HarmonicRepulsion { k_e } => {
-                c.positive("k_e", k_e, "the contact stiffness, 1 in the paper's units")
-            }
-            SystemSpec::MeanFieldDrag { k_d } => {
-                c.positive("k_d", k_d, "the drag coefficient, 1 in the paper's units")
-            }
-            SystemSpec::Heun { dt } => c.positive("dt", dt, "the time step, 0.02 in the paper"),
-            SystemSpec::VelocityVerlet { dt } => {
-                c.positive("dt", dt, "the time step, 0.05 in the paper's 3D model")
-            }
-            SystemSpec::ContactDamping { k_d, .. } => {
-                if let Some(k) = k_d {
-                    if !(k.is_finite() && k >= 0.0) {
-                        c.fail(
-                            "k_d",
-                            format!("{k} is not accepted: the damping coefficient must be finite and >= 0 (0.5 in the paper, 0 for elastic collisions)"),
-                        );
-                    }
-                }
-            }
-            SystemSpec::SpineContacts | SystemSpec::PerramWertheim => {}
-        }
-    }
 }

@@ -230,13 +230,13 @@ pub fn verlet_limit(omega: f64, gamma: f64) -> f64 {
 /// The time-step limit of a scene (`None` when it has fewer than two particles, no force
 /// law or no integrator: nothing to bound, or reported elsewhere).
 pub fn bound(scene: &Scene) -> Option<TimeStepBound> {
+    use crate::registry::system::{contact_damping, heun, mean_field_drag, velocity_verlet};
     let systems = scene.dynamics.as_deref()?;
+    // The limit is that of the laws linear in the overlap (a Hertzian contact starts with no
+    // stiffness at all, and has no such bound).
     let k_e: f64 = systems
         .iter()
-        .filter_map(|s| match s {
-            SystemSpec::HarmonicRepulsion { k_e } => Some(*k_e),
-            _ => None,
-        })
+        .filter_map(|s| s.params().linear_stiffness())
         .sum();
     let dim = match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => shape.dim(),
@@ -244,23 +244,13 @@ pub fn bound(scene: &Scene) -> Option<TimeStepBound> {
     let alpha = match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => shape.alpha(),
     };
-    let find = |f: &dyn Fn(&SystemSpec) -> Option<f64>| systems.iter().find_map(f);
-    let heun = find(&|s| match s {
-        SystemSpec::Heun { dt } => Some(*dt),
-        _ => None,
-    });
-    let verlet = find(&|s| match s {
-        SystemSpec::VelocityVerlet { dt } => Some(*dt),
-        _ => None,
-    });
+    let heun = SystemSpec::find::<heun::Heun>(systems).map(|h| h.dt);
+    let verlet = SystemSpec::find::<velocity_verlet::VelocityVerlet>(systems).map(|v| v.dt);
     if !(k_e.is_finite() && k_e > 0.0) {
         return None;
     }
     let out = if let Some(dt) = heun {
-        let k_d = find(&|s| match s {
-            SystemSpec::MeanFieldDrag { k_d } => Some(*k_d),
-            _ => None,
-        })?;
+        let k_d = SystemSpec::find::<mean_field_drag::MeanFieldDrag>(systems)?.k_d;
         // The drag of a particle of diameter D: k_d times its area.
         let area = |d: f64| k_d * d * d * (PI / 4.0 + alpha);
         let (inv_mu, d) = stiffest_pair(scene, area)?;
@@ -275,11 +265,9 @@ pub fn bound(scene: &Scene) -> Option<TimeStepBound> {
         }
     } else {
         let dt = verlet?;
-        let k_d = find(&|s| match s {
-            SystemSpec::ContactDamping { k_d, .. } => *k_d,
-            _ => None,
-        })
-        .unwrap_or(0.0);
+        let k_d = SystemSpec::find::<contact_damping::ContactDamping>(systems)
+            .and_then(|c| c.k_d)
+            .unwrap_or(0.0);
         // Masses proportional to area (volume), a unit-diameter particle of mass 1.
         let (inv_mu, d) = stiffest_pair(scene, |d: f64| d.powi(dim as i32))?;
         let omega = (k_e * inv_mu).sqrt() / d;

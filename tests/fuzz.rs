@@ -7,8 +7,8 @@ use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use tumble::checkpoint;
-use tumble::model::{build, Model, Simulation};
-use tumble_systems::space::Space;
+use tumble::model::{build, AnySimulation};
+use tumble_systems::space::Space2;
 
 /// Cases per property.
 const CASES: u32 = 2000;
@@ -185,20 +185,16 @@ fn try_scene(text: &str) {
             }
             match build(&r) {
                 Err(e) => assert!(!e.to_string().trim().is_empty(), "an empty rejection"),
-                Ok(Model::Two(mut sim)) => {
+                Ok(mut sim) => {
                     SCENES_BUILT.fetch_add(1, Ordering::Relaxed);
-                    step_a_little(&mut sim)
-                }
-                Ok(Model::Three(mut sim)) => {
-                    SCENES_BUILT.fetch_add(1, Ordering::Relaxed);
-                    step_a_little(&mut sim)
+                    step_a_little(&mut *sim)
                 }
             }
         }
     }
 }
 
-fn step_a_little<S: Space>(sim: &mut Simulation<S>) {
+fn step_a_little(sim: &mut dyn AnySimulation) {
     for _ in 0..2 {
         if let Err(e) = sim.step() {
             assert!(!e.to_string().is_empty());
@@ -266,10 +262,7 @@ const CHECKPOINT_SCENE: &str = r#"(
 fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
     let resolved = tumble::scene::parse(CHECKPOINT_SCENE, Path::new("fuzz.ron")).unwrap();
     let scene_text = resolved.to_ron();
-    let fresh = || match build(&resolved).unwrap() {
-        Model::Two(sim) => sim,
-        Model::Three(_) => unreachable!(),
-    };
+    let fresh = || build(&resolved).unwrap().downcast::<Space2>().unwrap();
     // A genuine checkpoint at step 20 (7 samples written, 5 of them steady).
     let mut sim = fresh();
     for _ in 0..20 {
@@ -397,10 +390,10 @@ fn hostile_values_and_paths_are_refused_with_messages() {
     // The broadphase itself survives a non-finite box (the all-pairs path takes it).
     // (Large enough that the y direction alone would take the cell grid.)
     let wide = base.replace("count: 16", "count: 400");
-    let mut sim = match build(&parse(&wide).unwrap()).unwrap() {
-        tumble::model::Model::Two(sim) => sim,
-        _ => unreachable!("a 2D scene"),
-    };
+    let mut sim = build(&parse(&wide).unwrap())
+        .unwrap()
+        .downcast::<Space2>()
+        .expect("a 2D scene");
     let mut geom = sim.state.geometry();
     geom.le_offset = f64::NAN;
     sim.state.neighbors.build(&sim.state.bodies, &geom);

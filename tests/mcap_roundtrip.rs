@@ -83,7 +83,7 @@ fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 /// Runs `scene` (which must ask for a trajectory), reads the file back and checks every
 /// channel against the engine; returns the number of frames.
-fn round_trip<S: RecordSpace>(
+fn round_trip<S: tumble::dimension::Dimension>(
     name: &str,
     scene: &str,
     build: fn(&Resolved) -> Simulation<S>,

@@ -950,9 +950,11 @@ fn invalid_combinations_are_rejected() {
     let damping = ok.scene.dynamics.unwrap()[3];
     assert_eq!(
         damping,
-        tumble::scene::SystemSpec::ContactDamping {
-            k_d: Some(1.0),
-            quality: Some(2.0)
-        }
+        tumble::scene::SystemSpec::ContactDamping(
+            tumble::registry::system::contact_damping::ContactDamping {
+                k_d: Some(1.0),
+                quality: Some(2.0)
+            }
+        )
     );
 }

@@ -11,7 +11,7 @@ mod common;
 
 use glam::{DVec2, DVec3};
 use std::path::Path;
-use tumble::model::{build, Model, Simulation};
+use tumble::model::{build, build_as, Simulation};
 use tumble::run::{run, RunOptions};
 use tumble::scene::{parse, Resolved};
 use tumble_systems::space::{Space, Space2, Space3};
@@ -91,7 +91,7 @@ fn max_overlap<S: Space>(sim: &mut Simulation<S>, what: &str) -> f64 {
 }
 
 /// Shears the scene through `tumble::run::run` (with its fault checks) to its end.
-fn shear<S: tumble::record::RecordSpace>(resolved: &Resolved, sim: Simulation<S>, what: &str) {
+fn shear<S: tumble::dimension::Dimension>(resolved: &Resolved, sim: Simulation<S>, what: &str) {
     let dir = common::out_dir(&what.replace([' ', '=', ','], "_"));
     let options = RunOptions {
         quiet: true,
@@ -107,7 +107,7 @@ fn start_and_shear_2d(alpha: f64, count: usize, phi: f64, seeds: &[u64]) {
     for &seed in seeds {
         let what = format!("alpha = {alpha}, N = {count}, phi = {phi}, seed {seed}");
         let resolved = resolve(&scene("Spherocylinder", alpha, count, phi, seed, ""));
-        let Ok(Model::Two(mut sim)) = build(&resolved) else {
+        let Ok(mut sim) = build_as::<Space2>(&resolved) else {
             panic!("{what}: not built as 2D")
         };
         let worst = check_start_2d(&mut sim, &what);
@@ -139,7 +139,7 @@ fn ellipsoids_of_alpha_2_start_and_shear() {
     for seed in [1, 2, 3] {
         let what = format!("ellipsoids alpha = 2, N = 256, phi = 0.7, seed {seed}");
         let resolved = resolve(&scene("Ellipsoid", 2.0, 256, 0.7, seed, ""));
-        let Ok(Model::Three(mut sim)) = build(&resolved) else {
+        let Ok(mut sim) = build_as::<Space3>(&resolved) else {
             panic!("{what}: not built as 3D")
         };
         let worst = max_overlap(&mut sim, &what);
@@ -185,8 +185,8 @@ fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
 #[test]
 fn the_start_is_bitwise_reproducible_on_any_thread_count() {
     let text = |seed| scene("Spherocylinder", 4.0, 1024, 0.84, seed, "");
-    let build2 = |seed| match build(&resolve(&text(seed))) {
-        Ok(Model::Two(sim)) => sim,
+    let build2 = |seed| match build_as::<Space2>(&resolve(&text(seed))) {
+        Ok(sim) => sim,
         _ => panic!("not built as 2D"),
     };
     let one = on_threads(1, || build2(5));
@@ -194,8 +194,8 @@ fn the_start_is_bitwise_reproducible_on_any_thread_count() {
     assert_eq!(positions_2d(&one), positions_2d(&two));
 
     let text3 = scene("Ellipsoid", 1.0, 256, 0.65, 5, "");
-    let build3 = || match build(&resolve(&text3)) {
-        Ok(Model::Three(sim)) => sim,
+    let build3 = || match build_as::<Space3>(&resolve(&text3)) {
+        Ok(sim) => sim,
         _ => panic!("not built as 3D"),
     };
     let one = on_threads(1, build3);
@@ -228,7 +228,7 @@ fn the_overlapping_start_keeps_the_earlier_configurations() {
         "(seed: 3, particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 64, phi: 0.8, \
          start: Overlapping), {lees}, {steps}"
     );
-    let Ok(Model::Two(sim)) = build(&resolve(&text)) else {
+    let Ok(sim) = build_as::<Space2>(&resolve(&text)) else {
         panic!("2D")
     };
     assert_eq!(sim.state.sim_box.sides, DVec2::splat(14.53929649420005));
@@ -244,7 +244,7 @@ fn the_overlapping_start_keeps_the_earlier_configurations() {
         "(seed: 9, particles: Bidisperse(shape: Spherocylinder(alpha: 4.0), count: 256, phi: 0.84, \
          start: Overlapping), box: PureShear(strain_rate: 1e-3), {steps}"
     );
-    let Ok(Model::Two(sim)) = build(&resolve(&text)) else {
+    let Ok(sim) = build_as::<Space2>(&resolve(&text)) else {
         panic!("2D")
     };
     assert_eq!(
@@ -261,7 +261,7 @@ fn the_overlapping_start_keeps_the_earlier_configurations() {
         "(seed: 5, particles: Bidisperse(shape: Ellipsoid(alpha: 0.2), count: 64, phi: 0.6, \
          start: Overlapping), {lees}, {steps}"
     );
-    let Ok(Model::Three(sim)) = build(&resolve(&text)) else {
+    let Ok(sim) = build_as::<Space3>(&resolve(&text)) else {
         panic!("3D")
     };
     assert_eq!(sim.state.sim_box.sides, DVec3::splat(4.710977862511348));
@@ -372,7 +372,7 @@ fn a_pure_shear_box_starts_compressed_too() {
          box: PureShear(strain_rate: 1e-3), observers: [Energy], \
          run: (duration: Strain(0.2), sample_every: Strain(0.01)))";
     let resolved = resolve(text);
-    let Ok(Model::Two(mut sim)) = build(&resolved) else {
+    let Ok(mut sim) = build_as::<Space2>(&resolved) else {
         panic!("2D")
     };
     let sides = sim.state.sim_box.sides;
@@ -389,7 +389,7 @@ fn a_pure_shear_box_starts_compressed_too() {
 #[test]
 fn the_compressed_start_is_isotropic() {
     let resolved = resolve(&scene("Spherocylinder", 4.0, 1024, 0.84, 3, ""));
-    let Ok(Model::Two(sim)) = build(&resolved) else {
+    let Ok(sim) = build_as::<Space2>(&resolved) else {
         panic!("2D")
     };
     let kin = &sim.state.bodies.kin;

@@ -248,10 +248,7 @@ fn the_readmes_explicit_particles_parse_in_2d_and_3d() {
         let r =
             tumble::scene::parse(b, Path::new("README.md")).unwrap_or_else(|e| panic!("{e}\n{b}"));
         let model = tumble::model::build(&r).unwrap_or_else(|e| panic!("{e}\n{b}"));
-        dims.push(match model {
-            tumble::model::Model::Two(_) => 2,
-            tumble::model::Model::Three(_) => 3,
-        });
+        dims.push(model.dimension());
     }
     assert!(dims.contains(&2) && dims.contains(&3), "{dims:?}");
     let three = blocks.iter().find(|b| b.contains("axis")).unwrap();

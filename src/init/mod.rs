@@ -17,17 +17,17 @@
 mod body;
 mod place;
 
-use body::Body;
+pub use body::Body;
 
 use crate::scene::{BoxSpec, Particles, Resolved, SceneError, Size, Start};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use tumble_systems::components::{
-    AngularVelocity, BodyInertia, Ellipsoid, Force, Mass, Orientation, ParticleIndex, Position,
-    Species, Spherocylinder, Torque, Velocity,
+    AngularVelocity, BodyInertia, Force, Mass, Orientation, ParticleIndex, Position, Species,
+    Torque, Velocity,
 };
 use tumble_systems::sim_box::{Deformation, Geometry, SimBox};
-use tumble_systems::space::{Angular, Space, Space2, Space3, Vector};
+use tumble_systems::space::{Angular, Space, Vector};
 
 /// The box deformation a scene asks for.
 pub fn deformation(spec: &BoxSpec) -> Deformation {
@@ -36,16 +36,6 @@ pub fn deformation(spec: &BoxSpec) -> Deformation {
         BoxSpec::PureShear { strain_rate, .. } => Deformation::PureShear { strain_rate },
         BoxSpec::Still => Deformation::Still,
     }
-}
-
-/// A 2D world of spherocylinders and its box, from a resolved scene.
-pub fn spherocylinders(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space2>), SceneError> {
-    fill::<Spherocylinder>(resolved)
-}
-
-/// A 3D world of prolate ellipsoids and its box, from a resolved scene.
-pub fn ellipsoids(resolved: &Resolved) -> Result<(hecs::World, SimBox<Space3>), SceneError> {
-    fill::<Ellipsoid>(resolved)
 }
 
 /// One particle before it becomes an entity.
@@ -65,7 +55,9 @@ fn vector<S: Space>(xs: &[f64]) -> S::Vector {
     v
 }
 
-fn fill<B: Body>(resolved: &Resolved) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
+/// The world of `B` particles a resolved scene places, and its box: explicit particles as
+/// given, a bidisperse fill by its `start`.
+pub fn fill<B: Body>(resolved: &Resolved) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
     let scene = &resolved.scene;
     let deform = deformation(&scene.sim_box);
     match &scene.particles {

@@ -2,9 +2,7 @@
 //! ordinary scene, validated like any single scene.
 
 use super::spec::{Axis, BoxKind, Field, SweepSpec, Value};
-use crate::scene::{
-    self, BoxSpec, Particles, Resolved, Scene, SceneError, SceneErrors, ShapeSpec, SystemSpec,
-};
+use crate::scene::{self, BoxSpec, Particles, Resolved, Scene, SceneError, SceneErrors, ShapeSpec};
 use std::path::{Path, PathBuf};
 
 /// Most points one sweep may have.
@@ -246,10 +244,7 @@ fn apply(scene: &mut Scene, field: Field, value: Value) -> Result<(), String> {
                 .get_or_insert_with(|| scene::default_dynamics(&shape));
             let mut found = false;
             for s in dynamics.iter_mut() {
-                if let SystemSpec::Heun { dt: d } | SystemSpec::VelocityVerlet { dt: d } = s {
-                    *d = dt;
-                    found = true;
-                }
+                found |= s.set_time_step(dt);
             }
             if !found {
                 return Err(

@@ -86,8 +86,7 @@ pub fn run_point(
             ..options
         };
         match crate::model::build(&point.resolved) {
-            Ok(crate::model::Model::Two(sim)) => crate::run::run(&point.resolved, sim, &options),
-            Ok(crate::model::Model::Three(sim)) => crate::run::run(&point.resolved, sim, &options),
+            Ok(sim) => sim.run(&point.resolved, &options),
             Err(e) => {
                 record_failure(&dir, &e.to_string());
                 return Err((exit::BAD_SCENE, e.to_string()));

@@ -416,9 +416,9 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<SweepSpec, String> {
-        let options = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        options.from_str(text).map_err(|e| e.to_string())
+        crate::scene::ron_options()
+            .from_str(text)
+            .map_err(|e| e.to_string())
     }
 
     #[test]
