@@ -112,3 +112,30 @@ pub fn figures_help() -> String {
     }
     out
 }
+
+/// The README's table of systems and observers, in the order `tumble systems` lists them (a
+/// test checks that the README holds it verbatim).
+pub fn readme_table() -> String {
+    let mut out =
+        String::from("| scene syntax (defaults) | role | what it is |\n| --- | --- | --- |\n");
+    let roles = [
+        Role::Broadphase,
+        Role::Narrowphase,
+        Role::PairLaw,
+        Role::Mobility,
+        Role::Integrator,
+    ];
+    let systems = roles
+        .into_iter()
+        .flat_map(|role| SystemSpec::ENTRIES.iter().filter(move |e| e.role == role));
+    for e in systems.chain(ObserverSpec::ENTRIES.iter()) {
+        let text = std::iter::once(e.help)
+            .chain(e.more.iter().copied())
+            .collect::<Vec<_>>()
+            .join(" ")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;");
+        let _ = writeln!(out, "| `{}` | {} | {text} |", e.example, e.role.noun());
+    }
+    out
+}

@@ -23,12 +23,6 @@ pub struct HertzianRepulsion {
     pub k_e: f64,
 }
 
-impl Default for HertzianRepulsion {
-    fn default() -> Self {
-        HertzianRepulsion { k_e: 1.0 }
-    }
-}
-
 impl SystemParams for HertzianRepulsion {
     const INFO: Info = Info {
         example: "HertzianRepulsion(k_e: 1.0)",
@@ -44,6 +38,12 @@ impl SystemParams for HertzianRepulsion {
     }
     fn build<S: Dimension>(&self, _ctx: &BuildContext) -> Result<Part<S>, String> {
         Ok(Part::PairLaw(Box::new(Hertzian { k_e: self.k_e })))
+    }
+}
+
+impl Default for HertzianRepulsion {
+    fn default() -> Self {
+        HertzianRepulsion { k_e: 1.0 }
     }
 }
 
