@@ -202,51 +202,6 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
     Some(plot)
 }
 
-/// How one observer table is drawn.
-struct TableFigure {
-    name: &'static str,
-    x: &'static str,
-    x_label: &'static str,
-    ys: &'static [(&'static str, &'static str)],
-    y_label: &'static str,
-    title: &'static str,
-    log: bool,
-    uniform: Option<f64>,
-}
-
-const TABLES: [TableFigure; 3] = [
-    TableFigure {
-        name: "contact_angles",
-        x: "theta",
-        x_label: "contact angle ϑ from the axis (rad)",
-        ys: &[("P", "P(ϑ)")],
-        y_label: "P(ϑ) (contacts per unit surface, uniform = 1)",
-        title: "Contact locations P(ϑ)",
-        log: false,
-        uniform: Some(1.0),
-    },
-    TableFigure {
-        name: "density_correlation",
-        x: "y",
-        x_label: "y (D_s)",
-        ys: &[("C", "C(y)")],
-        y_label: "C(y)",
-        title: "Transverse density correlation C(y)",
-        log: false,
-        uniform: None,
-    },
-    TableFigure {
-        name: "spectrum",
-        x: "omega_over_strain_rate",
-        x_label: "ω/γ̇",
-        ys: &[("power_S2", "F[S₂]"), ("power_theta2", "F[θ₂]")],
-        y_label: "power",
-        title: "Spectra of S₂(γ) and θ₂(γ)",
-        log: true,
-        uniform: None,
-    },
-];
-
 /// Draws every figure the results in `dir` allow, as SVG and PNG; returns the files written.
 pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let out = dir.join("figures");
@@ -276,7 +231,8 @@ pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
             &plots,
         )?);
     }
-    for t in &TABLES {
+    // The observers' tables, as their registry entries describe them.
+    for t in crate::registry::ObserverSpec::tables() {
         let Some(table) = Columns::read(&dir.join(format!("{}.csv", t.name)))? else {
             continue;
         };

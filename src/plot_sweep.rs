@@ -469,37 +469,15 @@ fn table_figures(
         .into_iter()
         .find(|p| vary.contains(p));
     let reps = representatives(t, by);
-    // (table, x column, y column, x label, y label, log-log)
-    let specs = [
-        (
-            "contact_angles",
-            "theta",
-            "P",
-            "contact angle ϑ from the axis (rad)",
-            "P(ϑ)",
-            false,
-        ),
-        ("density_correlation", "y", "C", "y (D_s)", "C(y)", false),
-        (
-            "spectrum",
-            "omega_over_strain_rate",
-            "power_S2",
-            "ω/γ̇",
-            "F[S₂] (power of S₂(γ))",
-            true,
-        ),
-    ];
-    for (name, xcol, ycol, xl, yl, log) in specs {
+    // The observers' tables, as their registry entries describe them: the first column.
+    for spec in crate::registry::ObserverSpec::tables() {
+        let (name, xcol, ycol) = (spec.name, spec.x, spec.ys[0].0);
         let mut plot = Plot {
-            title: match name {
-                "contact_angles" => "Contact locations P(ϑ)".into(),
-                "density_correlation" => "Transverse density correlation C(y)".into(),
-                _ => "Spectrum of S₂(γ)".into(),
-            },
-            x_label: xl.into(),
-            y_label: yl.into(),
-            x_log: log,
-            y_log: log,
+            title: spec.first.0.into(),
+            x_label: spec.x_label.into(),
+            y_label: spec.first.1.into(),
+            x_log: spec.log,
+            y_log: spec.log,
             ..Default::default()
         };
         for (k, &r) in reps.iter().enumerate() {
@@ -522,8 +500,8 @@ fn table_figures(
         if plot.series.is_empty() {
             continue;
         }
-        if name == "contact_angles" {
-            plot.hlines.push(Rule::gray(1.0, "uniform (a sphere)"));
+        if let Some(level) = spec.uniform {
+            plot.hlines.push(Rule::gray(level, "uniform (a sphere)"));
         }
         files.extend(save(out, name, (1, 1), &[plot])?);
     }

@@ -91,7 +91,7 @@ pub fn tables_help() -> String {
         for t in e.tables {
             lines.push(format!(
                 "{:<20}{} (observer {})",
-                format!("{t}.csv"),
+                format!("{}.csv", t.name),
                 e.help,
                 e.name
             ));
@@ -107,7 +107,11 @@ pub fn figures_help() -> String {
     let mut out = String::new();
     for e in ObserverSpec::ENTRIES {
         for t in e.tables {
-            let _ = write!(out, "\n  {t:<21}if the run had the {} observer", e.name);
+            let _ = write!(
+                out,
+                "\n  {:<21}if the run had the {} observer",
+                t.name, e.name
+            );
         }
     }
     out

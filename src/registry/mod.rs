@@ -161,8 +161,9 @@ pub struct Info {
     pub at_most_one: bool,
     /// For a force law: whether it is elastic (has an energy); a scene needs one.
     pub elastic: bool,
-    /// For an observer: the tables it writes (`<name>.csv` in the output folder).
-    pub tables: &'static [&'static str],
+    /// For an observer: the tables it writes (`<name>.csv` in the output folder), each with
+    /// how its figure is drawn.
+    pub tables: &'static [Table],
 }
 
 impl Info {
@@ -182,6 +183,31 @@ impl Info {
             tables: &[],
         }
     }
+}
+
+/// A table an observer writes at the end of a run (`<name>.csv`) and how `tumble plot` draws
+/// it (a run's figure shows every `ys` column; a sweep's figure the first, one curve per
+/// point).
+#[derive(Clone, Copy, Debug)]
+pub struct Table {
+    /// The file's stem.
+    pub name: &'static str,
+    /// The column of the abscissa.
+    pub x: &'static str,
+    /// Its axis label.
+    pub x_label: &'static str,
+    /// The columns drawn, each with its curve label.
+    pub ys: &'static [(&'static str, &'static str)],
+    /// The ordinate's axis label.
+    pub y_label: &'static str,
+    /// The figure's title.
+    pub title: &'static str,
+    /// Title and ordinate label of a figure of the first column alone (a sweep's).
+    pub first: (&'static str, &'static str),
+    /// Log-log axes.
+    pub log: bool,
+    /// The value of a uniform distribution, drawn as a reference line.
+    pub uniform: Option<f64>,
 }
 
 /// What building a system or observer reads: the resolved scene.
@@ -405,7 +431,11 @@ impl ObserverSpec {
     }
     /// Every table any observer writes (`<name>.csv`), in registry order.
     pub fn all_tables() -> impl Iterator<Item = &'static str> {
-        Self::ENTRIES.iter().flat_map(|e| e.tables.iter().copied())
+        Self::tables().map(|t| t.name)
+    }
+    /// Every table any observer writes, with how it is drawn, in registry order.
+    pub fn tables() -> impl Iterator<Item = &'static Table> {
+        Self::ENTRIES.iter().flat_map(|e| e.tables.iter())
     }
 }
 

@@ -1,7 +1,7 @@
 //! `ContactAngles(bins: 72)`: where contacts sit on the particle surface.
 
 use crate::dimension::Dimension;
-use crate::registry::{BuildContext, Info, ObserverParams, Role};
+use crate::registry::{BuildContext, Info, ObserverParams, Role, Table};
 use crate::scene::{Checker, Scene, ShapeSpec};
 use serde::{Deserialize, Serialize};
 use tumble_systems::components::{Ellipsoid, Spherocylinder};
@@ -33,7 +33,17 @@ impl ObserverParams for ContactAngles {
     const INFO: Info = Info {
         example: "ContactAngles(bins: 72)",
         more: &["from the axis (1 everywhere for a sphere) -> contact_angles.csv"],
-        tables: &["contact_angles"],
+        tables: &[Table {
+            name: "contact_angles",
+            x: "theta",
+            x_label: "contact angle ϑ from the axis (rad)",
+            ys: &[("P", "P(ϑ)")],
+            y_label: "P(ϑ) (contacts per unit surface, uniform = 1)",
+            title: "Contact locations P(ϑ)",
+            first: ("Contact locations P(ϑ)", "P(ϑ)"),
+            log: false,
+            uniform: Some(1.0),
+        }],
         ..Info::new(
             "ContactAngles",
             Role::Observer,

@@ -1,7 +1,7 @@
 //! `DensityCorrelation(layer: 0.025)`: the transverse density correlation.
 
 use crate::dimension::Dimension;
-use crate::registry::{BuildContext, Info, ObserverParams, Role};
+use crate::registry::{BuildContext, Info, ObserverParams, Role, Table};
 use crate::scene::{BoxSpec, Checker, Scene};
 use serde::{Deserialize, Serialize};
 use tumble_systems::observe::Observer;
@@ -32,7 +32,17 @@ impl ObserverParams for DensityCorrelation {
     const INFO: Info = Info {
         example: "DensityCorrelation(layer: 0.025)",
         more: &["(not with PureShear)"],
-        tables: &["density_correlation"],
+        tables: &[Table {
+            name: "density_correlation",
+            x: "y",
+            x_label: "y (D_s)",
+            ys: &[("C", "C(y)")],
+            y_label: "C(y)",
+            title: "Transverse density correlation C(y)",
+            first: ("Transverse density correlation C(y)", "C(y)"),
+            log: false,
+            uniform: None,
+        }],
         ..Info::new(
             "DensityCorrelation",
             Role::Observer,

@@ -4,7 +4,7 @@ pub mod contact_angles;
 pub mod density;
 
 use crate::dimension::Dimension;
-use crate::registry::{BuildContext, Info, ObserverParams, Role};
+use crate::registry::{BuildContext, Info, ObserverParams, Role, Table};
 use serde::{Deserialize, Serialize};
 use tumble_systems::observe::{self, Observer};
 
@@ -59,6 +59,16 @@ plain_observer!(
     /// `Spectrum`: periodograms of `S2(gamma)` and `theta_2(gamma)`.
     Spectrum,
     "Fourier spectra of S2 and theta2 vs omega/gammadot -> spectrum.csv",
-    &["spectrum"],
+    &[Table {
+        name: "spectrum",
+        x: "omega_over_strain_rate",
+        x_label: "ω/γ̇",
+        ys: &[("power_S2", "F[S₂]"), ("power_theta2", "F[θ₂]")],
+        y_label: "power",
+        title: "Spectra of S₂(γ) and θ₂(γ)",
+        first: ("Spectrum of S₂(γ)", "F[S₂] (power of S₂(γ))"),
+        log: true,
+        uniform: None,
+    }],
     observe::spectrum::Spectrum::<S>::new()
 );
