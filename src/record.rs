@@ -84,6 +84,9 @@ pub trait RecordSpace: Space {
     fn angular_words(w: Self::Angular, out: &mut [f64; 4]);
     /// The rotation taking the body frame (symmetry axis = body x) to the lab frame.
     fn quaternion(q: &Self::Orientation) -> DQuat;
+    /// The outline of the primary cell of half-sides `h` (its `z` unused in 2D) as a
+    /// Foxglove line primitive: its type as an ASCII digit and its points.
+    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>);
 }
 
 impl RecordSpace for Space2 {
@@ -100,6 +103,16 @@ impl RecordSpace for Space2 {
     fn quaternion(q: &Angle2) -> DQuat {
         DQuat::from_rotation_z(q.theta)
     }
+    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
+        // LINE_LOOP through the four corners of the rectangle.
+        let corners = vec![
+            DVec3::new(-h.x, -h.y, 0.0),
+            DVec3::new(h.x, -h.y, 0.0),
+            DVec3::new(h.x, h.y, 0.0),
+            DVec3::new(-h.x, h.y, 0.0),
+        ];
+        (b'1', corners)
+    }
 }
 
 impl RecordSpace for Space3 {
@@ -113,6 +126,26 @@ impl RecordSpace for Space3 {
     }
     fn quaternion(q: &DQuat) -> DQuat {
         *q
+    }
+    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
+        // LINE_LIST: the cuboid's 12 edges, each a pair of points.
+        let c = |i: u32| {
+            DVec3::new(
+                if i & 1 == 0 { -h.x } else { h.x },
+                if i & 2 == 0 { -h.y } else { h.y },
+                if i & 4 == 0 { -h.z } else { h.z },
+            )
+        };
+        let mut pts = Vec::with_capacity(24);
+        for i in 0..8u32 {
+            for bit in [1u32, 2, 4] {
+                if i & bit == 0 {
+                    pts.push(c(i));
+                    pts.push(c(i | bit));
+                }
+            }
+        }
+        (b'2', pts)
     }
 }
 

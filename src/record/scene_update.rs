@@ -221,34 +221,8 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
     open_entity(out, sec, nsec, "box", &[]);
     out.extend_from_slice(b",\"spheres\":[],\"cylinders\":[],\"lines\":[{\"type\":");
     let h = lift(state.geometry().sides) * 0.5;
-    let corners: Vec<DVec3> = if S::DIM == 2 {
-        out.push(b'1'); // LINE_LOOP
-        vec![
-            DVec3::new(-h.x, -h.y, 0.0),
-            DVec3::new(h.x, -h.y, 0.0),
-            DVec3::new(h.x, h.y, 0.0),
-            DVec3::new(-h.x, h.y, 0.0),
-        ]
-    } else {
-        out.push(b'2'); // LINE_LIST: 12 edges, each a pair of points
-        let mut pts = Vec::with_capacity(24);
-        let c = |i: u32| {
-            DVec3::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            )
-        };
-        for i in 0..8u32 {
-            for bit in [1u32, 2, 4] {
-                if i & bit == 0 {
-                    pts.push(c(i));
-                    pts.push(c(i | bit));
-                }
-            }
-        }
-        pts
-    };
+    let (line_type, corners) = S::box_outline(h);
+    out.push(line_type);
     out.push(b',');
     pose(out, DVec3::ZERO, DQuat::IDENTITY);
     out.extend_from_slice(b",\"thickness\":2,\"scale_invariant\":true,\"points\":[");
