@@ -73,7 +73,11 @@ pub fn assemble<S: Dimension>(
         resolved,
         shape: shape_of(scene),
     };
+    let mut world = world;
     let bodies = Bodies::<S>::from_world::<S::Body>(&world).map_err(|m| err("particles", m))?;
+    // From here the arrays are the state of record of the motion; the world keeps what each
+    // particle is (see the README's Design section for why).
+    tumble_systems::bodies::take_dynamics::<S>(&mut world);
     let parts = parts::<S>(&ctx).map_err(|m| err("dynamics", m))?;
     let skin = parts.skin;
     // Validation guarantees a narrowphase of the right dimension and an integrator; a missing

@@ -450,7 +450,6 @@ pub fn apply<S: Space>(cp: Checkpoint<S>, sim: &mut Simulation<S>) -> Result<(),
     sim.state.clock.step = cp.step;
     sim.state.neighbors.invalidate();
     sim.state.neighbors.builds = cp.neighbor_builds;
-    sim.state.sync_world();
     Ok(())
 }
 

@@ -594,9 +594,6 @@ impl Segment<'_> {
         step: u64,
         row: &mut Vec<f64>,
     ) -> Result<(), RunError> {
-        // The world is the state of record: bring it up to date for everything that reads
-        // the sample (observers, recorder).
-        sim.state.sync_world();
         let steady = step >= self.resolved.discard_steps;
         row.clear();
         row.push(step as f64);
@@ -709,7 +706,7 @@ fn drive<S: Dimension>(
 /// summary of a finished run, the last good state of a failed one.
 fn finish<S: Dimension>(
     mut seg: Segment<'_>,
-    mut sim: Simulation<S>,
+    sim: Simulation<S>,
     ended: Ended,
 ) -> Result<Value, RunError> {
     let resolved = seg.resolved;
@@ -774,7 +771,6 @@ fn finish<S: Dimension>(
     }
     flushed?;
 
-    sim.state.sync_world();
     for table in sim.observers.iter().flat_map(|o| o.tables()) {
         write_atomically(
             &dir.join(format!("{}.csv", table.name)),

@@ -23,8 +23,7 @@ use crate::scene::{BoxSpec, Particles, Resolved, SceneError, Size, Start};
 use rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use tumble_systems::components::{
-    AngularVelocity, BodyInertia, Force, Mass, Orientation, ParticleIndex, Position, Species,
-    Torque, Velocity,
+    AngularVelocity, BodyInertia, Mass, Orientation, ParticleIndex, Position, Species, Velocity,
 };
 use tumble_systems::sim_box::{Deformation, Geometry, SimBox};
 use tumble_systems::space::{Angular, Space, Vector};
@@ -276,8 +275,6 @@ fn spawn_all<B: Body>(
             Orientation::<B::S>(d.orient),
             Velocity::<B::S>(geom.flow_velocity(d.pos)),
             AngularVelocity::<B::S>(<<B::S as Space>::Angular as Angular>::ZERO),
-            Force::<B::S>(<<B::S as Space>::Vector as Vector>::ZERO),
-            Torque::<B::S>(<<B::S as Space>::Angular as Angular>::ZERO),
         ));
     }
 }

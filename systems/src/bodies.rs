@@ -1,13 +1,13 @@
-//! The hot working copy of the particle state: contiguous arrays indexed by [`ParticleIndex`].
+//! The hot working copy of the particle state: contiguous arrays indexed by
+//! [`ParticleIndex`](crate::components::ParticleIndex).
 //!
-//! The `hecs` world is the state of record. The arrays are gathered from it when a simulation
-//! is assembled, systems advance them step by step over plain slices, and the run brings the
-//! world up to date ([`Bodies::scatter`]) at every sample and at the end; code that edits the
-//! world between steps gathers it back with [`Bodies::gather`].
+//! The arrays are the state of record of the dynamics: they are gathered once from the `hecs`
+//! world, which describes the initial configuration, when a simulation is assembled
+//! ([`Bodies::from_world`]); the dynamic components are then taken out of the world, which
+//! keeps what each particle is (index, species, shape, mass, inertia), and systems advance
+//! the arrays over plain slices.
 
-use crate::components::{
-    AngularVelocity, Force, Orientation, ParticleIndex, Position, Species, Torque, Velocity,
-};
+use crate::components::{AngularVelocity, Orientation, Position, Species, Velocity};
 use crate::space::Space;
 use hecs::World;
 
@@ -47,49 +47,16 @@ impl<S: Space> Bodies<S> {
     pub fn is_empty(&self) -> bool {
         self.kin.pos.is_empty()
     }
+}
 
-    /// Copies the dynamic state (position, orientation, velocities) from the world.
-    pub fn gather(&mut self, world: &World) {
-        for (idx, pos, orient, vel, omega) in world
-            .query::<(
-                &ParticleIndex,
-                &Position<S>,
-                &Orientation<S>,
-                &Velocity<S>,
-                &AngularVelocity<S>,
-            )>()
-            .iter()
-        {
-            let k = idx.0 as usize;
-            self.kin.pos[k] = pos.0;
-            self.kin.orient[k] = orient.0;
-            self.kin.vel[k] = vel.0;
-            self.kin.omega[k] = omega.0;
-        }
-    }
-
-    /// Writes the dynamic state, and the given forces and torques, back into the world.
-    pub fn scatter(&self, world: &mut World, force: &[S::Vector], torque: &[S::Angular]) {
-        for (idx, pos, orient, vel, omega, f, t) in world.query_mut::<(
-            &ParticleIndex,
-            &mut Position<S>,
-            &mut Orientation<S>,
-            &mut Velocity<S>,
-            &mut AngularVelocity<S>,
-            &mut Force<S>,
-            &mut Torque<S>,
-        )>() {
-            let k = idx.0 as usize;
-            pos.0 = self.kin.pos[k];
-            orient.0 = self.kin.orient[k];
-            vel.0 = self.kin.vel[k];
-            omega.0 = self.kin.omega[k];
-            if let Some(fk) = force.get(k) {
-                f.0 = *fk;
-            }
-            if let Some(tk) = torque.get(k) {
-                t.0 = *tk;
-            }
-        }
+/// Takes the dynamic components (position, orientation, velocity, angular velocity) out of
+/// every entity of `world`, once [`Bodies::from_world`] has gathered them: from then on the
+/// arrays are their only copy, and the world holds what each particle is.
+pub fn take_dynamics<S: Space>(world: &mut World) {
+    let entities: Vec<hecs::Entity> = world.iter().map(|e| e.entity()).collect();
+    for e in entities {
+        // An entity that lacks one of them (none the engine spawns) is left as it is.
+        let _missing =
+            world.remove::<(Position<S>, Orientation<S>, Velocity<S>, AngularVelocity<S>)>(e);
     }
 }

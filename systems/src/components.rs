@@ -1,4 +1,7 @@
-//! ECS components: what a particle entity carries in the `hecs` world, the state of record.
+//! ECS components: what a particle entity carries in the `hecs` world. Index, species, shape,
+//! mass and inertia describe the particle for as long as the simulation exists; position,
+//! orientation and velocities give the initial configuration, which assembly gathers into
+//! the arrays of [`crate::bodies`] (the state of record of the dynamics) and then takes out.
 
 use crate::space::Space;
 use glam::DVec3;
@@ -32,14 +35,6 @@ pub struct Velocity<S: Space>(pub S::Vector);
 /// Angular velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AngularVelocity<S: Space>(pub S::Angular);
-
-/// Total contact force at the last force evaluation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Force<S: Space>(pub S::Vector);
-
-/// Total contact torque at the last force evaluation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Torque<S: Space>(pub S::Angular);
 
 /// A spherocylinder (2D): a rectangle of length `spine_length` capped by half disks of
 /// diameter `diameter`.

@@ -44,12 +44,15 @@ pub struct Totals<S: Space> {
     pub virial: S::Tensor,
 }
 
-/// Everything a step reads and writes: the world (state of record), its hot working copy, the
-/// box, the clock and the resources systems share.
+/// Everything a step reads and writes: the world (what the particles are), the arrays (where
+/// they are and how they move: the state of record of the dynamics), the box, the clock and
+/// the resources systems share.
 pub struct State<S: Space> {
-    /// The ECS world: one entity per particle.
+    /// The ECS world: one entity per particle with its static description (index, species,
+    /// shape, mass, inertia), which systems read when they are built.
     pub world: World,
-    /// Working arrays gathered from the world.
+    /// The particles' motion and per-particle constants, gathered from the world when the
+    /// simulation was assembled; systems advance these arrays, and nothing writes them back.
     pub bodies: Bodies<S>,
     /// The box.
     pub sim_box: SimBox<S>,
@@ -87,11 +90,6 @@ impl<S: Space> State<S> {
     /// Whether there are no particles.
     pub fn is_empty(&self) -> bool {
         self.bodies.is_empty()
-    }
-    /// Writes the working arrays back into the world.
-    pub fn sync_world(&mut self) {
-        self.bodies
-            .scatter(&mut self.world, &self.force, &self.torque);
     }
 }
 
@@ -151,17 +149,4 @@ pub trait Integrator<S: Space>: Send {
             ))),
         }
     }
-}
-
-/// One full step: pre-step systems, then the integrator.
-pub fn step<S: Space>(
-    state: &mut State<S>,
-    systems: &mut [Box<dyn System<S>>],
-    integrator: &mut dyn Integrator<S>,
-) -> Result<(), SimError> {
-    for s in systems.iter_mut() {
-        s.run(state)?;
-    }
-    integrator.prepare(state)?;
-    integrator.advance(state)
 }

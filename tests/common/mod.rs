@@ -369,8 +369,6 @@ pub fn ellipsoid_state(
             Orientation::<Space3>(q),
             Velocity::<Space3>(DVec3::new(0.1 * t, -0.2, 0.3)),
             AngularVelocity::<Space3>(DVec3::new(-0.01, 0.02 * t, 0.5)),
-            Force::<Space3>(DVec3::ZERO),
-            Torque::<Space3>(DVec3::ZERO),
         ));
     }
     let bodies = Bodies::<Space3>::from_world::<Ellipsoid>(&world).expect("indices 0..n");
