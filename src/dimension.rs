@@ -8,7 +8,7 @@ use tumble_systems::components::{Ellipsoid, Spherocylinder};
 use tumble_systems::contact::Contact;
 use tumble_systems::space::{Space2, Space3};
 
-/// A dimension the application runs: the physics' [`Space`], what the recorder needs of it,
+/// A dimension the application runs: the physics' [`Space`](tumble_systems::space::Space), what the recorder needs of it,
 /// and the particle shape a scene of that dimension fills it with.
 pub trait Dimension: RecordSpace {
     /// The particle shape of this dimension's scenes.

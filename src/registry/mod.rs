@@ -6,7 +6,7 @@
 //! [`ObserverParams`]: its [`Info`] (scene name, role, what it requires, a one-line help and
 //! an example) and how it builds, generically over the dimension. The lists below are the
 //! registry: the scene enums [`SystemSpec`] and [`ObserverSpec`] are generated from them
-//! (see [`table`]), and so are `tumble systems`, the role checks ([`checks`]), the observer
+//! (by the `registry_enum!` macro of `table.rs`), and so are `tumble systems`, the role checks ([`checks`]), the observer
 //! tables a run writes and the assembly of a simulation ([`crate::model`]).
 //!
 //! Adding a force law or an observer is one new file here and one line in a list below (the
