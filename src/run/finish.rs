@@ -1,0 +1,126 @@
+//! The end of a run segment: closing its files, and writing what it leaves (the summary and
+//! observer tables of a finished run, the error report and last good state of a failed one).
+
+use super::driver::{Ended, Hooks, Segment};
+use super::output::{io_error, write_atomically};
+use super::RunError;
+use crate::checkpoint;
+use crate::dimension::Dimension;
+use crate::health::Fault;
+use crate::model::Simulation;
+use crate::summary::{last_good_state, summarise, table_csv, Timing};
+use serde_json::Value;
+use std::fs;
+
+/// Closes the files of a segment that ended as `ended` and writes what it leaves; the
+/// summary of a finished run.
+pub(super) fn finish<S: Dimension>(
+    seg: Segment<'_>,
+    mut hooks: Hooks,
+    sim: Simulation<S>,
+    ended: Ended,
+) -> Result<Value, RunError> {
+    let resolved = seg.resolved;
+    let flushed = hooks.timeseries.flush();
+    let segment_seconds = seg.started.elapsed().as_secs_f64();
+    let fault = match &ended {
+        Ended::Failed(e, in_step) => Some(Fault {
+            advice: hooks
+                .health
+                .advice(e, resolved, sim.state.strain(), *in_step),
+            error: e.clone(),
+        }),
+        _ => None,
+    };
+    let recorded = hooks.trajectory.recorder.take().map(|mut r| {
+        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
+            r.set_stopped();
+        }
+        r.finish(
+            &sim.state,
+            fault.as_ref().map(|f| f as &dyn std::fmt::Display),
+        )
+    });
+    if let Some(Err(m)) = &recorded {
+        if !matches!(ended, Ended::Finished) {
+            eprintln!("warning: {m}");
+        }
+    }
+    let dir = seg.dir.clone();
+    let warnings = hooks.health.warnings(resolved.steps);
+    if !matches!(ended, Ended::Stopped(..)) {
+        for w in &warnings {
+            eprintln!("warning: {}", w["message"].as_str().unwrap_or_default());
+        }
+    }
+    match ended {
+        Ended::Failed(..) => {
+            let fault = fault.expect("a failed run has its fault");
+            let report = dir.join("error.txt");
+            fs::write(&report, format!("{fault}\n")).map_err(|e| {
+                RunError::Output(format!(
+                    "the run stopped: {fault}\nand its report cannot be written: cannot write {}: {e}",
+                    report.display()
+                ))
+            })?;
+            let path = dir.join("last_good_state.csv");
+            fs::write(&path, last_good_state(&sim)).map_err(|e| io_error("write", &path, e))?;
+            return Err(RunError::Simulation(fault, dir));
+        }
+        Ended::Output(e) => {
+            let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
+            if let Some((_, cp)) = checkpoint::list(&dir).first() {
+                m.push_str(&format!(
+                    "; its last checkpoint, {}, is kept: `tumble run --resume {}` continues from it once the problem is fixed",
+                    cp.display(),
+                    dir.display()
+                ));
+            }
+            return Err(RunError::Output(m));
+        }
+        Ended::Stopped(step, checkpoint) => {
+            flushed?;
+            return Err(RunError::Stopped {
+                dir,
+                step,
+                checkpoint,
+            });
+        }
+        Ended::Finished => {}
+    }
+    flushed?;
+    for table in sim.observers.iter().flat_map(|o| o.tables()) {
+        write_atomically(
+            &dir.join(format!("{}.csv", table.name)),
+            table_csv(&table).as_bytes(),
+        )?;
+    }
+    let timing = Timing {
+        first_step: seg.first_step,
+        segment_seconds,
+        total_seconds: seg.earlier.wall_seconds + segment_seconds,
+        segments: seg.earlier.segments + 1,
+    };
+    let samples = hooks.timeseries.samples;
+    let mut summary = summarise(resolved, &sim, timing, samples, warnings);
+    summary["steady_state"]["stationarity"] = crate::stationarity::assess(
+        &dir.join("timeseries.csv"),
+        resolved.discard_steps,
+        resolved.scene.run.blocks,
+    );
+    let text = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
+    // A finished run needs no checkpoints: its results are complete. One that cannot be
+    // removed is said, not fatal (a resume refuses a folder with a summary).
+    for (_, cp) in checkpoint::list(&dir) {
+        if let Err(e) = fs::remove_file(&cp) {
+            eprintln!("warning: cannot remove {}: {e}", cp.display());
+        }
+    }
+    if let Some(Err(m)) = recorded {
+        return Err(RunError::Output(format!(
+            "{m}\nthe other results are complete; `tumble inspect` reads what was recorded"
+        )));
+    }
+    Ok(summary)
+}

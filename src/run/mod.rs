@@ -1,0 +1,209 @@
+//! Running a scene: the step loop, sampling, progress, and the files a run leaves.
+//!
+//! Output folder contents:
+//! - `scene.resolved.ron`: the scene with every default filled in, written first;
+//! - `timeseries.csv`: one row per sample (step, time, strain, then each observer's columns);
+//! - `summary.json`: steady-state averages with block-average errors, written last and
+//!   atomically, so a folder without it holds no finished run;
+//! - on failure, `error.txt` (what went wrong) and `last_good_state.csv` (the particles
+//!   before the failing step) instead of a summary;
+//! - `trajectory.mcap` if the scene asks for one (see [`crate::record`]), continued in
+//!   `trajectory-001.mcap`, ... by resumed runs;
+//! - `checkpoint-<step>.tmbck`, the last two, while the run is not finished (see
+//!   [`crate::checkpoint`] and [`resume`]);
+//! - `run.lock` while a run writes to the folder (see [`crate::lock`]).
+
+//!
+//! The loop itself ([`driver`]) only steps and samples; the time series, the trajectory, the
+//! health checks and the progress display are hooks ([`hook::Hook`]), each in its own file,
+//! checkpoints are taken at step boundaries ([`checkpoints`]), and [`finish`] writes what a
+//! run leaves.
+
+mod checkpoints;
+mod driver;
+mod finish;
+pub mod hook;
+mod output;
+mod report;
+mod resume;
+mod timeseries;
+mod trajectory;
+mod watch;
+
+pub use driver::{is_sampled, sample_row};
+pub use output::{prepare_output, write_atomically};
+pub use resume::Resumed;
+
+use crate::checkpoint;
+use crate::dimension::Dimension;
+use crate::health::Fault;
+use crate::model::Simulation;
+use crate::scene::Resolved;
+use driver::{drive, Earlier, Start};
+use output::{io_error, take_lock};
+use serde_json::Value;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+use timeseries::Timeseries;
+use trajectory::Trajectory;
+
+/// How to run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Replace the results of an earlier run in the output folder.
+    pub overwrite: bool,
+    /// No progress output.
+    pub quiet: bool,
+    /// Output folder instead of the scene's.
+    pub output: Option<PathBuf>,
+    /// Set (by a SIGINT or SIGTERM handler) to stop at the next step boundary with a
+    /// checkpoint.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Testing aid: behave as if stopped by a signal once this many steps have been run by
+    /// this call (`--stop-after-steps`).
+    pub stop_after_steps: Option<u64>,
+    /// Wall time between plain progress lines when standard error is not a terminal
+    /// (default [`crate::progress::PLAIN_EVERY`]).
+    pub progress_every: Option<Duration>,
+}
+
+/// Why a run did not finish.
+#[derive(Debug)]
+pub enum RunError {
+    /// The output folder cannot be used.
+    Output(String),
+    /// Another run holds the output folder (its lock names it).
+    InUse(String),
+    /// The simulation failed; the state before the failing step was saved.
+    Simulation(Fault, PathBuf),
+    /// The run was stopped (signal or `--stop-after-steps`) at `step` and can be resumed from
+    /// the checkpoint it wrote.
+    Stopped {
+        /// The output folder.
+        dir: PathBuf,
+        /// The step the checkpoint holds.
+        step: u64,
+        /// The checkpoint file.
+        checkpoint: PathBuf,
+    },
+    /// A run could not be resumed (no usable checkpoint, a folder that holds no run).
+    Resume(String),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Output(m) | RunError::Resume(m) | RunError::InUse(m) => write!(f, "{m}"),
+            RunError::Simulation(e, dir) => {
+                write!(
+                    f,
+                    "the run stopped: {e}\nthe last good state is in {}",
+                    dir.join("last_good_state.csv").display()
+                )?;
+                if let Some((_, cp)) = checkpoint::list(dir).first() {
+                    write!(
+                        f,
+                        "\nthe last checkpoint, {}, is kept: `tumble run --resume {}` continues from it (with the same scene)",
+                        cp.display(),
+                        dir.display()
+                    )?;
+                }
+                Ok(())
+            }
+            RunError::Stopped {
+                dir,
+                step,
+                checkpoint,
+            } => write!(
+                f,
+                "stopped at step {step}; checkpoint {} written: `tumble run --resume {}` continues the run",
+                checkpoint.display(),
+                dir.display()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Runs a built simulation to the end of the scene; returns the summary it wrote.
+pub fn run<S: Dimension>(
+    resolved: &Resolved,
+    sim: Simulation<S>,
+    options: &RunOptions,
+) -> Result<Value, RunError> {
+    let dir = options
+        .output
+        .clone()
+        .unwrap_or_else(|| resolved.output_dir());
+    // Locked before anything in it is touched: an earlier run's files are replaced only when
+    // no run is writing them.
+    let lock = take_lock(&dir)?;
+    prepare_output(&dir, options.overwrite)?;
+    let scene_text = resolved.to_ron();
+    let scene_path = dir.join("scene.resolved.ron");
+    fs::write(&scene_path, &scene_text).map_err(|e| io_error("write", &scene_path, e))?;
+    let timeseries = Timeseries::create(&dir, &sim)?;
+    let header = timeseries::header(&sim);
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let recorder =
+        crate::record::start(&dir, resolved, &sim.state, &header).map_err(RunError::Output)?;
+    let start = Start {
+        dir,
+        lock,
+        scene_text,
+        timeseries,
+        trajectory: Trajectory {
+            recorder,
+            segment: 0,
+        },
+        earlier: Earlier::default(),
+    };
+    drive(resolved, sim, options, start)
+}
+
+/// Continues the stopped run in `dir` from its newest good checkpoint (the older one if the
+/// newest is unreadable, saying so): the simulation is rebuilt from `dir/scene.resolved.ron`,
+/// the checkpoint applied, `timeseries.csv` cut back to the rows written before it, every
+/// earlier trajectory segment that its writer left open closed (see
+/// [`crate::record::close_segments`]), and the trajectory continued in a new segment.
+/// Returns the summary, as [`run`] does.
+pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
+    let scene_path = dir.join("scene.resolved.ron");
+    if !dir.is_dir() {
+        return Err(RunError::Resume(format!(
+            "{} is not a folder: give the output folder of a stopped run",
+            dir.display()
+        )));
+    }
+    let lock = take_lock(dir)?;
+    if dir.join("summary.json").exists() {
+        return Err(RunError::Resume(format!(
+            "{} holds a finished run (summary.json): there is nothing to resume",
+            dir.display()
+        )));
+    }
+    let scene_text = fs::read_to_string(&scene_path).map_err(|e| {
+        RunError::Resume(format!(
+            "cannot read {}: {e}; --resume needs the output folder of a run that wrote checkpoints",
+            scene_path.display()
+        ))
+    })?;
+    let resolved = crate::scene::parse(&scene_text, &scene_path)
+        .map_err(|e| RunError::Resume(format!("{e}\n(the run's resolved scene is unusable)")))?;
+    // An edited scene is caught by the checkpoint, which holds the text it was taken with.
+    let candidates = checkpoint::list(dir);
+    if candidates.is_empty() {
+        return Err(RunError::Resume(format!(
+            "{} holds no checkpoint (checkpoint-<step>.tmbck): the run cannot be resumed; start it again with --overwrite",
+            dir.display()
+        )));
+    }
+    let resumed = Resumed::new(&resolved, dir, &scene_text, &candidates, options);
+    crate::model::build(&resolved)
+        .map_err(|e| RunError::Resume(format!("{e}")))?
+        .resume(&resumed, lock)
+}
