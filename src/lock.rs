@@ -189,6 +189,106 @@ pub fn utc(secs: u64) -> String {
     )
 }
 
+/// Who holds the lock on a folder: what its lock file says.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Holder {
+    /// Process id (on `host`).
+    pub pid: u32,
+    /// Host the run runs on.
+    pub host: String,
+    /// When it took the lock (`YYYY-MM-DD hh:mm:ss UTC`).
+    pub started: String,
+}
+
+impl Holder {
+    fn parse(text: &str) -> Option<Holder> {
+        let field = |name: &str| {
+            text.lines()
+                .filter_map(|l| l.split_once('='))
+                .find(|(k, _)| k.trim() == name)
+                .map(|(_, v)| v.trim().to_string())
+        };
+        Some(Holder {
+            pid: field("pid")?.parse().ok()?,
+            host: field("host")?,
+            started: field("started").unwrap_or_default(),
+        })
+    }
+}
+
+/// The run holding the lock on `dir`, if one does; nothing is written and, where it can be
+/// helped, nothing locked.
+///
+/// A lock file that names this host is checked against the kernel's table of locks
+/// (`/proc/locks`), which only reads; one written on another host (a folder on a network file
+/// system shared by a cluster's nodes) is probed by taking a shared lock and letting it go at
+/// once, which a run starting in that instant would find held (it then says the folder is in
+/// use).
+pub fn held_by(dir: &Path) -> Option<Holder> {
+    let path = dir.join(LOCK_FILE);
+    let file = File::open(&path).ok()?;
+    let mut text = String::new();
+    (&file).read_to_string(&mut text).ok()?;
+    let named = Holder::parse(&text);
+    if let Some(h) = named.as_ref().filter(|h| h.host == host_name()) {
+        if let Some(held) = held_here(&file, h.pid) {
+            return held.then(|| h.clone());
+        }
+    }
+    let held = match file.try_lock_shared() {
+        Ok(()) => {
+            let _ = file.unlock();
+            false
+        }
+        Err(TryLockError::WouldBlock) => true,
+        Err(TryLockError::Error(_)) => false,
+    };
+    // The holder writes its details once it holds the lock: read them again if they were
+    // not there yet.
+    if held && named.is_none() {
+        let mut again = String::new();
+        let _ = File::open(&path).and_then(|mut f| f.read_to_string(&mut again));
+        return Holder::parse(&again).or(Some(Holder {
+            pid: 0,
+            host: "unknown".into(),
+            started: String::new(),
+        }));
+    }
+    held.then_some(named).flatten()
+}
+
+/// Whether this host's kernel lists a `flock` on `file` (by its inode, and by its device or
+/// the holder's pid, as overlay file systems report another device); `None` where
+/// `/proc/locks` cannot be read.
+#[cfg(target_os = "linux")]
+fn held_here(file: &File, pid: u32) -> Option<bool> {
+    use std::os::unix::fs::MetadataExt;
+    let meta = file.metadata().ok()?;
+    let table = fs::read_to_string("/proc/locks").ok()?;
+    let dev = format!(
+        "{:02x}:{:02x}",
+        libc::major(meta.dev()),
+        libc::minor(meta.dev())
+    );
+    let held = table.lines().any(|line| {
+        // `1: FLOCK  ADVISORY  WRITE 7699 fe:00:5324810 0 EOF`; waiting locks have `->`.
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f.len() < 6 || f[1] != "FLOCK" {
+            return false;
+        }
+        let Some((d, ino)) = f[5].rsplit_once(':') else {
+            return false;
+        };
+        ino.parse() == Ok(meta.ino()) && (d == dev || f[4].parse() == Ok(pid))
+    });
+    Some(held)
+}
+
+#[cfg(not(target_os = "linux"))]
+fn held_here(_file: &File, _pid: u32) -> Option<bool> {
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -50,6 +50,10 @@ pub struct RunOptions {
     /// Wall time between plain progress lines when standard error is not a terminal
     /// (default [`crate::progress::PLAIN_EVERY`]).
     pub progress_every: Option<Duration>,
+    /// Also write a checkpoint whenever this much wall time (s) has passed since the last
+    /// one, whatever the scene's cadence: what a batch job asks for so that a node failure
+    /// loses little. It does not change the run's results.
+    pub checkpoint_seconds: Option<f64>,
 }
 
 /// Why a run did not finish.
@@ -573,7 +577,10 @@ impl Segment<'_> {
                 step % 64 == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= t
             }
             None => false,
-        };
+        } || self
+            .options
+            .checkpoint_seconds
+            .is_some_and(|t| step % 64 == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= t);
         if !(stop || due) {
             return None;
         }

@@ -47,6 +47,18 @@ pub struct SweepArgs {
     /// Threads of a point run with --point (default 1).
     #[arg(long, value_name = "N", requires = "point")]
     pub threads: Option<usize>,
+    /// With --point: also write a checkpoint every S seconds of wall time, whatever the
+    /// scene's cadence (what the tasks of a job array ask for).
+    #[arg(long, value_name = "S", requires = "point")]
+    pub checkpoint_seconds: Option<f64>,
+    /// Submit the points not yet done to Slurm as a job array (script in
+    /// <out>/slurm/<name>.sbatch, job ids in <out>/slurm/jobs.txt), or with --dry-run only
+    /// write the script; see the options below.
+    #[arg(long, conflicts_with_all = ["status", "collect", "list", "point", "jobs"])]
+    pub slurm: bool,
+    /// Options of --slurm.
+    #[command(flatten)]
+    pub slurm_options: super::slurm::SlurmArgs,
     /// The sweep's output folder, overriding the scene's `output.dir`.
     #[arg(long, short = 'o', value_name = "DIR")]
     pub output: Option<PathBuf>,
@@ -99,6 +111,14 @@ pub fn main(args: SweepArgs) -> u8 {
                 exit::OUTPUT
             }
         };
+    }
+    if args.slurm {
+        return super::slurm::main(
+            &sweep,
+            &args.slurm_options,
+            args.output.as_deref(),
+            args.retry_failed,
+        );
     }
     if let Some(index) = args.point {
         return point(&sweep, index, &args);
@@ -158,9 +178,16 @@ fn point(sweep: &super::Sweep, index: usize, args: &SweepArgs) -> u8 {
             return exit::OUTPUT;
         }
     };
+    if let Some(t) = args.checkpoint_seconds {
+        if !(t.is_finite() && t > 0.0) {
+            eprintln!("error: --checkpoint-seconds {t} is not accepted: give a wall time in seconds, > 0, e.g. 600");
+            return exit::USAGE;
+        }
+    }
     let options = RunOptions {
         quiet: args.quiet,
         stop: Some(stop),
+        checkpoint_seconds: args.checkpoint_seconds,
         ..Default::default()
     };
     match runner::run_point(sweep, index, args.retry_failed, options) {

@@ -17,6 +17,7 @@
 pub mod cli;
 pub mod expand;
 pub mod runner;
+pub mod slurm;
 pub mod spec;
 pub mod status;
 pub mod table;

@@ -69,6 +69,9 @@ pub fn run_point(
                 format!("point {index} ({}) failed earlier: {m}\n(`--retry-failed` runs it again from the start)", point.key),
             ));
         }
+        State::Running { holder, .. } => {
+            return Err((exit::IN_USE, running_message(index, point, &holder)));
+        }
         State::Stopped { .. } => true,
         State::Failed(_) | State::Started { .. } | State::NotStarted => false,
     };
@@ -114,6 +117,13 @@ pub fn run_point(
             Err((exit::OUTPUT, e.to_string()))
         }
     }
+}
+
+fn running_message(index: usize, point: &Point, holder: &crate::lock::Holder) -> String {
+    format!(
+        "point {index} ({}) is being run by another tumble (pid {} on {}, since {}): left to it",
+        point.key, holder.pid, holder.host, holder.started
+    )
 }
 
 fn changed_message(dir: &Path) -> String {
@@ -214,7 +224,7 @@ fn outcome(sweep: &Sweep, point: &Point, code: Option<i32>, signalled: bool) -> 
     let dir = sweep.point_dir(point);
     let st = status::state(point, &dir);
     match (&st, code) {
-        (State::Done | State::Failed(_) | State::Stopped { .. }, _) => st,
+        (State::Done | State::Failed(_) | State::Stopped { .. } | State::Running { .. }, _) => st,
         (_, Some(c)) if !signalled => {
             let m = format!(
                 "the point's process exited with status {c} without a result; see {}",
@@ -343,6 +353,13 @@ impl Pool<'_> {
                 self.tally.failed.push((index, m.clone()));
                 format!("failed: {m}")
             }
+            State::Running { holder, .. } => {
+                self.tally.unfinished += 1;
+                format!(
+                    "left to another tumble running it (pid {} on {})",
+                    holder.pid, holder.host
+                )
+            }
             State::Stopped { step } => {
                 self.tally.unfinished += 1;
                 format!(
@@ -374,7 +391,7 @@ impl Pool<'_> {
 }
 
 /// Refuses a sweep whose folders hold runs of another scene; the message lists them.
-fn refuse_changed(sweep: &Sweep) -> Result<(), String> {
+pub(crate) fn refuse_changed(sweep: &Sweep) -> Result<(), String> {
     let changed: Vec<String> = sweep
         .points
         .iter()
@@ -418,6 +435,10 @@ pub fn run_all(sweep: &Sweep, options: &SweepOptions) -> u8 {
         match status::state(p, &sweep.point_dir(p)) {
             State::Done => pool.tally.done += 1,
             State::Failed(m) if !options.retry_failed => pool.tally.failed.push((p.index, m)),
+            State::Running { holder, .. } => {
+                pool.tally.unfinished += 1;
+                pool.say(running_message(p.index, p, &holder));
+            }
             _ => queue.push_back(p.index),
         }
     }

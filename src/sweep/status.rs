@@ -2,6 +2,7 @@
 //! local sweep, an array task or a later `--status` all agree on.
 
 use super::{Point, Sweep};
+use crate::lock::Holder;
 use std::fs;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
@@ -18,9 +19,16 @@ pub enum State {
         /// Step of the newest checkpoint.
         step: u64,
     },
-    /// Started without a checkpoint yet: running now, or killed before its first checkpoint
-    /// (then it starts over); `step` is the last step in its time series.
+    /// Started, not running (its lock is free) and without a checkpoint: killed before its
+    /// first one (it starts over); `step` is the last step in its time series.
     Started {
+        /// Last step written to `timeseries.csv`.
+        step: u64,
+    },
+    /// Being run now: the folder's lock is held (see [`crate::lock::held_by`]).
+    Running {
+        /// Who holds the lock.
+        holder: Holder,
         /// Last step written to `timeseries.csv`.
         step: u64,
     },
@@ -31,14 +39,15 @@ pub enum State {
 }
 
 impl State {
-    /// The word used in tables and `--status`: done, failed, stopped, started, not_started,
-    /// changed.
+    /// The word used in tables and `--status`: done, failed, stopped, started, running,
+    /// not_started, changed.
     pub fn word(&self) -> &'static str {
         match self {
             State::Done => "done",
             State::Failed(_) => "failed",
             State::Stopped { .. } => "stopped",
             State::Started { .. } => "started",
+            State::Running { .. } => "running",
             State::NotStarted => "not_started",
             State::Changed => "changed",
         }
@@ -57,6 +66,10 @@ pub fn state(point: &Point, dir: &Path) -> State {
     }
     if dir.join("summary.json").is_file() {
         return State::Done;
+    }
+    if let Some(holder) = crate::lock::held_by(dir) {
+        let step = last_step(&dir.join("timeseries.csv")).unwrap_or(0);
+        return State::Running { holder, step };
     }
     if let Ok(text) = fs::read_to_string(dir.join("error.txt")) {
         let first = text.lines().next().unwrap_or("").trim().to_string();
@@ -110,9 +123,17 @@ pub fn report(sweep: &Sweep) -> String {
                 strain_at(p, steps)
             ),
             State::Started { step } => format!(
-                "strain {:.4} of {:.4}, no checkpoint yet: running now, or killed (then it starts over)",
+                "strain {:.4} of {:.4}, no checkpoint: killed before its first one (it starts over)",
                 strain_at(p, *step),
                 strain_at(p, steps)
+            ),
+            State::Running { holder, step } => format!(
+                "strain {:.4} of {:.4} (step {step} of {steps}), pid {} on {} since {}",
+                strain_at(p, *step),
+                strain_at(p, steps),
+                holder.pid,
+                holder.host,
+                holder.started
             ),
             State::NotStarted => String::new(),
             State::Changed => {

@@ -1,0 +1,72 @@
+
+task=${SLURM_ARRAY_TASK_ID:?this script is a Slurm job array: submit it with sbatch}
+id=${SLURM_ARRAY_JOB_ID}_${task}
+cd "$workdir" || exit 4
+
+# A task that fails again after its requeue must not start its failed points over each time:
+# --retry-failed holds for the first run of a submission only.
+if [ "${SLURM_RESTART_COUNT:-0}" -gt 0 ] || [ -n "${TUMBLE_SLURM_CONTINUED:-}" ]; then
+    retry=()
+fi
+
+# Why tumble was asked to stop: "time" (the time limit is near: Slurm sent USR1 to this
+# shell alone, which passes one SIGTERM on) or "cancel" (scancel, or the limit itself: Slurm
+# signals tumble directly, so the shell only waits; a second SIGTERM would stop tumble
+# without its checkpoint).
+stop=""
+child=""
+trap 'stop=time; [ -n "$child" ] && kill -TERM "$child" 2>/dev/null' USR1
+trap 'stop=${stop:-cancel}' TERM INT
+
+# Runs point $1 and waits for it through the signals above; its exit status in $rc.
+run_point() {
+    "$tumble" sweep "$scene" --point "$1" --threads "${SLURM_CPUS_PER_TASK:-$cpus}" \
+        --checkpoint-seconds "$checkpoint_seconds" "${output[@]}" "${retry[@]}" &
+    child=$!
+    wait "$child"
+    rc=$?
+    while kill -0 "$child" 2>/dev/null; do
+        wait "$child"
+        rc=$?
+    done
+    child=""
+}
+
+failed=0
+first=$((task * per_task))
+for ((i = first; i < first + per_task && i < points; i++)); do
+    [ -n "$stop" ] && break
+    echo "== $(date -u '+%F %T') UTC: point $i, job $id (run ${SLURM_RESTART_COUNT:-0}) on $(hostname)"
+    run_point "$i"
+    if [ "$rc" -eq 7 ] && [ -z "$stop" ]; then
+        # Its folder is locked: by a run of another job, or for an instant by a --status.
+        echo "point $i is in use; trying again in 10 s"
+        sleep 10
+        run_point "$i"
+    fi
+    case $rc in
+    0) ;;
+    5) stop=${stop:-cancel} ;;
+    7) echo "point $i is being run by another job: left to it" ;;
+    *) failed=1 ;;
+    esac
+done
+
+if [ "$stop" = time ]; then
+    echo "== $(date -u '+%F %T') UTC: the time limit is near: requeueing $id"
+    if scontrol requeue "$id"; then
+        exit 0
+    fi
+    echo "scontrol requeue was refused: submitting the task again"
+    if new=$(sbatch --parsable --array="$task" --export=ALL,TUMBLE_SLURM_CONTINUED=1 "$script"); then
+        echo "${new%%;*} $task $per_task $(date -u '+%FT%TZ')" >>"$jobs"
+        exit 0
+    fi
+    echo "error: the rest of this task could not be queued: run \`tumble sweep $scene --slurm\` again"
+    exit 5
+fi
+if [ -n "$stop" ]; then
+    echo "== $(date -u '+%F %T') UTC: stopped with checkpoints; \`tumble sweep $scene --slurm\` submits what is left"
+    exit 5
+fi
+[ "$failed" -eq 0 ] || exit 3
