@@ -332,4 +332,38 @@ mod tests {
         drop(again);
         let _ = fs::remove_dir_all(&dir);
     }
+
+    #[test]
+    fn the_holder_of_a_lock_is_read_without_taking_it() {
+        let dir = std::env::temp_dir().join(format!("tumble-lock-held-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        assert_eq!(held_by(&dir), None, "no lock file");
+        let held = acquire(&dir).unwrap();
+        let h = held_by(&dir).expect("a held lock has a holder");
+        assert_eq!(
+            (h.pid, h.host.as_str()),
+            (std::process::id(), host_name().as_str())
+        );
+        assert!(h.started.ends_with("UTC"), "{h:?}");
+        // Reading did not take it: it is still refused to others, and held by us.
+        assert!(matches!(acquire(&dir), Err(LockError::InUse(_))));
+        // A lock file written on another host is probed by a shared lock, which the held
+        // lock refuses.
+        fs::write(
+            dir.join(LOCK_FILE),
+            "pid = 77\nhost = node-elsewhere\nstarted = 2026-01-01 00:00:00 UTC\n",
+        )
+        .unwrap();
+        let other = held_by(&dir).expect("held, by its file's account on another host");
+        assert_eq!((other.pid, other.host.as_str()), (77, "node-elsewhere"));
+        drop(held);
+        assert_eq!(held_by(&dir), None, "released");
+        // A killed run's lock file, naming this host or another: not held.
+        for host in [host_name(), "node-elsewhere".to_string()] {
+            fs::write(dir.join(LOCK_FILE), format!("pid = 4242\nhost = {host}\n")).unwrap();
+            assert_eq!(held_by(&dir), None, "stale lock of {host}");
+        }
+        let _ = fs::remove_dir_all(&dir);
+    }
 }

@@ -23,17 +23,16 @@
 //! a new `--slurm` leaves out the points that are done, running (their folder's lock is
 //! held), failed (unless `--retry-failed`) or still queued in one of those jobs (`squeue`).
 
-use super::status::{self, State};
+mod submit;
+
+pub use submit::{main, queued_points, select, submissions, Selection, Submission};
+
 use super::Sweep;
-use crate::exit;
-use std::collections::BTreeSet;
 use std::fmt::Write as _;
-use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// The shell code every array task runs, after the variables the header sets.
-const TASK: &str = include_str!("slurm_task.sh");
+const TASK: &str = include_str!("slurm/task.sh");
 
 /// How often Slurm's controller looks at time limits (s): it may send the signal this much
 /// before it is due.
@@ -247,6 +246,17 @@ impl Plan {
         })
     }
 
+    /// The `tumble sweep` command line of this sweep with `mode` (`--status`, ...), for
+    /// messages.
+    pub fn command(&self, mode: &str) -> String {
+        let mut c = format!("tumble sweep {}", quote_path(&self.scene));
+        if let Some(o) = &self.output {
+            let _ = write!(c, " --output {}", quote_path(o));
+        }
+        let _ = write!(c, " {mode}");
+        c
+    }
+
     /// The number of array tasks for `points` points.
     pub fn tasks(&self, points: usize) -> usize {
         points.div_ceil(self.points_per_task)
@@ -288,7 +298,7 @@ pub fn shell_quote(s: &str) -> String {
     }
 }
 
-fn quote_path(p: &Path) -> String {
+pub(crate) fn quote_path(p: &Path) -> String {
     shell_quote(&p.to_string_lossy())
 }
 
@@ -384,7 +394,7 @@ pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, String> {
     };
     let _ = write!(
         s,
-        "\ntumble={}\nscene={}\nworkdir={}\nscript={}\njobs={}\npoints={points}\nper_task={}\ncpus={}\ncheckpoint_seconds={}\noutput={output}\nretry={retry}\n",
+        "\ntumble={}\nscene={}\nworkdir={}\nscript={}\njobs={}\npoints={points}\nper_task={}\ncpus={}\ncheckpoint_seconds={}\noutput={output}\nretry={retry}\nagain={}\n",
         quote_path(&plan.binary),
         quote_path(&plan.scene),
         quote_path(&plan.workdir),
@@ -393,300 +403,154 @@ pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, String> {
         plan.points_per_task,
         plan.cpus_per_task,
         plan.checkpoint_seconds,
+        shell_quote(&plan.command("--slurm")),
     );
     s.push_str(TASK);
     Ok(s)
 }
 
-/// Which points a submission runs, and what it leaves out.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Selection {
-    /// Array tasks to submit.
-    pub tasks: Vec<usize>,
-    /// Points done.
-    pub done: usize,
-    /// Points being run now (their folder's lock is held).
-    pub running: Vec<usize>,
-    /// Points that failed (left out without `--retry-failed`).
-    pub failed: Vec<usize>,
-    /// Points still queued or running in a job of `jobs.txt`.
-    pub queued: Vec<usize>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// The tasks holding a point that is to run: not done, not running, not failed (unless
-/// retried), not queued.
-pub fn select(sweep: &Sweep, plan: &Plan, queued: &BTreeSet<usize>) -> Selection {
-    let mut sel = Selection::default();
-    let mut tasks = BTreeSet::new();
-    for p in &sweep.points {
-        let run = match status::state(p, &sweep.point_dir(p)) {
-            State::Done => {
-                sel.done += 1;
-                false
-            }
-            State::Running { .. } => {
-                sel.running.push(p.index);
-                false
-            }
-            State::Failed(_) if !plan.retry_failed => {
-                sel.failed.push(p.index);
-                false
-            }
-            _ if queued.contains(&p.index) => {
-                sel.queued.push(p.index);
-                false
-            }
-            _ => true,
+    fn plan(args: &SlurmArgs) -> Result<Plan, String> {
+        Plan::new(
+            args,
+            "/bin/tumble".into(),
+            "/w/s.ron".into(),
+            "/w".into(),
+            None,
+            false,
+        )
+    }
+
+    #[test]
+    fn slurm_time_limits_are_read_in_every_form_slurm_takes() {
+        for (text, seconds) in [
+            ("90", 5400),
+            ("1:30", 90),
+            ("01:00:00", 3600),
+            ("2-12", 2 * 86_400 + 12 * 3600),
+            ("1-00:30", 86_400 + 1800),
+            ("7-00:00:05", 7 * 86_400 + 5),
+        ] {
+            assert_eq!(time_limit_seconds(text), Ok(seconds), "{text}");
+        }
+        for bad in [
+            "",
+            "1:2:3:4",
+            "1h",
+            "-1",
+            "1-",
+            "1-2:3:4:5",
+            "0",
+            "00:00:00",
+            "a:00",
+        ] {
+            let e = time_limit_seconds(bad).unwrap_err();
+            assert!(e.contains("--time"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn arrays_are_written_as_ranges_with_their_limit() {
+        assert_eq!(array_spec(&[0, 1, 2, 3], None), "0-3");
+        assert_eq!(array_spec(&[0, 1, 2, 3], Some(2)), "0-3%2");
+        assert_eq!(array_spec(&[1, 3, 4, 5, 9], None), "1,3-5,9");
+        assert_eq!(array_spec(&[7], Some(1)), "7%1");
+    }
+
+    #[test]
+    fn shell_words_are_quoted_only_when_they_need_it() {
+        assert_eq!(shell_quote("/a/b-c_d.ron"), "/a/b-c_d.ron");
+        assert_eq!(shell_quote("a b"), "'a b'");
+        assert_eq!(shell_quote("it's"), "'it'\\''s'");
+        assert_eq!(shell_quote("$HOME"), "'$HOME'");
+        assert_eq!(shell_quote(""), "''");
+    }
+
+    #[test]
+    fn the_stop_lead_and_checkpoint_cadence_follow_the_time_limit() {
+        let p = plan(&SlurmArgs::default()).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (300, 600));
+        let day = SlurmArgs {
+            time: Some("24:00:00".into()),
+            ..Default::default()
         };
-        if run {
-            tasks.insert(p.index / plan.points_per_task);
-        }
-    }
-    sel.tasks = tasks.into_iter().collect();
-    sel
-}
-
-/// One submission, as `jobs.txt` lists it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Submission {
-    /// The array's job id.
-    pub job: u64,
-    /// Points per task of that submission.
-    pub points_per_task: usize,
-}
-
-/// The submissions `jobs.txt` lists (`<job> <array> <points per task> <time>` a line; `#`
-/// starts a comment).
-pub fn submissions(text: &str) -> Vec<Submission> {
-    text.lines()
-        .filter(|l| !l.trim_start().starts_with('#'))
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            Some(Submission {
-                job: f.first()?.parse().ok()?,
-                points_per_task: f.get(2)?.parse().ok().filter(|&g| g > 0)?,
-            })
-        })
-        .collect()
-}
-
-/// The points of the tasks `squeue` lists (`<array job> <task>` a line), given the
-/// submissions they belong to.
-pub fn queued_points(squeue: &str, jobs: &[Submission]) -> BTreeSet<usize> {
-    let mut out = BTreeSet::new();
-    for line in squeue.lines() {
-        let mut f = line.split_whitespace();
-        let (Some(job), Some(task)) = (f.next(), f.next()) else {
-            continue;
+        let p = plan(&day).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (300, 600));
+        let ten = SlurmArgs {
+            time: Some("10:00".into()),
+            ..Default::default()
         };
-        let (Ok(job), Ok(task)) = (job.parse::<u64>(), task.parse::<usize>()) else {
-            continue;
+        let p = plan(&ten).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (150, 60));
+        // One minute: a quarter is 15 s, still 15 s of running before Slurm may signal.
+        let minute = SlurmArgs {
+            time: Some("1".into()),
+            ..Default::default()
         };
-        if let Some(s) = jobs.iter().find(|s| s.job == job) {
-            out.extend(task * s.points_per_task..(task + 1) * s.points_per_task);
+        assert_eq!(plan(&minute).unwrap().stop_before, 15);
+        let late = SlurmArgs {
+            time: Some("1".into()),
+            stop_before: Some(30),
+            ..Default::default()
+        };
+        let e = plan(&late).unwrap_err();
+        assert!(e.contains("at most --stop-before 20"), "{e}");
+    }
+
+    #[test]
+    fn options_that_cannot_stand_on_an_sbatch_line_are_refused() {
+        let cases = [
+            (
+                SlurmArgs {
+                    partition: Some("a b".into()),
+                    ..Default::default()
+                },
+                "--partition",
+            ),
+            (
+                SlurmArgs {
+                    mem: Some("2GB".into()),
+                    ..Default::default()
+                },
+                "--mem",
+            ),
+            (
+                SlurmArgs {
+                    points_per_task: Some(0),
+                    ..Default::default()
+                },
+                "--points-per-task must be at least 1",
+            ),
+            (
+                SlurmArgs {
+                    max_running: Some(0),
+                    ..Default::default()
+                },
+                "--max-running must be at least 1",
+            ),
+        ];
+        for (args, message) in cases {
+            let e = plan(&args).unwrap_err();
+            assert!(e.contains(message), "{e}");
         }
+        let ok = SlurmArgs {
+            mem: Some("1500".into()),
+            ..Default::default()
+        };
+        assert!(plan(&ok).is_ok());
     }
-    out
-}
 
-/// The points still queued (or running) in the jobs of `jobs.txt`, asking `squeue`.
-fn ask_squeue(jobs_file: &Path) -> Result<BTreeSet<usize>, String> {
-    let Ok(text) = fs::read_to_string(jobs_file) else {
-        return Ok(BTreeSet::new());
-    };
-    let jobs = submissions(&text);
-    if jobs.is_empty() {
-        return Ok(BTreeSet::new());
-    }
-    let ids: Vec<String> = jobs.iter().map(|s| s.job.to_string()).collect();
-    let out = Command::new("squeue")
-        .args(["--noheader", "--array", "--format=%A %a", "--jobs"])
-        .arg(ids.join(","))
-        .output()
-        .map_err(|e| format!("cannot run squeue: {e}"))?;
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    if !out.status.success() {
-        // Jobs that ended long ago are forgotten: then none is queued.
-        if stderr.contains("Invalid job id") {
-            return Ok(BTreeSet::new());
-        }
-        return Err(format!("squeue failed: {}", stderr.trim()));
-    }
-    Ok(queued_points(&String::from_utf8_lossy(&out.stdout), &jobs))
-}
-
-/// Lists points as `0, 3, 7` (the first ten, then how many more).
-fn point_list(points: &[usize]) -> String {
-    let mut s: Vec<String> = points.iter().take(10).map(|p| p.to_string()).collect();
-    if points.len() > 10 {
-        s.push(format!("and {} more", points.len() - 10));
-    }
-    s.join(", ")
-}
-
-/// Tells what a submission leaves out and why.
-fn say_left_out(sel: &Selection, scene: &Path) {
-    if sel.done > 0 {
-        println!("{} points done", sel.done);
-    }
-    if !sel.running.is_empty() {
-        println!(
-            "being run now, left to their runs: points {}",
-            point_list(&sel.running)
+    #[test]
+    fn the_command_in_messages_carries_the_output_folder() {
+        let mut p = plan(&SlurmArgs::default()).unwrap();
+        assert_eq!(p.command("--status"), "tumble sweep /w/s.ron --status");
+        p.output = Some("my out".into());
+        assert_eq!(
+            p.command("--slurm"),
+            "tumble sweep /w/s.ron --output 'my out' --slurm"
         );
     }
-    if !sel.queued.is_empty() {
-        println!(
-            "still queued or running in Slurm (jobs.txt): points {}",
-            point_list(&sel.queued)
-        );
-    }
-    if !sel.failed.is_empty() {
-        println!(
-            "failed, left out: points {} (`tumble sweep {} --status` says why; --retry-failed submits them again, from the start)",
-            point_list(&sel.failed),
-            scene.display()
-        );
-    }
-}
-
-/// Absolute paths of the binary, the scene and the working directory.
-fn locate(scene: &Path) -> Result<(PathBuf, PathBuf, PathBuf), String> {
-    let binary =
-        std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))?;
-    if !binary.is_file() {
-        return Err(format!(
-            "the tumble binary {} was replaced or removed since this command started: run it again",
-            binary.display()
-        ));
-    }
-    let scene = fs::canonicalize(scene)
-        .map_err(|e| format!("cannot find the scene {}: {e}", scene.display()))?;
-    let workdir =
-        std::env::current_dir().map_err(|e| format!("cannot read the working directory: {e}"))?;
-    Ok((binary, scene, workdir))
-}
-
-/// Writes the script (and `sweep.json`), then submits the tasks that have points to run;
-/// returns the exit status.
-pub fn main(sweep: &Sweep, args: &SlurmArgs, output: Option<&Path>, retry_failed: bool) -> u8 {
-    let (binary, scene, workdir) = match locate(&sweep.source) {
-        Ok(t) => t,
-        Err(m) => {
-            eprintln!("error: {m}");
-            return exit::OUTPUT;
-        }
-    };
-    let plan = match Plan::new(
-        args,
-        binary,
-        scene,
-        workdir,
-        output.map(Path::to_path_buf),
-        retry_failed,
-    ) {
-        Ok(p) => p,
-        Err(m) => {
-            eprintln!("error: {m}");
-            return exit::USAGE;
-        }
-    };
-    let dir = slurm_dir(sweep, &plan);
-    let path = script_path(sweep, &plan);
-    let written = super::runner::refuse_changed(sweep)
-        .and_then(|_| super::table::write_sweep_json(sweep))
-        .and_then(|_| script(sweep, &plan))
-        .and_then(|text| {
-            fs::create_dir_all(dir.join("logs"))
-                .and_then(|_| fs::write(&path, text))
-                .map_err(|e| format!("cannot write {}: {e}", path.display()))
-        });
-    if let Err(m) = written {
-        eprintln!("error: {m}");
-        return exit::OUTPUT;
-    }
-    println!("job-array script: {}", path.display());
-    let jobs_file = dir.join("jobs.txt");
-    let queued = ask_squeue(&jobs_file).unwrap_or_else(|m| {
-        eprintln!("warning: {m}: points queued in earlier jobs may be submitted again (a point runs once at a time anyway: its folder's lock)");
-        BTreeSet::new()
-    });
-    let sel = select(sweep, &plan, &queued);
-    say_left_out(&sel, &sweep.source);
-    if sel.tasks.is_empty() {
-        println!("nothing to submit");
-        return exit::OK;
-    }
-    if sel.tasks.last().is_some_and(|&t| t > 1000) {
-        eprintln!("warning: array indices above 1000 pass Slurm's default MaxArraySize; if sbatch refuses them, give --points-per-task");
-    }
-    let array = array_spec(&sel.tasks, plan.max_running);
-    let command = [
-        "sbatch".to_string(),
-        "--parsable".into(),
-        format!("--array={array}"),
-        quote_path(&path),
-    ];
-    if args.dry_run {
-        println!("{}", command.join(" "));
-        return exit::OK;
-    }
-    submit(sweep, &plan, &path, &array, sel.tasks.len())
-}
-
-fn submit(sweep: &Sweep, plan: &Plan, path: &Path, array: &str, tasks: usize) -> u8 {
-    let out = match Command::new("sbatch")
-        .arg("--parsable")
-        .arg(format!("--array={array}"))
-        .arg(path)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("error: cannot run sbatch: {e}; submit from a machine with Slurm's commands (a login node), or write the script only with --dry-run");
-            return exit::OUTPUT;
-        }
-    };
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let job = stdout.trim().split(';').next().unwrap_or("").to_string();
-    if !out.status.success() || job.parse::<u64>().is_err() {
-        eprintln!(
-            "error: sbatch refused the job array: {}{}",
-            String::from_utf8_lossy(&out.stderr).trim(),
-            stdout.trim()
-        );
-        return exit::OUTPUT;
-    }
-    let jobs_file = slurm_dir(sweep, plan).join("jobs.txt");
-    let now = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let mut line = String::new();
-    if !jobs_file.exists() {
-        line.push_str("# job array points_per_task submitted(UTC)\n");
-    }
-    let _ = writeln!(
-        line,
-        "{job} {array} {} {}",
-        plan.points_per_task,
-        format!("{}Z", crate::lock::utc(now).replace(' ', "T"))
-    );
-    let appended = fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&jobs_file)
-        .and_then(|mut f| std::io::Write::write_all(&mut f, line.as_bytes()));
-    if let Err(e) = appended {
-        eprintln!(
-            "warning: job {job} was submitted but cannot be noted in {}: {e}",
-            jobs_file.display()
-        );
-    }
-    println!(
-        "submitted job {job}: array {array} ({tasks} tasks); logs in {}\nwatch: tumble sweep {} --status  (and squeue -j {job}); when done: tumble sweep {} --collect",
-        slurm_dir(sweep, plan).join("logs").display(),
-        sweep.source.display(),
-        sweep.source.display()
-    );
-    exit::OK
 }

@@ -62,11 +62,11 @@ if [ "$stop" = time ]; then
         echo "${new%%;*} $task $per_task $(date -u '+%FT%TZ')" >>"$jobs"
         exit 0
     fi
-    echo "error: the rest of this task could not be queued: run \`tumble sweep $scene --slurm\` again"
+    echo "error: the rest of this task could not be queued: run \`$again\`"
     exit 5
 fi
 if [ -n "$stop" ]; then
-    echo "== $(date -u '+%F %T') UTC: stopped with checkpoints; \`tumble sweep $scene --slurm\` submits what is left"
+    echo "== $(date -u '+%F %T') UTC: stopped with checkpoints; \`$again\` submits what is left"
     exit 5
 fi
 [ "$failed" -eq 0 ] || exit 3
