@@ -342,20 +342,21 @@ pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, String> {
     let tasks: Vec<usize> = (0..plan.tasks(points)).collect();
     let mut s = String::new();
     let per = if plan.points_per_task == 1 {
-        "one point per array task".to_string()
+        "one per array task".to_string()
     } else {
         format!(
-            "{} points per array task, one after the other",
+            "{} per array task, run one after the other",
             plan.points_per_task
         )
     };
     let _ = writeln!(s, "#!/bin/bash");
     let _ = writeln!(
         s,
-        "# The sweep {:?} ({points} points, {per}) as a Slurm job array, written by\n\
-         # `tumble sweep --slurm`; submit it with that command (which leaves out the points that\n\
-         # are done or queued) or with `sbatch --array=I,J,... THIS_FILE`.\n\
-         # {} s before the time limit a task stops with a checkpoint and requeues itself.",
+        "# Slurm job array of the sweep {:?}: {points} points, {per}, each as\n\
+         # `tumble sweep SCENE --point I` into its own folder. Written by `tumble sweep --slurm`,\n\
+         # which submits it leaving out the points that are done or queued (by hand:\n\
+         # `sbatch --array=I,J,... THIS_FILE`). {} s before its time limit a task stops with a\n\
+         # checkpoint and requeues itself; its next job resumes from the checkpoint.",
         sweep.name, plan.stop_before
     );
     let mut lines = vec![

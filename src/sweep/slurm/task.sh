@@ -15,7 +15,12 @@ fi
 # without its checkpoint).
 stop=""
 child=""
-trap 'stop=time; [ -n "$child" ] && kill -TERM "$child" 2>/dev/null' USR1
+on_time_limit() {
+    stop=time
+    echo "== $(date -u '+%F %T') UTC: Slurm says the time limit is near: stopping with a checkpoint"
+    [ -n "$child" ] && kill -TERM "$child" 2>/dev/null
+}
+trap on_time_limit USR1
 trap 'stop=${stop:-cancel}' TERM INT
 
 # Runs point $1 and waits for it through the signals above; its exit status in $rc.
