@@ -1,465 +1,19 @@
-//! Sweeps as Slurm job arrays.
-//!
-//! - The generated script against its golden file, `tests/golden/slurm-array.sbatch` (the
-//!   paths that vary - binary, scene, working directory - replaced by placeholders).
-//!   Regenerate it after a deliberate change with
-//!   `TUMBLE_BLESS=1 cargo test --test slurm golden` and review the diff.
-//! - The script's signal handling under a stand-in scheduler: the script run by bash with the
-//!   variables Slurm sets, signals sent as Slurm sends them, `scontrol` and `sbatch` replaced
-//!   by recorders. These run everywhere.
-//! - The whole workflow on a real one-node Slurm that `tests/slurm/cluster.sh` starts (root,
-//!   Debian's slurm-wlm and munge): submit, watch, time limits and requeues, scancel and
-//!   resubmission, collect, against a local run of the same sweep bit for bit. Where the
-//!   cluster cannot start, the test says so on stderr and is skipped; with
-//!   `TUMBLE_REQUIRE_SLURM=1` (as `.ci/run` sets once slurm-wlm is installed) it fails.
+//! Sweeps as Slurm job arrays on a real one-node Slurm that `tests/slurm/cluster.sh` starts
+//! (as root, with Debian's slurm-wlm and munge): submit, watch with `--status`, the time
+//! limit and the requeue, scancel and resubmission, collect, against local runs of the same
+//! sweeps bit for bit. Where the cluster cannot start, the test says so on stderr and is
+//! skipped; with `TUMBLE_REQUIRE_SLURM=1` (which `.ci/run` sets once slurm-wlm is installed)
+//! it fails instead. `tests/slurm_script.rs` tests the script itself, everywhere.
 
 mod common;
+#[path = "slurm/support.rs"]
+mod support;
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-const BIN: &str = env!("CARGO_BIN_EXE_tumble");
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
-
-fn tumble(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(BIN);
-    c.current_dir(dir).args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("the tumble binary runs")
-}
-
-#[track_caller]
-fn assert_status(out: &Output, code: i32, what: &str) {
-    assert_eq!(
-        out.status.code(),
-        Some(code),
-        "{what}:\nstdout:\n{}\nstderr:\n{}",
-        text(&out.stdout),
-        text(&out.stderr)
-    );
-}
-
-fn wait_for(what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !ready() {
-        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-/// A results table without the two timing columns, the only ones allowed to differ
-/// between runs of the same sweep.
-fn table_without_timing(path: &Path) -> Vec<Vec<String>> {
-    let t = fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let rows: Vec<Vec<String>> = t
-        .lines()
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
-    let keep: Vec<usize> = (0..rows[0].len())
-        .filter(|&k| !["wall_seconds", "particle_steps_per_second"].contains(&rows[0][k].as_str()))
-        .collect();
-    rows.iter()
-        .map(|r| keep.iter().map(|&k| r[k].clone()).collect())
-        .collect()
-}
-
-/// Asserts that two sweep folders hold the same results: tables (but for timing) and every
-/// point's time series, byte for byte.
-#[track_caller]
-fn assert_same_results(a: &Path, b: &Path, keys: &[String]) {
-    assert_eq!(
-        table_without_timing(&a.join("results.csv")),
-        table_without_timing(&b.join("results.csv")),
-        "results.csv of {} and {}",
-        a.display(),
-        b.display()
-    );
-    assert!(
-        fs::read(a.join("results-combined.csv")).unwrap()
-            == fs::read(b.join("results-combined.csv")).unwrap(),
-        "results-combined.csv differ"
-    );
-    for key in keys {
-        let series =
-            |d: &Path| fs::read(d.join("points").join(key).join("timeseries.csv")).unwrap();
-        assert!(series(a) == series(b), "point {key}: time series differ");
-    }
-}
-
-fn keys(scene: &Path) -> Vec<String> {
-    let sweep = tumble::sweep::load(scene, None).unwrap_or_else(|e| panic!("{e}"));
-    sweep.points.iter().map(|p| p.key.clone()).collect()
-}
-
-/// The state word `--status` gives point `index`, and its line.
-fn status_of(dir: &Path, scene: &str, output: &str, index: usize, env: &[(&str, &str)]) -> String {
-    let out = tumble(dir, &["sweep", scene, "--output", output, "--status"], env);
-    assert_status(&out, 0, "--status");
-    let report = text(&out.stdout);
-    report
-        .lines()
-        .find(|l| l.split_whitespace().next() == Some(&index.to_string()))
-        .unwrap_or_else(|| panic!("no line for point {index}:\n{report}"))
-        .to_string()
-}
-
-fn word(line: &str) -> &str {
-    line.split_whitespace().nth(2).unwrap_or("")
-}
-
-// ---------------------------------------------------------------------------------------
-// The script against its golden file
-
-const GOLDEN: &str = r#"(
-    name: "golden",
-    particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5),
-    box: LeesEdwards(strain_rate: 0.01),
-    run: (duration: Steps(100)),
-    sweep: (over: (phi: [0.5, 0.6], seed: [1, 2])),
-)"#;
-
-#[test]
-fn the_job_array_script_matches_its_golden_file() {
-    let dir = fs::canonicalize(common::out_dir("slurm-golden")).unwrap();
-    fs::write(dir.join("golden.ron"), GOLDEN).unwrap();
-    let out = tumble(
-        &dir,
-        &[
-            "sweep",
-            "golden.ron",
-            "--slurm",
-            "--dry-run",
-            "--output",
-            "results/golden",
-            "--retry-failed",
-            "--partition",
-            "short",
-            "--time",
-            "2-00:00:00",
-            "--cpus-per-task",
-            "2",
-            "--mem",
-            "2G",
-            "--account",
-            "physics",
-            "--qos",
-            "normal",
-            "--max-running",
-            "8",
-            "--points-per-task",
-            "3",
-        ],
-        &[],
-    );
-    assert_status(&out, 0, "--slurm --dry-run");
-    let script = dir.join("results/golden/slurm/golden.sbatch");
-    // Four points in groups of three: two tasks; nothing was submitted.
-    assert!(
-        text(&out.stdout).contains(&format!(
-            "sbatch --parsable --array=0-1%8 {}",
-            script.display()
-        )),
-        "{}",
-        text(&out.stdout)
-    );
-    assert!(!dir.join("results/golden/slurm/jobs.txt").exists());
-    assert!(dir.join("results/golden/sweep.json").is_file());
-    let syntax = Command::new("bash")
-        .arg("-n")
-        .arg(&script)
-        .output()
-        .unwrap();
-    assert_status(&syntax, 0, "bash -n on the script");
-
-    let binary = fs::canonicalize(BIN).unwrap();
-    let generated = fs::read_to_string(&script)
-        .unwrap()
-        .replace(binary.to_str().unwrap(), "@TUMBLE@")
-        .replace(dir.join("golden.ron").to_str().unwrap(), "@SCENE@")
-        .replace(dir.to_str().unwrap(), "@WORKDIR@");
-    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/slurm-array.sbatch");
-    if std::env::var_os("TUMBLE_BLESS").is_some() {
-        fs::write(&golden, &generated).unwrap();
-    }
-    let expected = fs::read_to_string(&golden).unwrap_or_default();
-    assert!(
-        generated == expected,
-        "the script differs from {} (TUMBLE_BLESS=1 rewrites it):\n{generated}",
-        golden.display()
-    );
-}
-
-// ---------------------------------------------------------------------------------------
-// The script under a stand-in scheduler
-
-/// A sweep whose points take a few seconds.
-fn stand_in_scene(points: &str, steps: u64) -> String {
-    stand_in_scene_n(points, steps, 32)
-}
-
-fn stand_in_scene_n(points: &str, steps: u64, n: usize) -> String {
-    format!(
-        r#"(
-    name: "task",
-    particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: {n}, phi: 0.8),
-    box: LeesEdwards(strain_rate: 1e-2),
-    observers: [Nematic, Rotation, Stress, Energy, ContactAngles(bins: 36)],
-    run: (duration: Steps({steps}), sample_every: Steps(500)),
-    sweep: (over: (seed: {points})),
-)"#
-    )
-}
-
-/// A folder with the scene, the local run of it, the array's script (`--dry-run`), and
-/// `scontrol` and `sbatch` stand-ins that write their arguments to `calls.txt`.
-struct StandIn {
-    dir: PathBuf,
-    scene: PathBuf,
-    script: PathBuf,
-}
-
-impl StandIn {
-    fn new(name: &str, scene: &str, slurm: &[&str]) -> StandIn {
-        let dir = fs::canonicalize(common::out_dir(name)).unwrap();
-        let path = dir.join("task.ron");
-        fs::write(&path, scene).unwrap();
-        let s = path.to_str().unwrap();
-        assert_status(
-            &tumble(&dir, &["sweep", s, "-o", "straight", "-j", "2", "-q"], &[]),
-            0,
-            "local sweep",
-        );
-        let mut args = vec!["sweep", s, "-o", "array", "--slurm", "--dry-run"];
-        args.extend_from_slice(slurm);
-        assert_status(&tumble(&dir, &args, &[]), 0, "--slurm --dry-run");
-        let bin = dir.join("bin");
-        fs::create_dir_all(&bin).unwrap();
-        for (tool, body) in [
-            ("scontrol", "exit \"${FAKE_SCONTROL_STATUS:-0}\""),
-            ("sbatch", "echo 555"),
-        ] {
-            let p = bin.join(tool);
-            fs::write(
-                &p,
-                format!(
-                    "#!/bin/sh\necho \"{tool} $*\" >> {}/calls.txt\n{body}\n",
-                    dir.display()
-                ),
-            )
-            .unwrap();
-            Command::new("chmod").arg("+x").arg(&p).status().unwrap();
-        }
-        StandIn {
-            script: dir.join("array/slurm/task.sbatch"),
-            dir,
-            scene: path,
-        }
-    }
-
-    /// Starts array task `task` of job 77 as Slurm would (the batch shell in its own process
-    /// group), its output appended to `log.txt`.
-    fn start(&self, task: usize, restart: u32, env: &[(&str, &str)]) -> Child {
-        use std::os::unix::process::CommandExt;
-        let log = fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(self.dir.join("log.txt"))
-            .unwrap();
-        let mut c = Command::new("bash");
-        c.arg(&self.script)
-            .env("SLURM_ARRAY_JOB_ID", "77")
-            .env("SLURM_ARRAY_TASK_ID", task.to_string())
-            .env("SLURM_RESTART_COUNT", restart.to_string())
-            .env(
-                "PATH",
-                format!(
-                    "{}:{}",
-                    self.dir.join("bin").display(),
-                    std::env::var("PATH").unwrap_or_default()
-                ),
-            )
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .process_group(0);
-        for (k, v) in env {
-            c.env(k, v);
-        }
-        c.spawn().expect("bash runs")
-    }
-
-    fn status(&self, index: usize) -> String {
-        status_of(&self.dir, self.scene.to_str().unwrap(), "array", index, &[])
-    }
-
-    fn calls(&self) -> String {
-        fs::read_to_string(self.dir.join("calls.txt")).unwrap_or_default()
-    }
-
-    fn log(&self) -> String {
-        fs::read_to_string(self.dir.join("log.txt")).unwrap_or_default()
-    }
-
-    /// Waits for point `index` to be running (its folder locked), then holds its tumble
-    /// stopped, so that it is still running whenever the signals of the test come.
-    fn hold(&self, index: usize) -> Frozen {
-        wait_for("the point to run", Duration::from_secs(60), || {
-            word(&self.status(index)) == "running"
-        });
-        let sweep = tumble::sweep::load(&self.scene, Some(&self.dir.join("array"))).unwrap();
-        let dir = self.dir.join(sweep.point_dir(&sweep.points[index]));
-        let holder = tumble::lock::held_by(&dir).expect("the lock of a running point");
-        Frozen::new(holder.pid as i32)
-    }
-}
-
-fn signal(pid: i32, sig: i32) {
-    // SAFETY: kill(2) on a process (or group) we started and have not waited for.
-    assert_eq!(unsafe { libc::kill(pid, sig) }, 0, "kill {pid} {sig}");
-}
-
-fn wait_exit(child: &mut Child, what: &str) -> i32 {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s.code().unwrap_or(-1);
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "{what} did not end"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-#[test]
-fn a_task_told_of_its_time_limit_checkpoints_requeues_itself_and_resumes_bit_for_bit() {
-    let t = StandIn::new(
-        "slurm-limit",
-        &stand_in_scene("[1, 2]", 60_000),
-        &["--points-per-task", "2"],
-    );
-    let mut task = t.start(0, 0, &[]);
-    let held = t.hold(0);
-    let line = t.status(0);
-    assert!(
-        line.contains(&format!("on {}", tumble::lock::host_name())),
-        "{line}"
-    );
-    // What `#SBATCH --signal=B:USR1@S` does: USR1 to the batch shell alone.
-    signal(task.id() as i32, libc::SIGUSR1);
-    wait_for(
-        "the shell to take the signal",
-        Duration::from_secs(30),
-        || t.log().contains("Slurm says the time limit is near"),
-    );
-    drop(held);
-    assert_eq!(wait_exit(&mut task, "the signalled task"), 0, "{}", t.log());
-    assert_eq!(t.calls(), "scontrol requeue 77_0\n", "{}", t.log());
-    assert!(
-        t.log().contains("the time limit is near: requeueing 77_0"),
-        "{}",
-        t.log()
-    );
-    let line = t.status(0);
-    assert_eq!(word(&line), "stopped", "{line}");
-    // The group's second point waits for the next run of the task.
-    assert_eq!(word(&t.status(1)), "not_started");
-
-    // The requeued task: the same script, Slurm's restart count up by one.
-    let mut again = t.start(0, 1, &[]);
-    assert_eq!(wait_exit(&mut again, "the requeued task"), 0, "{}", t.log());
-    assert!(t.log().contains("point 1, job 77_0 (run 1)"), "{}", t.log());
-    let s = t.scene.to_str().unwrap();
-    assert_status(
-        &tumble(&t.dir, &["sweep", s, "-o", "array", "--collect", "-q"], &[]),
-        0,
-        "--collect",
-    );
-    assert_same_results(
-        &t.dir.join("straight"),
-        &t.dir.join("array"),
-        &keys(&t.scene),
-    );
-}
-
-#[test]
-fn a_cancelled_task_stops_once_with_a_checkpoint_is_not_requeued_and_resumes_when_resubmitted() {
-    let t = StandIn::new("slurm-cancel", &stand_in_scene_n("[3]", 6_000, 2048), &[]);
-    let mut task = t.start(0, 0, &[]);
-    let held = t.hold(0);
-    // What scancel does: SIGTERM to every process of the job, the shell and tumble alike.
-    // tumble must see one SIGTERM: a second, while it writes its checkpoint, would stop it
-    // at once without one. (Sent to a running tumble: two SIGTERMs pending on a stopped
-    // process count as one.)
-    drop(held);
-    signal(-(task.id() as i32), libc::SIGTERM);
-    assert_eq!(wait_exit(&mut task, "the cancelled task"), 5, "{}", t.log());
-    assert_eq!(t.calls(), "", "a cancelled task is not requeued");
-    assert!(t.log().contains("stopped with checkpoints"), "{}", t.log());
-    let line = t.status(0);
-    assert!(
-        word(&line) == "stopped" && line.contains("resumes from its checkpoint"),
-        "{line}"
-    );
-    let checkpoints: Vec<_> = fs::read_dir(t.dir.join("array/points/seed=3"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmbck"))
-        .collect();
-    assert_eq!(checkpoints.len(), 1, "the checkpoint the stop wrote");
-
-    // Resubmitted: a new job, from the checkpoint.
-    let mut again = t.start(0, 0, &[]);
-    assert_eq!(
-        wait_exit(&mut again, "the resubmitted task"),
-        0,
-        "{}",
-        t.log()
-    );
-    let s = t.scene.to_str().unwrap();
-    assert_status(
-        &tumble(&t.dir, &["sweep", s, "-o", "array", "--collect", "-q"], &[]),
-        0,
-        "--collect",
-    );
-    assert_same_results(
-        &t.dir.join("straight"),
-        &t.dir.join("array"),
-        &keys(&t.scene),
-    );
-}
-
-#[test]
-fn a_task_whose_requeue_is_refused_submits_itself_again() {
-    let t = StandIn::new("slurm-refused", &stand_in_scene("[4]", 80_000), &[]);
-    let mut task = t.start(0, 0, &[("FAKE_SCONTROL_STATUS", "1")]);
-    let held = t.hold(0);
-    signal(task.id() as i32, libc::SIGUSR1);
-    wait_for(
-        "the shell to take the signal",
-        Duration::from_secs(30),
-        || t.log().contains("Slurm says the time limit is near"),
-    );
-    drop(held);
-    assert_eq!(wait_exit(&mut task, "the signalled task"), 0, "{}", t.log());
-    assert_eq!(
-        t.calls(),
-        format!(
-            "scontrol requeue 77_0\nsbatch --parsable --array=0 --export=ALL,TUMBLE_SLURM_CONTINUED=1 {}\n",
-            t.script.display()
-        )
-    );
-    let jobs = fs::read_to_string(t.dir.join("array/slurm/jobs.txt")).unwrap();
-    assert!(jobs.starts_with("555 0 1 "), "{jobs}");
-    assert_eq!(word(&t.status(0)), "stopped");
-}
+use support::*;
 
 // ---------------------------------------------------------------------------------------
 // A real one-node Slurm
@@ -531,6 +85,13 @@ impl Cluster {
             .collect()
     }
 
+    /// The end of the controller's log, for failure messages.
+    fn log_tail(&self) -> String {
+        let log = fs::read_to_string(self.dir.join("log/slurmctld.log")).unwrap_or_default();
+        let lines: Vec<&str> = log.lines().collect();
+        lines[lines.len().saturating_sub(20)..].join("\n")
+    }
+
     /// The pids of the daemons, from their pid files.
     fn daemons(&self) -> Vec<i32> {
         ["run/slurmctld.pid", "run/slurmd.pid", "munge/munged.pid"]
@@ -591,24 +152,6 @@ fn long_scene(rate: f64) -> String {
 
 /// A process held stopped (SIGSTOP) until dropped, so that a test failure never leaves it
 /// frozen.
-struct Frozen(i32);
-
-impl Frozen {
-    fn new(pid: i32) -> Frozen {
-        signal(pid, libc::SIGSTOP);
-        Frozen(pid)
-    }
-}
-
-impl Drop for Frozen {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) with SIGCONT on the process this guard stopped.
-        unsafe {
-            libc::kill(self.0, libc::SIGCONT);
-        }
-    }
-}
-
 #[test]
 fn a_sweep_runs_as_a_job_array_on_a_real_one_node_slurm() {
     let tools = [
@@ -770,6 +313,8 @@ fn long_sweep(dir: &Path, cluster: &Cluster, rate: f64) {
     };
     let start = Instant::now();
     let mut frozen: Option<Frozen> = None;
+    let mut pending = std::collections::HashMap::new();
+    let mut unqueued: Option<Instant> = None;
     let (mut held, mut cancelled, mut resubmitted, mut released) = (false, false, false, 0);
     while !(word(&status(0)) == "done" && word(&status(1)) == "done") {
         assert!(
@@ -781,8 +326,15 @@ fn long_sweep(dir: &Path, cluster: &Cluster, rate: f64) {
             log(1)
         );
         for (task, state, reason) in cluster.queue() {
-            // A requeued task waits two minutes before Slurm starts it again: skip the wait.
-            if state == "PENDING" && reason == "BeginTime" {
+            // A requeued task waits two minutes before Slurm starts it again: skip the wait,
+            // but not in the second of the requeue (the slurmd refuses a job whose
+            // credential is as old as its revocation).
+            if state != "PENDING" || reason != "BeginTime" {
+                continue;
+            }
+            let since = *pending.entry(task.clone()).or_insert_with(Instant::now);
+            if since.elapsed() > Duration::from_secs(3) {
+                pending.remove(&task);
                 let r = cluster.run(
                     "scontrol",
                     &["update", &format!("JobId={task}"), "StartTime=now"],
@@ -790,6 +342,19 @@ fn long_sweep(dir: &Path, cluster: &Cluster, rate: f64) {
                 assert_status(&r, 0, "scontrol update StartTime=now");
                 released += 1;
             }
+        }
+        // A stopped point 0 must be queued again (its task requeues itself).
+        let queued_0 = cluster.queue().iter().any(|q| q.0 == format!("{job}_0"));
+        if word(&status(0)) == "stopped" && !queued_0 {
+            let since = *unqueued.get_or_insert_with(Instant::now);
+            assert!(
+                since.elapsed() < Duration::from_secs(15),
+                "point 0 stopped and its task is not queued:\n{}\n{}",
+                log(0),
+                cluster.log_tail()
+            );
+        } else {
+            unqueued = None;
         }
         if !held && word(&status(0)) == "running" {
             let holder = tumble::lock::held_by(&point_dir(0)).expect("a running point's lock");
