@@ -61,6 +61,10 @@ pub enum Particles {
         /// Big-to-small size ratio.
         #[serde(default = "default_size_ratio")]
         size_ratio: f64,
+        /// How the fill reaches `phi`: compressed without overlap (default) or drawn
+        /// overlapping.
+        #[serde(default)]
+        start: Start,
     },
     /// Particles placed one by one in a box of given sides.
     Explicit {
@@ -78,6 +82,21 @@ pub enum Particles {
 
 fn default_size_ratio() -> f64 {
     1.4
+}
+
+/// How a bidisperse fill reaches its packing fraction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Start {
+    /// Random sequential placement without overlap at a low packing fraction, then
+    /// compression to `phi` in small steps with a FIRE energy minimisation after each: no
+    /// crossed spines, and only the overlaps a packing at `phi` needs. Costs a few seconds at
+    /// N = 1024 (see the README).
+    #[default]
+    Compressed,
+    /// Random positions and orientations drawn directly at `phi`, overlapping (only exactly
+    /// crossing spines or coincident centers are redrawn); the dynamics removes the overlaps.
+    /// Long particles (alpha of 2 and more) at high `phi` can stay tangled.
+    Overlapping,
 }
 
 /// A particle shape and its asphericity.
@@ -607,6 +626,9 @@ fn explain_parse_error(code: &ron::Error) -> String {
     let base = code.to_string();
     match code {
         ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } => base,
+        ron::Error::NoSuchEnumVariant { outer, .. } if outer.as_deref() == Some("Start") => {
+            format!("{base} (`start` of a bidisperse fill; see `tumble systems`)")
+        }
         ron::Error::NoSuchEnumVariant { .. } => format!(
             "{base} (systems are listed in `dynamics`, observers in `observers`; see `tumble systems`)"
         ),
