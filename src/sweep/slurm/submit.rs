@@ -278,11 +278,12 @@ fn submit(sweep: &Sweep, plan: &Plan, path: &Path, array: &str, tasks: usize) ->
     if !jobs_file.exists() {
         line.push_str("# job array points_per_task submitted(UTC)\n");
     }
+    // Writing to a String cannot fail.
     let _ = writeln!(
         line,
-        "{job} {array} {} {}",
+        "{job} {array} {} {}Z",
         plan.points_per_task,
-        format!("{}Z", crate::lock::utc(now).replace(' ', "T"))
+        crate::lock::utc(now).replace(' ', "T")
     );
     let appended = fs::OpenOptions::new()
         .create(true)
