@@ -52,7 +52,7 @@ pub struct SweepArgs {
     #[arg(long, value_name = "S", requires = "point")]
     pub checkpoint_seconds: Option<f64>,
     /// Submit the points not yet done to Slurm as a job array (script in
-    /// <out>/slurm/<name>.sbatch, job ids in <out>/slurm/jobs.txt), or with --dry-run only
+    /// `<out>/slurm/<name>.sbatch`, job ids in `<out>/slurm/jobs.txt`), or with --dry-run only
     /// write the script; see the options below.
     #[arg(long, conflicts_with_all = ["status", "collect", "list", "point", "jobs"])]
     pub slurm: bool,
