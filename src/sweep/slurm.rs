@@ -1,0 +1,557 @@
+//! `tumble sweep SCENE --slurm`: a sweep as a Slurm job array.
+//!
+//! The array's script, `<out>/slurm/<name>.sbatch`, gives each array task one point (or a
+//! group of `--points-per-task` points, run one after the other), which it runs as `tumble
+//! sweep SCENE --point I` into the point's own folder: the same command a local sweep runs,
+//! so the folders, and the tables `--collect` writes from them, are the same wherever the
+//! points ran. The script names the binary, the scene and the working directory by absolute
+//! paths, so that it runs the same from any node.
+//!
+//! Time limits: `#SBATCH --signal=B:USR1@S` makes Slurm send SIGUSR1 to the batch shell
+//! alone `S` seconds before the limit; the shell passes one SIGTERM on to tumble, which
+//! writes a checkpoint and exits with status 5, and the task requeues itself (`scontrol
+//! requeue` of its own array task, `#SBATCH --requeue`; where that is refused, it submits
+//! itself again and notes the job in `jobs.txt`). Its next job resumes from the checkpoint,
+//! so a point longer than any time limit runs as many jobs, bit for bit as one run. The
+//! shell does not pass on a SIGTERM of its own: Slurm sends those (`scancel`, the limit
+//! itself) to tumble too, and a second SIGTERM would stop tumble without a checkpoint. A
+//! cancelled task stops with a checkpoint and is not requeued. Between checkpoints taken
+//! on signals, tasks also write one every `checkpoint_seconds` of wall time, so that a node
+//! failure loses little.
+//!
+//! `<out>/slurm/jobs.txt` lists every submission (job id, array, points per task, time);
+//! a new `--slurm` leaves out the points that are done, running (their folder's lock is
+//! held), failed (unless `--retry-failed`) or still queued in one of those jobs (`squeue`).
+
+mod submit;
+
+pub use submit::{main, queued_points, select, submissions, Selection, Submission};
+
+use super::Sweep;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The shell code every array task runs, after the variables the header sets.
+const TASK: &str = include_str!("slurm/task.sh");
+
+/// How often Slurm's controller looks at time limits (s): it may send the signal this much
+/// before it is due.
+const SLURM_CHECK_SECONDS: u64 = 30;
+
+/// The `--slurm` options of `tumble sweep`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct SlurmArgs {
+    /// Slurm partition (`sbatch --partition`).
+    #[arg(long, requires = "slurm", value_name = "P")]
+    pub partition: Option<String>,
+    /// Time limit of each job (`sbatch --time`: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or
+    /// D-HH:MM:SS); a point that needs longer runs as several jobs.
+    #[arg(long, requires = "slurm", value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// CPUs of each task (`sbatch --cpus-per-task`): the threads of its point (default 1).
+    #[arg(long, requires = "slurm", value_name = "K")]
+    pub cpus_per_task: Option<usize>,
+    /// Memory of each task (`sbatch --mem`, e.g. 2G).
+    #[arg(long, requires = "slurm", value_name = "M")]
+    pub mem: Option<String>,
+    /// Account to charge (`sbatch --account`).
+    #[arg(long, requires = "slurm", value_name = "A")]
+    pub account: Option<String>,
+    /// Quality of service (`sbatch --qos`).
+    #[arg(long, requires = "slurm", value_name = "Q")]
+    pub qos: Option<String>,
+    /// Array tasks running at once (the array's `%N`).
+    #[arg(long, requires = "slurm", value_name = "N")]
+    pub max_running: Option<usize>,
+    /// Points each array task runs, one after the other (default 1).
+    #[arg(long, requires = "slurm", value_name = "G")]
+    pub points_per_task: Option<usize>,
+    /// Seconds before the time limit at which a task stops with a checkpoint and requeues
+    /// itself (default 300, or a quarter of --time if that is less).
+    #[arg(long, requires = "slurm", value_name = "S")]
+    pub stop_before: Option<u64>,
+    /// Write the script and print the sbatch command, but submit nothing.
+    #[arg(long, requires = "slurm")]
+    pub dry_run: bool,
+}
+
+/// A checked submission: what the script says and where it goes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The tumble binary the tasks run (absolute).
+    pub binary: PathBuf,
+    /// The sweep scene (absolute).
+    pub scene: PathBuf,
+    /// The working directory the tasks run in (the scene's relative `output.dir` is read
+    /// from it).
+    pub workdir: PathBuf,
+    /// The `--output` the sweep was given, as given (relative to `workdir`).
+    pub output: Option<PathBuf>,
+    /// Points whose run failed are run again from the start.
+    pub retry_failed: bool,
+    /// `sbatch --partition`.
+    pub partition: Option<String>,
+    /// `sbatch --time`, as given, and in seconds.
+    pub time: Option<(String, u64)>,
+    /// `sbatch --cpus-per-task`.
+    pub cpus_per_task: usize,
+    /// `sbatch --mem`.
+    pub mem: Option<String>,
+    /// `sbatch --account`.
+    pub account: Option<String>,
+    /// `sbatch --qos`.
+    pub qos: Option<String>,
+    /// The array's `%N`.
+    pub max_running: Option<usize>,
+    /// Points per array task.
+    pub points_per_task: usize,
+    /// Seconds before the time limit at which tasks are signalled.
+    pub stop_before: u64,
+    /// Wall time between the checkpoints of a task's point (s).
+    pub checkpoint_seconds: u64,
+}
+
+/// A Slurm time limit in seconds: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS`.
+pub fn time_limit_seconds(text: &str) -> Result<u64, String> {
+    let bad = || {
+        format!(
+            "--time {text:?} is not a Slurm time limit: give MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. 24:00:00"
+        )
+    };
+    let number = |s: &str| -> Result<u64, String> {
+        if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) || s.len() > 9 {
+            return Err(bad());
+        }
+        s.parse().map_err(|_| bad())
+    };
+    let (days, rest) = match text.split_once('-') {
+        Some((d, r)) => (Some(number(d)?), r),
+        None => (None, text),
+    };
+    let parts = rest
+        .split(':')
+        .map(number)
+        .collect::<Result<Vec<u64>, String>>()?;
+    let seconds = match (days, parts.as_slice()) {
+        (None, [m]) => m * 60,
+        (None, [m, s]) => m * 60 + s,
+        (None, [h, m, s]) => h * 3600 + m * 60 + s,
+        (Some(d), [h]) => d * 86_400 + h * 3600,
+        (Some(d), [h, m]) => d * 86_400 + h * 3600 + m * 60,
+        (Some(d), [h, m, s]) => d * 86_400 + h * 3600 + m * 60 + s,
+        _ => return Err(bad()),
+    };
+    if seconds == 0 {
+        return Err(format!(
+            "--time {text:?} is no time at all: give e.g. 24:00:00"
+        ));
+    }
+    Ok(seconds)
+}
+
+/// Refuses a value that cannot stand on an `#SBATCH` line (white space, quotes, `#`).
+fn sbatch_word(option: &str, value: &str) -> Result<String, String> {
+    let ok = !value.is_empty()
+        && value
+            .chars()
+            .all(|c| !c.is_whitespace() && !c.is_control() && !"\"'#\\".contains(c));
+    if ok {
+        Ok(value.to_string())
+    } else {
+        Err(format!(
+            "--{option} {value:?} cannot be written on an #SBATCH line: give one word without spaces, quotes or #"
+        ))
+    }
+}
+
+fn at_least_one(option: &str, value: Option<usize>) -> Result<Option<usize>, String> {
+    match value {
+        Some(0) => Err(format!("--{option} must be at least 1")),
+        v => Ok(v),
+    }
+}
+
+impl Plan {
+    /// Checks the options against each other; `binary`, `scene` and `workdir` must be
+    /// absolute (the caller asks the system).
+    pub fn new(
+        args: &SlurmArgs,
+        binary: PathBuf,
+        scene: PathBuf,
+        workdir: PathBuf,
+        output: Option<PathBuf>,
+        retry_failed: bool,
+    ) -> Result<Plan, String> {
+        let word = |option: &str, v: &Option<String>| {
+            v.as_deref().map(|v| sbatch_word(option, v)).transpose()
+        };
+        let time = match &args.time {
+            Some(t) => Some((sbatch_word("time", t)?, time_limit_seconds(t)?)),
+            None => None,
+        };
+        if let Some(m) = &args.mem {
+            let digits = m.trim_end_matches(['K', 'M', 'G', 'T']);
+            if digits.is_empty()
+                || !digits.bytes().all(|b| b.is_ascii_digit())
+                || m.len() - digits.len() > 1
+            {
+                return Err(format!(
+                    "--mem {m:?} is not a Slurm memory size: give a number of megabytes or one with K, M, G or T, e.g. 2G"
+                ));
+            }
+        }
+        let limit = time.as_ref().map(|t| t.1);
+        let stop_before = match (args.stop_before, limit) {
+            (Some(0), _) => return Err("--stop-before must be at least 1 second".into()),
+            (Some(s), _) => s,
+            (None, Some(l)) => (l / 4).min(300),
+            (None, None) => 300,
+        };
+        if let Some(l) = limit {
+            // Slurm sends the signal at its first look at the job within this much of the
+            // limit; the task should have run a while by then.
+            let runs = l.saturating_sub(stop_before + SLURM_CHECK_SECONDS);
+            if runs < 10 {
+                return Err(format!(
+                    "--stop-before {stop_before} with --time {} leaves a task no time to run: Slurm looks at time limits every {SLURM_CHECK_SECONDS} s and may signal that much early; give at most --stop-before {}, or a longer --time",
+                    args.time.as_deref().unwrap_or(""),
+                    l.saturating_sub(SLURM_CHECK_SECONDS + 10).max(1)
+                ));
+            }
+            if stop_before < 10 {
+                return Err(format!(
+                    "--time {} leaves less than 10 s between the signal and the limit: give a longer --time",
+                    args.time.as_deref().unwrap_or("")
+                ));
+            }
+        }
+        Ok(Plan {
+            binary,
+            scene,
+            workdir,
+            output,
+            retry_failed,
+            partition: word("partition", &args.partition)?,
+            time,
+            cpus_per_task: at_least_one("cpus-per-task", args.cpus_per_task)?.unwrap_or(1),
+            mem: args.mem.clone(),
+            account: word("account", &args.account)?,
+            qos: word("qos", &args.qos)?,
+            max_running: at_least_one("max-running", args.max_running)?,
+            points_per_task: at_least_one("points-per-task", args.points_per_task)?.unwrap_or(1),
+            stop_before,
+            // A tenth of a job between checkpoints, between one and ten minutes: a
+            // checkpoint costs milliseconds, a node failure loses at most this.
+            checkpoint_seconds: limit.map_or(600, |l| (l / 10).clamp(60, 600)),
+        })
+    }
+
+    /// The `tumble sweep` command line of this sweep with `mode` (`--status`, ...), for
+    /// messages.
+    pub fn command(&self, mode: &str) -> String {
+        let mut c = format!("tumble sweep {}", quote_path(&self.scene));
+        if let Some(o) = &self.output {
+            let _ = write!(c, " --output {}", quote_path(o));
+        }
+        let _ = write!(c, " {mode}");
+        c
+    }
+
+    /// The number of array tasks for `points` points.
+    pub fn tasks(&self, points: usize) -> usize {
+        points.div_ceil(self.points_per_task)
+    }
+}
+
+/// The sweep's Slurm folder, `<out>/slurm`, absolute.
+pub fn slurm_dir(sweep: &Sweep, plan: &Plan) -> PathBuf {
+    plan.workdir.join(&sweep.dir).join("slurm")
+}
+
+/// The script's path.
+pub fn script_path(sweep: &Sweep, plan: &Plan) -> PathBuf {
+    slurm_dir(sweep, plan).join(format!("{}.sbatch", job_name(&sweep.name)))
+}
+
+/// The job name: the sweep's name in the characters job names take everywhere.
+fn job_name(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-+".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// A word for the shell: as it is if it holds nothing special, else in single quotes.
+pub fn shell_quote(s: &str) -> String {
+    if !s.is_empty()
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"/._-+=:,@%".contains(&b))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+pub(crate) fn quote_path(p: &Path) -> String {
+    shell_quote(&p.to_string_lossy())
+}
+
+/// Task indices as a Slurm array: `0-3,5,7-9`, then `%N`.
+pub fn array_spec(tasks: &[usize], max_running: Option<usize>) -> String {
+    let mut out = String::new();
+    let mut k = 0;
+    while k < tasks.len() {
+        let mut j = k;
+        while j + 1 < tasks.len() && tasks[j + 1] == tasks[j] + 1 {
+            j += 1;
+        }
+        if !out.is_empty() {
+            out.push(',');
+        }
+        if j > k {
+            let _ = write!(out, "{}-{}", tasks[k], tasks[j]);
+        } else {
+            let _ = write!(out, "{}", tasks[k]);
+        }
+        k = j + 1;
+    }
+    if let Some(n) = max_running {
+        let _ = write!(out, "%{n}");
+    }
+    out
+}
+
+/// The job-array script for the whole sweep.
+pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, String> {
+    let dir = slurm_dir(sweep, plan);
+    let logs = dir.join("logs");
+    let logs_text = logs.to_string_lossy();
+    sbatch_word("output", &logs_text).map_err(|_| {
+        format!(
+            "the sweep's folder {} has white space, quotes or # in its path, which an #SBATCH line cannot hold: give the sweep another folder with --output",
+            logs.display()
+        )
+    })?;
+    let points = sweep.points.len();
+    let tasks: Vec<usize> = (0..plan.tasks(points)).collect();
+    let mut s = String::new();
+    let per = if plan.points_per_task == 1 {
+        "one per array task".to_string()
+    } else {
+        format!(
+            "{} per array task, run one after the other",
+            plan.points_per_task
+        )
+    };
+    let _ = writeln!(s, "#!/bin/bash");
+    let _ = writeln!(
+        s,
+        "# Slurm job array of the sweep {:?}: {points} points, {per}, each as\n\
+         # `tumble sweep SCENE --point I` into its own folder. Written by `tumble sweep --slurm`,\n\
+         # which submits it leaving out the points that are done or queued (by hand:\n\
+         # `sbatch --array=I,J,... THIS_FILE`). {} s before its time limit a task stops with a\n\
+         # checkpoint and requeues itself; its next job resumes from the checkpoint.",
+        sweep.name, plan.stop_before
+    );
+    let mut lines = vec![
+        format!("job-name={}", job_name(&sweep.name)),
+        format!("array={}", array_spec(&tasks, plan.max_running)),
+        format!("output={logs_text}/%A_%a.out"),
+        "open-mode=append".into(),
+        "requeue".into(),
+        format!("signal=B:USR1@{}", plan.stop_before),
+        format!("cpus-per-task={}", plan.cpus_per_task),
+    ];
+    if let Some((t, _)) = &plan.time {
+        lines.push(format!("time={t}"));
+    }
+    for (option, value) in [
+        ("partition", &plan.partition),
+        ("mem", &plan.mem),
+        ("account", &plan.account),
+        ("qos", &plan.qos),
+    ] {
+        if let Some(v) = value {
+            lines.push(format!("{option}={v}"));
+        }
+    }
+    for l in lines {
+        let _ = writeln!(s, "#SBATCH --{l}");
+    }
+    let output = match &plan.output {
+        Some(o) => format!("(--output {})", quote_path(o)),
+        None => "()".into(),
+    };
+    let retry = if plan.retry_failed {
+        "(--retry-failed)"
+    } else {
+        "()"
+    };
+    let _ = write!(
+        s,
+        "\ntumble={}\nscene={}\nworkdir={}\nscript={}\njobs={}\npoints={points}\nper_task={}\ncpus={}\ncheckpoint_seconds={}\noutput={output}\nretry={retry}\nagain={}\n",
+        quote_path(&plan.binary),
+        quote_path(&plan.scene),
+        quote_path(&plan.workdir),
+        quote_path(&script_path(sweep, plan)),
+        quote_path(&dir.join("jobs.txt")),
+        plan.points_per_task,
+        plan.cpus_per_task,
+        plan.checkpoint_seconds,
+        shell_quote(&plan.command("--slurm")),
+    );
+    s.push_str(TASK);
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(args: &SlurmArgs) -> Result<Plan, String> {
+        Plan::new(
+            args,
+            "/bin/tumble".into(),
+            "/w/s.ron".into(),
+            "/w".into(),
+            None,
+            false,
+        )
+    }
+
+    #[test]
+    fn slurm_time_limits_are_read_in_every_form_slurm_takes() {
+        for (text, seconds) in [
+            ("90", 5400),
+            ("1:30", 90),
+            ("01:00:00", 3600),
+            ("2-12", 2 * 86_400 + 12 * 3600),
+            ("1-00:30", 86_400 + 1800),
+            ("7-00:00:05", 7 * 86_400 + 5),
+        ] {
+            assert_eq!(time_limit_seconds(text), Ok(seconds), "{text}");
+        }
+        for bad in [
+            "",
+            "1:2:3:4",
+            "1h",
+            "-1",
+            "1-",
+            "1-2:3:4:5",
+            "0",
+            "00:00:00",
+            "a:00",
+        ] {
+            let e = time_limit_seconds(bad).unwrap_err();
+            assert!(e.contains("--time"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn arrays_are_written_as_ranges_with_their_limit() {
+        assert_eq!(array_spec(&[0, 1, 2, 3], None), "0-3");
+        assert_eq!(array_spec(&[0, 1, 2, 3], Some(2)), "0-3%2");
+        assert_eq!(array_spec(&[1, 3, 4, 5, 9], None), "1,3-5,9");
+        assert_eq!(array_spec(&[7], Some(1)), "7%1");
+    }
+
+    #[test]
+    fn shell_words_are_quoted_only_when_they_need_it() {
+        assert_eq!(shell_quote("/a/b-c_d.ron"), "/a/b-c_d.ron");
+        assert_eq!(shell_quote("a b"), "'a b'");
+        assert_eq!(shell_quote("it's"), "'it'\\''s'");
+        assert_eq!(shell_quote("$HOME"), "'$HOME'");
+        assert_eq!(shell_quote(""), "''");
+    }
+
+    #[test]
+    fn the_stop_lead_and_checkpoint_cadence_follow_the_time_limit() {
+        let p = plan(&SlurmArgs::default()).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (300, 600));
+        let day = SlurmArgs {
+            time: Some("24:00:00".into()),
+            ..Default::default()
+        };
+        let p = plan(&day).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (300, 600));
+        let ten = SlurmArgs {
+            time: Some("10:00".into()),
+            ..Default::default()
+        };
+        let p = plan(&ten).unwrap();
+        assert_eq!((p.stop_before, p.checkpoint_seconds), (150, 60));
+        // One minute: a quarter is 15 s, still 15 s of running before Slurm may signal.
+        let minute = SlurmArgs {
+            time: Some("1".into()),
+            ..Default::default()
+        };
+        assert_eq!(plan(&minute).unwrap().stop_before, 15);
+        let late = SlurmArgs {
+            time: Some("1".into()),
+            stop_before: Some(30),
+            ..Default::default()
+        };
+        let e = plan(&late).unwrap_err();
+        assert!(e.contains("at most --stop-before 20"), "{e}");
+    }
+
+    #[test]
+    fn options_that_cannot_stand_on_an_sbatch_line_are_refused() {
+        let cases = [
+            (
+                SlurmArgs {
+                    partition: Some("a b".into()),
+                    ..Default::default()
+                },
+                "--partition",
+            ),
+            (
+                SlurmArgs {
+                    mem: Some("2GB".into()),
+                    ..Default::default()
+                },
+                "--mem",
+            ),
+            (
+                SlurmArgs {
+                    points_per_task: Some(0),
+                    ..Default::default()
+                },
+                "--points-per-task must be at least 1",
+            ),
+            (
+                SlurmArgs {
+                    max_running: Some(0),
+                    ..Default::default()
+                },
+                "--max-running must be at least 1",
+            ),
+        ];
+        for (args, message) in cases {
+            let e = plan(&args).unwrap_err();
+            assert!(e.contains(message), "{e}");
+        }
+        let ok = SlurmArgs {
+            mem: Some("1500".into()),
+            ..Default::default()
+        };
+        assert!(plan(&ok).is_ok());
+    }
+
+    #[test]
+    fn the_command_in_messages_carries_the_output_folder() {
+        let mut p = plan(&SlurmArgs::default()).unwrap();
+        assert_eq!(p.command("--status"), "tumble sweep /w/s.ron --status");
+        p.output = Some("my out".into());
+        assert_eq!(
+            p.command("--slurm"),
+            "tumble sweep /w/s.ron --output 'my out' --slurm"
+        );
+    }
+}
