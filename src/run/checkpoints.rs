@@ -49,7 +49,9 @@ impl Checkpoints {
                 step % 64 == 0 && self.last.elapsed().as_secs_f64() >= t
             }
             None => false,
-        };
+        } || options
+            .checkpoint_seconds
+            .is_some_and(|t| step % 64 == 0 && self.last.elapsed().as_secs_f64() >= t);
         if !(stop || due) {
             return Ok(());
         }
