@@ -42,6 +42,34 @@ use tumble_systems::bodies::Kinematics;
 use tumble_systems::forces::WarmStarts;
 use tumble_systems::space::{Angular, Space, Vector};
 
+/// Why a checkpoint cannot be written, read or used. Every refusal says what was found and,
+/// where a user can act on it, what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// Reading or writing the file failed.
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// What was being done (`read`, `write the checkpoint`).
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not one this build can load: not a regular file, too large, a wrong
+    /// magic or version, a length or checksum that does not match, an unreadable payload.
+    #[error("{0}")]
+    Unreadable(String),
+    /// The checkpoint is sound but not of this run: another scene, dimension, particle count
+    /// or set of observers, or values no run writes.
+    #[error("{0}")]
+    Mismatch(String),
+    /// A part of the simulation refused the state saved for it.
+    #[error("{0}")]
+    Restore(String),
+}
+
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"TUMBLECK";
 /// Format version written.
@@ -97,7 +125,7 @@ impl<S: Space> SavedKinematics<S> {
             omega: self.omega,
         }
     }
-    fn check(&self, what: &str, n: usize) -> Result<(), String> {
+    fn check(&self, what: &str, n: usize) -> Result<(), CheckpointError> {
         let lens = [
             self.pos.len(),
             self.orient.len(),
@@ -105,9 +133,9 @@ impl<S: Space> SavedKinematics<S> {
             self.omega.len(),
         ];
         if lens.iter().any(|l| *l != n) {
-            return Err(format!(
+            return Err(CheckpointError::Mismatch(format!(
                 "{what}: positions, orientations, velocities and angular velocities number {lens:?}, the scene has {n} particles"
-            ));
+            )));
         }
         for k in 0..n {
             if !self.pos[k].is_finite()
@@ -115,15 +143,15 @@ impl<S: Space> SavedKinematics<S> {
                 || !Angular::is_finite(self.omega[k])
                 || !S::orientation_is_finite(&self.orient[k])
             {
-                return Err(format!(
+                return Err(CheckpointError::Mismatch(format!(
                     "{what}: particle {k} has a number that is not finite"
-                ));
+                )));
             }
             let axis = S::axis(&self.orient[k]).length_squared();
             if (axis - 1.0).abs() > 1e-6 {
-                return Err(format!(
+                return Err(CheckpointError::Mismatch(format!(
                     "{what}: particle {k} has an orientation that is not a unit rotation (|axis|^2 = {axis})"
-                ));
+                )));
             }
         }
         Ok(())
@@ -309,15 +337,17 @@ pub fn decode<S: Space>(
     resolved: &Resolved,
     scene_text: &str,
     sim: &Simulation<S>,
-) -> Result<Checkpoint<S>, String> {
+) -> Result<Checkpoint<S>, CheckpointError> {
     if bytes.len() < HEADER_BYTES {
-        return Err(format!(
+        return Err(CheckpointError::Unreadable(format!(
             "truncated: {} bytes, shorter than the {HEADER_BYTES}-byte header",
             bytes.len()
-        ));
+        )));
     }
     if &bytes[..8] != MAGIC {
-        return Err("not a tumble checkpoint (wrong magic)".into());
+        return Err(CheckpointError::Unreadable(
+            "not a tumble checkpoint (wrong magic)".into(),
+        ));
     }
     let u32_at =
         |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
@@ -328,27 +358,29 @@ pub fn decode<S: Space>(
     };
     let version = u32_at(8);
     if !(OLDEST_VERSION..=VERSION).contains(&version) {
-        return Err(format!(
+        return Err(CheckpointError::Unreadable(format!(
             "checkpoint format version {version}; this build reads versions {OLDEST_VERSION} to {VERSION} (written by a newer tumble? resume with that one)"
-        ));
+        )));
     }
     let len = u64_at(16);
     let payload = &bytes[HEADER_BYTES..];
     if payload.len() as u64 != len {
-        return Err(format!(
+        return Err(CheckpointError::Unreadable(format!(
             "truncated or padded: the header announces {len} bytes of payload, the file has {}",
             payload.len()
-        ));
+        )));
     }
     let sum = fnv1a64(payload);
     if sum != u64_at(24) {
-        return Err(format!(
+        return Err(CheckpointError::Unreadable(format!(
             "corrupt: checksum {sum:016x} does not match the recorded {:016x}",
             u64_at(24)
-        ));
+        )));
     }
     let cp: Checkpoint<S> = serde_json::from_slice(payload).map_err(|e| {
-        format!("unreadable payload (checksum fine, so written by another build?): {e}")
+        CheckpointError::Unreadable(format!(
+            "unreadable payload (checksum fine, so written by another build?): {e}"
+        ))
     })?;
     validate(&cp, resolved, scene_text, sim)?;
     Ok(cp)
@@ -359,66 +391,70 @@ fn validate<S: Space>(
     resolved: &Resolved,
     scene_text: &str,
     sim: &Simulation<S>,
-) -> Result<(), String> {
+) -> Result<(), CheckpointError> {
     let n = sim.state.len();
     if cp.dim != S::DIM {
-        return Err(format!("a {}D checkpoint for a {}D scene", cp.dim, S::DIM));
+        return Err(CheckpointError::Mismatch(format!(
+            "a {}D checkpoint for a {}D scene",
+            cp.dim,
+            S::DIM
+        )));
     }
     if cp.particles != n {
-        return Err(format!(
+        return Err(CheckpointError::Mismatch(format!(
             "a checkpoint of {} particles for a scene of {n}",
             cp.particles
-        ));
+        )));
     }
     if cp.scene != scene_text {
-        return Err(
+        return Err(CheckpointError::Mismatch(
             "the checkpoint belongs to another scene: its resolved scene differs from scene.resolved.ron (edited since the run started?)"
                 .into(),
-        );
+        ));
     }
     if cp.steps != resolved.steps || cp.step > resolved.steps {
-        return Err(format!(
+        return Err(CheckpointError::Mismatch(format!(
             "step {} of a {}-step run does not fit this {}-step run",
             cp.step, cp.steps, resolved.steps
-        ));
+        )));
     }
     let (rows, _) = rows_before(resolved, cp.step);
     if cp.samples != rows {
-        return Err(format!(
+        return Err(CheckpointError::Mismatch(format!(
             "{} time-series rows recorded, but {rows} are written before step {}",
             cp.samples, cp.step
-        ));
+        )));
     }
     if !(cp.wall_seconds.is_finite() && cp.wall_seconds >= 0.0) || cp.run_segments == 0 {
-        return Err(format!(
+        return Err(CheckpointError::Mismatch(format!(
             "wall time {} s over {} segments is not a run's",
             cp.wall_seconds, cp.run_segments
-        ));
+        )));
     }
     cp.kinematics.check("kinematics", n)?;
     if let Some(k) = &cp.integrator {
         k.check("integrator state", n)?;
         if k.pos != cp.kinematics.pos || k.orient != cp.kinematics.orient {
-            return Err(
+            return Err(CheckpointError::Mismatch(
                 "the integrator's state belongs to another configuration than the particles'"
                     .into(),
-            );
+            ));
         }
     }
     if cp.observers.len() != sim.observers.len() {
-        return Err(format!(
+        return Err(CheckpointError::Mismatch(format!(
             "{} observers saved, the scene has {}",
             cp.observers.len(),
             sim.observers.len()
-        ));
+        )));
     }
     for (saved, o) in cp.observers.iter().zip(&sim.observers) {
         if saved.name != o.name() {
-            return Err(format!(
+            return Err(CheckpointError::Mismatch(format!(
                 "observer {} saved where the scene has {}",
                 saved.name,
                 o.name()
-            ));
+            )));
         }
     }
     Ok(())
@@ -426,25 +462,25 @@ fn validate<S: Space>(
 
 /// Applies a decoded checkpoint to a freshly built simulation. An error leaves `sim`
 /// unusable; callers build a new one to try another checkpoint.
-pub fn apply<S: Space>(cp: Checkpoint<S>, sim: &mut Simulation<S>) -> Result<(), String> {
+pub fn apply<S: Space>(cp: Checkpoint<S>, sim: &mut Simulation<S>) -> Result<(), CheckpointError> {
     for (saved, o) in cp.observers.iter().zip(sim.observers.iter_mut()) {
         let series: Vec<Vec<f64>> = saved
             .series
             .iter()
             .map(|s| s.iter().copied().map(f64::from_bits).collect())
             .collect();
-        o.restore(&series)?;
+        o.restore(&series).map_err(CheckpointError::Restore)?;
     }
     sim.integrator
         .resume(cp.integrator.map(SavedKinematics::into_kinematics))
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| CheckpointError::Restore(e.to_string()))?;
     if let Some(w) = cp.warm_starts {
         sim.integrator
             .set_warm_starts(WarmStarts {
                 pairs: w.pairs,
                 values: w.values,
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| CheckpointError::Restore(e.to_string()))?;
     }
     sim.state.bodies.kin = cp.kinematics.into_kinematics();
     sim.state.clock.step = cp.step;
@@ -485,7 +521,7 @@ pub fn list(dir: &Path) -> Vec<(u64, PathBuf)> {
 /// Writes a checkpoint file atomically (temporary file, fsync, rename, fsync of the folder)
 /// and removes all but the newest [`KEEP`]; returns its path. On error the earlier
 /// checkpoints are untouched.
-pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, String> {
+pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, CheckpointError> {
     let path = dir.join(file_name(step));
     let tmp = dir.join(format!(".{}.tmp", file_name(step)));
     let result = (|| -> std::io::Result<()> {
@@ -497,15 +533,24 @@ pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, String> {
         // The rename is durable only once the folder itself is synced.
         fs::File::open(dir)?.sync_all()
     })();
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(format!(
-            "cannot write the checkpoint {}: {e}",
-            path.display()
-        ));
+    if let Err(source) = result {
+        // The write's error is the one to report; a temporary file left behind is harmless
+        // (it is not named like a checkpoint).
+        let _partial = fs::remove_file(&tmp);
+        return Err(CheckpointError::Io {
+            action: "write the checkpoint",
+            path,
+            source,
+        });
     }
     for (_, old) in list(dir).into_iter().skip(KEEP) {
-        let _ = fs::remove_file(old);
+        // Only the newest are ever read: an older one left behind is said, not fatal.
+        if let Err(e) = fs::remove_file(&old) {
+            eprintln!(
+                "warning: cannot remove the old checkpoint {}: {e}",
+                old.display()
+            );
+        }
     }
     Ok(path)
 }
@@ -513,28 +558,36 @@ pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, String> {
 /// Reads a checkpoint file, refusing what is not a regular file and one larger than
 /// [`MAX_BYTES`] or than the memory available; never reads past the size it had when opened
 /// (plus one byte, so that a file still growing fails its length check).
-pub fn read(path: &Path) -> Result<Vec<u8>, String> {
-    let meta = fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+pub fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+    let io = |source| CheckpointError::Io {
+        action: "read",
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
         // A device or a pipe (a symlink to /dev/zero) would never end.
-        return Err(format!("{} is not a regular file", path.display()));
+        return Err(CheckpointError::Unreadable(format!(
+            "{} is not a regular file",
+            path.display()
+        )));
     }
     if meta.len() > MAX_BYTES {
-        return Err(format!(
+        return Err(CheckpointError::Unreadable(format!(
             "{} is {} bytes, larger than any checkpoint",
             path.display(),
             meta.len()
-        ));
+        )));
     }
     // Reading it and parsing it takes about twice its size: refuse what the machine cannot hold.
     if let Some(have) = crate::model::available_memory() {
         if meta.len().saturating_mul(2) > have {
-            return Err(format!(
+            return Err(CheckpointError::Unreadable(format!(
                 "{} is {} MB, more than this machine can load ({} MB available)",
                 path.display(),
                 meta.len() >> 20,
                 have >> 20
-            ));
+            )));
         }
     }
     let mut bytes = Vec::new();
@@ -542,7 +595,7 @@ pub fn read(path: &Path) -> Result<Vec<u8>, String> {
         .and_then(|f| {
             std::io::Read::read_to_end(&mut std::io::Read::take(f, meta.len() + 1), &mut bytes)
         })
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        .map_err(io)?;
     Ok(bytes)
 }
 
@@ -631,6 +684,8 @@ mod tests {
         assert_eq!(cp.overlaps, OverlapWatch::default());
         let newer = with_header(VERSION + 1, &bytes[HEADER_BYTES..]);
         let err = decode(&newer, &r, &scene_text, &sim).unwrap_err();
+        assert!(matches!(err, CheckpointError::Unreadable(_)), "{err:?}");
+        let err = err.to_string();
         assert!(err.contains("version 3") && err.contains("newer"), "{err}");
     }
 
@@ -638,6 +693,17 @@ mod tests {
     fn a_write_that_fails_names_the_file() {
         let dir = Path::new("/nonexistent-tumble-folder/run");
         let err = write(dir, 10, b"x").unwrap_err();
+        assert!(
+            matches!(
+                err,
+                CheckpointError::Io {
+                    action: "write the checkpoint",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        let err = err.to_string();
         assert!(
             err.contains("/nonexistent-tumble-folder/run/checkpoint-"),
             "{err}"

@@ -289,7 +289,7 @@ fn mutated_and_random_checkpoints_are_refused_or_load_cleanly() {
     let try_bytes = |bytes: &[u8]| {
         CHECKPOINTS_TRIED.fetch_add(1, Ordering::Relaxed);
         match checkpoint::decode(bytes, &resolved, &scene_text, &probe) {
-            Err(m) => assert!(!m.is_empty()),
+            Err(m) => assert!(!m.to_string().is_empty()),
             Ok(cp) => {
                 CHECKPOINTS_ACCEPTED.fetch_add(1, Ordering::Relaxed);
                 let mut sim = fresh();

@@ -76,7 +76,7 @@ impl Checkpoints {
         progress.wall_seconds = seg.wall_seconds();
         let cp = checkpoint::capture(seg.resolved, &self.scene_text, sim, progress);
         let path = checkpoint::write(&seg.dir, sim.state.clock.step, &checkpoint::encode(&cp))
-            .map_err(RunError::Output)?;
+            .map_err(|e| RunError::Output(e.to_string()))?;
         self.last = Instant::now();
         Ok(path)
     }
