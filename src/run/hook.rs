@@ -7,7 +7,7 @@ use crate::dimension::Dimension;
 use crate::model::Simulation;
 use tumble_systems::bodies::Kinematics;
 
-/// A part of a run that is told where the loop is ([`super::driver`]): the time series, the
+/// A part of a run that is told where the loop is (`driver.rs`): the time series, the
 /// trajectory, the health checks and the progress display each implement it in their own
 /// file. Every method has a default that does nothing; an `Err` ends the run as it says.
 pub trait Hook<S: Dimension> {

@@ -14,15 +14,15 @@
 //! - `run.lock` while a run writes to the folder (see [`crate::lock`]).
 
 //!
-//! The loop itself ([`driver`]) only steps and samples; the time series, the trajectory, the
-//! health checks and the progress display are hooks ([`hook::Hook`]), each in its own file,
-//! checkpoints are taken at step boundaries ([`checkpoints`]), and [`finish`] writes what a
-//! run leaves.
+//! The loop itself (`driver.rs`) only steps and samples; the time series, the trajectory,
+//! the health checks and the progress display are hooks (the `Hook` trait of `hook.rs`), each in its own
+//! file, checkpoints are taken at step boundaries (`checkpoints.rs`), and `finish.rs` writes
+//! what a run leaves.
 
 mod checkpoints;
 mod driver;
 mod finish;
-pub mod hook;
+mod hook;
 mod output;
 mod report;
 mod resume;
