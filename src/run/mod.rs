@@ -15,9 +15,9 @@
 
 //!
 //! The loop itself (`driver.rs`) only steps and samples; the time series, the trajectory,
-//! the health checks and the progress display are hooks (the `Hook` trait of `hook.rs`), each in its own
-//! file, checkpoints are taken at step boundaries (`checkpoints.rs`), and `finish.rs` writes
-//! what a run leaves.
+//! the health checks and the progress display are hooks (the `Hook` trait of `hook.rs`),
+//! each in its own file, checkpoints are taken at step boundaries (`checkpoints.rs`), and
+//! `finish.rs` writes what a run leaves.
 
 mod checkpoints;
 mod driver;
