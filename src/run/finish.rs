@@ -56,16 +56,7 @@ pub(super) fn finish<S: Dimension>(
     match ended {
         Ended::Failed(..) => {
             let fault = fault.expect("a failed run has its fault");
-            let report = dir.join("error.txt");
-            fs::write(&report, format!("{fault}\n")).map_err(|e| {
-                RunError::Output(format!(
-                    "the run stopped: {fault}\nand its report cannot be written: cannot write {}: {e}",
-                    report.display()
-                ))
-            })?;
-            let path = dir.join("last_good_state.csv");
-            fs::write(&path, last_good_state(&sim)).map_err(|e| io_error("write", &path, e))?;
-            return Err(RunError::Simulation(fault, dir));
+            return Err(failed(fault, dir, &sim));
         }
         Ended::Output(e) => {
             let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
@@ -123,4 +114,21 @@ pub(super) fn finish<S: Dimension>(
         )));
     }
     Ok(summary)
+}
+
+/// Writes what a failed run leaves (`error.txt`, `last_good_state.csv`); returns the error
+/// the run ends with.
+fn failed<S: Dimension>(fault: Fault, dir: std::path::PathBuf, sim: &Simulation<S>) -> RunError {
+    let report = dir.join("error.txt");
+    if let Err(e) = fs::write(&report, format!("{fault}\n")) {
+        return RunError::Output(format!(
+            "the run stopped: {fault}\nand its report cannot be written: cannot write {}: {e}",
+            report.display()
+        ));
+    }
+    let path = dir.join("last_good_state.csv");
+    if let Err(e) = fs::write(&path, last_good_state(sim)) {
+        return io_error("write", &path, e);
+    }
+    RunError::Simulation(fault, dir)
 }

@@ -189,52 +189,56 @@ fn check_particles(c: &mut Checker, scene: &Scene, dim: usize) {
                 );
             }
             for (k, p) in particles.iter().enumerate() {
-                if p.position.len() != dim || p.position.iter().any(|x| !x.is_finite()) {
-                    c.fail(
-                        "particles.particles",
-                        format!("particle {k}: position {:?} is not accepted: give {dim} finite coordinates", p.position),
-                    );
-                }
-                if let Size::Diameter(d) = p.size {
-                    if !(d.is_finite() && d > 0.0) {
-                        c.fail(
-                            "particles.particles",
-                            format!("particle {k}: Diameter({d}) must be finite and > 0"),
-                        );
-                    }
-                }
-                if !p.angle.is_finite() {
-                    c.fail(
-                        "particles.particles",
-                        format!("particle {k}: angle must be finite"),
-                    );
-                }
-                if dim == 3 && p.angle != 0.0 {
-                    c.fail(
-                        "particles.particles",
-                        format!(
-                            "particle {k}: `angle` is for 2D shapes; give `axis: [x, y, z]` in 3D"
-                        ),
-                    );
-                }
-                if dim == 2 && p.axis.is_some() {
-                    c.fail(
-                        "particles.particles",
-                        format!("particle {k}: `axis` is for 3D shapes; give `angle` in 2D"),
-                    );
-                }
-                if let Some(a) = &p.axis {
-                    let n: f64 = a.iter().map(|x| x * x).sum();
-                    if a.len() != 3 || !(n.is_finite() && n > 0.0) {
-                        c.fail(
-                            "particles.particles",
-                            format!(
-                                "particle {k}: axis {a:?} must be 3 finite numbers, not all zero"
-                            ),
-                        );
-                    }
-                }
+                check_placed(c, k, p, dim);
             }
+        }
+    }
+}
+
+/// Checks particle `k` of an explicit list in `dim` dimensions.
+fn check_placed(c: &mut Checker, k: usize, p: &Placed, dim: usize) {
+    if p.position.len() != dim || p.position.iter().any(|x| !x.is_finite()) {
+        c.fail(
+            "particles.particles",
+            format!(
+                "particle {k}: position {:?} is not accepted: give {dim} finite coordinates",
+                p.position
+            ),
+        );
+    }
+    if let Size::Diameter(d) = p.size {
+        if !(d.is_finite() && d > 0.0) {
+            c.fail(
+                "particles.particles",
+                format!("particle {k}: Diameter({d}) must be finite and > 0"),
+            );
+        }
+    }
+    if !p.angle.is_finite() {
+        c.fail(
+            "particles.particles",
+            format!("particle {k}: angle must be finite"),
+        );
+    }
+    if dim == 3 && p.angle != 0.0 {
+        c.fail(
+            "particles.particles",
+            format!("particle {k}: `angle` is for 2D shapes; give `axis: [x, y, z]` in 3D"),
+        );
+    }
+    if dim == 2 && p.axis.is_some() {
+        c.fail(
+            "particles.particles",
+            format!("particle {k}: `axis` is for 3D shapes; give `angle` in 2D"),
+        );
+    }
+    if let Some(a) = &p.axis {
+        let n: f64 = a.iter().map(|x| x * x).sum();
+        if a.len() != 3 || !(n.is_finite() && n > 0.0) {
+            c.fail(
+                "particles.particles",
+                format!("particle {k}: axis {a:?} must be 3 finite numbers, not all zero"),
+            );
         }
     }
 }
