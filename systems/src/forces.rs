@@ -55,6 +55,48 @@ pub trait Narrowphase<S: Space>: Send {
             )))
         }
     }
+    /// The fused pass of the common pipeline, this narrowphase followed by one
+    /// [`HarmonicRepulsion`] of stiffness `stiffness`: contacts, pair forces and the
+    /// per-particle sums in one sweep over `pairs`, with no contact list built and re-read.
+    ///
+    /// `acc` comes zeroed for every particle. The pass adds to it exactly what
+    /// [`ForcePipeline::evaluate_general`] would (same values, same order of summation, so
+    /// the same bits); it fills `out` (empty on entry) only if `outputs.contacts`, and energy
+    /// and virial only if `outputs.totals`. `None`: this narrowphase has no fused pass, and
+    /// the pipeline runs the general one.
+    fn contacts_with_harmonic(
+        &mut self,
+        _cfg: &Configuration<S>,
+        _pairs: &[(u32, u32)],
+        _stiffness: f64,
+        _acc: &mut Accumulators<S>,
+        _out: &mut ContactList<S>,
+        _outputs: Outputs,
+    ) -> Option<Result<(), SimError>> {
+        None
+    }
+}
+
+/// What a force evaluation must produce beside each particle's total force and torque.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Outputs {
+    /// The contact list (observers and health checks read it).
+    pub contacts: bool,
+    /// Energy and virial.
+    pub totals: bool,
+}
+
+impl Outputs {
+    /// Everything: contacts, energy and virial (a configuration that will be observed).
+    pub const ALL: Outputs = Outputs {
+        contacts: true,
+        totals: true,
+    };
+    /// Forces and torques only (an intermediate stage of an integrator).
+    pub const FORCES: Outputs = Outputs {
+        contacts: false,
+        totals: false,
+    };
 }
 
 /// Warm starts of an iterative narrowphase: sorted candidate pairs and a value each (pairs
@@ -98,6 +140,12 @@ pub trait PairLaw<S: Space>: Send {
     fn name(&self) -> &'static str;
     /// Adds this law's pair force on i to `contact.force`; returns its energy.
     fn apply(&self, cfg: &Configuration<S>, contacts: &mut [Contact<S>]) -> f64;
+    /// The stiffness `k_e` if this law is the one-sided harmonic repulsion
+    /// [`HarmonicRepulsion`], which a narrowphase may fuse into its pass
+    /// ([`Narrowphase::contacts_with_harmonic`]).
+    fn harmonic_stiffness(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Closes overdamped dynamics: velocities from the total forces and torques.
@@ -151,11 +199,11 @@ impl<S: Space> ForcePipeline<S> {
             bodies,
             geometry: &geom,
         };
-        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step)
+        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step, Outputs::ALL)
     }
 
-    /// [`evaluate`](Self::evaluate) for a configuration reached during step `step`: errors,
-    /// and any force that is not finite, are attributed to that step.
+    /// [`evaluate_for`](Self::evaluate_for) for a configuration reached during step `step`:
+    /// errors, and any force that is not finite, are attributed to that step.
     pub fn evaluate_at_step(
         &mut self,
         cfg: &Configuration<S>,
@@ -163,14 +211,54 @@ impl<S: Space> ForcePipeline<S> {
         contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
         step: u64,
+        outputs: Outputs,
     ) -> Result<(), SimError> {
-        self.evaluate(cfg, pairs, contacts, acc)
+        self.evaluate_for(cfg, pairs, contacts, acc, outputs)
             .map_err(|e| e.at_step(step))?;
         check_finite(acc, step)
     }
 
     /// Contacts, per-particle forces and torques, energy and virial of configuration `cfg`.
     pub fn evaluate(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        contacts: &mut ContactList<S>,
+        acc: &mut Accumulators<S>,
+    ) -> Result<(), SimError> {
+        self.evaluate_for(cfg, pairs, contacts, acc, Outputs::ALL)
+    }
+
+    /// [`evaluate`](Self::evaluate) producing only what `outputs` asks for beside the
+    /// per-particle sums: without `contacts` the list may be left empty (it is scratch), and
+    /// without `totals` energy and virial may be left zero. Takes the fused pass of the
+    /// narrowphase when the laws are one harmonic repulsion and the narrowphase has one.
+    pub fn evaluate_for(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        contacts: &mut ContactList<S>,
+        acc: &mut Accumulators<S>,
+        outputs: Outputs,
+    ) -> Result<(), SimError> {
+        if let [law] = &self.laws[..] {
+            if let Some(stiffness) = law.harmonic_stiffness() {
+                contacts.clear();
+                acc.reset(cfg.bodies.len());
+                if let Some(done) = self
+                    .narrowphase
+                    .contacts_with_harmonic(cfg, pairs, stiffness, acc, contacts, outputs)
+                {
+                    return done;
+                }
+            }
+        }
+        self.evaluate_general(cfg, pairs, contacts, acc)
+    }
+
+    /// The general pipeline, whatever the stages: the narrowphase's contact list, every
+    /// law over it in turn, then the sums in contact order. Always produces everything.
+    pub fn evaluate_general(
         &mut self,
         cfg: &Configuration<S>,
         pairs: &[(u32, u32)],
@@ -208,6 +296,10 @@ pub struct HarmonicRepulsion {
 impl<S: Space> PairLaw<S> for HarmonicRepulsion {
     fn name(&self) -> &'static str {
         "HarmonicRepulsion"
+    }
+
+    fn harmonic_stiffness(&self) -> Option<f64> {
+        Some(self.stiffness)
     }
 
     fn apply(&self, _cfg: &Configuration<S>, contacts: &mut [Contact<S>]) -> f64 {

@@ -17,6 +17,7 @@ pub mod drag;
 pub mod error;
 pub mod forces;
 pub mod integrate;
+pub mod lanes;
 pub mod narrowphase;
 pub mod observe;
 pub mod shapes;

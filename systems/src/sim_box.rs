@@ -47,11 +47,13 @@ pub struct SimBox<S: Space> {
     pub deformation: Deformation,
 }
 
+/// `1.5 * 2^52`: adding and subtracting it rounds to the nearest integer.
+pub(crate) const ROUNDING_MAGIC: f64 = 6_755_399_441_055_744.0;
+
 /// Rounds to the nearest integer without a libm call: exact for |x| < 2^51, ties to even.
 #[inline(always)]
 fn nearest_integer(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    (x + MAGIC) - MAGIC
+    (x + ROUNDING_MAGIC) - ROUNDING_MAGIC
 }
 
 impl<S: Space> SimBox<S> {

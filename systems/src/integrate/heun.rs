@@ -5,7 +5,7 @@
 use crate::bodies::Kinematics;
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs, WarmStarts};
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
 use hecs::World;
@@ -113,6 +113,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
             &mut self.end_contacts,
             &mut self.end,
             step,
+            Outputs::FORCES,
         )?;
         self.mobility
             .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);

@@ -31,7 +31,7 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Outputs, WarmStarts};
 use crate::sim_box::SimBox;
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
@@ -169,6 +169,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 contacts,
                 &mut self.now,
                 step,
+                Outputs::ALL,
             )?;
             match pending {
                 Some(p) => {
@@ -235,6 +236,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             &mut self.next_contacts,
             &mut self.next,
             step,
+            Outputs::ALL,
         )?;
         let (vel, omega) = (&self.moved.vel, &self.moved.omega);
         self.eval_vel.clone_from(vel);

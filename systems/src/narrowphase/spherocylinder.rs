@@ -1,24 +1,44 @@
 //! Contacts of 2D spherocylinders: spine-spine distance (Pournin et al.), contact point on
 //! the line joining the closest points, at `D_i/(D_i+D_j) r_ij` from spine i.
+//!
+//! Two passes share one pair routine ([`pair`]): the general one writes the contact list for
+//! whatever force laws follow, and the fused one (module `fused`) also applies the harmonic
+//! law and sums forces as it goes, for the common pipeline.
 
 use super::spine::closest_points;
 use crate::components::Spherocylinder;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
-use crate::forces::{Configuration, Narrowphase};
+use crate::forces::{Accumulators, Configuration, Narrowphase, Outputs};
 use crate::shapes::shapes_in_order;
+use crate::sim_box::Geometry;
 use crate::space::Space2;
 use glam::DVec2;
 use hecs::World;
 
+mod fused;
+mod pair_lanes;
+
 /// Below this spine distance (relative to `d_ij`) the normal is taken as undefined.
 const CROSSING: f64 = 1e-12;
+
+/// At most this many distinct diameters get a table of pair constants; beyond, every pair
+/// computes its own (same values, one division more).
+const MAX_TABLE_SIZES: usize = 16;
 
 /// Narrowphase for spherocylinders: `xi = r_ij / d_ij`.
 #[derive(Clone, Debug, Default)]
 pub struct SpineContacts {
     half_length: Vec<f64>,
     diameter: Vec<f64>,
+    /// Each particle's size class: an index into `sizes`.
+    class: Vec<u32>,
+    /// The distinct diameters.
+    sizes: Vec<f64>,
+    /// Constants of every pair of size classes, row-major (empty if there are too many).
+    table: Vec<PairConstants>,
+    /// Whether every spine has zero length (disks).
+    disks: bool,
     packed: Vec<Packed>,
 }
 
@@ -29,13 +49,179 @@ struct Packed {
     pos: DVec2,
     axis: DVec2,
     half_length: f64,
-    diameter: f64,
+    class: u32,
+}
+
+/// What a pair's contact needs of the two diameters, computed once per pair of sizes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct PairConstants {
+    /// `d_ij = (D_i + D_j) / 2`.
+    dij: f64,
+    /// `d_ij^2`: the contact test.
+    dij2: f64,
+    /// `1 / d_ij`.
+    inv_dij: f64,
+    /// `D_i / (D_i + D_j)`: where the contact point sits on the closest-point line.
+    ratio_i: f64,
+    /// Spine distance below which the normal is undefined.
+    crossing: f64,
+}
+
+impl PairConstants {
+    #[inline(always)]
+    fn new(di: f64, dj: f64) -> Self {
+        // One division for the three ratios.
+        let inv_sum = 1.0 / (di + dj);
+        let dij = 0.5 * (di + dj);
+        PairConstants {
+            dij,
+            dij2: dij * dij,
+            inv_dij: 2.0 * inv_sum,
+            ratio_i: di * inv_sum,
+            crossing: CROSSING * dij,
+        }
+    }
+}
+
+/// One candidate pair worked out: everything a contact, the harmonic law and the sums need.
+#[derive(Clone, Copy, Debug)]
+struct PairGeometry {
+    /// Whether the pair is in contact.
+    touching: bool,
+    /// In contact with spines closer than [`CROSSING`] `d_ij`: the normal is undefined.
+    crossed: bool,
+    /// `xi = r_ij / d_ij`.
+    xi: f64,
+    /// `d xi / d r_i`.
+    grad: DVec2,
+    /// Unit normal, from j toward i.
+    normal: DVec2,
+    /// Contact point relative to the center of i.
+    arm_i: DVec2,
+    /// Contact point relative to the center of j's image.
+    arm_j: DVec2,
+    /// Lattice shift of j's image.
+    shift: DVec2,
+    /// `d_ij`.
+    dij: f64,
 }
 
 impl SpineContacts {
     /// A narrowphase with no shapes yet; [`Narrowphase::init`] reads them.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Gathers what the kernels read of the configuration.
+    fn pack(&mut self, cfg: &Configuration<Space2>) {
+        self.packed.clear();
+        self.packed.extend(
+            cfg.kin
+                .pos
+                .iter()
+                .zip(&cfg.kin.orient)
+                .zip(self.half_length.iter().zip(&self.class))
+                .map(|((pos, q), (h, c))| Packed {
+                    pos: *pos,
+                    axis: q.axis,
+                    half_length: *h,
+                    class: *c,
+                }),
+        );
+    }
+
+    /// The constants of a pair of size classes.
+    #[inline(always)]
+    fn constants(&self, ci: u32, cj: u32) -> PairConstants {
+        let n = self.sizes.len();
+        match self.table.get(ci as usize * n + cj as usize) {
+            Some(c) => *c,
+            None => PairConstants::new(self.sizes[ci as usize], self.sizes[cj as usize]),
+        }
+    }
+
+    /// The contact geometry of pair `(i, j)` (`DISKS`: both spines are known to be empty,
+    /// which gives the same numbers without the segment search).
+    #[inline(always)]
+    fn pair<const DISKS: bool>(&self, geom: &Geometry<Space2>, i: u32, j: u32) -> PairGeometry {
+        let (a, b) = (self.packed[i as usize], self.packed[j as usize]);
+        let (d, shift) = geom.min_image(a.pos - b.pos);
+        let pc = self.constants(a.class, b.class);
+        // Work relative to the center of i: j's image sits at -d. With empty spines the
+        // closest points are the centers (the segment search returns exactly `d`, up to the
+        // sign of zero components, which no later operation turns into a different value).
+        let (closest, dist2, si) = if DISKS {
+            (d, d.dot(d), 0.0)
+        } else {
+            let c = closest_points(
+                DVec2::ZERO,
+                a.axis,
+                a.half_length,
+                -d,
+                b.axis,
+                b.half_length,
+            );
+            (c.d, c.dist2, c.si)
+        };
+        let touching = dist2 < pc.dij2;
+        let r = dist2.sqrt();
+        let normal = closest * (1.0 / r);
+        let on_i = if DISKS { DVec2::ZERO } else { a.axis * si };
+        let point = on_i - normal * (pc.ratio_i * r);
+        PairGeometry {
+            touching,
+            crossed: touching && r < pc.crossing,
+            xi: r * pc.inv_dij,
+            grad: normal * pc.inv_dij,
+            normal,
+            arm_i: point,
+            arm_j: point + d,
+            shift,
+            dij: pc.dij,
+        }
+    }
+
+    /// Writes a candidate contact for every pair into `slots`; returns how many leading slots
+    /// are real contacts, and a crossing if one was met.
+    fn kernel<const DISKS: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        slots: &mut [Contact<Space2>],
+    ) -> (usize, Option<SimError>) {
+        let mut found = 0usize;
+        let mut crossed = None;
+        for &(i, j) in pairs {
+            let p = self.pair::<DISKS>(cfg.geometry, i, j);
+            if p.crossed {
+                crossed.get_or_insert((i as usize, j as usize));
+            }
+            // Every pair is written to the next slot and kept only if in contact: a dense
+            // packing makes that test a coin flip, too costly as a branch.
+            slots[found] = p.contact(i, j, DVec2::ZERO);
+            found += p.touching as usize;
+        }
+        let failure = crossed.map(|pair| SimError::SpinesCrossed { step: 0, pair });
+        (found, failure)
+    }
+}
+
+impl PairGeometry {
+    /// The contact of pair `(i, j)` with pair force `force`.
+    #[inline(always)]
+    fn contact(&self, i: u32, j: u32, force: DVec2) -> Contact<Space2> {
+        Contact {
+            i,
+            j,
+            xi: self.xi,
+            grad: self.grad,
+            normal: self.normal,
+            arm_i: self.arm_i,
+            arm_j: self.arm_j,
+            shift: self.shift,
+            aux: self.dij,
+            force,
+        }
     }
 }
 
@@ -53,6 +239,30 @@ impl Narrowphase<Space2> for SpineContacts {
         }
         self.half_length = shapes.iter().map(|s| 0.5 * s.spine_length).collect();
         self.diameter = shapes.iter().map(|s| s.diameter).collect();
+        self.disks = self.half_length.iter().all(|&h| h == 0.0);
+        self.sizes.clear();
+        self.class = self
+            .diameter
+            .iter()
+            .map(|&d| {
+                let k = match self.sizes.iter().position(|&s| s.to_bits() == d.to_bits()) {
+                    Some(k) => k,
+                    None => {
+                        self.sizes.push(d);
+                        self.sizes.len() - 1
+                    }
+                };
+                k as u32
+            })
+            .collect();
+        self.table.clear();
+        if self.sizes.len() <= MAX_TABLE_SIZES {
+            for &di in &self.sizes {
+                for &dj in &self.sizes {
+                    self.table.push(PairConstants::new(di, dj));
+                }
+            }
+        }
         Ok(())
     }
 
@@ -62,79 +272,26 @@ impl Narrowphase<Space2> for SpineContacts {
         pairs: &[(u32, u32)],
         out: &mut ContactList<Space2>,
     ) -> Result<(), SimError> {
-        self.packed.clear();
-        self.packed.extend(
-            cfg.kin
-                .pos
-                .iter()
-                .zip(&cfg.kin.orient)
-                .zip(self.half_length.iter().zip(&self.diameter))
-                .map(|((pos, q), (h, d))| Packed {
-                    pos: *pos,
-                    axis: q.axis,
-                    half_length: *h,
-                    diameter: *d,
-                }),
-        );
-        out.fill_in_chunks(pairs, |chunk, slots| self.kernel(cfg, chunk, slots))
+        self.pack(cfg);
+        if self.disks {
+            out.fill_in_chunks(pairs, |chunk, slots| self.kernel::<true>(cfg, chunk, slots))
+        } else {
+            out.fill_in_chunks(pairs, |chunk, slots| {
+                self.kernel::<false>(cfg, chunk, slots)
+            })
+        }
     }
-}
 
-impl SpineContacts {
-    /// Writes a candidate contact for every pair into `slots`; returns how many leading slots
-    /// are real contacts, and a crossing if one was met.
-    fn kernel(
-        &self,
+    fn contacts_with_harmonic(
+        &mut self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
-        slots: &mut [Contact<Space2>],
-    ) -> (usize, Option<SimError>) {
-        let packed = &self.packed[..];
-        let mut found = 0usize;
-        let mut crossed = None;
-        for &(i, j) in pairs {
-            let (iu, ju) = (i as usize, j as usize);
-            let (a, b) = (packed[iu], packed[ju]);
-            let (d, shift) = cfg.geometry.min_image(a.pos - b.pos);
-            let (di, dj) = (a.diameter, b.diameter);
-            // One division for the three ratios below; it does not wait on the spine distance.
-            let inv_sum = 1.0 / (di + dj);
-            let dij = 0.5 * (di + dj);
-            let inv_dij = 2.0 * inv_sum;
-            // Work relative to the center of i: j's image sits at -d.
-            let closest = closest_points(
-                DVec2::ZERO,
-                a.axis,
-                a.half_length,
-                -d,
-                b.axis,
-                b.half_length,
-            );
-            // Every pair is written to the next slot and kept only if in contact: a dense
-            // packing makes that test a coin flip, too costly as a branch.
-            let touching = closest.dist2 < dij * dij;
-            let r = closest.dist2.sqrt();
-            if touching && r < CROSSING * dij {
-                crossed.get_or_insert((iu, ju));
-            }
-            let normal = closest.d * (1.0 / r);
-            let on_i = a.axis * closest.si;
-            let point = on_i - normal * (di * inv_sum * r);
-            slots[found] = Contact {
-                i,
-                j,
-                xi: r * inv_dij,
-                grad: normal * inv_dij,
-                normal,
-                arm_i: point,
-                arm_j: point + d,
-                shift,
-                aux: dij,
-                force: DVec2::ZERO,
-            };
-            found += touching as usize;
-        }
-        let failure = crossed.map(|pair| SimError::SpinesCrossed { step: 0, pair });
-        (found, failure)
+        stiffness: f64,
+        acc: &mut Accumulators<Space2>,
+        out: &mut ContactList<Space2>,
+        outputs: Outputs,
+    ) -> Option<Result<(), SimError>> {
+        self.pack(cfg);
+        Some(self.fused(cfg, pairs, stiffness, acc, out, outputs))
     }
 }

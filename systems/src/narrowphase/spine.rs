@@ -24,7 +24,7 @@ use glam::DVec2;
 /// jump; the middle moves continuously instead. The price is a distance exceeding the exact
 /// minimum by at most about `sqrt(eps) * overlap / 2`, and a jump of the contact point at the
 /// threshold itself, where the exact solution takes over.
-const PARALLEL_EPS: f64 = 1e-10;
+pub(crate) const PARALLEL_EPS: f64 = 1e-10;
 
 /// Closest points between two spines, each given by its center, unit axis and half length.
 #[derive(Clone, Copy, Debug, PartialEq)]

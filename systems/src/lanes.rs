@@ -1,0 +1,258 @@
+//! Two `f64` lanes: the packed arithmetic of the pair and particle kernels.
+//!
+//! Every operation is the IEEE operation of each lane (correctly rounded add, subtract,
+//! multiply, divide and square root; no fused multiply-add), so a kernel written on lanes
+//! gives bitwise the numbers of the same kernel written on scalars, two at a time. What it
+//! buys is the packed square root and division: on x86-64 one `sqrtpd` or `divpd` costs
+//! about what one `sqrtsd` or `divsd` does, and those two dominate the pair kernels.
+//!
+//! The type wraps an SSE2 register on x86-64 (SSE2 is part of the x86-64 baseline, so no
+//! run-time detection is needed); elsewhere it is a plain pair of scalars with the same
+//! semantics. Written with explicit intrinsics because the compiler, left to vectorise
+//! element-wise loops over small arrays, spills and shuffles far more (measured: about 40%
+//! more instructions per pair). Masks are lanes too, all bits set where a comparison holds.
+
+#![allow(unused_unsafe)] // SSE2 intrinsics are safe to call from Rust 1.87 on, unsafe before.
+
+use std::ops::{Add, BitAnd, Div, Mul, Neg, Sub};
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// Two `f64` lanes (or two lane masks).
+#[derive(Clone, Copy, Debug)]
+#[cfg(target_arch = "x86_64")]
+pub struct F2(__m128d);
+
+/// Two `f64` lanes (or two lane masks).
+#[derive(Clone, Copy, Debug)]
+#[cfg(not(target_arch = "x86_64"))]
+pub struct F2([f64; 2]);
+
+#[cfg(target_arch = "x86_64")]
+macro_rules! binary {
+    ($trait:ident, $method:ident, $intrinsic:ident, $op:tt) => {
+        impl $trait for F2 {
+            type Output = F2;
+            #[inline(always)]
+            fn $method(self, rhs: F2) -> F2 {
+                F2(unsafe { $intrinsic(self.0, rhs.0) })
+            }
+        }
+    };
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+macro_rules! binary {
+    ($trait:ident, $method:ident, $intrinsic:ident, $op:tt) => {
+        impl $trait for F2 {
+            type Output = F2;
+            #[inline(always)]
+            fn $method(self, rhs: F2) -> F2 {
+                F2([self.0[0] $op rhs.0[0], self.0[1] $op rhs.0[1]])
+            }
+        }
+    };
+}
+
+binary!(Add, add, _mm_add_pd, +);
+binary!(Sub, sub, _mm_sub_pd, -);
+binary!(Mul, mul, _mm_mul_pd, *);
+binary!(Div, div, _mm_div_pd, /);
+
+#[cfg(not(target_arch = "x86_64"))]
+fn bits(f: impl Fn(u64, u64) -> u64, a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [
+        f64::from_bits(f(a[0].to_bits(), b[0].to_bits())),
+        f64::from_bits(f(a[1].to_bits(), b[1].to_bits())),
+    ]
+}
+
+impl BitAnd for F2 {
+    type Output = F2;
+    /// Bitwise and: with a mask, keeps the lanes where it is set and zeroes the others.
+    #[inline(always)]
+    fn bitand(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_and_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2(bits(|a, b| a & b, self.0, rhs.0));
+    }
+}
+
+impl Neg for F2 {
+    type Output = F2;
+    /// Flips the sign bits, as scalar negation does (not `0 - x`, which differs at zero).
+    #[inline(always)]
+    fn neg(self) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_xor_pd(self.0, _mm_set1_pd(-0.0)) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2([-self.0[0], -self.0[1]]);
+    }
+}
+
+impl F2 {
+    /// Lanes `[a, b]`.
+    #[inline(always)]
+    pub fn new(a: f64, b: f64) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_set_pd(b, a) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2([a, b]);
+    }
+
+    /// Both lanes `v`.
+    #[inline(always)]
+    pub fn splat(v: f64) -> F2 {
+        F2::new(v, v)
+    }
+
+    /// Both lanes `+0.0`.
+    #[inline(always)]
+    pub fn zero() -> F2 {
+        F2::splat(0.0)
+    }
+
+    /// The lanes as an array.
+    #[inline(always)]
+    pub fn to_array(self) -> [f64; 2] {
+        #[cfg(target_arch = "x86_64")]
+        return unsafe {
+            [
+                _mm_cvtsd_f64(self.0),
+                _mm_cvtsd_f64(_mm_unpackhi_pd(self.0, self.0)),
+            ]
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        return self.0;
+    }
+
+    /// Lane `l`.
+    #[inline(always)]
+    pub fn lane(self, l: usize) -> f64 {
+        self.to_array()[l]
+    }
+
+    /// `[a[0], b[0]]`.
+    #[inline(always)]
+    pub fn unpack_lo(a: F2, b: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_unpacklo_pd(a.0, b.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2([a.0[0], b.0[0]]);
+    }
+
+    /// `[a[1], b[1]]`.
+    #[inline(always)]
+    pub fn unpack_hi(a: F2, b: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_unpackhi_pd(a.0, b.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2([a.0[1], b.0[1]]);
+    }
+
+    /// Correctly rounded square root of each lane.
+    #[inline(always)]
+    pub fn sqrt(self) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_sqrt_pd(self.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2([self.0[0].sqrt(), self.0[1].sqrt()]);
+    }
+
+    /// Mask of `self < rhs` (false where either is NaN).
+    #[inline(always)]
+    pub fn lt(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_cmplt_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2::new(mask(self.0[0] < rhs.0[0]), mask(self.0[1] < rhs.0[1]));
+    }
+
+    /// Mask of `self > rhs` (false where either is NaN).
+    #[inline(always)]
+    pub fn gt(self, rhs: F2) -> F2 {
+        rhs.lt(self)
+    }
+
+    /// Where `mask` is set, `if_set`, elsewhere `otherwise`: a bitwise select.
+    #[inline(always)]
+    pub fn select(mask: F2, if_set: F2, otherwise: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe {
+            _mm_or_pd(
+                _mm_and_pd(mask.0, if_set.0),
+                _mm_andnot_pd(mask.0, otherwise.0),
+            )
+        });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2(bits(|m, x| m & x, mask.0, if_set.0)).or(F2(bits(
+            |m, o| !m & o,
+            mask.0,
+            otherwise.0,
+        )));
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn or(self, rhs: F2) -> F2 {
+        F2(bits(|a, b| a | b, self.0, rhs.0))
+    }
+
+    /// Which lanes of a mask are set: bit 0 for lane 0, bit 1 for lane 1.
+    #[inline(always)]
+    pub fn bitmask(self) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        return unsafe { _mm_movemask_pd(self.0) as u32 };
+        #[cfg(not(target_arch = "x86_64"))]
+        return (self.0[0].is_sign_negative() as u32)
+            | ((self.0[1].is_sign_negative() as u32) << 1);
+    }
+
+    /// Whether lane `l` of a mask is set.
+    #[inline(always)]
+    pub fn is_set(self, l: usize) -> bool {
+        self.bitmask() & (1 << l) != 0
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn mask(t: bool) -> f64 {
+    f64::from_bits(if t { u64::MAX } else { 0 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::F2;
+
+    #[test]
+    fn lanes_are_the_scalar_operations() {
+        let xs = [1.0, -0.0, 0.0, 3.7e-300, -2.5, f64::MAX, 1e-310, 7.0 / 3.0];
+        for &a in &xs {
+            for &b in &xs {
+                let (u, v) = (F2::new(a, b), F2::new(b, a));
+                let same = |l: F2, x: [f64; 2]| {
+                    let l = l.to_array();
+                    assert_eq!(l[0].to_bits(), x[0].to_bits(), "{a} {b}");
+                    assert_eq!(l[1].to_bits(), x[1].to_bits(), "{a} {b}");
+                };
+                same(u + v, [a + b, b + a]);
+                same(u - v, [a - b, b - a]);
+                same(u * v, [a * b, b * a]);
+                same(u / v, [a / b, b / a]);
+                same(-u, [-a, -b]);
+                same(u.sqrt(), [a.sqrt(), b.sqrt()]);
+                let min = |x: f64, y: f64| if x < y { x } else { y };
+                same(F2::select(u.lt(v), u, v), [min(a, b), min(b, a)]);
+                same(
+                    u & u.lt(v),
+                    [if a < b { a } else { 0.0 }, if b < a { b } else { 0.0 }],
+                );
+                assert_eq!(u.lt(v).bitmask(), (a < b) as u32 | (((b < a) as u32) << 1));
+                assert_eq!(u.gt(v).is_set(1), b > a);
+                same(F2::unpack_lo(u, v), [a, b]);
+                same(F2::unpack_hi(u, v), [b, a]);
+            }
+        }
+    }
+}

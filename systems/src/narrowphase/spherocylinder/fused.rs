@@ -1,0 +1,514 @@
+//! The fused pass: spine contacts, harmonic repulsion and the per-particle sums in one sweep.
+//!
+//! The general pipeline writes a contact for every candidate pair, lets the force law read
+//! and update the list, then reads it once more to sum forces per particle. Here each pair is
+//! read once: its force, torques, energy and virial are added on the spot, in the same order
+//! (pair order) and from the same expressions, so the sums are bitwise those of the general
+//! pipeline. Pairs go two at a time through the lane version of the pair routine (one packed
+//! square root and division for both), and are summed one after the other. The sweep has no
+//! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
+//! than branched over (a dense packing makes the contact test a coin flip).
+
+use super::pair_lanes::{BoxLanes, PairLanes, V2};
+use super::{PairGeometry, SpineContacts};
+use crate::contact::{Contact, ContactList};
+use crate::error::SimError;
+use crate::forces::{Accumulators, Configuration, Outputs};
+use crate::lanes::F2;
+use crate::space::{Space, Space2};
+use crate::system::Totals;
+use glam::{DMat2, DVec2};
+
+/// What one pair adds to the sums.
+struct Share {
+    force: DVec2,
+    torque_i: f64,
+    torque_j: f64,
+    energy: f64,
+}
+
+impl PairGeometry {
+    /// The harmonic law's share of this pair: `k_e (1 - xi) grad xi`, its torques and energy,
+    /// exact zeros out of contact.
+    #[inline(always)]
+    fn harmonic(&self, stiffness: f64) -> Share {
+        let overlap = 1.0 - self.xi;
+        // As the general law forms it: added to a zero pair force.
+        let force = DVec2::ZERO + self.grad * (stiffness * overlap);
+        let energy = 0.5 * stiffness * overlap * overlap;
+        let torque_i = Space2::cross(self.arm_i, force);
+        let torque_j = Space2::cross(self.arm_j, force);
+        let keep = self.touching;
+        Share {
+            force: if keep { force } else { DVec2::ZERO },
+            torque_i: if keep { torque_i } else { 0.0 },
+            torque_j: if keep { torque_j } else { 0.0 },
+            energy: if keep { energy } else { 0.0 },
+        }
+    }
+}
+
+/// [`Share`] of two pairs, lane by lane.
+struct Shares {
+    force: V2,
+    torque_i: F2,
+    torque_j: F2,
+    energy: F2,
+}
+
+impl PairLanes {
+    /// [`PairGeometry::harmonic`] on lanes.
+    #[inline(always)]
+    fn harmonic(&self, stiffness: f64) -> Shares {
+        let k = F2::splat(stiffness);
+        let overlap = F2::splat(1.0) - self.xi;
+        let magnitude = k * overlap;
+        let zero = F2::zero();
+        let force = V2 {
+            x: zero + self.grad.x * magnitude,
+            y: zero + self.grad.y * magnitude,
+        };
+        let energy = F2::splat(0.5 * stiffness) * overlap * overlap;
+        let torque_i = (self.arm_i.x * force.y) - (self.arm_i.y * force.x);
+        let torque_j = (self.arm_j.x * force.y) - (self.arm_j.y * force.x);
+        let keep = self.touching;
+        Shares {
+            force: V2 {
+                x: keep & force.x,
+                y: keep & force.y,
+            },
+            torque_i: keep & torque_i,
+            torque_j: keep & torque_j,
+            energy: keep & energy,
+        }
+    }
+
+    /// Lane `l` as a [`PairGeometry`].
+    #[inline(always)]
+    fn lane(&self, l: usize) -> PairGeometry {
+        let v = |v: V2| {
+            let (x, y) = v.lane(l);
+            DVec2::new(x, y)
+        };
+        PairGeometry {
+            touching: self.touching.is_set(l),
+            crossed: self.crossed.is_set(l),
+            xi: self.xi.lane(l),
+            grad: v(self.grad),
+            normal: v(self.normal),
+            arm_i: v(self.arm_i),
+            arm_j: v(self.arm_j),
+            shift: v(self.shift),
+            dij: self.dij.lane(l),
+        }
+    }
+}
+
+/// Sums of one sweep beside the per-particle ones.
+struct Swept {
+    found: usize,
+    crossed: Option<(usize, usize)>,
+    energy: f64,
+    virial: DMat2,
+}
+
+/// Where a sweep adds: per-particle forces and torques, and the sums beside them.
+struct Sink<'a> {
+    force: &'a mut [DVec2],
+    torque: &'a mut [f64],
+    slots: &'a mut [Contact<Space2>],
+    swept: Swept,
+}
+
+impl Sink<'_> {
+    /// Adds one pair's share, in pair order.
+    ///
+    /// # Safety
+    /// `i` and `j` must be below the length of `force` and `torque`, and when `OBSERVED`
+    /// the slots must have room for one more contact.
+    #[inline(always)]
+    unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
+        let (iu, ju) = (i as usize, j as usize);
+        unsafe {
+            *self.force.get_unchecked_mut(iu) += s.force;
+            *self.force.get_unchecked_mut(ju) -= s.force;
+            *self.torque.get_unchecked_mut(iu) += s.torque_i;
+            *self.torque.get_unchecked_mut(ju) -= s.torque_j;
+        }
+        if OBSERVED {
+            self.swept.energy += s.energy;
+            let separation = if p.touching {
+                p.arm_j - p.arm_i
+            } else {
+                DVec2::ZERO
+            };
+            self.swept.virial =
+                Space2::tensor_add(self.swept.virial, Space2::outer(separation, s.force));
+            self.slots[self.swept.found] = p.contact(i, j, s.force);
+            self.swept.found += p.touching as usize;
+        }
+    }
+}
+
+impl SpineContacts {
+    /// The fused pass (see [`Narrowphase::contacts_with_harmonic`]); `self.packed` is current.
+    ///
+    /// [`Narrowphase::contacts_with_harmonic`]: crate::forces::Narrowphase::contacts_with_harmonic
+    pub(super) fn fused(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        acc: &mut Accumulators<Space2>,
+        out: &mut ContactList<Space2>,
+        outputs: Outputs,
+    ) -> Result<(), SimError> {
+        let n = self.packed.len();
+        assert!(acc.force.len() == n && acc.torque.len() == n);
+        if let Some(&(i, j)) = pairs.iter().find(|&&(i, j)| i.max(j) as usize >= n) {
+            return Err(SimError::Config(format!(
+                "candidate pair ({i}, {j}) names a particle beyond the {n} there are"
+            )));
+        }
+        // Observers see contacts, energy and virial together: one flag for both.
+        let observed = outputs.contacts || outputs.totals;
+        let slots = if observed {
+            out.slots(pairs.len())
+        } else {
+            &mut []
+        };
+        let mut sink = Sink {
+            force: &mut acc.force,
+            torque: &mut acc.torque,
+            slots,
+            swept: Swept {
+                found: 0,
+                crossed: None,
+                energy: 0.0,
+                virial: acc.totals.virial,
+            },
+        };
+        let table = !self.table.is_empty();
+        // SAFETY: every index of `pairs` was checked against `n` above, and in observed mode
+        // there is a slot for every pair.
+        unsafe {
+            match (self.disks, table, observed) {
+                (true, true, true) => {
+                    self.sweep::<true, true, true>(cfg, pairs, stiffness, &mut sink)
+                }
+                (true, true, false) => {
+                    self.sweep::<true, true, false>(cfg, pairs, stiffness, &mut sink)
+                }
+                (true, false, true) => {
+                    self.sweep::<true, false, true>(cfg, pairs, stiffness, &mut sink)
+                }
+                (true, false, false) => {
+                    self.sweep::<true, false, false>(cfg, pairs, stiffness, &mut sink)
+                }
+                (false, true, true) => {
+                    self.sweep::<false, true, true>(cfg, pairs, stiffness, &mut sink)
+                }
+                (false, true, false) => {
+                    self.sweep::<false, true, false>(cfg, pairs, stiffness, &mut sink)
+                }
+                (false, false, true) => {
+                    self.sweep::<false, false, true>(cfg, pairs, stiffness, &mut sink)
+                }
+                (false, false, false) => {
+                    self.sweep::<false, false, false>(cfg, pairs, stiffness, &mut sink)
+                }
+            }
+        }
+        let swept = sink.swept;
+        if let Some(pair) = swept.crossed {
+            return Err(SimError::SpinesCrossed { step: 0, pair });
+        }
+        out.commit(swept.found);
+        // The general pipeline adds the law's energy to a zero total.
+        acc.totals = Totals {
+            energy: 0.0 + swept.energy,
+            virial: swept.virial,
+        };
+        Ok(())
+    }
+
+    /// # Safety
+    /// As [`Sink::add`], for every pair.
+    #[inline(always)]
+    unsafe fn sweep<const DISKS: bool, const TABLE: bool, const OBSERVED: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut Sink,
+    ) {
+        let geom = cfg.geometry;
+        let lanes = BoxLanes::new(geom);
+        let batches = pairs.chunks_exact(LANES);
+        let rest = batches.remainder();
+        for batch in batches {
+            let i: [u32; LANES] = std::array::from_fn(|l| batch[l].0);
+            let j: [u32; LANES] = std::array::from_fn(|l| batch[l].1);
+            let p = unsafe { self.pair_lanes::<DISKS, TABLE>(&lanes, &i, &j) };
+            let s = p.harmonic(stiffness);
+            for l in 0..LANES {
+                if p.crossed.is_set(l) {
+                    sink.swept
+                        .crossed
+                        .get_or_insert((i[l] as usize, j[l] as usize));
+                }
+                let share = Share {
+                    force: {
+                        let (x, y) = s.force.lane(l);
+                        DVec2::new(x, y)
+                    },
+                    torque_i: s.torque_i.lane(l),
+                    torque_j: s.torque_j.lane(l),
+                    energy: s.energy.lane(l),
+                };
+                // Only what the sums read is taken out of the lanes unless observed.
+                let geometry = if OBSERVED {
+                    p.lane(l)
+                } else {
+                    PairGeometry::UNUSED
+                };
+                unsafe { sink.add::<OBSERVED>(i[l], j[l], &geometry, &share) };
+            }
+        }
+        for &(i, j) in rest {
+            let p = self.pair::<DISKS>(geom, i, j);
+            if p.crossed {
+                sink.swept.crossed.get_or_insert((i as usize, j as usize));
+            }
+            unsafe { sink.add::<OBSERVED>(i, j, &p, &p.harmonic(stiffness)) };
+        }
+    }
+}
+
+/// Pairs per batch of the lane kernel.
+const LANES: usize = 2;
+
+impl PairGeometry {
+    /// A placeholder where no geometry is read.
+    const UNUSED: PairGeometry = PairGeometry {
+        touching: false,
+        crossed: false,
+        xi: 0.0,
+        grad: DVec2::ZERO,
+        normal: DVec2::ZERO,
+        arm_i: DVec2::ZERO,
+        arm_j: DVec2::ZERO,
+        shift: DVec2::ZERO,
+        dij: 0.0,
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::bodies::Bodies;
+    use crate::broadphase::NeighborList;
+    use crate::components::{
+        AngularVelocity, Orientation, ParticleIndex, Position, Species, Spherocylinder, Velocity,
+    };
+    use crate::contact::ContactList;
+    use crate::error::SimError;
+    use crate::forces::{
+        Accumulators, Configuration, ForcePipeline, HarmonicRepulsion, Narrowphase, Outputs,
+    };
+    use crate::narrowphase::spherocylinder::SpineContacts;
+    use crate::narrowphase::spine::closest_points;
+    use crate::sim_box::{Deformation, Geometry, SimBox};
+    use crate::space::{Angle2, Space2};
+    use glam::DVec2;
+
+    /// A small deterministic generator: the comparison needs variety, not statistics.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// `n` spherocylinders of asphericity `alpha` at random in box `geom`, no two spines
+    /// crossing (the normal is undefined there); `diameter(k)` sizes particle k.
+    fn world(
+        n: usize,
+        alpha: f64,
+        geom: &Geometry<Space2>,
+        seed: u64,
+        diameter: impl Fn(usize) -> f64,
+    ) -> hecs::World {
+        let side = geom.sides.x;
+        let mut rng = Lcg(seed);
+        let mut world = hecs::World::new();
+        let mut placed: Vec<(DVec2, DVec2, f64)> = Vec::new();
+        while placed.len() < n {
+            let k = placed.len();
+            let pos = DVec2::new(side * (rng.next() - 0.5), side * (rng.next() - 0.5));
+            let theta = std::f64::consts::TAU * rng.next();
+            let shape = Spherocylinder::from_alpha(diameter(k), alpha);
+            let orient = Angle2::new(theta);
+            let half = 0.5 * shape.spine_length;
+            let crosses = placed.iter().any(|&(c, u, h)| {
+                let (d, _) = geom.min_image(pos - c);
+                closest_points(DVec2::ZERO, orient.axis, half, -d, u, h).dist2 < 1e-6
+            });
+            if crosses {
+                continue;
+            }
+            placed.push((pos, orient.axis, half));
+            world.spawn((
+                ParticleIndex(k as u32),
+                shape,
+                if k % 2 == 0 {
+                    Species::Small
+                } else {
+                    Species::Big
+                },
+                Position::<Space2>(pos),
+                Orientation::<Space2>(orient),
+                Velocity::<Space2>(DVec2::ZERO),
+                AngularVelocity::<Space2>(0.0),
+            ));
+        }
+        world
+    }
+
+    fn pipeline(world: &hecs::World) -> ForcePipeline<Space2> {
+        let mut p = ForcePipeline {
+            narrowphase: Box::new(SpineContacts::new()) as Box<dyn Narrowphase<Space2>>,
+            laws: vec![Box::new(HarmonicRepulsion { stiffness: 1.3 })],
+        };
+        p.init(world).unwrap();
+        p
+    }
+
+    fn bits(v: DVec2) -> [u64; 2] {
+        [v.x.to_bits(), v.y.to_bits()]
+    }
+
+    /// Fused and general passes agree bit for bit on forces, torques, energy, virial and
+    /// every field of every contact, for each choice of outputs.
+    fn compare(alpha: f64, diameter: impl Fn(usize) -> f64, seed: u64) {
+        let (n, side) = (300, 18.0);
+        let sim_box = SimBox::<Space2> {
+            sides: DVec2::splat(side),
+            deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+        };
+        let geom = sim_box.geometry(0.37);
+        let world = world(n, alpha, &geom, seed, diameter);
+        let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.build(&bodies, &geom);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut p = pipeline(&world);
+        let (mut general, mut c_general) = (Accumulators::default(), ContactList::new());
+        p.evaluate_general(&cfg, &list.pairs, &mut c_general, &mut general)
+            .unwrap();
+        assert!(
+            c_general.len() > n / 2,
+            "a dense enough packing: {}",
+            c_general.len()
+        );
+        assert!(
+            c_general.len() < list.pairs.len(),
+            "some candidates out of contact"
+        );
+        for outputs in [Outputs::ALL, Outputs::FORCES] {
+            let (mut fused, mut c_fused) = (Accumulators::default(), ContactList::new());
+            p.evaluate_for(&cfg, &list.pairs, &mut c_fused, &mut fused, outputs)
+                .unwrap();
+            for k in 0..n {
+                assert_eq!(bits(fused.force[k]), bits(general.force[k]), "force {k}");
+                assert_eq!(
+                    fused.torque[k].to_bits(),
+                    general.torque[k].to_bits(),
+                    "torque {k}"
+                );
+            }
+            if outputs.totals {
+                assert_eq!(
+                    fused.totals.energy.to_bits(),
+                    general.totals.energy.to_bits()
+                );
+                let (a, b) = (fused.totals.virial, general.totals.virial);
+                for (x, y) in a.to_cols_array().iter().zip(b.to_cols_array()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "virial");
+                }
+            }
+            if outputs.contacts {
+                assert_eq!(c_fused.len(), c_general.len());
+                for (a, b) in c_fused.iter().zip(c_general.iter()) {
+                    assert_eq!((a.i, a.j), (b.i, b.j));
+                    assert_eq!(a.xi.to_bits(), b.xi.to_bits());
+                    assert_eq!(a.aux.to_bits(), b.aux.to_bits());
+                    for (u, v) in [
+                        (a.grad, b.grad),
+                        (a.normal, b.normal),
+                        (a.arm_i, b.arm_i),
+                        (a.arm_j, b.arm_j),
+                        (a.shift, b.shift),
+                        (a.force, b.force),
+                    ] {
+                        assert_eq!(bits(u), bits(v), "contact {} {}", a.i, a.j);
+                    }
+                }
+            } else {
+                assert!(c_fused.is_empty());
+            }
+        }
+    }
+
+    #[test]
+    fn fused_pass_is_bitwise_the_general_pipeline() {
+        let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
+        for (alpha, seed) in [(0.0, 1), (0.001, 2), (0.3, 3), (1.0, 4), (2.5, 5)] {
+            compare(alpha, bidisperse, seed);
+        }
+        // Many sizes: past the table of pair constants.
+        compare(0.5, |k| 0.8 + 0.01 * k as f64, 6);
+        compare(0.0, |k| 0.8 + 0.01 * k as f64, 7);
+    }
+
+    #[test]
+    fn fused_pass_reports_the_first_crossing_like_the_general_one() {
+        let geom = SimBox::<Space2> {
+            sides: DVec2::splat(10.0),
+            deformation: Deformation::Still,
+        }
+        .geometry(0.0);
+        let world = world(3, 1.0, &geom, 9, |_| 1.0);
+        let mut bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        // 0 and 2 cross exactly at their centers; 0 and 1 are apart.
+        bodies.kin.pos = vec![DVec2::ZERO, DVec2::new(3.0, 0.0), DVec2::ZERO];
+        bodies.kin.orient = vec![Angle2::new(0.0), Angle2::new(0.0), Angle2::new(1.0)];
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let pairs = [(0, 1), (0, 2), (1, 2)];
+        let mut p = pipeline(&world);
+        let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+        let general = p.evaluate_general(&cfg, &pairs, &mut contacts, &mut acc);
+        assert_eq!(
+            general,
+            Err(SimError::SpinesCrossed {
+                step: 0,
+                pair: (0, 2)
+            })
+        );
+        for outputs in [Outputs::ALL, Outputs::FORCES] {
+            let fused = p.evaluate_for(&cfg, &pairs, &mut contacts, &mut acc, outputs);
+            assert_eq!(fused, general);
+        }
+    }
+}
