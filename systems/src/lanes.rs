@@ -14,7 +14,7 @@
 
 #![allow(unused_unsafe)] // SSE2 intrinsics are safe to call from Rust 1.87 on, unsafe before.
 
-use std::ops::{Add, BitAnd, Div, Mul, Neg, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Sub};
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
@@ -77,6 +77,18 @@ impl BitAnd for F2 {
         return F2(unsafe { _mm_and_pd(self.0, rhs.0) });
         #[cfg(not(target_arch = "x86_64"))]
         return F2(bits(|a, b| a & b, self.0, rhs.0));
+    }
+}
+
+impl BitOr for F2 {
+    type Output = F2;
+    /// Bitwise or: the union of two masks.
+    #[inline(always)]
+    fn bitor(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_or_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2(bits(|a, b| a | b, self.0, rhs.0));
     }
 }
 

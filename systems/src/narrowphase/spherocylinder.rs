@@ -37,9 +37,18 @@ pub struct SpineContacts {
     sizes: Vec<f64>,
     /// Constants of every pair of size classes, row-major (empty if there are too many).
     table: Vec<PairConstants>,
+    /// The same table by columns, for the lane kernel's gathers.
+    columns: Columns,
     /// Whether every spine has zero length (disks).
     disks: bool,
     packed: Vec<Packed>,
+}
+
+/// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
+/// that the kernels shift rather than multiply).
+#[inline(always)]
+fn table_index(ci: u32, cj: u32) -> usize {
+    (ci as usize) * MAX_TABLE_SIZES + cj as usize
 }
 
 /// What the kernel reads of one particle, side by side: one load site and one bounds check
@@ -65,6 +74,16 @@ struct PairConstants {
     ratio_i: f64,
     /// Spine distance below which the normal is undefined.
     crossing: f64,
+}
+
+/// [`PairConstants`] of every pair of size classes, one array per field.
+#[derive(Clone, Debug, Default)]
+struct Columns {
+    dij: Vec<f64>,
+    dij2: Vec<f64>,
+    inv_dij: Vec<f64>,
+    ratio_i: Vec<f64>,
+    crossing: Vec<f64>,
 }
 
 impl PairConstants {
@@ -133,8 +152,7 @@ impl SpineContacts {
     /// The constants of a pair of size classes.
     #[inline(always)]
     fn constants(&self, ci: u32, cj: u32) -> PairConstants {
-        let n = self.sizes.len();
-        match self.table.get(ci as usize * n + cj as usize) {
+        match self.table.get(table_index(ci, cj)) {
             Some(c) => *c,
             None => PairConstants::new(self.sizes[ci as usize], self.sizes[cj as usize]),
         }
@@ -257,12 +275,22 @@ impl Narrowphase<Space2> for SpineContacts {
             .collect();
         self.table.clear();
         if self.sizes.len() <= MAX_TABLE_SIZES {
-            for &di in &self.sizes {
-                for &dj in &self.sizes {
-                    self.table.push(PairConstants::new(di, dj));
+            self.table
+                .resize(MAX_TABLE_SIZES * MAX_TABLE_SIZES, PairConstants::default());
+            for (ci, &di) in self.sizes.iter().enumerate() {
+                for (cj, &dj) in self.sizes.iter().enumerate() {
+                    self.table[table_index(ci as u32, cj as u32)] = PairConstants::new(di, dj);
                 }
             }
         }
+        let column = |f: fn(&PairConstants) -> f64| self.table.iter().map(f).collect();
+        self.columns = Columns {
+            dij: column(|c| c.dij),
+            dij2: column(|c| c.dij2),
+            inv_dij: column(|c| c.inv_dij),
+            ratio_i: column(|c| c.ratio_i),
+            crossing: column(|c| c.crossing),
+        };
         Ok(())
     }
 

@@ -246,17 +246,16 @@ impl SpineContacts {
         let lanes = BoxLanes::new(geom);
         let batches = pairs.chunks_exact(LANES);
         let rest = batches.remainder();
+        // Crossings are collected as a mask and located afterwards: they end the run, so the
+        // sweep does not pay for finding the first one as it goes.
+        let mut crossed = F2::zero();
         for batch in batches {
             let i: [u32; LANES] = std::array::from_fn(|l| batch[l].0);
             let j: [u32; LANES] = std::array::from_fn(|l| batch[l].1);
             let p = unsafe { self.pair_lanes::<DISKS, TABLE>(&lanes, &i, &j) };
+            crossed = crossed | p.crossed;
             let s = p.harmonic(stiffness);
             for l in 0..LANES {
-                if p.crossed.is_set(l) {
-                    sink.swept
-                        .crossed
-                        .get_or_insert((i[l] as usize, j[l] as usize));
-                }
                 let share = Share {
                     force: {
                         let (x, y) = s.force.lane(l);
@@ -277,10 +276,14 @@ impl SpineContacts {
         }
         for &(i, j) in rest {
             let p = self.pair::<DISKS>(geom, i, j);
-            if p.crossed {
-                sink.swept.crossed.get_or_insert((i as usize, j as usize));
-            }
+            crossed = crossed | F2::splat(f64::from_bits(if p.crossed { u64::MAX } else { 0 }));
             unsafe { sink.add::<OBSERVED>(i, j, &p, &p.harmonic(stiffness)) };
+        }
+        if crossed.bitmask() != 0 {
+            sink.swept.crossed = pairs
+                .iter()
+                .find(|&&(i, j)| self.pair::<DISKS>(geom, i, j).crossed)
+                .map(|&(i, j)| (i as usize, j as usize));
         }
     }
 }

@@ -1,7 +1,7 @@
 //! [`SpineContacts::pair`] for two pairs at once, on [`F2`] lanes: the same operations in the
 //! same order, so each lane holds bitwise what the scalar routine gives for its pair.
 
-use super::{Packed, PairConstants, SpineContacts};
+use super::{table_index, Packed, PairConstants, SpineContacts};
 use crate::lanes::F2;
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
@@ -142,18 +142,35 @@ impl SpineContacts {
         };
         let shift = d.sub(raw);
 
-        let consts: [PairConstants; 2] = std::array::from_fn(|l| {
-            let (ci, cj) = (a[l].class as usize, b[l].class as usize);
-            if TABLE {
-                // SAFETY: classes index `sizes`, and the table holds every pair of them.
-                *unsafe { self.table.get_unchecked(ci * self.sizes.len() + cj) }
-            } else {
-                PairConstants::new(self.sizes[ci], self.sizes[cj])
-            }
-        });
-        let pc = |f: fn(&PairConstants) -> f64| F2::new(f(&consts[0]), f(&consts[1]));
-        let (dij, dij2, inv_dij) = (pc(|c| c.dij), pc(|c| c.dij2), pc(|c| c.inv_dij));
-        let (ratio_i, crossing) = (pc(|c| c.ratio_i), pc(|c| c.crossing));
+        let (dij, dij2, inv_dij, ratio_i, crossing) = if TABLE {
+            let k = [0, 1].map(|l| table_index(a[l].class, b[l].class));
+            // SAFETY: classes index `sizes`, and the columns hold every pair of them.
+            let col =
+                |c: &Vec<f64>| unsafe { F2::new(*c.get_unchecked(k[0]), *c.get_unchecked(k[1])) };
+            let c = &self.columns;
+            (
+                col(&c.dij),
+                col(&c.dij2),
+                col(&c.inv_dij),
+                col(&c.ratio_i),
+                col(&c.crossing),
+            )
+        } else {
+            let consts = [0, 1].map(|l| {
+                PairConstants::new(
+                    self.sizes[a[l].class as usize],
+                    self.sizes[b[l].class as usize],
+                )
+            });
+            let pc = |f: fn(&PairConstants) -> f64| F2::new(f(&consts[0]), f(&consts[1]));
+            (
+                pc(|c| c.dij),
+                pc(|c| c.dij2),
+                pc(|c| c.inv_dij),
+                pc(|c| c.ratio_i),
+                pc(|c| c.crossing),
+            )
+        };
 
         let ui = V2 {
             x: field(&a, |p| p.axis.x),
