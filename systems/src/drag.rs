@@ -12,6 +12,7 @@ use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
 use crate::shapes::{shapes_in_order, Shape};
+use crate::sim_box::Flow;
 use crate::space::Space2;
 use glam::DVec2;
 use hecs::World;
@@ -70,16 +71,49 @@ impl Mobility<Space2> for MeanFieldDrag {
         omega: &mut [f64],
     ) {
         let geom = cfg.geometry;
+        // One loop per kind of flow, so that the loop body has no branch and vectorises;
+        // each forms the host velocity exactly as `Geometry::flow_velocity` does.
+        match geom.flow {
+            Flow::None => self.translations(cfg, acc, vel, |_| DVec2::ZERO),
+            Flow::Simple(rate) => self.translations(cfg, acc, vel, |r| DVec2::new(rate * r.y, 0.0)),
+            Flow::Pure(rate) => self.translations(cfg, acc, vel, |r| {
+                DVec2::new(0.5 * rate * r.x, -0.5 * rate * r.y)
+            }),
+        }
         let (vorticity, exx, exy) = geom.plane_rates();
-        for k in 0..vel.len() {
-            let r = cfg.kin.pos[k];
-            vel[k] = geom.flow_velocity(r) + acc.force[k] * self.inv_drag[k];
-            let u = cfg.kin.orient[k].axis;
+        let n = omega.len();
+        for (((w, q), tau), (c, inv)) in omega
+            .iter_mut()
+            .zip(&cfg.kin.orient[..n])
+            .zip(&acc.torque[..n])
+            .zip(self.anisotropy[..n].iter().zip(&self.inv_rot_drag[..n]))
+        {
+            let u = q.axis;
             let cos2 = u.x * u.x - u.y * u.y;
             let sin2 = 2.0 * u.x * u.y;
-            omega[k] = vorticity
-                + self.anisotropy[k] * (exy * cos2 - exx * sin2)
-                + acc.torque[k] * self.inv_rot_drag[k];
+            *w = vorticity + c * (exy * cos2 - exx * sin2) + tau * inv;
+        }
+    }
+}
+
+impl MeanFieldDrag {
+    /// `vel = host(r) + F / (k_d v)` for every particle.
+    #[inline(always)]
+    fn translations(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        vel: &mut [DVec2],
+        host: impl Fn(DVec2) -> DVec2,
+    ) {
+        let n = vel.len();
+        for (((v, r), f), inv) in vel
+            .iter_mut()
+            .zip(&cfg.kin.pos[..n])
+            .zip(&acc.force[..n])
+            .zip(&self.inv_drag[..n])
+        {
+            *v = host(*r) + *f * *inv;
         }
     }
 }

@@ -24,5 +24,6 @@ pub mod shapes;
 pub mod sim_box;
 pub mod space;
 pub mod system;
+mod turns;
 
 pub use error::SimError;

@@ -173,6 +173,18 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn axis(q: &Self::Orientation) -> Self::Vector;
     /// Turns an orientation by the rotation vector `w dt` (exact for a constant `w`).
     fn rotate(q: &Self::Orientation, rotation: Self::Angular) -> Self::Orientation;
+    /// Turns every `q[k]` by `w[k] dt` into `out[k]`: [`rotate`](Self::rotate) for each
+    /// particle, bitwise (a dimension may turn several at once).
+    fn rotate_all(
+        q: &[Self::Orientation],
+        w: &[Self::Angular],
+        dt: f64,
+        out: &mut [Self::Orientation],
+    ) {
+        for ((o, q), w) in out.iter_mut().zip(q).zip(w) {
+            *o = Self::rotate(q, *w * dt);
+        }
+    }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
     /// The dyad `a b^T`.
@@ -257,10 +269,13 @@ impl Angle2 {
     }
 }
 
+/// Below this angle (radians) a turn takes the short series rather than `sin_cos`.
+pub(crate) const SMALL_ANGLE: f64 = 1e-2;
+
 /// `(sin x, cos x)` to full double precision; a short series for the tiny angles of one step.
 #[inline]
 fn small_sin_cos(x: f64) -> (f64, f64) {
-    if x.abs() < 1e-2 {
+    if x.abs() < SMALL_ANGLE {
         // Truncation error below x^8/8! ~ 2.5e-21 relative: below rounding.
         let x2 = x * x;
         let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
@@ -302,6 +317,9 @@ impl Space for Space2 {
             theta: q.theta + rotation,
             axis,
         }
+    }
+    fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
+        crate::turns::rotate_all(q, w, dt, out)
     }
     #[inline]
     fn orientation_is_finite(q: &Angle2) -> bool {

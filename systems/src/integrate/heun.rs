@@ -77,8 +77,10 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut bodies.kin.omega, &mut omega);
         self.end_vel = vel;
         self.end_omega = omega;
-        state.force.clone_from(&self.start.force);
-        state.torque.clone_from(&self.start.torque);
+        // The start sums are not read again before the next `prepare` resets them: hand them
+        // over rather than copy them.
+        std::mem::swap(&mut state.force, &mut self.start.force);
+        std::mem::swap(&mut state.torque, &mut self.start.torque);
         state.totals = self.start.totals;
         Ok(())
     }
@@ -87,53 +89,63 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let step = state.clock.step;
         let dt = self.dt;
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
+        let n = state.len();
+        let p = &mut self.predicted;
+        resize(p, n);
         let kin = &state.bodies.kin;
         // Predictor, left unwrapped so that the host-flow velocity stays continuous.
-        let p = &mut self.predicted;
-        p.pos.clear();
-        p.pos
-            .extend(kin.pos.iter().zip(&kin.vel).map(|(r, v)| *r + *v * dt));
-        p.orient.clear();
-        p.orient.extend(
-            kin.orient
-                .iter()
-                .zip(&kin.omega)
-                .map(|(q, w)| S::rotate(q, *w * dt)),
-        );
-        p.vel.clone_from(&kin.vel);
-        p.omega.clone_from(&kin.omega);
+        for ((out, r), v) in p.pos.iter_mut().zip(&kin.pos).zip(&kin.vel) {
+            *out = *r + *v * dt;
+        }
+        S::rotate_all(&kin.orient, &kin.omega, dt, &mut p.orient);
+        // The predicted configuration moves with the velocities of the start of the step: lend
+        // them rather than copy them (a configuration's force laws may read velocities; its
+        // static part, the bodies, has no kinematics that are read).
+        std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+        std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
         let cfg = Configuration {
             kin: &self.predicted,
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        self.pipeline.evaluate_at_step(
+        let evaluated = self.pipeline.evaluate_at_step(
             &cfg,
             &state.neighbors.pairs,
             &mut self.end_contacts,
             &mut self.end,
             step,
             Outputs::FORCES,
-        )?;
-        self.mobility
-            .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);
+        );
+        if evaluated.is_ok() {
+            self.mobility
+                .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);
+        }
+        let p = &mut self.predicted;
+        std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+        std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
+        evaluated?;
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.
-        for k in 0..kin.pos.len() {
-            let v = (kin.vel[k] + self.end_vel[k]) * 0.5;
-            let w = (kin.omega[k] + self.end_omega[k]) * 0.5;
-            let (r, _) = end_geom.wrap(kin.pos[k] + v * dt);
-            let q = S::rotate(&kin.orient[k], w * dt);
-            if !r.is_finite() || !S::orientation_is_finite(&q) {
-                return Err(SimError::NonFinite {
-                    step,
-                    particle: k,
-                    what: "the position or orientation",
-                });
-            }
-            self.predicted.pos[k] = r;
-            self.predicted.orient[k] = q;
-            self.predicted.vel[k] = v;
-            self.predicted.omega[k] = w;
+        let kin = &state.bodies.kin;
+        for (((v, w), (v0, w0)), (v1, w1)) in p
+            .vel
+            .iter_mut()
+            .zip(p.omega.iter_mut())
+            .zip(kin.vel.iter().zip(&kin.omega))
+            .zip(self.end_vel.iter().zip(&self.end_omega))
+        {
+            *v = (*v0 + *v1) * 0.5;
+            *w = (*w0 + *w1) * 0.5;
+        }
+        for ((out, r), v) in p.pos.iter_mut().zip(&kin.pos).zip(&p.vel) {
+            *out = end_geom.wrap(*r + *v * dt).0;
+        }
+        S::rotate_all(&kin.orient, &p.omega, dt, &mut p.orient);
+        if let Some(k) = first_non_finite::<S>(p) {
+            return Err(SimError::NonFinite {
+                step,
+                particle: k,
+                what: "the position or orientation",
+            });
         }
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
         state.clock.step += 1;
@@ -152,4 +164,21 @@ impl<S: Space> Integrator<S> for Heun<S> {
     fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
         self.pipeline.narrowphase.set_warm_starts(starts)
     }
+}
+
+/// Sizes every array of `kin` for `n` particles (contents are overwritten by the caller).
+fn resize<S: Space>(kin: &mut Kinematics<S>, n: usize) {
+    kin.pos.resize(n, S::Vector::ZERO);
+    kin.orient.resize(n, Default::default());
+    kin.vel.resize(n, S::Vector::ZERO);
+    kin.omega
+        .resize(n, <S::Angular as crate::space::Angular>::ZERO);
+}
+
+/// The first particle whose position or orientation is not finite.
+fn first_non_finite<S: Space>(kin: &Kinematics<S>) -> Option<usize> {
+    kin.pos
+        .iter()
+        .zip(&kin.orient)
+        .position(|(r, q)| !r.is_finite() || !S::orientation_is_finite(q))
 }
