@@ -518,13 +518,8 @@ fn check_health<S: Space>(
     let dt = st.clock.dt;
     let geom = st.geometry();
     if step >= relax_steps {
-        if let Some(c) = st
-            .contacts
-            .as_slice()
-            .iter()
-            .max_by(|a, b| (1.0 - a.xi).total_cmp(&(1.0 - b.xi)))
-        {
-            let overlap = 1.0 - c.xi;
+        if let Some(c) = st.totals.deepest {
+            let overlap = c.overlap;
             if overlap > MAX_OVERLAP {
                 return Err(SimError::Unstable {
                     step,
@@ -631,6 +626,9 @@ fn drive<S: RecordSpace>(
                 }
             }
         }
+        let sampled = step % resolved.sample_steps == 0 || step == steps;
+        // Contacts, energy and virial are listed only for a step that is sampled.
+        sim.integrator.observe_next(sampled);
         if let Err(e) = sim
             .prepare()
             .and_then(|_| check_health(&sim, relax_steps, needed_width))
@@ -638,7 +636,6 @@ fn drive<S: RecordSpace>(
             ended = Ended::Failed(e);
             break;
         }
-        let sampled = step % resolved.sample_steps == 0 || step == steps;
         if sampled {
             // The world is the state of record: bring it up to date for everything that
             // reads the sample (observers, recorder).

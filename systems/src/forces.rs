@@ -10,7 +10,7 @@ use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::sim_box::Geometry;
 use crate::space::{Angular, Space, Vector};
-use crate::system::{State, Totals};
+use crate::system::{Deepest, State, Totals};
 use hecs::World;
 
 /// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
@@ -77,7 +77,8 @@ pub trait Narrowphase<S: Space>: Send {
     }
 }
 
-/// What a force evaluation must produce beside each particle's total force and torque.
+/// What a force evaluation must produce beside each particle's total force and torque (and
+/// the deepest contact, always found).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Outputs {
     /// The contact list (observers and health checks read it).
@@ -130,6 +131,7 @@ impl<S: Space> Accumulators<S> {
         self.totals = Totals {
             energy: 0.0,
             virial: S::tensor_scale(S::identity(), 0.0),
+            deepest: None,
         };
     }
 }
@@ -185,6 +187,7 @@ impl<S: Space> ForcePipeline<S> {
         &mut self,
         state: &mut State<S>,
         acc: &mut Accumulators<S>,
+        outputs: Outputs,
     ) -> Result<(), SimError> {
         let step = state.clock.step;
         let geom = state.geometry();
@@ -199,7 +202,7 @@ impl<S: Space> ForcePipeline<S> {
             bodies,
             geometry: &geom,
         };
-        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step, Outputs::ALL)
+        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step, outputs)
     }
 
     /// [`evaluate_for`](Self::evaluate_for) for a configuration reached during step `step`:
@@ -281,9 +284,25 @@ impl<S: Space> ForcePipeline<S> {
             acc.torque[j] -= S::cross(c.arm_j, c.force);
             virial = S::tensor_add(virial, S::outer(c.separation(), c.force));
         }
-        acc.totals = Totals { energy, virial };
+        acc.totals = Totals {
+            energy,
+            virial,
+            deepest: deepest(contacts.as_slice()),
+        };
         Ok(())
     }
+}
+
+/// The contact of deepest overlap (the last of equals, as `Iterator::max_by` picks).
+pub fn deepest<S: Space>(contacts: &[Contact<S>]) -> Option<Deepest> {
+    contacts
+        .iter()
+        .max_by(|a, b| (1.0 - a.xi).total_cmp(&(1.0 - b.xi)))
+        .map(|c| Deepest {
+            overlap: 1.0 - c.xi,
+            i: c.i,
+            j: c.j,
+        })
 }
 
 /// One-sided harmonic repulsion `U = (k_e/2)(1 - xi)^2`: force on i `k_e (1 - xi) grad xi`.

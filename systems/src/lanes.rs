@@ -188,6 +188,15 @@ impl F2 {
         rhs.lt(self)
     }
 
+    /// Mask of `self >= rhs` (false where either is NaN).
+    #[inline(always)]
+    pub fn ge(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_cmpge_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2::new(mask(self.0[0] >= rhs.0[0]), mask(self.0[1] >= rhs.0[1]));
+    }
+
     /// Where `mask` is set, `if_set`, elsewhere `otherwise`: a bitwise select.
     #[inline(always)]
     pub fn select(mask: F2, if_set: F2, otherwise: F2) -> F2 {
@@ -262,6 +271,10 @@ mod tests {
                 );
                 assert_eq!(u.lt(v).bitmask(), (a < b) as u32 | (((b < a) as u32) << 1));
                 assert_eq!(u.gt(v).is_set(1), b > a);
+                assert_eq!(
+                    u.ge(v).bitmask(),
+                    (a >= b) as u32 | (((b >= a) as u32) << 1)
+                );
                 same(F2::unpack_lo(u, v), [a, b]);
                 same(F2::unpack_hi(u, v), [b, a]);
             }

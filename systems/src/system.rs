@@ -36,12 +36,29 @@ impl Clock {
 }
 
 /// Totals of the last force evaluation of the current configuration.
+///
+/// Energy and virial are summed only for an evaluation that is observed (see
+/// [`Integrator::observe_next`]); the deepest contact is always found.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Totals<S: Space> {
     /// Total elastic energy.
     pub energy: f64,
     /// Sum over contacts of `r_ij (x) F_ij` (the virial; divide by the volume for the stress).
     pub virial: S::Tensor,
+    /// The contact of deepest overlap, if there is any contact.
+    pub deepest: Option<Deepest>,
+}
+
+/// The contact of deepest overlap `1 - xi` of an evaluation: of several equally deep, the
+/// last in contact order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Deepest {
+    /// `1 - xi`.
+    pub overlap: f64,
+    /// First particle.
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
 }
 
 /// Everything a step reads and writes: the world (state of record), its hot working copy, the
@@ -111,6 +128,13 @@ pub trait Integrator<S: Space>: Send {
     fn dt(&self) -> f64;
     /// Evaluates forces, torques and velocities of the current configuration into the state.
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+    /// Whether the next [`prepare`](Self::prepare) will be observed. An unobserved one may
+    /// leave the contact list empty and energy and virial zero (forces, torques, velocities
+    /// and the deepest contact are always there); the flag holds for one `prepare` only, and
+    /// without a call every `prepare` is observed. The default ignores it.
+    fn observe_next(&mut self, observed: bool) {
+        let _ = observed;
+    }
     /// Moves the state by one step; `prepare` has run on the current configuration. On error
     /// the state is left as it was before the step.
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError>;

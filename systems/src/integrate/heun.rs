@@ -24,6 +24,8 @@ pub struct Heun<S: Space> {
     end_vel: Vec<S::Vector>,
     end_omega: Vec<S::Angular>,
     end_contacts: ContactList<S>,
+    // Whether the next `prepare` is observed (see `Integrator::observe_next`).
+    observed: bool,
 }
 
 impl<S: Space> Heun<S> {
@@ -39,6 +41,7 @@ impl<S: Space> Heun<S> {
             end_vel: Vec::new(),
             end_omega: Vec::new(),
             end_contacts: ContactList::new(),
+            observed: true,
         }
     }
 
@@ -58,8 +61,19 @@ impl<S: Space> Integrator<S> for Heun<S> {
         self.dt
     }
 
+    fn observe_next(&mut self, observed: bool) {
+        self.observed = observed;
+    }
+
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
-        self.pipeline.evaluate_current(state, &mut self.start)?;
+        let outputs = if self.observed {
+            Outputs::ALL
+        } else {
+            Outputs::FORCES
+        };
+        self.observed = true;
+        self.pipeline
+            .evaluate_current(state, &mut self.start, outputs)?;
         let geom = state.geometry();
         let bodies = &mut state.bodies;
         let cfg = Configuration {

@@ -16,7 +16,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 use crate::lanes::F2;
 use crate::space::{Space, Space2};
-use crate::system::Totals;
+use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
 
 /// What one pair adds to the sums.
@@ -25,6 +25,8 @@ struct Share {
     torque_i: f64,
     torque_j: f64,
     energy: f64,
+    /// `1 - xi` in contact, minus infinity out of it.
+    overlap: f64,
 }
 
 impl PairGeometry {
@@ -44,6 +46,7 @@ impl PairGeometry {
             torque_i: if keep { torque_i } else { 0.0 },
             torque_j: if keep { torque_j } else { 0.0 },
             energy: if keep { energy } else { 0.0 },
+            overlap: if keep { overlap } else { f64::NEG_INFINITY },
         }
     }
 }
@@ -54,6 +57,7 @@ struct Shares {
     torque_i: F2,
     torque_j: F2,
     energy: F2,
+    overlap: F2,
 }
 
 impl PairLanes {
@@ -80,6 +84,7 @@ impl PairLanes {
             torque_i: keep & torque_i,
             torque_j: keep & torque_j,
             energy: keep & energy,
+            overlap: F2::select(keep, overlap, F2::splat(f64::NEG_INFINITY)),
         }
     }
 
@@ -110,6 +115,8 @@ struct Swept {
     crossed: Option<(usize, usize)>,
     energy: f64,
     virial: DMat2,
+    /// The deepest overlap and the index of its pair (minus infinity: no contact).
+    deepest: (f64, usize),
 }
 
 /// Where a sweep adds: per-particle forces and torques, and the sums beside them.
@@ -186,6 +193,7 @@ impl SpineContacts {
                 crossed: None,
                 energy: 0.0,
                 virial: acc.totals.virial,
+                deepest: (f64::NEG_INFINITY, 0),
             },
         };
         let table = !self.table.is_empty();
@@ -225,9 +233,15 @@ impl SpineContacts {
         }
         out.commit(swept.found);
         // The general pipeline adds the law's energy to a zero total.
+        let (overlap, at) = swept.deepest;
         acc.totals = Totals {
             energy: 0.0 + swept.energy,
             virial: swept.virial,
+            deepest: (overlap > f64::NEG_INFINITY).then(|| Deepest {
+                overlap,
+                i: pairs[at].0,
+                j: pairs[at].1,
+            }),
         };
         Ok(())
     }
@@ -249,12 +263,21 @@ impl SpineContacts {
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes.
         let mut crossed = F2::zero();
+        // The deepest overlap of each lane so far and the index of its pair (a later pair
+        // wins a tie, as in the general pipeline); the lanes are merged at the end.
+        let mut deepest = F2::splat(f64::NEG_INFINITY);
+        let mut deepest_at = F2::zero();
+        let mut at = F2::new(0.0, 1.0);
         for batch in batches {
             let i: [u32; LANES] = std::array::from_fn(|l| batch[l].0);
             let j: [u32; LANES] = std::array::from_fn(|l| batch[l].1);
             let p = unsafe { self.pair_lanes::<DISKS, TABLE>(&lanes, &i, &j) };
             crossed = crossed | p.crossed;
             let s = p.harmonic(stiffness);
+            let deeper = s.overlap.ge(deepest);
+            deepest = F2::select(deeper, s.overlap, deepest);
+            deepest_at = F2::select(deeper, at, deepest_at);
+            at = at + F2::splat(LANES as f64);
             for l in 0..LANES {
                 let share = Share {
                     force: {
@@ -264,6 +287,7 @@ impl SpineContacts {
                     torque_i: s.torque_i.lane(l),
                     torque_j: s.torque_j.lane(l),
                     energy: s.energy.lane(l),
+                    overlap: s.overlap.lane(l),
                 };
                 // Only what the sums read is taken out of the lanes unless observed.
                 let geometry = if OBSERVED {
@@ -274,11 +298,23 @@ impl SpineContacts {
                 unsafe { sink.add::<OBSERVED>(i[l], j[l], &geometry, &share) };
             }
         }
-        for &(i, j) in rest {
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        for l in 0..LANES {
+            let candidate = (deepest.lane(l), deepest_at.lane(l) as usize);
+            if candidate.0 > best.0 || (candidate.0 == best.0 && candidate.1 > best.1) {
+                best = candidate;
+            }
+        }
+        for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(geom, i, j);
             crossed = crossed | F2::splat(f64::from_bits(if p.crossed { u64::MAX } else { 0 }));
-            unsafe { sink.add::<OBSERVED>(i, j, &p, &p.harmonic(stiffness)) };
+            let share = p.harmonic(stiffness);
+            if share.overlap >= best.0 {
+                best = (share.overlap, pairs.len() - rest.len() + k);
+            }
+            unsafe { sink.add::<OBSERVED>(i, j, &p, &share) };
         }
+        sink.swept.deepest = best;
         if crossed.bitmask() != 0 {
             sink.swept.crossed = pairs
                 .iter()
@@ -437,6 +473,8 @@ mod tests {
                     "torque {k}"
                 );
             }
+            assert!(general.totals.deepest.is_some());
+            assert_eq!(fused.totals.deepest, general.totals.deepest);
             if outputs.totals {
                 assert_eq!(
                     fused.totals.energy.to_bits(),
