@@ -11,6 +11,15 @@
 //! beyond the host flow since the last build) and the flow changes a separation of length
 //! at most `r` by at most `dgamma * r`, so the list stays valid while
 //! `2 max|d| + dgamma (2 reach_max + skin) < skin`, with one more step of motion as margin.
+//!
+//! The force kernels read a second, nearer list: the pairs of the Verlet list within a much
+//! smaller skin, refreshed from it (one pass over its pairs, no cell search) by the same rule
+//! with the smaller skin. Most of a Verlet list's pairs are out of contact; the near list cuts
+//! them while the cell search still runs only every few hundred steps. Both are valid lists,
+//! and contacts come from actual distances in sorted pair order, so which list the kernels
+//! read changes nothing in the results. One pass over the particles per step checks both: a
+//! non-affine displacement since the Verlet build is at most the one since the near build
+//! plus the one at the near build, carried by the flow since.
 
 use crate::bodies::Bodies;
 use crate::error::SimError;
@@ -35,7 +44,25 @@ pub struct NeighborList<S: Space> {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cell_start: Vec<u32>,
+    near: Near<S>,
 }
+
+/// The near list: a subset of the Verlet list with a smaller skin, and its reference state.
+#[derive(Clone, Debug)]
+struct Near<S: Space> {
+    /// Skin of the near list.
+    skin: f64,
+    pairs: Vec<(u32, u32)>,
+    reference: Vec<S::Vector>,
+    reference_strain: f64,
+    /// Largest non-affine displacement since the Verlet build, at the near build.
+    carried: f64,
+    built: bool,
+}
+
+/// The near list's skin as a fraction of the Verlet skin. Smaller cuts more pairs but
+/// refreshes more often; each refresh costs about what one force evaluation does.
+const NEAR_FRACTION: f64 = 0.1;
 
 impl<S: Space> NeighborList<S> {
     /// An empty list with the given skin; the first [`update`](Self::update) builds it.
@@ -51,6 +78,24 @@ impl<S: Space> NeighborList<S> {
             cell_of: Vec::new(),
             order: Vec::new(),
             cell_start: Vec::new(),
+            near: Near {
+                skin: NEAR_FRACTION * skin,
+                pairs: Vec::new(),
+                reference: Vec::new(),
+                reference_strain: 0.0,
+                carried: 0.0,
+                built: false,
+            },
+        }
+    }
+
+    /// The pairs the force kernels evaluate: the near list when it is current, otherwise
+    /// the Verlet list. Either holds every pair in contact.
+    pub fn near_pairs(&self) -> &[(u32, u32)] {
+        if self.near.built {
+            &self.near.pairs
+        } else {
+            &self.pairs
         }
     }
 
@@ -58,34 +103,85 @@ impl<S: Space> NeighborList<S> {
     /// positions outside the dynamics).
     pub fn invalidate(&mut self) {
         self.built = false;
+        self.near.built = false;
     }
 
-    /// Rebuilds the list if it may have gone stale; returns whether it did. `margin` is a bound
-    /// on how far any particle moves within the coming step.
+    /// Rebuilds the list if it may have gone stale; returns whether it did (the near list is
+    /// refreshed as needed too). `margin` is a bound on how far any particle moves within the
+    /// coming step.
     pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        if self.built && !self.stale(bodies, geom, margin) {
+        if !self.built {
+            self.build(bodies, geom);
+            self.refresh_near(bodies, geom);
+            return true;
+        }
+        if !self.near.built || self.near.reference.len() != bodies.len() {
+            if self.stale(bodies, geom, margin) {
+                self.build(bodies, geom);
+                self.refresh_near(bodies, geom);
+                return true;
+            }
+            self.refresh_near(bodies, geom);
             return false;
         }
-        self.build(bodies, geom);
-        true
+        // The one pass per step: displacements since the near build.
+        let moved = max_displacement(
+            bodies,
+            geom,
+            &self.near.reference,
+            self.near.reference_strain,
+        );
+        let since_near = strain_change(geom, self.near.reference_strain);
+        let since_build = strain_change(geom, self.reference_strain);
+        // Bound on the displacement since the Verlet build: the one at the near build, as the
+        // flow has stretched it since (by at most 1 + dgamma, or exp(dgamma/2) under pure
+        // shear), plus the one since.
+        let stretch = (1.0 + since_near).max((0.5 * since_near).exp());
+        let from_build = moved + stretch * self.near.carried;
+        let range = 2.0 * self.max_reach + self.skin;
+        if !(2.0 * (from_build + margin) + since_build * range * 1.01 < self.skin) {
+            self.build(bodies, geom);
+            self.refresh_near(bodies, geom);
+            return true;
+        }
+        let near_range = 2.0 * self.max_reach + self.near.skin;
+        if !(2.0 * (moved + margin) + since_near * near_range * 1.01 < self.near.skin) {
+            self.refresh_near(bodies, geom);
+        }
+        false
     }
 
     fn stale(&self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        let mut max2: f64 = 0.0;
-        for (r, r0) in bodies.kin.pos.iter().zip(&self.reference) {
-            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, self.reference_strain));
-            max2 = max2.max(d.length_squared());
-        }
-        let dgamma = match geom.flow {
-            Flow::None => 0.0,
-            Flow::Simple(_) | Flow::Pure(_) => (geom.strain - self.reference_strain).abs(),
-        };
+        let moved = max_displacement(bodies, geom, &self.reference, self.reference_strain);
         let range = 2.0 * self.max_reach + self.skin;
-        2.0 * (max2.sqrt() + margin) + dgamma * range * 1.01 >= self.skin
+        // Written so that a NaN reads as stale.
+        !(2.0 * (moved + margin) + strain_change(geom, self.reference_strain) * range * 1.01
+            < self.skin)
     }
 
-    /// Builds the list from scratch.
+    /// Rebuilds the near list from the Verlet list (which must be valid).
+    fn refresh_near(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+        let near = &mut self.near;
+        near.carried = max_displacement(bodies, geom, &self.reference, self.reference_strain);
+        near.reference.clear();
+        near.reference.extend_from_slice(&bodies.kin.pos);
+        near.reference_strain = geom.strain;
+        near.pairs.clear();
+        let (pos, reach) = (&bodies.kin.pos, &bodies.reach);
+        near.pairs
+            .extend(self.pairs.iter().copied().filter(|&(i, j)| {
+                let (iu, ju) = (i as usize, j as usize);
+                let (d, _) = geom.min_image(pos[iu] - pos[ju]);
+                let within = reach[iu] + reach[ju] + near.skin;
+                d.length_squared() < within * within
+            }));
+        near.built = true;
+    }
+
+    /// Builds the list from scratch (the near list is left to the next
+    /// [`update`](Self::update); until then the kernels read this one).
     pub fn build(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+        self.near.built = false;
         let n = bodies.len();
         self.max_reach = bodies.reach.iter().cloned().fold(0.0, f64::max);
         self.reference.clear();
@@ -202,6 +298,32 @@ impl<S: Space> NeighborList<S> {
         }
         self.order = order;
         self.cell_start = starts;
+    }
+}
+
+/// Largest non-affine displacement of any particle from `reference` (positions at strain
+/// `from`): its motion beyond what the host flow did since.
+fn max_displacement<S: Space>(
+    bodies: &Bodies<S>,
+    geom: &Geometry<S>,
+    reference: &[S::Vector],
+    from: f64,
+) -> f64 {
+    let mut max2: f64 = 0.0;
+    for (r, r0) in bodies.kin.pos.iter().zip(reference) {
+        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+        let d2 = d.length_squared();
+        // Not `max`, which would skip a NaN: a NaN displacement must read as stale.
+        max2 = if d2 > max2 || d2.is_nan() { d2 } else { max2 };
+    }
+    max2.sqrt()
+}
+
+/// Strain of the flow since strain `from` (zero without flow).
+fn strain_change<S: Space>(geom: &Geometry<S>, from: f64) -> f64 {
+    match geom.flow {
+        Flow::None => 0.0,
+        Flow::Simple(_) | Flow::Pure(_) => (geom.strain - from).abs(),
     }
 }
 

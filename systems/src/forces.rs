@@ -202,7 +202,7 @@ impl<S: Space> ForcePipeline<S> {
             bodies,
             geometry: &geom,
         };
-        self.evaluate_at_step(&cfg, &neighbors.pairs, contacts, acc, step, outputs)
+        self.evaluate_at_step(&cfg, neighbors.near_pairs(), contacts, acc, step, outputs)
     }
 
     /// [`evaluate_for`](Self::evaluate_for) for a configuration reached during step `step`:

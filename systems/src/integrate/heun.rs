@@ -124,7 +124,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         };
         let evaluated = self.pipeline.evaluate_at_step(
             &cfg,
-            &state.neighbors.pairs,
+            state.neighbors.near_pairs(),
             &mut self.end_contacts,
             &mut self.end,
             step,

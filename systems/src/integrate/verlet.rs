@@ -165,7 +165,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             };
             self.pipeline.evaluate_at_step(
                 &cfg,
-                &neighbors.pairs,
+                neighbors.near_pairs(),
                 contacts,
                 &mut self.now,
                 step,
@@ -232,7 +232,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         };
         self.pipeline.evaluate_at_step(
             &cfg,
-            &state.neighbors.pairs,
+            state.neighbors.near_pairs(),
             &mut self.next_contacts,
             &mut self.next,
             step,
