@@ -139,13 +139,19 @@ impl<S: Space> NeighborList<S> {
         let stretch = (1.0 + since_near).max((0.5 * since_near).exp());
         let from_build = moved + stretch * self.near.carried;
         let range = 2.0 * self.max_reach + self.skin;
-        if !(2.0 * (from_build + margin) + since_build * range * 1.01 < self.skin) {
+        if exceeds(
+            2.0 * (from_build + margin) + since_build * range * 1.01,
+            self.skin,
+        ) {
             self.build(bodies, geom);
             self.refresh_near(bodies, geom);
             return true;
         }
         let near_range = 2.0 * self.max_reach + self.near.skin;
-        if !(2.0 * (moved + margin) + since_near * near_range * 1.01 < self.near.skin) {
+        if exceeds(
+            2.0 * (moved + margin) + since_near * near_range * 1.01,
+            self.near.skin,
+        ) {
             self.refresh_near(bodies, geom);
         }
         false
@@ -154,9 +160,10 @@ impl<S: Space> NeighborList<S> {
     fn stale(&self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
         let moved = max_displacement(bodies, geom, &self.reference, self.reference_strain);
         let range = 2.0 * self.max_reach + self.skin;
-        // Written so that a NaN reads as stale.
-        !(2.0 * (moved + margin) + strain_change(geom, self.reference_strain) * range * 1.01
-            < self.skin)
+        exceeds(
+            2.0 * (moved + margin) + strain_change(geom, self.reference_strain) * range * 1.01,
+            self.skin,
+        )
     }
 
     /// Rebuilds the near list from the Verlet list (which must be valid).
@@ -317,6 +324,11 @@ fn max_displacement<S: Space>(
         max2 = if d2 > max2 || d2.is_nan() { d2 } else { max2 };
     }
     max2.sqrt()
+}
+
+/// Whether the motion bound `need` uses up `skin` (a NaN does: the list is then stale).
+fn exceeds(need: f64, skin: f64) -> bool {
+    need >= skin || need.is_nan()
 }
 
 /// Strain of the flow since strain `from` (zero without flow).
