@@ -39,6 +39,8 @@ def load(path):
             total = v
         else:
             name = re.sub(r" \[.*\]$", "", name)
+            # Inlined code is charged to its source file: group by the function it ran in.
+            name = name.split(":", 1)[-1] if ":" in name else name
             rows[name] = rows.get(name, 0) + v
     return total, rows
 (t1, a), (t2, b) = load(sys.argv[1]), load(sys.argv[2])

@@ -60,6 +60,28 @@ struct Near<S: Space> {
     built: bool,
 }
 
+/// The particles as the lists see them: centers and bounding radii.
+struct Points<'a, S: Space> {
+    pos: &'a [S::Vector],
+    reach: &'a [f64],
+}
+
+impl<S: Space> Clone for Points<'_, S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S: Space> Copy for Points<'_, S> {}
+
+impl<'a, S: Space> Points<'a, S> {
+    fn of(bodies: &'a Bodies<S>) -> Self {
+        Points {
+            pos: &bodies.kin.pos,
+            reach: &bodies.reach,
+        }
+    }
+}
+
 /// The near list's skin as a fraction of the Verlet skin. Smaller cuts more pairs but
 /// refreshes more often; each refresh costs about what one force evaluation does.
 const NEAR_FRACTION: f64 = 0.1;
@@ -110,27 +132,34 @@ impl<S: Space> NeighborList<S> {
     /// refreshed as needed too). `margin` is a bound on how far any particle moves within the
     /// coming step.
     pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        self.check(Points::of(bodies), geom, margin)
+    }
+
+    /// Makes both lists valid for the configuration with centers `pos` (particles of bounding
+    /// radius `reach`) in box `geom`, rebuilding what is stale; returns whether the Verlet
+    /// list was rebuilt. An integrator calls it for a configuration it evaluates beyond the
+    /// state (a predicted one), whose motion no margin of the step's start can bound.
+    pub fn ensure(&mut self, pos: &[S::Vector], reach: &[f64], geom: &Geometry<S>) -> bool {
+        self.check(Points { pos, reach }, geom, 0.0)
+    }
+
+    fn check(&mut self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
         if !self.built {
-            self.build(bodies, geom);
-            self.refresh_near(bodies, geom);
+            self.build_from(at, geom);
+            self.refresh_near(at, geom);
             return true;
         }
-        if !self.near.built || self.near.reference.len() != bodies.len() {
-            if self.stale(bodies, geom, margin) {
-                self.build(bodies, geom);
-                self.refresh_near(bodies, geom);
+        if !self.near.built || self.near.reference.len() != at.pos.len() {
+            if self.stale(at, geom, margin) {
+                self.build_from(at, geom);
+                self.refresh_near(at, geom);
                 return true;
             }
-            self.refresh_near(bodies, geom);
+            self.refresh_near(at, geom);
             return false;
         }
         // The one pass per step: displacements since the near build.
-        let moved = max_displacement(
-            bodies,
-            geom,
-            &self.near.reference,
-            self.near.reference_strain,
-        );
+        let moved = max_displacement(at, geom, &self.near.reference, self.near.reference_strain);
         let since_near = strain_change(geom, self.near.reference_strain);
         let since_build = strain_change(geom, self.reference_strain);
         // Bound on the displacement since the Verlet build: the one at the near build, as the
@@ -143,8 +172,8 @@ impl<S: Space> NeighborList<S> {
             2.0 * (from_build + margin) + since_build * range * 1.01,
             self.skin,
         ) {
-            self.build(bodies, geom);
-            self.refresh_near(bodies, geom);
+            self.build_from(at, geom);
+            self.refresh_near(at, geom);
             return true;
         }
         let near_range = 2.0 * self.max_reach + self.near.skin;
@@ -152,13 +181,13 @@ impl<S: Space> NeighborList<S> {
             2.0 * (moved + margin) + since_near * near_range * 1.01,
             self.near.skin,
         ) {
-            self.refresh_near(bodies, geom);
+            self.refresh_near(at, geom);
         }
         false
     }
 
-    fn stale(&self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        let moved = max_displacement(bodies, geom, &self.reference, self.reference_strain);
+    fn stale(&self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        let moved = max_displacement(at, geom, &self.reference, self.reference_strain);
         let range = 2.0 * self.max_reach + self.skin;
         exceeds(
             2.0 * (moved + margin) + strain_change(geom, self.reference_strain) * range * 1.01,
@@ -167,14 +196,14 @@ impl<S: Space> NeighborList<S> {
     }
 
     /// Rebuilds the near list from the Verlet list (which must be valid).
-    fn refresh_near(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+    fn refresh_near(&mut self, at: Points<S>, geom: &Geometry<S>) {
         let near = &mut self.near;
-        near.carried = max_displacement(bodies, geom, &self.reference, self.reference_strain);
+        near.carried = max_displacement(at, geom, &self.reference, self.reference_strain);
         near.reference.clear();
-        near.reference.extend_from_slice(&bodies.kin.pos);
+        near.reference.extend_from_slice(at.pos);
         near.reference_strain = geom.strain;
         near.pairs.clear();
-        let (pos, reach) = (&bodies.kin.pos, &bodies.reach);
+        let (pos, reach) = (at.pos, at.reach);
         near.pairs
             .extend(self.pairs.iter().copied().filter(|&(i, j)| {
                 let (iu, ju) = (i as usize, j as usize);
@@ -188,11 +217,15 @@ impl<S: Space> NeighborList<S> {
     /// Builds the list from scratch (the near list is left to the next
     /// [`update`](Self::update); until then the kernels read this one).
     pub fn build(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
+        self.build_from(Points::of(bodies), geom)
+    }
+
+    fn build_from(&mut self, at: Points<S>, geom: &Geometry<S>) {
         self.near.built = false;
-        let n = bodies.len();
-        self.max_reach = bodies.reach.iter().cloned().fold(0.0, f64::max);
+        let n = at.pos.len();
+        self.max_reach = at.reach.iter().cloned().fold(0.0, f64::max);
         self.reference.clear();
-        self.reference.extend_from_slice(&bodies.kin.pos);
+        self.reference.extend_from_slice(at.pos);
         self.reference_strain = geom.strain;
         self.pairs.clear();
         self.builds += 1;
@@ -214,40 +247,40 @@ impl<S: Space> NeighborList<S> {
             *dim = cells.clamp(1.0, 4096.0) as usize;
         }
         if brute {
-            self.build_all_pairs(bodies, geom);
+            self.build_all_pairs(at, geom);
         } else {
-            self.build_cells(bodies, geom, &dims[..S::DIM]);
+            self.build_cells(at, geom, &dims[..S::DIM]);
         }
         self.pairs.sort_unstable();
     }
 
     #[inline]
-    fn consider(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, a: u32, b: u32) {
+    fn consider(&mut self, at: Points<S>, geom: &Geometry<S>, a: u32, b: u32) {
         let (i, j) = if a < b { (a, b) } else { (b, a) };
         let (iu, ju) = (i as usize, j as usize);
-        let (d, _) = geom.min_image(bodies.kin.pos[iu] - bodies.kin.pos[ju]);
-        let reach = bodies.reach[iu] + bodies.reach[ju] + self.skin;
+        let (d, _) = geom.min_image(at.pos[iu] - at.pos[ju]);
+        let reach = at.reach[iu] + at.reach[ju] + self.skin;
         if d.length_squared() < reach * reach {
             self.pairs.push((i, j));
         }
     }
 
-    fn build_all_pairs(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
-        let n = bodies.len() as u32;
+    fn build_all_pairs(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        let n = at.pos.len() as u32;
         for i in 0..n {
             for j in i + 1..n {
-                self.consider(bodies, geom, i, j);
+                self.consider(at, geom, i, j);
             }
         }
     }
 
-    fn build_cells(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, dims: &[usize]) {
-        let n = bodies.len();
+    fn build_cells(&mut self, at: Points<S>, geom: &Geometry<S>, dims: &[usize]) {
+        let n = at.pos.len();
         let total: usize = dims.iter().product();
         let shear = geom.le_offset * geom.inv_sides.get(1);
         // Bin every particle by its fractional lattice coordinates.
         self.cell_of.clear();
-        for r in &bodies.kin.pos {
+        for r in at.pos {
             let mut cell = 0usize;
             for k in (0..S::DIM).rev() {
                 let x = if k == 0 {
@@ -286,7 +319,7 @@ impl<S: Space> NeighborList<S> {
             let own = &order[starts[cell] as usize..starts[cell + 1] as usize];
             for (a, &i) in own.iter().enumerate() {
                 for &j in &own[a + 1..] {
-                    self.consider(bodies, geom, i, j);
+                    self.consider(at, geom, i, j);
                 }
             }
             for offset in &stencil {
@@ -298,7 +331,7 @@ impl<S: Space> NeighborList<S> {
                 let theirs = &order[starts[other] as usize..starts[other + 1] as usize];
                 for &i in own {
                     for &j in theirs {
-                        self.consider(bodies, geom, i, j);
+                        self.consider(at, geom, i, j);
                     }
                 }
             }
@@ -311,19 +344,12 @@ impl<S: Space> NeighborList<S> {
 /// Largest non-affine displacement of any particle from `reference` (positions at strain
 /// `from`): its motion beyond what the host flow did since.
 fn max_displacement<S: Space>(
-    bodies: &Bodies<S>,
+    at: Points<S>,
     geom: &Geometry<S>,
     reference: &[S::Vector],
     from: f64,
 ) -> f64 {
-    let mut max2: f64 = 0.0;
-    for (r, r0) in bodies.kin.pos.iter().zip(reference) {
-        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-        let d2 = d.length_squared();
-        // Not `max`, which would skip a NaN: a NaN displacement must read as stale.
-        max2 = if d2 > max2 || d2.is_nan() { d2 } else { max2 };
-    }
-    max2.sqrt()
+    S::max_displacement_squared(geom, at.pos, reference, from).sqrt()
 }
 
 /// Whether the motion bound `need` uses up `skin` (a NaN does: the list is then stale).
@@ -381,13 +407,7 @@ impl<S: Space> System<S> for CellList {
     fn run(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let geom = state.geometry();
         // One step of the current velocities bounds the motion of the coming step.
-        let vmax2 = state
-            .bodies
-            .kin
-            .vel
-            .iter()
-            .map(|v| v.length_squared())
-            .fold(0.0, f64::max);
+        let vmax2 = S::max_length_squared(&state.bodies.kin.vel);
         let margin = 2.0 * vmax2.sqrt() * state.clock.dt;
         state.neighbors.update(&state.bodies, &geom, margin);
         Ok(())

@@ -20,10 +20,10 @@ pub mod integrate;
 pub mod lanes;
 pub mod narrowphase;
 pub mod observe;
+mod particle_lanes;
 pub mod shapes;
 pub mod sim_box;
 pub mod space;
 pub mod system;
-mod turns;
 
 pub use error::SimError;

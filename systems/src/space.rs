@@ -185,6 +185,28 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
             *o = Self::rotate(q, *w * dt);
         }
     }
+    /// The largest `|v[k]|^2`, 0 for none (NaN entries ignored, as `f64::max` does).
+    fn max_length_squared(v: &[Self::Vector]) -> f64 {
+        v.iter().map(|v| v.length_squared()).fold(0.0, f64::max)
+    }
+    /// The largest squared non-affine displacement of `pos[k]` from `reference[k]` (taken
+    /// at strain `from`): `min_image(pos - affine_map(reference, from))`, 0 for none. A bound
+    /// for the neighbor list, so a dimension may round it differently.
+    fn max_displacement_squared(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[Self::Vector],
+        reference: &[Self::Vector],
+        from: f64,
+    ) -> f64 {
+        pos.iter()
+            .zip(reference)
+            .map(|(r, r0)| {
+                geom.min_image(*r - geom.affine_map(*r0, from))
+                    .0
+                    .length_squared()
+            })
+            .fold(0.0, f64::max)
+    }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
     /// The dyad `a b^T`.
@@ -319,7 +341,18 @@ impl Space for Space2 {
         }
     }
     fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
-        crate::turns::rotate_all(q, w, dt, out)
+        crate::particle_lanes::rotate_all(q, w, dt, out)
+    }
+    fn max_length_squared(v: &[DVec2]) -> f64 {
+        crate::particle_lanes::max_length_squared(v)
+    }
+    fn max_displacement_squared(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[DVec2],
+        reference: &[DVec2],
+        from: f64,
+    ) -> f64 {
+        crate::particle_lanes::max_displacement_squared(geom, pos, reference, from)
     }
     #[inline]
     fn orientation_is_finite(q: &Angle2) -> bool {

@@ -112,6 +112,10 @@ impl<S: Space> Integrator<S> for Heun<S> {
             *out = *r + *v * dt;
         }
         S::rotate_all(&kin.orient, &kin.omega, dt, &mut p.orient);
+        // The neighbor lists must hold every pair in contact there too.
+        state
+            .neighbors
+            .ensure(&p.pos, &state.bodies.reach, &end_geom);
         // The predicted configuration moves with the velocities of the start of the step: lend
         // them rather than copy them (a configuration's force laws may read velocities; its
         // static part, the bodies, has no kinematics that are read).

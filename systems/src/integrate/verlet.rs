@@ -225,6 +225,10 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             m.orient[k] = q_new;
             m.omega[k] = S::angular_velocity(inertia, &q_new, l_half + tau * half_dt);
         }
+        // The neighbor lists must hold every pair in contact in the moved configuration.
+        state
+            .neighbors
+            .ensure(&self.moved.pos, &state.bodies.reach, &end_geom);
         let cfg = Configuration {
             kin: &self.moved,
             bodies: &state.bodies,
