@@ -1,0 +1,94 @@
+//! The neighbor lists change nothing in the results: a run with the default skin (whose near
+//! list is refreshed often and whose Verlet list is rebuilt now and then) is bitwise the run
+//! with a skin so wide that the lists never need rebuilding within it. Every configuration an
+//! integrator evaluates counts, the predicted ones included, so the runs start from random
+//! overlapping packings, where particles move fastest.
+
+use std::path::Path;
+use tumble::model::{build, Model};
+
+fn scene(shape: &str, count: usize, phi: f64, dynamics: &str) -> String {
+    format!(
+        "(particles: Bidisperse(shape: {shape}, count: {count}, phi: {phi}),
+          box: LeesEdwards(strain_rate: 1e-3), dynamics: [{dynamics}],
+          run: (duration: Steps(400)))"
+    )
+}
+
+fn run(text: &str, steps: usize) -> (Vec<u64>, u64) {
+    let resolved = tumble::scene::parse(text, Path::new("lists.ron")).expect("valid scene");
+    let bits = |x: f64| x.to_bits();
+    match build(&resolved).expect("builds") {
+        Model::Two(mut sim) => {
+            for _ in 0..steps {
+                sim.step().expect("step");
+            }
+            let kin = &sim.state.bodies.kin;
+            let out = kin
+                .pos
+                .iter()
+                .flat_map(|p| [bits(p.x), bits(p.y)])
+                .chain(kin.orient.iter().map(|q| bits(q.theta)))
+                .chain(sim.state.force.iter().flat_map(|f| [bits(f.x), bits(f.y)]))
+                .collect();
+            (out, sim.state.neighbors.builds)
+        }
+        Model::Three(mut sim) => {
+            for _ in 0..steps {
+                sim.step().expect("step");
+            }
+            let kin = &sim.state.bodies.kin;
+            let out = kin
+                .pos
+                .iter()
+                .chain(&kin.vel)
+                .flat_map(|p| [bits(p.x), bits(p.y), bits(p.z)])
+                .collect();
+            (out, sim.state.neighbors.builds)
+        }
+    }
+}
+
+fn same_with_any_skin(
+    shape: &str,
+    count: usize,
+    phi: f64,
+    wide_skin: f64,
+    dynamics: impl Fn(f64) -> String,
+) {
+    let steps = 300;
+    let (tight, builds) = run(&scene(shape, count, phi, &dynamics(0.3)), steps);
+    let (wide, wide_builds) = run(&scene(shape, count, phi, &dynamics(wide_skin)), steps);
+    assert!(
+        builds > 3,
+        "{shape}: the default skin was rebuilt only {builds} times"
+    );
+    assert!(
+        wide_builds < builds,
+        "{shape}: {wide_builds} builds with the wide skin"
+    );
+    assert!(tight == wide, "{shape}: the runs differ");
+}
+
+#[test]
+fn heun_runs_do_not_depend_on_the_lists() {
+    let heun = |skin: f64| {
+        format!(
+            "CellList(skin: {skin:?}), SpineContacts, HarmonicRepulsion(k_e: 1.0), \
+             MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)"
+        )
+    };
+    same_with_any_skin("Spherocylinder(alpha: 0.0)", 1024, 0.84, 2.5, heun);
+    same_with_any_skin("Spherocylinder(alpha: 1.0)", 300, 0.84, 2.5, heun);
+}
+
+#[test]
+fn verlet_runs_do_not_depend_on_the_lists() {
+    let verlet = |skin: f64| {
+        format!(
+            "CellList(skin: {skin:?}), PerramWertheim, HarmonicRepulsion(k_e: 1.0), \
+             ContactDamping(k_d: 0.5), VelocityVerlet(dt: 0.05)"
+        )
+    };
+    same_with_any_skin("Ellipsoid(alpha: 0.2)", 500, 0.66, 1.2, verlet);
+}
