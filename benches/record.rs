@@ -54,7 +54,7 @@ fn row(sim: &Simulation<Space2>) -> Vec<f64> {
 }
 
 fn main() {
-    // Per-core figures, as in the step2d bench.
+    // Per-core figures, as in the targets bench.
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global();
