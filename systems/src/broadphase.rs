@@ -47,12 +47,71 @@ pub struct NeighborList<S: Space> {
     near: Near<S>,
 }
 
+/// Candidate pairs for the force kernels, with where each particle's pairs are if the list
+/// keeps that.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidates<'a> {
+    /// Pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: &'a [(u32, u32)],
+    /// Where each particle's pairs are in `pairs`.
+    pub index: Option<&'a PairIndex>,
+}
+
+impl<'a> From<&'a [(u32, u32)]> for Candidates<'a> {
+    fn from(pairs: &'a [(u32, u32)]) -> Self {
+        Candidates { pairs, index: None }
+    }
+}
+
+/// Where each particle's pairs sit in a sorted pair list: those where it comes first (a
+/// contiguous range) and those where it comes second (in pair order). With it a kernel can
+/// sum each particle's pair forces on its own, in the same order as one pass over the pairs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairIndex {
+    /// Pairs `first[k]..first[k + 1]` have `i == k`.
+    pub first: Vec<u32>,
+    /// `second[second_start[k]..second_start[k + 1]]` are the pairs with `j == k`, in order.
+    pub second_start: Vec<u32>,
+    /// Pair indices, grouped by `j`.
+    pub second: Vec<u32>,
+}
+
+impl PairIndex {
+    /// Rebuilds the index of `pairs` (sorted, `i < j`) among `n` particles.
+    pub fn rebuild(&mut self, pairs: &[(u32, u32)], n: usize) {
+        self.first.clear();
+        self.first.resize(n + 1, 0);
+        self.second_start.clear();
+        self.second_start.resize(n + 1, 0);
+        for &(i, j) in pairs {
+            self.first[i as usize + 1] += 1;
+            self.second_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.first[k + 1] += self.first[k];
+            self.second_start[k + 1] += self.second_start[k];
+        }
+        self.second.clear();
+        self.second.resize(pairs.len(), 0);
+        let mut fill = self.second_start.clone();
+        for (p, &(_, j)) in pairs.iter().enumerate() {
+            self.second[fill[j as usize] as usize] = p as u32;
+            fill[j as usize] += 1;
+        }
+    }
+}
+
+/// Lists at least this long get a [`PairIndex`] (what lets the kernels share out the sums
+/// over threads; shorter ones are not worth waking threads for).
+pub const INDEXED_FROM: usize = 8192;
+
 /// The near list: a subset of the Verlet list with a smaller skin, and its reference state.
 #[derive(Clone, Debug)]
 struct Near<S: Space> {
     /// Skin of the near list.
     skin: f64,
     pairs: Vec<(u32, u32)>,
+    index: PairIndex,
     reference: Vec<S::Vector>,
     reference_strain: f64,
     /// Largest non-affine displacement since the Verlet build, at the near build.
@@ -103,6 +162,7 @@ impl<S: Space> NeighborList<S> {
             near: Near {
                 skin: NEAR_FRACTION * skin,
                 pairs: Vec::new(),
+                index: PairIndex::default(),
                 reference: Vec::new(),
                 reference_strain: 0.0,
                 carried: 0.0,
@@ -114,10 +174,19 @@ impl<S: Space> NeighborList<S> {
     /// The pairs the force kernels evaluate: the near list when it is current, otherwise
     /// the Verlet list. Either holds every pair in contact.
     pub fn near_pairs(&self) -> &[(u32, u32)] {
+        self.near().pairs
+    }
+
+    /// [`near_pairs`](Self::near_pairs) with their index, if they have one.
+    pub fn near(&self) -> Candidates<'_> {
         if self.near.built {
-            &self.near.pairs
+            let indexed = self.near.pairs.len() >= INDEXED_FROM;
+            Candidates {
+                pairs: &self.near.pairs,
+                index: indexed.then_some(&self.near.index),
+            }
         } else {
-            &self.pairs
+            (&self.pairs[..]).into()
         }
     }
 

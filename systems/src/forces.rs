@@ -6,6 +6,7 @@
 //! contacts.
 
 use crate::bodies::{Bodies, Kinematics};
+use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::sim_box::Geometry;
@@ -67,7 +68,7 @@ pub trait Narrowphase<S: Space>: Send {
     fn contacts_with_harmonic(
         &mut self,
         _cfg: &Configuration<S>,
-        _pairs: &[(u32, u32)],
+        _pairs: Candidates<'_>,
         _stiffness: f64,
         _acc: &mut Accumulators<S>,
         _out: &mut ContactList<S>,
@@ -202,7 +203,7 @@ impl<S: Space> ForcePipeline<S> {
             bodies,
             geometry: &geom,
         };
-        self.evaluate_at_step(&cfg, neighbors.near_pairs(), contacts, acc, step, outputs)
+        self.evaluate_at_step(&cfg, neighbors.near(), contacts, acc, step, outputs)
     }
 
     /// [`evaluate_for`](Self::evaluate_for) for a configuration reached during step `step`:
@@ -210,7 +211,7 @@ impl<S: Space> ForcePipeline<S> {
     pub fn evaluate_at_step(
         &mut self,
         cfg: &Configuration<S>,
-        pairs: &[(u32, u32)],
+        pairs: Candidates<'_>,
         contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
         step: u64,
@@ -229,7 +230,7 @@ impl<S: Space> ForcePipeline<S> {
         contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
     ) -> Result<(), SimError> {
-        self.evaluate_for(cfg, pairs, contacts, acc, Outputs::ALL)
+        self.evaluate_for(cfg, pairs.into(), contacts, acc, Outputs::ALL)
     }
 
     /// [`evaluate`](Self::evaluate) producing only what `outputs` asks for beside the
@@ -239,7 +240,7 @@ impl<S: Space> ForcePipeline<S> {
     pub fn evaluate_for(
         &mut self,
         cfg: &Configuration<S>,
-        pairs: &[(u32, u32)],
+        pairs: Candidates<'_>,
         contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
         outputs: Outputs,
@@ -256,7 +257,7 @@ impl<S: Space> ForcePipeline<S> {
                 }
             }
         }
-        self.evaluate_general(cfg, pairs, contacts, acc)
+        self.evaluate_general(cfg, pairs.pairs, contacts, acc)
     }
 
     /// The general pipeline, whatever the stages: the narrowphase's contact list, every

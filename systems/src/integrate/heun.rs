@@ -128,7 +128,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         };
         let evaluated = self.pipeline.evaluate_at_step(
             &cfg,
-            state.neighbors.near_pairs(),
+            state.neighbors.near(),
             &mut self.end_contacts,
             &mut self.end,
             step,

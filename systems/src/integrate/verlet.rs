@@ -165,7 +165,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             };
             self.pipeline.evaluate_at_step(
                 &cfg,
-                neighbors.near_pairs(),
+                neighbors.near(),
                 contacts,
                 &mut self.now,
                 step,
@@ -236,7 +236,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         };
         self.pipeline.evaluate_at_step(
             &cfg,
-            state.neighbors.near_pairs(),
+            state.neighbors.near(),
             &mut self.next_contacts,
             &mut self.next,
             step,

@@ -6,6 +6,7 @@
 //! law and sums forces as it goes, for the common pipeline.
 
 use super::spine::closest_points;
+use crate::broadphase::Candidates;
 use crate::components::Spherocylinder;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
@@ -18,6 +19,7 @@ use hecs::World;
 
 mod fused;
 mod pair_lanes;
+mod parallel;
 
 /// Below this spine distance (relative to `d_ij`) the normal is taken as undefined.
 const CROSSING: f64 = 1e-12;
@@ -42,6 +44,8 @@ pub struct SpineContacts {
     /// Whether every spine has zero length (disks).
     disks: bool,
     packed: Vec<Packed>,
+    /// Scratch of the parallel fused pass: each pair's force and torques.
+    shares: Vec<[f64; 4]>,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -313,7 +317,7 @@ impl Narrowphase<Space2> for SpineContacts {
     fn contacts_with_harmonic(
         &mut self,
         cfg: &Configuration<Space2>,
-        pairs: &[(u32, u32)],
+        pairs: Candidates<'_>,
         stiffness: f64,
         acc: &mut Accumulators<Space2>,
         out: &mut ContactList<Space2>,

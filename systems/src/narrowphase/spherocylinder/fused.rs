@@ -11,6 +11,7 @@
 
 use super::pair_lanes::{BoxLanes, PairLanes, V2};
 use super::{PairGeometry, SpineContacts};
+use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
@@ -20,13 +21,13 @@ use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
 
 /// What one pair adds to the sums.
-struct Share {
-    force: DVec2,
-    torque_i: f64,
-    torque_j: f64,
-    energy: f64,
+pub(super) struct Share {
+    pub force: DVec2,
+    pub torque_i: f64,
+    pub torque_j: f64,
+    pub energy: f64,
     /// `1 - xi` in contact, minus infinity out of it.
-    overlap: f64,
+    pub overlap: f64,
 }
 
 impl PairGeometry {
@@ -110,16 +111,40 @@ impl PairLanes {
 }
 
 /// Sums of one sweep beside the per-particle ones.
-struct Swept {
-    found: usize,
-    crossed: Option<(usize, usize)>,
-    energy: f64,
-    virial: DMat2,
+pub(super) struct Swept {
+    pub found: usize,
+    pub crossed: Option<(usize, usize)>,
+    pub energy: f64,
+    pub virial: DMat2,
     /// The deepest overlap and the index of its pair (minus infinity: no contact).
-    deepest: (f64, usize),
+    pub deepest: (f64, usize),
 }
 
-/// Where a sweep adds: per-particle forces and torques, and the sums beside them.
+impl Swept {
+    pub fn new(virial: DMat2) -> Self {
+        Swept {
+            found: 0,
+            crossed: None,
+            energy: 0.0,
+            virial,
+            deepest: (f64::NEG_INFINITY, 0),
+        }
+    }
+}
+
+/// Where a sweep puts each pair's share, one pair after the other in pair order.
+pub(super) trait Accumulate {
+    /// Takes the share `s` of pair `(i, j)`, of geometry `p` (read only when `OBSERVED`).
+    ///
+    /// # Safety
+    /// `i` and `j` must be particles of the sums, and when `OBSERVED` there must be a slot
+    /// for one more contact.
+    unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share);
+    /// The sums beside the per-particle ones.
+    fn swept(&mut self) -> &mut Swept;
+}
+
+/// Adds each share to the per-particle sums at once.
 struct Sink<'a> {
     force: &'a mut [DVec2],
     torque: &'a mut [f64],
@@ -127,12 +152,7 @@ struct Sink<'a> {
     swept: Swept,
 }
 
-impl Sink<'_> {
-    /// Adds one pair's share, in pair order.
-    ///
-    /// # Safety
-    /// `i` and `j` must be below the length of `force` and `torque`, and when `OBSERVED`
-    /// the slots must have room for one more contact.
+impl Accumulate for Sink<'_> {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
         let (iu, ju) = (i as usize, j as usize);
@@ -155,6 +175,10 @@ impl Sink<'_> {
             self.swept.found += p.touching as usize;
         }
     }
+
+    fn swept(&mut self) -> &mut Swept {
+        &mut self.swept
+    }
 }
 
 impl SpineContacts {
@@ -162,14 +186,15 @@ impl SpineContacts {
     ///
     /// [`Narrowphase::contacts_with_harmonic`]: crate::forces::Narrowphase::contacts_with_harmonic
     pub(super) fn fused(
-        &self,
+        &mut self,
         cfg: &Configuration<Space2>,
-        pairs: &[(u32, u32)],
+        candidates: Candidates<'_>,
         stiffness: f64,
         acc: &mut Accumulators<Space2>,
         out: &mut ContactList<Space2>,
         outputs: Outputs,
     ) -> Result<(), SimError> {
+        let pairs = candidates.pairs;
         let n = self.packed.len();
         assert!(acc.force.len() == n && acc.torque.len() == n);
         if let Some(&(i, j)) = pairs.iter().find(|&&(i, j)| i.max(j) as usize >= n) {
@@ -179,55 +204,38 @@ impl SpineContacts {
         }
         // Observers see contacts, energy and virial together: one flag for both.
         let observed = outputs.contacts || outputs.totals;
-        let slots = if observed {
-            out.slots(pairs.len())
-        } else {
-            &mut []
-        };
-        let mut sink = Sink {
-            force: &mut acc.force,
-            torque: &mut acc.torque,
-            slots,
-            swept: Swept {
-                found: 0,
-                crossed: None,
-                energy: 0.0,
-                virial: acc.totals.virial,
-                deepest: (f64::NEG_INFINITY, 0),
-            },
-        };
-        let table = !self.table.is_empty();
-        // SAFETY: every index of `pairs` was checked against `n` above, and in observed mode
-        // there is a slot for every pair.
-        unsafe {
-            match (self.disks, table, observed) {
-                (true, true, true) => {
-                    self.sweep::<true, true, true>(cfg, pairs, stiffness, &mut sink)
-                }
-                (true, true, false) => {
-                    self.sweep::<true, true, false>(cfg, pairs, stiffness, &mut sink)
-                }
-                (true, false, true) => {
-                    self.sweep::<true, false, true>(cfg, pairs, stiffness, &mut sink)
-                }
-                (true, false, false) => {
-                    self.sweep::<true, false, false>(cfg, pairs, stiffness, &mut sink)
-                }
-                (false, true, true) => {
-                    self.sweep::<false, true, true>(cfg, pairs, stiffness, &mut sink)
-                }
-                (false, true, false) => {
-                    self.sweep::<false, true, false>(cfg, pairs, stiffness, &mut sink)
-                }
-                (false, false, true) => {
-                    self.sweep::<false, false, true>(cfg, pairs, stiffness, &mut sink)
-                }
-                (false, false, false) => {
-                    self.sweep::<false, false, false>(cfg, pairs, stiffness, &mut sink)
-                }
+        let swept = match candidates.index {
+            // Sampled steps are rare: their extra sums stay on one thread.
+            Some(index) if !observed && rayon::current_num_threads() > 1 => {
+                let mut shares = std::mem::take(&mut self.shares);
+                let swept = self.fused_in_parallel(cfg, pairs, index, stiffness, acc, &mut shares);
+                self.shares = shares;
+                swept?
             }
-        }
-        let swept = sink.swept;
+            _ => {
+                let slots = if observed {
+                    out.slots(pairs.len())
+                } else {
+                    &mut []
+                };
+                let mut sink = Sink {
+                    force: &mut acc.force,
+                    torque: &mut acc.torque,
+                    slots,
+                    swept: Swept::new(acc.totals.virial),
+                };
+                // SAFETY: every index of `pairs` was checked against `n` above, and in
+                // observed mode there is a slot for every pair.
+                unsafe {
+                    if observed {
+                        self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
+                    } else {
+                        self.dispatch::<_, false>(cfg, pairs, stiffness, &mut sink)
+                    }
+                }
+                sink.swept
+            }
+        };
         if let Some(pair) = swept.crossed {
             return Err(SimError::SpinesCrossed { step: 0, pair });
         }
@@ -246,15 +254,43 @@ impl SpineContacts {
         Ok(())
     }
 
+    /// The sweep for this narrowphase's shapes and size table.
+    ///
     /// # Safety
-    /// As [`Sink::add`], for every pair.
-    #[inline(always)]
-    unsafe fn sweep<const DISKS: bool, const TABLE: bool, const OBSERVED: bool>(
+    /// As [`Accumulate::add`], for every pair.
+    pub(super) unsafe fn dispatch<A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         stiffness: f64,
-        sink: &mut Sink,
+        sink: &mut A,
+    ) {
+        let table = !self.table.is_empty();
+        unsafe {
+            match (self.disks, table) {
+                (true, true) => self.sweep::<A, true, true, OBSERVED>(cfg, pairs, stiffness, sink),
+                (true, false) => {
+                    self.sweep::<A, true, false, OBSERVED>(cfg, pairs, stiffness, sink)
+                }
+                (false, true) => {
+                    self.sweep::<A, false, true, OBSERVED>(cfg, pairs, stiffness, sink)
+                }
+                (false, false) => {
+                    self.sweep::<A, false, false, OBSERVED>(cfg, pairs, stiffness, sink)
+                }
+            }
+        }
+    }
+
+    /// # Safety
+    /// As [`Accumulate::add`], for every pair.
+    #[inline(always)]
+    unsafe fn sweep<A: Accumulate, const DISKS: bool, const TABLE: bool, const OBSERVED: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
     ) {
         let geom = cfg.geometry;
         let lanes = BoxLanes::new(geom);
@@ -314,9 +350,9 @@ impl SpineContacts {
             }
             unsafe { sink.add::<OBSERVED>(i, j, &p, &share) };
         }
-        sink.swept.deepest = best;
+        sink.swept().deepest = best;
         if crossed.bitmask() != 0 {
-            sink.swept.crossed = pairs
+            sink.swept().crossed = pairs
                 .iter()
                 .find(|&&(i, j)| self.pair::<DISKS>(geom, i, j).crossed)
                 .map(|&(i, j)| (i as usize, j as usize));
@@ -343,7 +379,7 @@ impl PairGeometry {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use crate::bodies::Bodies;
     use crate::broadphase::NeighborList;
     use crate::components::{
@@ -417,7 +453,40 @@ mod tests {
         world
     }
 
-    fn pipeline(world: &hecs::World) -> ForcePipeline<Space2> {
+    /// `n` bidisperse spherocylinders (diameters 1 and 1.4) of asphericity `alpha` at random
+    /// at packing fraction `phi` in a sheared box, and their neighbor list.
+    pub fn packing(
+        alpha: f64,
+        n: usize,
+        phi: f64,
+        seed: u64,
+    ) -> (
+        hecs::World,
+        Bodies<Space2>,
+        Geometry<Space2>,
+        NeighborList<Space2>,
+    ) {
+        let area = 0.5 * (1.0 + 1.96) * (std::f64::consts::PI / 4.0 + alpha);
+        let side = (n as f64 * area / phi).sqrt();
+        let sim_box = SimBox::<Space2> {
+            sides: DVec2::splat(side),
+            deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+        };
+        let geom = sim_box.geometry(0.37);
+        let world = world(
+            n,
+            alpha,
+            &geom,
+            seed,
+            |k| if k % 2 == 0 { 1.0 } else { 1.4 },
+        );
+        let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.build(&bodies, &geom);
+        (world, bodies, geom, list)
+    }
+
+    pub fn pipeline(world: &hecs::World) -> ForcePipeline<Space2> {
         let mut p = ForcePipeline {
             narrowphase: Box::new(SpineContacts::new()) as Box<dyn Narrowphase<Space2>>,
             laws: vec![Box::new(HarmonicRepulsion { stiffness: 1.3 })],
@@ -463,7 +532,7 @@ mod tests {
         );
         for outputs in [Outputs::ALL, Outputs::FORCES] {
             let (mut fused, mut c_fused) = (Accumulators::default(), ContactList::new());
-            p.evaluate_for(&cfg, &list.pairs, &mut c_fused, &mut fused, outputs)
+            p.evaluate_for(&cfg, list.near(), &mut c_fused, &mut fused, outputs)
                 .unwrap();
             for k in 0..n {
                 assert_eq!(bits(fused.force[k]), bits(general.force[k]), "force {k}");
@@ -548,7 +617,7 @@ mod tests {
             })
         );
         for outputs in [Outputs::ALL, Outputs::FORCES] {
-            let fused = p.evaluate_for(&cfg, &pairs, &mut contacts, &mut acc, outputs);
+            let fused = p.evaluate_for(&cfg, (&pairs[..]).into(), &mut contacts, &mut acc, outputs);
             assert_eq!(fused, general);
         }
     }
