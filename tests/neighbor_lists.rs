@@ -92,3 +92,26 @@ fn verlet_runs_do_not_depend_on_the_lists() {
     };
     same_with_any_skin("Ellipsoid(alpha: 0.2)", 500, 0.66, 1.2, verlet);
 }
+
+#[test]
+fn runs_long_enough_to_share_out_are_the_same_on_any_number_of_threads() {
+    // Past 8192 candidate pairs the fused pass shares its sums out over threads.
+    let text = scene(
+        "Spherocylinder(alpha: 1.0)",
+        5000,
+        0.84,
+        "CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: 1.0), \
+         MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)",
+    );
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        pool.install(|| run(&text, 60))
+    };
+    let (one, _) = on(1);
+    for threads in [2, 3] {
+        assert!(on(threads).0 == one, "{threads} threads differ from one");
+    }
+}

@@ -280,6 +280,9 @@ impl<S: Space> NeighborList<S> {
                 let within = reach[iu] + reach[ju] + near.skin;
                 d.length_squared() < within * within
             }));
+        if near.pairs.len() >= INDEXED_FROM {
+            near.index.rebuild(&near.pairs, pos.len());
+        }
         near.built = true;
     }
 
