@@ -95,10 +95,11 @@ fn verlet_runs_do_not_depend_on_the_lists() {
 
 #[test]
 fn runs_long_enough_to_share_out_are_the_same_on_any_number_of_threads() {
-    // Past 8192 candidate pairs the fused pass shares its sums out over threads.
+    // Past 8192 candidate pairs the fused pass shares its sums out over threads, past 8192
+    // particles the per-particle loops do.
     let text = scene(
         "Spherocylinder(alpha: 1.0)",
-        5000,
+        10000,
         0.84,
         "CellList(skin: 0.3), SpineContacts, HarmonicRepulsion(k_e: 1.0), \
          MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)",

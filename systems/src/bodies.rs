@@ -24,6 +24,35 @@ pub struct Kinematics<S: Space> {
     pub omega: Vec<S::Angular>,
 }
 
+/// Mutable views of the arrays of (part of) a [`Kinematics`].
+pub struct KinematicsMut<'a, S: Space> {
+    /// Center positions.
+    pub pos: &'a mut [S::Vector],
+    /// Orientations.
+    pub orient: &'a mut [S::Orientation],
+    /// Velocities.
+    pub vel: &'a mut [S::Vector],
+    /// Angular velocities.
+    pub omega: &'a mut [S::Angular],
+}
+
+impl<S: Space> Kinematics<S> {
+    /// The four arrays of some particles as one view.
+    pub fn slices<'a>(
+        pos: &'a mut [S::Vector],
+        orient: &'a mut [S::Orientation],
+        vel: &'a mut [S::Vector],
+        omega: &'a mut [S::Angular],
+    ) -> KinematicsMut<'a, S> {
+        KinematicsMut {
+            pos,
+            orient,
+            vel,
+            omega,
+        }
+    }
+}
+
 /// Per-particle arrays, all of the same length: the dynamic state and the static properties.
 #[derive(Clone, Debug, Default)]
 pub struct Bodies<S: Space> {

@@ -11,11 +11,13 @@
 use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
+use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::shapes::{shapes_in_order, Shape};
 use crate::sim_box::Flow;
 use crate::space::Space2;
 use glam::DVec2;
 use hecs::World;
+use rayon::prelude::*;
 
 /// Mean-field drag with coefficient `k_d` per unit area.
 #[derive(Clone, Debug)]
@@ -70,23 +72,58 @@ impl Mobility<Space2> for MeanFieldDrag {
         vel: &mut [DVec2],
         omega: &mut [f64],
     ) {
+        let n = vel.len().min(omega.len());
+        if shared_out(n) {
+            let c = PARTICLE_CHUNK;
+            vel[..n]
+                .par_chunks_mut(c)
+                .zip(omega[..n].par_chunks_mut(c))
+                .enumerate()
+                .for_each(|(k, (vel, omega))| self.some(cfg, acc, k * c, vel, omega));
+        } else {
+            self.some(cfg, acc, 0, &mut vel[..n], &mut omega[..n]);
+        }
+    }
+}
+
+impl MeanFieldDrag {
+    /// The velocities of particles `from..from + vel.len()`.
+    fn some(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        from: usize,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) {
         let geom = cfg.geometry;
+        let to = from + vel.len();
+        let (pos, force, inv_drag) = (
+            &cfg.kin.pos[from..to],
+            &acc.force[from..to],
+            &self.inv_drag[from..to],
+        );
         // One loop per kind of flow, so that the loop body has no branch and vectorises;
         // each forms the host velocity exactly as `Geometry::flow_velocity` does.
         match geom.flow {
-            Flow::None => self.translations(cfg, acc, vel, |_| DVec2::ZERO),
-            Flow::Simple(rate) => self.translations(cfg, acc, vel, |r| DVec2::new(rate * r.y, 0.0)),
-            Flow::Pure(rate) => self.translations(cfg, acc, vel, |r| {
+            Flow::None => translations(vel, pos, force, inv_drag, |_| DVec2::ZERO),
+            Flow::Simple(rate) => {
+                translations(vel, pos, force, inv_drag, |r| DVec2::new(rate * r.y, 0.0))
+            }
+            Flow::Pure(rate) => translations(vel, pos, force, inv_drag, |r| {
                 DVec2::new(0.5 * rate * r.x, -0.5 * rate * r.y)
             }),
         }
         let (vorticity, exx, exy) = geom.plane_rates();
-        let n = omega.len();
         for (((w, q), tau), (c, inv)) in omega
             .iter_mut()
-            .zip(&cfg.kin.orient[..n])
-            .zip(&acc.torque[..n])
-            .zip(self.anisotropy[..n].iter().zip(&self.inv_rot_drag[..n]))
+            .zip(&cfg.kin.orient[from..to])
+            .zip(&acc.torque[from..to])
+            .zip(
+                self.anisotropy[from..to]
+                    .iter()
+                    .zip(&self.inv_rot_drag[from..to]),
+            )
         {
             let u = q.axis;
             let cos2 = u.x * u.x - u.y * u.y;
@@ -96,24 +133,16 @@ impl Mobility<Space2> for MeanFieldDrag {
     }
 }
 
-impl MeanFieldDrag {
-    /// `vel = host(r) + F / (k_d v)` for every particle.
-    #[inline(always)]
-    fn translations(
-        &self,
-        cfg: &Configuration<Space2>,
-        acc: &Accumulators<Space2>,
-        vel: &mut [DVec2],
-        host: impl Fn(DVec2) -> DVec2,
-    ) {
-        let n = vel.len();
-        for (((v, r), f), inv) in vel
-            .iter_mut()
-            .zip(&cfg.kin.pos[..n])
-            .zip(&acc.force[..n])
-            .zip(&self.inv_drag[..n])
-        {
-            *v = host(*r) + *f * *inv;
-        }
+/// `vel = host(r) + F / (k_d v)` for every particle.
+#[inline(always)]
+fn translations(
+    vel: &mut [DVec2],
+    pos: &[DVec2],
+    force: &[DVec2],
+    inv_drag: &[f64],
+    host: impl Fn(DVec2) -> DVec2,
+) {
+    for (((v, r), f), inv) in vel.iter_mut().zip(pos).zip(force).zip(inv_drag) {
+        *v = host(*r) + *f * *inv;
     }
 }

@@ -20,6 +20,7 @@ pub mod integrate;
 pub mod lanes;
 pub mod narrowphase;
 pub mod observe;
+pub mod par;
 mod particle_lanes;
 pub mod shapes;
 pub mod sim_box;

@@ -112,6 +112,15 @@ pub(crate) fn max_displacement_squared(
                 .fold(0.0, f64::max);
         }
     };
+    if crate::par::shared_out(n) {
+        use rayon::prelude::*;
+        let c = crate::par::PARTICLE_CHUNK;
+        return pos
+            .par_chunks(c)
+            .zip(reference.par_chunks(c))
+            .map(|(pos, reference)| max_displacement_squared(geom, pos, reference, from))
+            .reduce(|| 0.0, f64::max);
+    }
     let magic = F2::splat(ROUNDING_MAGIC);
     let round = |x: F2| (x + magic) - magic;
     let (shear, offset) = (F2::splat(shear), F2::splat(geom.le_offset));

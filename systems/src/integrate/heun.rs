@@ -2,13 +2,16 @@
 //! average of the velocities at the start and at the predicted end of the step. The second
 //! force evaluation uses the box at the strain of the end of the step.
 
-use crate::bodies::Kinematics;
+use crate::bodies::{Kinematics, KinematicsMut};
 use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs, WarmStarts};
+use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::sim_box::Geometry;
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
 use hecs::World;
+use rayon::prelude::*;
 
 /// Heun integrator with its force pipeline and mobility.
 pub struct Heun<S: Space> {
@@ -107,11 +110,27 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let p = &mut self.predicted;
         resize(p, n);
         let kin = &state.bodies.kin;
-        // Predictor, left unwrapped so that the host-flow velocity stays continuous.
-        for ((out, r), v) in p.pos.iter_mut().zip(&kin.pos).zip(&kin.vel) {
-            *out = *r + *v * dt;
+        if shared_out(n) {
+            let c = PARTICLE_CHUNK;
+            p.pos
+                .par_chunks_mut(c)
+                .zip(p.orient.par_chunks_mut(c))
+                .zip(kin.pos.par_chunks(c).zip(kin.vel.par_chunks(c)))
+                .zip(kin.orient.par_chunks(c).zip(kin.omega.par_chunks(c)))
+                .for_each(|(((pos, orient), (r, v)), (q, w))| {
+                    predict::<S>(r, v, q, w, dt, pos, orient)
+                });
+        } else {
+            predict::<S>(
+                &kin.pos,
+                &kin.vel,
+                &kin.orient,
+                &kin.omega,
+                dt,
+                &mut p.pos,
+                &mut p.orient,
+            );
         }
-        S::rotate_all(&kin.orient, &kin.omega, dt, &mut p.orient);
         // The neighbor lists must hold every pair in contact there too.
         state
             .neighbors
@@ -144,20 +163,31 @@ impl<S: Space> Integrator<S> for Heun<S> {
         evaluated?;
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.
         let kin = &state.bodies.kin;
-        for (((v, w), (v0, w0)), (v1, w1)) in p
-            .vel
-            .iter_mut()
-            .zip(p.omega.iter_mut())
-            .zip(kin.vel.iter().zip(&kin.omega))
-            .zip(self.end_vel.iter().zip(&self.end_omega))
-        {
-            *v = (*v0 + *v1) * 0.5;
-            *w = (*w0 + *w1) * 0.5;
+        let (v1, w1) = (&self.end_vel, &self.end_omega);
+        if shared_out(n) {
+            let c = PARTICLE_CHUNK;
+            p.pos
+                .par_chunks_mut(c)
+                .zip(p.orient.par_chunks_mut(c))
+                .zip(p.vel.par_chunks_mut(c).zip(p.omega.par_chunks_mut(c)))
+                .enumerate()
+                .for_each(|(k, ((pos, orient), (vel, omega)))| {
+                    let r = k * c..(k * c + pos.len());
+                    let out = Kinematics::<S>::slices(pos, orient, vel, omega);
+                    correct::<S>(
+                        kin,
+                        &v1[r.clone()],
+                        &w1[r.clone()],
+                        r.start,
+                        dt,
+                        &end_geom,
+                        out,
+                    );
+                });
+        } else {
+            let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
+            correct::<S>(kin, v1, w1, 0, dt, &end_geom, out);
         }
-        for ((out, r), v) in p.pos.iter_mut().zip(&kin.pos).zip(&p.vel) {
-            *out = end_geom.wrap(*r + *v * dt).0;
-        }
-        S::rotate_all(&kin.orient, &p.omega, dt, &mut p.orient);
         if let Some(k) = first_non_finite::<S>(p) {
             return Err(SimError::NonFinite {
                 step,
@@ -199,4 +229,52 @@ fn first_non_finite<S: Space>(kin: &Kinematics<S>) -> Option<usize> {
         .iter()
         .zip(&kin.orient)
         .position(|(r, q)| !r.is_finite() || !S::orientation_is_finite(q))
+}
+
+/// The predictor of particles `r, v, q, w`: `r + v dt`, left unwrapped so that the host-flow
+/// velocity stays continuous, and the orientation turned by `w dt`.
+fn predict<S: Space>(
+    r: &[S::Vector],
+    v: &[S::Vector],
+    q: &[S::Orientation],
+    w: &[S::Angular],
+    dt: f64,
+    pos: &mut [S::Vector],
+    orient: &mut [S::Orientation],
+) {
+    for ((out, r), v) in pos.iter_mut().zip(r).zip(v) {
+        *out = *r + *v * dt;
+    }
+    S::rotate_all(q, w, dt, orient);
+}
+
+/// The corrector of particles `from..from + out.len()` of `kin`, with `v1, w1` their
+/// velocities at the predicted end of the step: the averaged velocities, and the move by
+/// them, wrapped into the box at the end of the step.
+fn correct<S: Space>(
+    kin: &Kinematics<S>,
+    v1: &[S::Vector],
+    w1: &[S::Angular],
+    from: usize,
+    dt: f64,
+    geom: &Geometry<S>,
+    out: KinematicsMut<'_, S>,
+) {
+    let to = from + out.pos.len();
+    let (r0, q0) = (&kin.pos[from..to], &kin.orient[from..to]);
+    let (v0, w0) = (&kin.vel[from..to], &kin.omega[from..to]);
+    for (((v, w), (v0, w0)), (v1, w1)) in out
+        .vel
+        .iter_mut()
+        .zip(out.omega.iter_mut())
+        .zip(v0.iter().zip(w0))
+        .zip(v1.iter().zip(w1))
+    {
+        *v = (*v0 + *v1) * 0.5;
+        *w = (*w0 + *w1) * 0.5;
+    }
+    for ((pos, r), v) in out.pos.iter_mut().zip(r0).zip(out.vel.iter()) {
+        *pos = geom.wrap(*r + *v * dt).0;
+    }
+    S::rotate_all(q0, out.omega, dt, out.orient);
 }

@@ -11,11 +11,13 @@ use crate::components::Spherocylinder;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Narrowphase, Outputs};
+use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::shapes::shapes_in_order;
 use crate::sim_box::Geometry;
 use crate::space::Space2;
 use glam::DVec2;
 use hecs::World;
+use rayon::prelude::*;
 
 mod fused;
 mod pair_lanes;
@@ -137,20 +139,34 @@ impl SpineContacts {
 
     /// Gathers what the kernels read of the configuration.
     fn pack(&mut self, cfg: &Configuration<Space2>) {
-        self.packed.clear();
-        self.packed.extend(
-            cfg.kin
-                .pos
-                .iter()
-                .zip(&cfg.kin.orient)
-                .zip(self.half_length.iter().zip(&self.class))
-                .map(|((pos, q), (h, c))| Packed {
+        let n = cfg.kin.pos.len();
+        self.packed.resize(n, Packed::default());
+        let (half, class) = (&self.half_length, &self.class);
+        let fill = |from: usize, out: &mut [Packed]| {
+            let to = from + out.len();
+            for ((((p, pos), q), h), c) in out
+                .iter_mut()
+                .zip(&cfg.kin.pos[from..to])
+                .zip(&cfg.kin.orient[from..to])
+                .zip(&half[from..to])
+                .zip(&class[from..to])
+            {
+                *p = Packed {
                     pos: *pos,
                     axis: q.axis,
                     half_length: *h,
                     class: *c,
-                }),
-        );
+                };
+            }
+        };
+        if shared_out(n) {
+            self.packed
+                .par_chunks_mut(PARTICLE_CHUNK)
+                .enumerate()
+                .for_each(|(k, out)| fill(k * PARTICLE_CHUNK, out));
+        } else {
+            fill(0, &mut self.packed);
+        }
     }
 
     /// The constants of a pair of size classes.
