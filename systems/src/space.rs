@@ -198,14 +198,33 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         reference: &[Self::Vector],
         from: f64,
     ) -> f64 {
-        pos.iter()
-            .zip(reference)
-            .map(|(r, r0)| {
-                geom.min_image(*r - geom.affine_map(*r0, from))
-                    .0
-                    .length_squared()
-            })
-            .fold(0.0, f64::max)
+        use crate::sim_box::Flow;
+        let mut max2: f64 = 0.0;
+        match geom.flow {
+            Flow::Pure(_) => {
+                for (r, r0) in pos.iter().zip(reference) {
+                    let d2 = geom
+                        .min_image(*r - geom.affine_map(*r0, from))
+                        .0
+                        .length_squared();
+                    max2 = max2.max(d2);
+                }
+            }
+            // The flow's match taken once: the loop then has no branch but the maximum.
+            Flow::None | Flow::Simple(_) => {
+                let shear = match geom.flow {
+                    Flow::Simple(_) => geom.strain - from,
+                    _ => 0.0,
+                };
+                for (r, r0) in pos.iter().zip(reference) {
+                    let mut mapped = *r0;
+                    mapped.set(0, r0.get(0) + shear * r0.get(1));
+                    let d2 = geom.min_image(*r - mapped).0.length_squared();
+                    max2 = if d2 > max2 { d2 } else { max2 };
+                }
+            }
+        }
+        max2
     }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
