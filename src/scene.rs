@@ -35,6 +35,10 @@ pub struct Scene {
     /// Where results go.
     #[serde(default)]
     pub output: OutputSpec,
+    /// Lists of values that make this scene a sweep of many points (`tumble sweep`); see
+    /// [`crate::sweep`]. A point's own scene has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -57,6 +61,10 @@ pub enum Particles {
         /// Big-to-small size ratio.
         #[serde(default = "default_size_ratio")]
         size_ratio: f64,
+        /// How the fill reaches `phi`: compressed without overlap (default) or drawn
+        /// overlapping.
+        #[serde(default)]
+        start: Start,
     },
     /// Particles placed one by one in a box of given sides.
     Explicit {
@@ -74,6 +82,21 @@ pub enum Particles {
 
 fn default_size_ratio() -> f64 {
     1.4
+}
+
+/// How a bidisperse fill reaches its packing fraction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Start {
+    /// Random sequential placement without overlap at a low packing fraction, then
+    /// compression to `phi` in small steps with a FIRE energy minimisation after each: no
+    /// crossed spines, and only the overlaps a packing at `phi` needs. Costs a few seconds at
+    /// N = 1024 (see the README).
+    #[default]
+    Compressed,
+    /// Random positions and orientations drawn directly at `phi`, overlapping (only exactly
+    /// crossing spines or coincident centers are redrawn); the dynamics removes the overlaps.
+    /// Long particles (alpha of 2 and more) at high `phi` can stay tangled.
+    Overlapping,
 }
 
 /// A particle shape and its asphericity.
@@ -456,6 +479,9 @@ pub struct Resolved {
     pub trajectory_steps: Option<u64>,
     /// Checkpoint cadence in steps or in wall time, if the scene asks for checkpoints.
     pub checkpoint: Option<CheckpointCadence>,
+    /// What is allowed but likely to go wrong (a time step close to its stability limit),
+    /// for `check` and `run` to print.
+    pub warnings: Vec<String>,
 }
 
 /// A resolved checkpoint cadence.
@@ -528,6 +554,11 @@ pub const MAX_SCENE_BYTES: u64 = 256 << 20;
 
 /// Reads, parses and validates a scene file.
 pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
+    parse(&read(path)?, path)
+}
+
+/// Reads a scene file's text: a regular file or a pipe, UTF-8, at most [`MAX_SCENE_BYTES`].
+pub fn read(path: &Path) -> Result<String, SceneErrors> {
     let file = path.display().to_string();
     let fail = |message: String| {
         SceneErrors(vec![SceneError {
@@ -566,13 +597,16 @@ pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
             std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCENE_BYTES), &mut bytes)
         })
         .map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))?;
-    parse(&text, path)
+    String::from_utf8(bytes).map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))
 }
 
 /// Parses and validates scene text; `path` names it in errors and gives the default name.
 pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+    resolve(parse_scene(text, path)?, text, path)
+}
+
+/// Parses scene text without validating its values (see [`resolve`]).
+pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneErrors> {
     let file = path.display().to_string();
     // Optional fields are written plainly (`dir: "out/x"`, not `dir: Some("out/x")`).
     let options =
@@ -585,13 +619,16 @@ pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
             message: explain_parse_error(&e.code),
         }])
     })?;
-    resolve(scene, text, path)
+    Ok(scene)
 }
 
 fn explain_parse_error(code: &ron::Error) -> String {
     let base = code.to_string();
     match code {
         ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } => base,
+        ron::Error::NoSuchEnumVariant { outer, .. } if outer.as_deref() == Some("Start") => {
+            format!("{base} (`start` of a bidisperse fill; see `tumble systems`)")
+        }
         ron::Error::NoSuchEnumVariant { .. } => format!(
             "{base} (systems are listed in `dynamics`, observers in `observers`; see `tumble systems`)"
         ),
@@ -661,12 +698,21 @@ fn find_key(text: &str, key: &str) -> Option<usize> {
     None
 }
 
-fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
+/// Fills in a scene's defaults and checks its values; `text` (the scene's source, for the
+/// positions of errors) and `path` name it in errors, and the path gives the default name.
+pub fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
     let mut c = Checker {
         text,
         file: path.display().to_string(),
         errors: Vec::new(),
     };
+    if scene.sweep.is_some() {
+        c.fail(
+            "sweep",
+            format!("this scene is a sweep of many points: run it with `tumble sweep {}` (`tumble sweep {} --list` shows its points)", path.display(), path.display()),
+        );
+        return Err(SceneErrors(c.errors));
+    }
     let shape = match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
     };
@@ -864,7 +910,14 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
                         format!("Strain({g}) is not accepted: give a finite strain >= 0"),
                     );
                     0
-                } else if strain_per_step == 0.0 || !strain_per_step.is_finite() {
+                } else if !(rate.is_finite() && dt.is_finite() && dt > 0.0) {
+                    // The strain rate or the time step is invalid and already reported: a
+                    // span in strain cannot be converted, and saying so would only mislead.
+                    0
+                } else if !strain_per_step.is_finite() {
+                    c.fail(field, format!("the strain per step, strain rate times dt, overflows ({strain_per_step}): lower the strain rate or the time step"));
+                    0
+                } else if strain_per_step == 0.0 {
                     if g > 0.0 {
                         c.fail(field, "a span in strain needs a box with a non-zero strain rate: use Steps(n) instead");
                     }
@@ -959,6 +1012,11 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
     });
     scene.run.sample_every = Some(sample_every);
     scene.run.discard = Some(discard);
+    let warnings = if c.errors.is_empty() {
+        check_time_step(&mut c, &scene)
+    } else {
+        Vec::new()
+    };
 
     let name = scene.name.clone().unwrap_or_else(|| {
         path.file_stem()
@@ -993,10 +1051,43 @@ fn resolve(mut scene: Scene, text: &str, path: &Path) -> Result<Resolved, SceneE
             discard_steps,
             trajectory_steps,
             checkpoint,
+            warnings,
         })
     } else {
         Err(SceneErrors(c.errors))
     }
+}
+
+/// Refuses a time step beyond the stability limit of one contact (see [`crate::stability`]);
+/// returns a warning for one above the limit a packing is expected to tolerate.
+fn check_time_step(c: &mut Checker, scene: &Scene) -> Vec<String> {
+    use crate::stability::{num, SAFETY};
+    let Some(b) = crate::stability::bound(scene) else {
+        return Vec::new();
+    };
+    let paper = format!("the paper uses dt = {} with {}", b.paper_dt, b.integrator);
+    if b.dt > b.dt_max {
+        c.fail(
+            "dt",
+            format!(
+                "{} is beyond the stability limit of this scene: {}; in a packing, where a particle has several contacts, keep dt below about {} (the limit over {SAFETY}); {paper}",
+                num(b.dt),
+                b.explain(),
+                num(b.advised()),
+            ),
+        );
+        return Vec::new();
+    }
+    if b.dt > b.advised() {
+        return vec![format!(
+            "dt = {} is within the stability limit of one contact ({}) but above {}, the limit over {SAFETY}: a dense packing, where a particle has several contacts, is stiffer and may blow up ({}); {paper}",
+            num(b.dt),
+            num(b.dt_max),
+            num(b.advised()),
+            b.explain(),
+        )];
+    }
+    Vec::new()
 }
 
 /// Fills in both forms of every `ContactDamping` (`k_d` and `Q`, using the stiffness of the

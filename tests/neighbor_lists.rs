@@ -9,7 +9,7 @@ use tumble::model::{build, Model};
 
 fn scene(shape: &str, count: usize, phi: f64, dynamics: &str) -> String {
     format!(
-        "(particles: Bidisperse(shape: {shape}, count: {count}, phi: {phi}),
+        "(particles: Bidisperse(shape: {shape}, count: {count}, phi: {phi}, start: Overlapping),
           box: LeesEdwards(strain_rate: 1e-3), dynamics: [{dynamics}],
           run: (duration: Steps(400)))"
     )
