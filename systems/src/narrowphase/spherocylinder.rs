@@ -1,7 +1,7 @@
 //! Contacts of 2D spherocylinders: spine-spine distance (Pournin et al.), contact point on
 //! the line joining the closest points, at `D_i/(D_i+D_j) r_ij` from spine i.
 //!
-//! Two passes share one pair routine ([`pair`]): the general one writes the contact list for
+//! Two passes share one pair routine (`SpineContacts::pair`): the general one writes the contact list for
 //! whatever force laws follow, and the fused one (module `fused`) also applies the harmonic
 //! law and sums forces as it goes, for the common pipeline.
 
