@@ -174,18 +174,14 @@ impl Health {
         if step < self.relax_steps {
             return Ok(());
         }
-        let deepest = st
-            .contacts
-            .as_slice()
-            .iter()
-            .max_by(|a, b| (1.0 - a.xi).total_cmp(&(1.0 - b.xi)));
-        let Some(c) = deepest else {
+        // Found at every evaluation, also when the contact list is not kept (steps not sampled).
+        let Some(c) = st.totals.deepest else {
             if sampled {
                 self.overlaps.samples_checked += 1;
             }
             return Ok(());
         };
-        let overlap = 1.0 - c.xi;
+        let overlap = c.overlap;
         if sampled {
             self.overlaps.samples_checked += 1;
             if overlap > DEEP_OVERLAP {

@@ -666,6 +666,8 @@ fn drive<S: RecordSpace>(
             }
         }
         let sampled = step % resolved.sample_steps == 0 || step == steps;
+        // Contacts, energy and virial are listed only for a step that is sampled.
+        sim.integrator.observe_next(sampled);
         if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(&sim, sampled)) {
             ended = Ended::Failed(e, false);
             break;
