@@ -485,6 +485,7 @@ fn main() -> ExitCode {
                     stop: Some(stop),
                     stop_after_steps,
                     progress_every,
+                    ..Default::default()
                 };
                 let dir = options
                     .output

@@ -78,7 +78,8 @@ pub enum Model {
     Three(Simulation<Space3>),
 }
 
-fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn Observer<S>>> {
+/// Fresh observers (no samples) for the observer specs of a scene whose particles have `shape`.
+pub fn observers<S: Space>(specs: &[ObserverSpec], shape: &ShapeSpec) -> Vec<Box<dyn Observer<S>>> {
     specs
         .iter()
         .map(|o| -> Box<dyn Observer<S>> {
@@ -148,7 +149,8 @@ fn check_memory(resolved: &Resolved) -> Result<(), SceneErrors> {
     Ok(())
 }
 
-fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
+/// The particle shape of a scene.
+pub fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
     match &scene.particles {
         Particles::Bidisperse { shape, .. } | Particles::Explicit { shape, .. } => *shape,
     }

@@ -50,6 +50,35 @@ pub struct RunOptions {
     /// Wall time between plain progress lines when standard error is not a terminal
     /// (default [`crate::progress::PLAIN_EVERY`]).
     pub progress_every: Option<Duration>,
+    /// Called at every progress report (a few times a second), also with `quiet`.
+    pub on_progress: Option<ProgressHook>,
+}
+
+/// Where a run is, as handed to a [`ProgressHook`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunProgress {
+    /// The step reached.
+    pub step: u64,
+    /// The last step of the run.
+    pub steps: u64,
+    /// The strain reached.
+    pub strain: f64,
+    /// `S2` of the last sample, if the run measures it.
+    pub s2: Option<f64>,
+    /// The pressure of the last sample, if the run measures it.
+    pub pressure: Option<f64>,
+}
+
+/// A function a run calls with its progress: what drives a progress bar of a caller's own
+/// or checks, between steps, whether the caller wants the run stopped (through
+/// [`RunOptions::stop`]).
+#[derive(Clone)]
+pub struct ProgressHook(pub Arc<dyn Fn(&RunProgress) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
 }
 
 /// Why a run did not finish.
@@ -197,7 +226,17 @@ fn take_lock(dir: &Path) -> Result<FolderLock, RunError> {
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
 pub fn run<S: RecordSpace>(
     resolved: &Resolved,
-    sim: Simulation<S>,
+    mut sim: Simulation<S>,
+    options: &RunOptions,
+) -> Result<Value, RunError> {
+    run_in_place(resolved, &mut sim, options)
+}
+
+/// [`run`] on a simulation the caller keeps: at the end it holds the last state reached (the
+/// run's last step, the step it was stopped at, or the last good state of a failed run).
+pub fn run_in_place<S: RecordSpace>(
+    resolved: &Resolved,
+    sim: &mut Simulation<S>,
     options: &RunOptions,
 ) -> Result<Value, RunError> {
     let dir = options
@@ -213,7 +252,7 @@ pub fn run<S: RecordSpace>(
     fs::write(&scene_path, &scene_text).map_err(|e| io_error("write", &scene_path, e))?;
     let csv_path = dir.join("timeseries.csv");
     let csv_file = fs::File::create(&csv_path).map_err(|e| io_error("create", &csv_path, e))?;
-    let header = csv_header(&sim);
+    let header = csv_header(sim);
     let mut csv = Csv::new(csv_file, csv_path, 0);
     csv.line(&header.join(","))?;
     let recorder = crate::record::start(&dir, resolved, &sim.state, &header_refs(&header))
@@ -336,7 +375,7 @@ impl Resumed<'_> {
                             path.display()
                         );
                     }
-                    return self.continue_from(sim, progress, lock);
+                    return self.continue_from(&mut sim, progress, lock);
                 }
                 Err(m) => {
                     eprintln!("warning: checkpoint {} refused: {m}", path.display());
@@ -353,7 +392,7 @@ impl Resumed<'_> {
 
     fn continue_from<S: RecordSpace>(
         &self,
-        sim: Simulation<S>,
+        sim: &mut Simulation<S>,
         progress: checkpoint::Progress,
         lock: FolderLock,
     ) -> Result<Value, RunError> {
@@ -368,7 +407,7 @@ impl Resumed<'_> {
         for note in crate::record::close_segments(dir).map_err(RunError::Output)? {
             eprintln!("{note}");
         }
-        let header = csv_header(&sim);
+        let header = csv_header(sim);
         // A new segment after every one on disk, so that none is overwritten (falling back to an
         // older checkpoint leaves the later segment's overlapping frames in place).
         let segment = crate::record::segments(dir)
@@ -613,7 +652,7 @@ impl Segment<'_> {
 
 fn drive<S: RecordSpace>(
     resolved: &Resolved,
-    mut sim: Simulation<S>,
+    sim: &mut Simulation<S>,
     options: &RunOptions,
     start: Start,
 ) -> Result<Value, RunError> {
@@ -634,7 +673,7 @@ fn drive<S: RecordSpace>(
     );
     let s2_column = columns.iter().position(|c| *c == "S2");
     let p_column = columns.iter().position(|c| *c == "pressure");
-    let mut health = Health::new(resolved, &sim);
+    let mut health = Health::new(resolved, sim);
     health.overlaps = start.earlier.overlaps.clone();
     let mut seg = Segment {
         resolved,
@@ -653,18 +692,18 @@ fn drive<S: RecordSpace>(
     let mut ended = Ended::Finished;
     for step in first_step..=steps {
         if step > first_step {
-            if let Some(e) = seg.boundary(&sim, step, first_step) {
+            if let Some(e) = seg.boundary(sim, step, first_step) {
                 ended = e;
                 break;
             }
         }
         let sampled = step % resolved.sample_steps == 0 || step == steps;
-        if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(&sim, sampled)) {
+        if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(sim, sampled)) {
             ended = Ended::Failed(e, false);
             break;
         }
         if sampled {
-            if let Err(e) = seg.sample(&mut sim, step, &mut row) {
+            if let Err(e) = seg.sample(sim, step, &mut row) {
                 ended = Ended::Output(e);
                 break;
             }
@@ -679,7 +718,7 @@ fn drive<S: RecordSpace>(
         before.clone_from(&sim.state.bodies.kin);
         if let Err(e) = sim
             .advance()
-            .and_then(|_| seg.health.check_move(&before, &sim))
+            .and_then(|_| seg.health.check_move(&before, sim))
         {
             if sim.state.clock.step > step {
                 // The step went through but moved too far: keep the state before it.
@@ -696,6 +735,15 @@ fn drive<S: RecordSpace>(
                 step,
                 &status_line(sim.state.strain(), pick(s2_column), pick(p_column)),
             );
+            if let Some(hook) = &options.on_progress {
+                (hook.0)(&RunProgress {
+                    step,
+                    steps,
+                    strain: sim.state.strain(),
+                    s2: pick(s2_column),
+                    pressure: pick(p_column),
+                });
+            }
         }
     }
     progress.finish();
@@ -706,7 +754,7 @@ fn drive<S: RecordSpace>(
 /// summary of a finished run, the last good state of a failed one.
 fn finish<S: RecordSpace>(
     mut seg: Segment<'_>,
-    mut sim: Simulation<S>,
+    sim: &mut Simulation<S>,
     ended: Ended,
 ) -> Result<Value, RunError> {
     let resolved = seg.resolved;
@@ -745,7 +793,7 @@ fn finish<S: RecordSpace>(
             let fault = fault.expect("a failed run has its fault");
             let _ = fs::write(dir.join("error.txt"), format!("{fault}\n"));
             let path = dir.join("last_good_state.csv");
-            fs::write(&path, last_good_state(&sim)).map_err(|e| io_error("write", &path, e))?;
+            fs::write(&path, last_good_state(sim)).map_err(|e| io_error("write", &path, e))?;
             return Err(RunError::Simulation(fault, dir));
         }
         Ended::Output(e) => {
@@ -784,7 +832,7 @@ fn finish<S: RecordSpace>(
         total_seconds: seg.start.earlier.wall_seconds + segment_seconds,
         segments: seg.start.earlier.segments + 1,
     };
-    let mut summary = summarise(resolved, &sim, timing, seg.start.samples, warnings);
+    let mut summary = summarise(resolved, sim, timing, seg.start.samples, warnings);
     summary["steady_state"]["stationarity"] = crate::stationarity::assess(
         &dir.join("timeseries.csv"),
         resolved.discard_steps,

@@ -39,7 +39,7 @@ impl fmt::Display for InspectError {
 impl std::error::Error for InspectError {}
 
 /// Opens `path` and checks that it starts with the MCAP magic.
-fn open_mcap(path: &Path) -> Result<File, InspectError> {
+pub fn open_mcap(path: &Path) -> Result<File, InspectError> {
     let mut file = File::open(path)
         .map_err(|e| InspectError::Io(format!("cannot open {}: {e}", path.display())))?;
     if file.metadata().map(|m| m.is_dir()).unwrap_or(false) {
@@ -91,51 +91,93 @@ pub struct ReadEnd {
     pub error: Option<String>,
 }
 
-/// Calls `visit` on every record of an MCAP stream in file order (records inside chunks
-/// included, chunks themselves not), stopping at the first error.
-pub fn for_each_record(mut source: impl Read, mut visit: impl FnMut(Record<'_>)) -> ReadEnd {
-    let options = LinearReaderOptions::default().with_prevalidate_chunk_crcs(true);
-    let mut reader = LinearReader::new_with_options(options);
-    let mut end = ReadEnd {
-        complete: false,
-        error: None,
-    };
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                let buf = reader.insert(need.clamp(1, READ_BYTES));
-                match source.read(buf) {
-                    Ok(n) => reader.notify_read(n),
-                    Err(e) => {
-                        end.error = Some(format!("read error: {e}"));
-                        break;
+/// Reads an MCAP stream record by record in file order (records inside chunks included,
+/// chunks themselves not), stopping at the first error; the caller pulls, so a long file is
+/// read only as far as it is needed.
+pub struct RecordReader<R> {
+    source: R,
+    reader: LinearReader,
+    end: ReadEnd,
+    done: bool,
+}
+
+impl<R: Read> RecordReader<R> {
+    /// A reader at the start of `source`.
+    pub fn new(source: R) -> Self {
+        let options = LinearReaderOptions::default().with_prevalidate_chunk_crcs(true);
+        RecordReader {
+            source,
+            reader: LinearReader::new_with_options(options),
+            end: ReadEnd {
+                complete: false,
+                error: None,
+            },
+            done: false,
+        }
+    }
+
+    /// The next record; `None` at the end of the stream or at its first error (then
+    /// [`end`](Self::end) says which).
+    pub fn next_record(&mut self) -> Option<Record<'static>> {
+        if self.done {
+            return None;
+        }
+        let parsed = loop {
+            match self.reader.next_event() {
+                None => break None,
+                Some(Ok(LinearReadEvent::ReadRequest(need))) => {
+                    let buf = self.reader.insert(need.clamp(1, READ_BYTES));
+                    match self.source.read(buf) {
+                        Ok(n) => self.reader.notify_read(n),
+                        Err(e) => break Some(Err(format!("read error: {e}"))),
                     }
                 }
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => {
-                match mcap::parse_record(opcode, data) {
-                    Ok(record) => {
-                        if matches!(record, Record::Footer(_)) {
-                            end.complete = true;
-                        }
-                        visit(record);
-                    }
-                    Err(e) => {
-                        end.error = Some(e.to_string());
-                        break;
-                    }
+                Some(Ok(LinearReadEvent::Record { opcode, data })) => {
+                    break Some(
+                        mcap::parse_record(opcode, data)
+                            .map(Record::into_owned)
+                            .map_err(|e| e.to_string()),
+                    )
                 }
+                Some(Err(e)) => break Some(Err(e.to_string())),
             }
-            Err(e) => {
-                end.error = Some(e.to_string());
-                break;
+        };
+        match parsed {
+            Some(Ok(record)) => {
+                if matches!(record, Record::Footer(_)) {
+                    self.end.complete = true;
+                }
+                Some(record)
+            }
+            Some(Err(e)) => {
+                self.end = ReadEnd {
+                    complete: false,
+                    error: Some(e),
+                };
+                self.done = true;
+                None
+            }
+            None => {
+                self.done = true;
+                None
             }
         }
     }
-    if end.error.is_some() {
-        end.complete = false;
+
+    /// How reading ended (so far).
+    pub fn end(&self) -> &ReadEnd {
+        &self.end
     }
-    end
+}
+
+/// Calls `visit` on every record of an MCAP stream in file order (records inside chunks
+/// included, chunks themselves not), stopping at the first error.
+pub fn for_each_record(source: impl Read, mut visit: impl FnMut(Record<'_>)) -> ReadEnd {
+    let mut reader = RecordReader::new(source);
+    while let Some(record) = reader.next_record() {
+        visit(record);
+    }
+    reader.end
 }
 
 /// One channel and what was read of it.

@@ -189,7 +189,7 @@ pub fn key(values: &Assignment) -> String {
 }
 
 /// Sets one swept value in a scene; says what is wrong when the scene has no such field.
-fn apply(scene: &mut Scene, field: Field, value: Value) -> Result<(), String> {
+pub fn apply(scene: &mut Scene, field: Field, value: Value) -> Result<(), String> {
     let explicit = "the scene's particles are Explicit (placed one by one), which fix the box and the count: sweep it over a Bidisperse fill";
     match (field, value) {
         (Field::Phi, Value::Real(x)) => match &mut scene.particles {
