@@ -15,6 +15,7 @@
 //! println!("{}", summary["steady_state"]["estimates"]["S2"]["mean"]);
 //! ```
 
+pub mod api;
 pub mod checkpoint;
 pub mod contacts;
 pub mod figure;

@@ -630,23 +630,32 @@ impl Segment<'_> {
         step: u64,
         row: &mut Vec<f64>,
     ) -> Result<(), RunError> {
-        // The world is the state of record: bring it up to date for everything that reads
-        // the sample (observers, recorder).
-        sim.state.sync_world();
-        let steady = step >= self.resolved.discard_steps;
-        row.clear();
-        row.push(step as f64);
-        row.push(sim.state.clock.time());
-        row.push(sim.state.strain());
-        for o in sim.observers.iter_mut() {
-            o.sample(&sim.state, steady, row);
-        }
+        sample_row(sim, step >= self.resolved.discard_steps, row);
         let line: Vec<String> = std::iter::once(step.to_string())
             .chain(row[1..].iter().map(|v| format_value(*v)))
             .collect();
         self.start.csv.line(&line.join(","))?;
         self.start.samples += 1;
         Ok(())
+    }
+}
+
+/// Whether a run samples its observers at `step`: at the scene's cadence and at its last step.
+pub fn is_sampled(resolved: &Resolved, step: u64) -> bool {
+    step % resolved.sample_steps == 0 || step == resolved.steps
+}
+
+/// Samples the prepared state of `sim` into `row`: step, time, strain, then every observer's
+/// columns, accumulating steady-state samples when `steady`. The world is brought up to date
+/// first: it is the state of record for everything that reads a sample.
+pub fn sample_row<S: Space>(sim: &mut Simulation<S>, steady: bool, row: &mut Vec<f64>) {
+    sim.state.sync_world();
+    row.clear();
+    row.push(sim.state.clock.step as f64);
+    row.push(sim.state.clock.time());
+    row.push(sim.state.strain());
+    for o in sim.observers.iter_mut() {
+        o.sample(&sim.state, steady, row);
     }
 }
 
@@ -697,7 +706,7 @@ fn drive<S: RecordSpace>(
                 break;
             }
         }
-        let sampled = step % resolved.sample_steps == 0 || step == steps;
+        let sampled = is_sampled(resolved, step);
         if let Err(e) = sim.prepare().and_then(|_| seg.health.watch(sim, sampled)) {
             ended = Ended::Failed(e, false);
             break;

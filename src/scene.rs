@@ -41,7 +41,8 @@ pub struct Scene {
     pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
-fn default_seed() -> u64 {
+/// The seed of a scene that gives none.
+pub(crate) fn default_seed() -> u64 {
     1
 }
 
@@ -339,7 +340,8 @@ pub struct RunSpec {
     pub blocks: usize,
 }
 
-fn default_blocks() -> usize {
+/// Blocks of the error bars of a scene that gives none.
+pub(crate) fn default_blocks() -> usize {
     10
 }
 
