@@ -290,8 +290,10 @@ impl<S: ApiSpace> Engine for Dim<S> {
     fn run(&mut self, resolved: &Resolved, options: &RunOptions) -> Result<Value, Error> {
         let scene = &resolved.scene;
         // The run samples from its first step, as `tumble run` does.
-        self.sim.observers =
-            model::observers(scene.observers.as_deref().unwrap_or(&[]), &model::shape_of(scene));
+        self.sim.observers = model::observers(
+            scene.observers.as_deref().unwrap_or(&[]),
+            &model::shape_of(scene),
+        );
         self.rows.clear();
         let result = run::run_in_place(resolved, &mut self.sim, options);
         // A stopped run ends before it prepares its step: prepare it, as every state here is.
@@ -337,7 +339,10 @@ impl<S: ApiSpace> Engine for Dim<S> {
     fn species(&self) -> Vec<u8> {
         use tumble_systems::components::Species;
         let species = &self.sim.state.bodies.species;
-        species.iter().map(|s| u8::from(*s == Species::Big)).collect()
+        species
+            .iter()
+            .map(|s| u8::from(*s == Species::Big))
+            .collect()
     }
 
     fn contacts(&self) -> Contacts {

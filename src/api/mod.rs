@@ -34,6 +34,9 @@ pub use crate::run::RunProgress as Progress;
 pub use crate::scene::{SceneError, SceneErrors};
 pub use crate::sweep::spec::{BoxKind, Field, Value as FieldValue};
 pub use error::Error;
+pub use scene::Checked;
 pub use scene::{Scene, SceneBuilder};
-pub use simulation::{Contacts, Estimate, Observables, RunOptions, Simulation, Timeseries};
+pub use simulation::{
+    Contacts, Estimate, Observables, ProgressFn, RunOptions, Simulation, Timeseries,
+};
 pub use trajectory::{Frame, Trajectory, TrajectoryFrames};

@@ -314,7 +314,9 @@ impl SceneBuilder {
                         file: BUILT.into(),
                         position: None,
                         field: f.into(),
-                        message: format!("missing field `{f}`: every scene gives `particles`, `box` and `run`"),
+                        message: format!(
+                            "missing field `{f}`: every scene gives `particles`, `box` and `run`"
+                        ),
                     })
                     .collect(),
             )));

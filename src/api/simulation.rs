@@ -27,6 +27,9 @@ pub struct Simulation {
     summary: Option<Value>,
 }
 
+/// A function a run calls with its progress, on the thread that steps.
+pub type ProgressFn = Box<dyn FnMut(&Progress) + Send>;
+
 /// Options of [`Simulation::run`].
 #[derive(Default)]
 pub struct RunOptions {
@@ -35,7 +38,7 @@ pub struct RunOptions {
     /// Replace the results of an earlier run in the folder.
     pub overwrite: bool,
     /// Called a few times a second with the run's progress (on the thread that steps).
-    pub progress: Option<Box<dyn FnMut(&Progress) + Send>>,
+    pub progress: Option<ProgressFn>,
     /// Set (from any thread) to stop the run at the next step with a checkpoint: the run
     /// then ends with [`Error::Stopped`], and `tumble run --resume` continues it.
     pub stop: Option<Arc<AtomicBool>>,

@@ -99,7 +99,9 @@ impl Iterator for TrajectoryFrames {
                 Record::Channel(c) if c.topic == STATE_TOPIC => {
                     self.state_channels.insert(c.id);
                 }
-                Record::Message { header, data } if self.state_channels.contains(&header.channel_id) => {
+                Record::Message { header, data }
+                    if self.state_channels.contains(&header.channel_id) =>
+                {
                     let file = &self.files[self.next_file - 1];
                     let raw = match state::decode(&data) {
                         Ok(raw) => raw,
