@@ -37,6 +37,6 @@ pub use error::Error;
 pub use scene::Checked;
 pub use scene::{Scene, SceneBuilder};
 pub use simulation::{
-    Contacts, Estimate, Observables, ProgressFn, RunOptions, Simulation, Timeseries,
+    resume, Contacts, Estimate, Observables, ProgressFn, RunOptions, Simulation, Timeseries,
 };
 pub use trajectory::{Frame, Trajectory, TrajectoryFrames};

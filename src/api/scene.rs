@@ -18,13 +18,20 @@ const BUILT: &str = "<scene>";
 /// [`check`](Self::check) reports the positions `tumble check FILE` reports. A scene built in
 /// code or changed after it was read is checked against [`to_ron`](Self::to_ron), and its
 /// errors name the file `<scene>`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Scene {
     spec: spec::Scene,
     /// The file it was read from, if any (it also gives the default name).
     path: Option<PathBuf>,
     /// The text it was parsed from, while unchanged.
     text: Option<String>,
+}
+
+/// Scenes are equal when their fields are, wherever they were read from.
+impl PartialEq for Scene {
+    fn eq(&self, other: &Self) -> bool {
+        self.spec == other.spec
+    }
 }
 
 /// What a check found in an accepted scene: its defaults filled in, its lengths in steps and

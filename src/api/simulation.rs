@@ -162,6 +162,10 @@ impl Simulation {
     pub fn time(&self) -> f64 {
         self.engine.time()
     }
+    /// The scene's name (resolved: a scene without one is named after its file).
+    pub fn name(&self) -> &str {
+        self.resolved.scene.name.as_deref().unwrap_or_default()
+    }
     /// The scene with every default filled in, as RON.
     pub fn resolved_ron(&self) -> String {
         self.resolved.to_ron()
@@ -194,22 +198,7 @@ impl Simulation {
             .output
             .clone()
             .unwrap_or_else(|| self.resolved.output_dir());
-        let progress = options.progress.map(|f| {
-            let f = Mutex::new(f);
-            ProgressHook(Arc::new(move |p: &Progress| {
-                if let Ok(mut f) = f.lock() {
-                    f(p)
-                }
-            }))
-        });
-        let run_options = crate::run::RunOptions {
-            overwrite: options.overwrite,
-            quiet: true,
-            output: Some(dir.clone()),
-            stop: options.stop,
-            on_progress: progress,
-            ..Default::default()
-        };
+        let run_options = engine_options(options, dir.clone());
         let (engine, resolved) = (&mut self.engine, &self.resolved);
         let result = self.pool.install(|| engine.run(resolved, &run_options));
         // The samples are what the run wrote, stopped or not.
@@ -308,6 +297,43 @@ impl Simulation {
     pub fn set_axes(&mut self, axes: &[f64]) -> Result<(), Error> {
         let engine = &mut self.engine;
         self.pool.install(|| engine.set_axes(axes))
+    }
+}
+
+/// Continues the stopped run in `dir` from its newest good checkpoint, as `tumble run
+/// --resume` does, on `threads` worker threads; returns the summary of the finished run
+/// ([`RunOptions::output`] and [`RunOptions::overwrite`] do not apply: the run stays in its
+/// folder).
+pub fn resume(dir: &std::path::Path, threads: usize, options: RunOptions) -> Result<Value, Error> {
+    if threads == 0 {
+        return Err(Error::Usage("threads must be at least 1".into()));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::Usage(format!("cannot start {threads} threads: {e}")))?;
+    let run_options = engine_options(options, dir.to_path_buf());
+    Ok(pool.install(|| crate::run::resume(dir, &run_options))?)
+}
+
+/// The engine's options for the API's: quiet (a caller shows progress through its own
+/// function), into `dir`.
+fn engine_options(options: RunOptions, dir: PathBuf) -> crate::run::RunOptions {
+    let progress = options.progress.map(|f| {
+        let f = Mutex::new(f);
+        ProgressHook(Arc::new(move |p: &Progress| {
+            if let Ok(mut f) = f.lock() {
+                f(p)
+            }
+        }))
+    });
+    crate::run::RunOptions {
+        overwrite: options.overwrite,
+        quiet: true,
+        output: Some(dir),
+        stop: options.stop,
+        on_progress: progress,
+        ..Default::default()
     }
 }
 
