@@ -6,7 +6,7 @@
 
 use std::path::Path;
 use tumble::api::{Error, Field, FieldValue, RunOptions, Scene, Simulation, Trajectory};
-use tumble::scene::{BoxSpec, Particles, ShapeSpec, Span};
+use tumble::scene::{BoxSpec, Particles, ShapeSpec, Span, Start};
 
 fn main() -> Result<(), Error> {
     let out = std::env::args()
@@ -26,6 +26,7 @@ pub fn example(out: &Path) -> Result<(), Error> {
             count: 64,
             phi: 0.8,
             size_ratio: 1.4,
+            start: Start::default(),
         })
         .sim_box(BoxSpec::LeesEdwards { strain_rate: 1e-2 })
         .duration(Span::Steps(2000))

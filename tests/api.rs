@@ -10,7 +10,7 @@ mod example;
 use common::{out_dir, tumble};
 use std::path::Path;
 use tumble::api::{Error, Field, FieldValue, RunOptions, Scene, Simulation, Trajectory};
-use tumble::scene::{BoxSpec, Particles, ShapeSpec, Span};
+use tumble::scene::{BoxSpec, Particles, ShapeSpec, Span, Start};
 
 /// 48 sheared spherocylinders, 1000 steps, a sample every 20 and a frame every 100.
 const SCENE_2D: &str = r#"(
@@ -93,6 +93,7 @@ fn built_scenes_are_their_ron_and_replace_sets_fields() {
             count: 48,
             phi: 0.8,
             size_ratio: 1.4,
+            start: Start::default(),
         })
         .sim_box(BoxSpec::LeesEdwards { strain_rate: 1e-2 })
         .run(from_ron.spec().run.clone())
