@@ -80,8 +80,10 @@ fn the_python_package_installs_and_passes_its_tests() {
         "pip install ./python: {:.0} s",
         started.elapsed().as_secs_f64()
     );
+    let started = std::time::Instant::now();
+    // `-rs` lists skipped tests with their reasons: in CI none may skip.
     let tests = Command::new(&py)
-        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .args(["-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider"])
         .arg(root.join("python/tests"))
         .env("TUMBLE_BIN", env!("CARGO_BIN_EXE_tumble"))
         .current_dir(root)
@@ -89,5 +91,12 @@ fn the_python_package_installs_and_passes_its_tests() {
         .expect("pytest runs");
     let report = text(&tests);
     println!("{report}");
+    println!("pytest: {:.0} s", started.elapsed().as_secs_f64());
     assert!(tests.status.success(), "pytest failed:\n{report}");
+    if std::env::var_os("TUMBLE_REQUIRE_PYTHON").is_some() {
+        assert!(
+            !report.contains("SKIPPED"),
+            "TUMBLE_REQUIRE_PYTHON is set and tests were skipped:\n{report}"
+        );
+    }
 }

@@ -135,13 +135,13 @@ impl Scene {
     }
 
     /// The scene as RON text.
-    fn to_ron(&self) -> String {
-        self.inner.to_ron()
+    fn to_ron(&self, py: Python<'_>) -> PyResult<String> {
+        guard(py, || Ok(self.inner.to_ron()))
     }
 
     /// The scene's fields as JSON text.
-    fn to_json(&self) -> String {
-        self.inner.to_json()
+    fn to_json(&self, py: Python<'_>) -> PyResult<String> {
+        guard(py, || Ok(self.inner.to_json()))
     }
 
     /// The file the scene was read from, if any.

@@ -2,8 +2,10 @@
 
 import os
 import signal
+import sys
 import threading
 import time
+import types
 
 import numpy as np
 import pytest
@@ -156,16 +158,49 @@ def test_results_are_the_summary_estimates(tmp_path):
         stepped.run(progress=False)
 
 
-def test_progress_reaches_the_callback_and_the_bar(tmp_path, capsys):
+def test_progress_reaches_the_callback_and_the_bar(tmp_path, capsys, monkeypatch):
     scene = built_2d().replace(count=400, duration=tumble.Steps(6000), trajectory=None)
     seen = []
     tumble.Simulation(scene).run(progress=lambda *a: seen.append(a), output=tmp_path / "a")
     assert seen, "the callback was never called"
     step, steps, strain, s2, pressure = seen[-1]
     assert steps == 6000 and 0 < step <= 6000 and 0 < s2 < 1 and pressure > 0
+    assert [a[0] for a in seen] == sorted(a[0] for a in seen)
+    # Without tqdm: a plain line on standard error, ending at the last step.
+    monkeypatch.setitem(sys.modules, "tqdm.auto", None)
     tumble.Simulation(scene).run(progress=True, output=tmp_path / "b")
-    err = capsys.readouterr().err
-    assert "6000" in err
+    assert "py2d: step 6000/6000 (100%)" in capsys.readouterr().err
+
+
+class FakeTqdm:
+    """What the bar uses of tqdm's interface, recorded."""
+
+    made = []
+
+    def __init__(self, total, desc, unit, unit_scale):
+        self.total, self.n, self.closed, self.postfix = total, 0, False, ""
+        FakeTqdm.made.append(self)
+
+    def update(self, k):
+        self.n += k
+
+    def set_postfix_str(self, text, refresh):
+        self.postfix = text
+
+    def close(self):
+        self.closed = True
+
+
+def test_the_tqdm_bar_ends_at_the_last_step(tmp_path, monkeypatch):
+    scene = built_2d().replace(count=400, duration=tumble.Steps(6000), trajectory=None)
+    fake = types.ModuleType("tqdm.auto")
+    fake.tqdm = FakeTqdm
+    monkeypatch.setitem(sys.modules, "tqdm", types.ModuleType("tqdm"))
+    monkeypatch.setitem(sys.modules, "tqdm.auto", fake)
+    tumble.Simulation(scene).run(progress=True, output=tmp_path / "run")
+    (bar,) = FakeTqdm.made
+    assert (bar.total, bar.n, bar.closed) == (6000, 6000, True)
+    assert bar.postfix.startswith("strain ") and "S2 " in bar.postfix
 
 
 def interrupt_after(seconds):

@@ -39,6 +39,7 @@ class _Plain:
         self.started = time.monotonic()
         self.last = 0.0
         self.step = 0
+        self.width = 0
         self.terminal = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
 
     def _line(self, step, tail):
@@ -49,17 +50,25 @@ class _Plain:
         self.total, self.step = steps, step
         now = time.monotonic()
         if self.terminal:
-            sys.stderr.write("\r" + self._line(step, _status(strain, s2, pressure)))
+            self._rewrite(self._line(step, _status(strain, s2, pressure)))
             sys.stderr.flush()
         elif now - self.last >= PLAIN_EVERY:
             self.last = now
             print(self._line(step, _status(strain, s2, pressure)), file=sys.stderr, flush=True)
 
+    def _rewrite(self, line):
+        # Over the previous line, padded to cover it.
+        sys.stderr.write("\r" + line.ljust(self.width))
+        self.width = len(line)
+
     def close(self, step=None):
         step = self.step if step is None else step
-        elapsed = time.monotonic() - self.started
-        end = "\n" if not self.terminal else "\r"
-        sys.stderr.write(end + self._line(step, f"{elapsed:.1f} s") + "\n")
+        line = self._line(step, f"{time.monotonic() - self.started:.1f} s")
+        if self.terminal:
+            self._rewrite(line)
+            sys.stderr.write("\n")
+        else:
+            print(line, file=sys.stderr)
         sys.stderr.flush()
 
 
