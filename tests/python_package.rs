@@ -2,9 +2,10 @@
 //! builds it), then its pytest suite (python/tests), which compares it with this build's
 //! `tumble` binary bit for bit.
 //!
-//! The wheel is compiled in release into `target/python`, so a second run only rebuilds what
-//! changed. Without a usable Python or network the test says why and skips, unless
-//! TUMBLE_REQUIRE_PYTHON is set (as CI sets it); a failing pytest always fails it.
+//! The wheel is compiled (profile `wheel`: release without debug info) into `target/python`,
+//! so a second run only rebuilds what changed. Without a usable Python or network the test
+//! says why and skips, unless TUMBLE_REQUIRE_PYTHON is set (as CI sets it); a failing pytest,
+//! or under TUMBLE_REQUIRE_PYTHON a skipped test, always fails it.
 
 mod common;
 
