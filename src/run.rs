@@ -52,6 +52,10 @@ pub struct RunOptions {
     pub progress_every: Option<Duration>,
     /// Called at every progress report (a few times a second), also with `quiet`.
     pub on_progress: Option<ProgressHook>,
+    /// Also write a checkpoint whenever this much wall time (s) has passed since the last
+    /// one, whatever the scene's cadence: what a batch job asks for so that a node failure
+    /// loses little. It does not change the run's results.
+    pub checkpoint_seconds: Option<f64>,
 }
 
 /// Where a run is, as handed to a [`ProgressHook`].
@@ -612,7 +616,10 @@ impl Segment<'_> {
                 step % 64 == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= t
             }
             None => false,
-        };
+        } || self
+            .options
+            .checkpoint_seconds
+            .is_some_and(|t| step % 64 == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= t);
         if !(stop || due) {
             return None;
         }
