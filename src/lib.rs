@@ -12,6 +12,7 @@
 //! println!("{}", summary["steady_state"]["estimates"]["S2"]["mean"]);
 //! ```
 
+pub mod api;
 pub mod assemble;
 pub mod checkpoint;
 pub mod contacts;

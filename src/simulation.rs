@@ -13,7 +13,7 @@ use std::time::Duration;
 use tumble_systems::error::SimError;
 
 /// A simulation of some dimension: what the commands do with one.
-pub trait AnySimulation {
+pub trait AnySimulation: Send {
     /// Its number of dimensions.
     fn dimension(&self) -> usize;
     /// Runs it to the end of the scene ([`crate::run::run`]).
@@ -23,6 +23,9 @@ pub trait AnySimulation {
     fn resume(self: Box<Self>, resumed: &Resumed, lock: FolderLock) -> Result<Value, RunError>;
     /// One whole step ([`Simulation::step`]).
     fn step(&mut self) -> Result<(), SimError>;
+    /// Whether the next step's contacts, energy and virial are listed (see
+    /// [`Integrator::observe_next`](tumble_systems::system::Integrator::observe_next)).
+    fn observe_next(&mut self, observed: bool);
     /// Every contact of the current configuration ([`crate::contacts::initial_contacts`]).
     fn contacts(&mut self) -> Result<Value, SimError>;
     /// Particle-steps per second from a short timing ([`crate::progress::estimate_rate`]).
@@ -43,6 +46,9 @@ impl<S: Dimension> AnySimulation for Simulation<S> {
     }
     fn step(&mut self) -> Result<(), SimError> {
         Simulation::step(self)
+    }
+    fn observe_next(&mut self, observed: bool) {
+        self.integrator.observe_next(observed);
     }
     fn contacts(&mut self) -> Result<Value, SimError> {
         crate::contacts::initial_contacts(self)

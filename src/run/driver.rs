@@ -131,7 +131,7 @@ pub fn sample_row<S: Space>(sim: &mut Simulation<S>, steady: bool, row: &mut Vec
 /// fails, then writes what it leaves.
 pub(super) fn drive<S: Dimension>(
     resolved: &Resolved,
-    mut sim: Simulation<S>,
+    sim: &mut Simulation<S>,
     options: &RunOptions,
     start: Start,
 ) -> Result<Value, RunError> {
@@ -149,13 +149,18 @@ pub(super) fn drive<S: Dimension>(
         options.quiet,
         every,
     );
-    let mut health = Health::new(resolved, &sim);
+    let mut health = Health::new(resolved, sim);
     health.overlaps = start.earlier.overlaps.clone();
     let mut hooks = Hooks {
         health,
         timeseries: start.timeseries,
         trajectory: start.trajectory,
-        report: Report::new(progress, &sim.columns()),
+        report: Report::new(
+            progress,
+            &sim.columns(),
+            resolved.steps,
+            options.on_progress.clone(),
+        ),
     };
     let seg = Segment {
         resolved,
@@ -167,7 +172,7 @@ pub(super) fn drive<S: Dimension>(
         earlier: start.earlier,
     };
     let mut checkpoints = Checkpoints::new(start.scene_text);
-    let ended = match steps(&mut sim, &seg, &mut hooks, &mut checkpoints) {
+    let ended = match steps(sim, &seg, &mut hooks, &mut checkpoints) {
         Ok(()) => Ended::Finished,
         Err(e) => e,
     };
@@ -190,6 +195,8 @@ fn steps<S: Dimension>(
             checkpoints.at_boundary(seg, hooks, sim, step)?;
         }
         let sampled = is_sampled(seg.resolved, step);
+        // Contacts, energy and virial are listed only for a step that is sampled.
+        sim.integrator.observe_next(sampled);
         sim.prepare().map_err(|e| Ended::Failed(e, false))?;
         hooks.each(|h| h.on_prepared(sim, sampled))?;
         if sampled {

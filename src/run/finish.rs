@@ -17,7 +17,7 @@ use std::fs;
 pub(super) fn finish<S: Dimension>(
     seg: Segment<'_>,
     mut hooks: Hooks,
-    sim: Simulation<S>,
+    sim: &Simulation<S>,
     ended: Ended,
 ) -> Result<Value, RunError> {
     let resolved = seg.resolved;
@@ -56,7 +56,7 @@ pub(super) fn finish<S: Dimension>(
     match ended {
         Ended::Failed(..) => {
             let fault = fault.expect("a failed run has its fault");
-            return Err(failed(fault, dir, &sim));
+            return Err(failed(fault, dir, sim));
         }
         Ended::Output(e) => {
             let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
@@ -93,7 +93,7 @@ pub(super) fn finish<S: Dimension>(
         segments: seg.earlier.segments + 1,
     };
     let samples = hooks.timeseries.samples;
-    let mut summary = summarise(resolved, &sim, timing, samples, warnings);
+    let mut summary = summarise(resolved, sim, timing, samples, warnings);
     summary["steady_state"]["stationarity"] = crate::stationarity::assess(
         &dir.join("timeseries.csv"),
         resolved.discard_steps,

@@ -32,6 +32,7 @@ mod watch;
 
 pub use driver::{is_sampled, sample_row};
 pub use output::{prepare_output, write_atomically};
+pub use report::{ProgressHook, RunProgress};
 pub use resume::Resumed;
 
 use crate::checkpoint;
@@ -68,6 +69,8 @@ pub struct RunOptions {
     /// Wall time between plain progress lines when standard error is not a terminal
     /// (default [`crate::progress::PLAIN_EVERY`]).
     pub progress_every: Option<Duration>,
+    /// Called at every progress report (a few times a second), also with `quiet`.
+    pub on_progress: Option<ProgressHook>,
     /// Also write a checkpoint whenever this much wall time (s) has passed since the last
     /// one, whatever the scene's cadence: what a batch job asks for so that a node failure
     /// loses little. It does not change the run's results.
@@ -136,7 +139,17 @@ impl std::error::Error for RunError {}
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
 pub fn run<S: Dimension>(
     resolved: &Resolved,
-    sim: Simulation<S>,
+    mut sim: Simulation<S>,
+    options: &RunOptions,
+) -> Result<Value, RunError> {
+    run_in_place(resolved, &mut sim, options)
+}
+
+/// [`run`] on a simulation the caller keeps: at the end it holds the last state reached (the
+/// run's last step, the step it was stopped at, or the last good state of a failed run).
+pub fn run_in_place<S: Dimension>(
+    resolved: &Resolved,
+    sim: &mut Simulation<S>,
     options: &RunOptions,
 ) -> Result<Value, RunError> {
     let dir = options
@@ -150,8 +163,8 @@ pub fn run<S: Dimension>(
     let scene_text = resolved.to_ron();
     let scene_path = dir.join("scene.resolved.ron");
     fs::write(&scene_path, &scene_text).map_err(|e| io_error("write", &scene_path, e))?;
-    let timeseries = Timeseries::create(&dir, &sim)?;
-    let header = timeseries::header(&sim);
+    let timeseries = Timeseries::create(&dir, sim)?;
+    let header = timeseries::header(sim);
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let recorder =
         crate::record::start(&dir, resolved, &sim.state, &header).map_err(RunError::Output)?;

@@ -6,8 +6,36 @@ use super::hook::Hook;
 use crate::dimension::Dimension;
 use crate::model::Simulation;
 use crate::progress::Progress;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tumble_systems::bodies::Kinematics;
+
+/// Where a run is, as handed to a [`ProgressHook`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunProgress {
+    /// The step reached.
+    pub step: u64,
+    /// The last step of the run.
+    pub steps: u64,
+    /// The strain reached.
+    pub strain: f64,
+    /// `S2` of the last sample, if the run measures it.
+    pub s2: Option<f64>,
+    /// The pressure of the last sample, if the run measures it.
+    pub pressure: Option<f64>,
+}
+
+/// A function a run calls with its progress: what drives a progress bar of a caller's own
+/// or checks, between steps, whether the caller wants the run stopped (through
+/// [`super::RunOptions::stop`]).
+#[derive(Clone)]
+pub struct ProgressHook(pub Arc<dyn Fn(&RunProgress) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
+}
 
 /// The display and what it shows.
 pub struct Report {
@@ -17,17 +45,29 @@ pub struct Report {
     p_column: Option<usize>,
     last_row: Vec<f64>,
     last_report: Instant,
+    /// The run's last step.
+    last_step: u64,
+    /// The caller's function, told at every report.
+    on_progress: Option<ProgressHook>,
 }
 
 impl Report {
-    /// The display of a run whose observers write `columns`.
-    pub fn new(progress: Progress, columns: &[&str]) -> Self {
+    /// The display of a run to `last_step` whose observers write `columns`, also told to
+    /// `on_progress`.
+    pub fn new(
+        progress: Progress,
+        columns: &[&str],
+        last_step: u64,
+        on_progress: Option<ProgressHook>,
+    ) -> Self {
         Report {
             progress,
             s2_column: columns.iter().position(|c| *c == "S2"),
             p_column: columns.iter().position(|c| *c == "pressure"),
             last_row: Vec::new(),
             last_report: Instant::now(),
+            last_step,
+            on_progress,
         }
     }
 }
@@ -56,12 +96,22 @@ impl<S: Dimension> Hook<S> for Report {
             self.last_report = Instant::now();
             // The row starts with step, time and strain.
             let pick = |c: Option<usize>| c.and_then(|k| self.last_row.get(k + 3)).copied();
-            let status = status_line(
+            let (strain, s2, pressure) = (
                 sim.state.strain(),
                 pick(self.s2_column),
                 pick(self.p_column),
             );
-            self.progress.update(step, &status);
+            self.progress
+                .update(step, &status_line(strain, s2, pressure));
+            if let Some(hook) = &self.on_progress {
+                (hook.0)(&RunProgress {
+                    step,
+                    steps: self.last_step,
+                    strain,
+                    s2,
+                    pressure,
+                });
+            }
         }
         Ok(())
     }

@@ -95,7 +95,7 @@ impl<'a> Resumed<'a> {
 
     fn continue_from<S: Dimension>(
         &self,
-        sim: Simulation<S>,
+        mut sim: Simulation<S>,
         progress: checkpoint::Progress,
         lock: FolderLock,
     ) -> Result<Value, RunError> {
@@ -141,6 +141,6 @@ impl<'a> Resumed<'a> {
                 overlaps: progress.overlaps,
             },
         };
-        drive(self.resolved, sim, self.options, start)
+        drive(self.resolved, &mut sim, self.options, start)
     }
 }

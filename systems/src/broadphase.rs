@@ -11,6 +11,15 @@
 //! beyond the host flow since the last build) and the flow changes a separation of length
 //! at most `r` by at most `dgamma * r`, so the list stays valid while
 //! `2 max|d| + dgamma (2 reach_max + skin) < skin`, with one more step of motion as margin.
+//!
+//! The force kernels read a second, nearer list: the pairs of the Verlet list within a much
+//! smaller skin, refreshed from it (one pass over its pairs, no cell search) by the same rule
+//! with the smaller skin. Most of a Verlet list's pairs are out of contact; the near list cuts
+//! them while the cell search still runs only every few hundred steps. Both are valid lists,
+//! and contacts come from actual distances in sorted pair order, so which list the kernels
+//! read changes nothing in the results. One pass over the particles per step checks both: a
+//! non-affine displacement since the Verlet build is at most the one since the near build
+//! plus the one at the near build, carried by the flow since.
 
 use crate::bodies::Bodies;
 use crate::error::SimError;
@@ -35,7 +44,106 @@ pub struct NeighborList<S: Space> {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cell_start: Vec<u32>,
+    near: Near<S>,
 }
+
+/// Candidate pairs for the force kernels, with where each particle's pairs are if the list
+/// keeps that.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidates<'a> {
+    /// Pairs `(i, j)`, `i < j`, sorted.
+    pub pairs: &'a [(u32, u32)],
+    /// Where each particle's pairs are in `pairs`.
+    pub index: Option<&'a PairIndex>,
+}
+
+impl<'a> From<&'a [(u32, u32)]> for Candidates<'a> {
+    fn from(pairs: &'a [(u32, u32)]) -> Self {
+        Candidates { pairs, index: None }
+    }
+}
+
+/// Where each particle's pairs sit in a sorted pair list: those where it comes first (a
+/// contiguous range) and those where it comes second (in pair order). With it a kernel can
+/// sum each particle's pair forces on its own, in the same order as one pass over the pairs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairIndex {
+    /// Pairs `first[k]..first[k + 1]` have `i == k`.
+    pub first: Vec<u32>,
+    /// `second[second_start[k]..second_start[k + 1]]` are the pairs with `j == k`, in order.
+    pub second_start: Vec<u32>,
+    /// Pair indices, grouped by `j`.
+    pub second: Vec<u32>,
+}
+
+impl PairIndex {
+    /// Rebuilds the index of `pairs` (sorted, `i < j`) among `n` particles.
+    pub fn rebuild(&mut self, pairs: &[(u32, u32)], n: usize) {
+        self.first.clear();
+        self.first.resize(n + 1, 0);
+        self.second_start.clear();
+        self.second_start.resize(n + 1, 0);
+        for &(i, j) in pairs {
+            self.first[i as usize + 1] += 1;
+            self.second_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.first[k + 1] += self.first[k];
+            self.second_start[k + 1] += self.second_start[k];
+        }
+        self.second.clear();
+        self.second.resize(pairs.len(), 0);
+        let mut fill = self.second_start.clone();
+        for (p, &(_, j)) in pairs.iter().enumerate() {
+            self.second[fill[j as usize] as usize] = p as u32;
+            fill[j as usize] += 1;
+        }
+    }
+}
+
+/// Lists at least this long get a [`PairIndex`] (what lets the kernels share out the sums
+/// over threads; shorter ones are not worth waking threads for).
+pub const INDEXED_FROM: usize = 8192;
+
+/// The near list: a subset of the Verlet list with a smaller skin, and its reference state.
+#[derive(Clone, Debug)]
+struct Near<S: Space> {
+    /// Skin of the near list.
+    skin: f64,
+    pairs: Vec<(u32, u32)>,
+    index: PairIndex,
+    reference: Vec<S::Vector>,
+    reference_strain: f64,
+    /// Largest non-affine displacement since the Verlet build, at the near build.
+    carried: f64,
+    built: bool,
+}
+
+/// The particles as the lists see them: centers and bounding radii.
+struct Points<'a, S: Space> {
+    pos: &'a [S::Vector],
+    reach: &'a [f64],
+}
+
+impl<S: Space> Clone for Points<'_, S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S: Space> Copy for Points<'_, S> {}
+
+impl<'a, S: Space> Points<'a, S> {
+    fn of(bodies: &'a Bodies<S>) -> Self {
+        Points {
+            pos: &bodies.kin.pos,
+            reach: &bodies.reach,
+        }
+    }
+}
+
+/// The near list's skin as a fraction of the Verlet skin. Smaller cuts more pairs but
+/// refreshes more often; each refresh costs about what one force evaluation does.
+const NEAR_FRACTION: f64 = 0.1;
 
 impl<S: Space> NeighborList<S> {
     /// An empty list with the given skin; the first [`update`](Self::update) builds it.
@@ -51,6 +159,34 @@ impl<S: Space> NeighborList<S> {
             cell_of: Vec::new(),
             order: Vec::new(),
             cell_start: Vec::new(),
+            near: Near {
+                skin: NEAR_FRACTION * skin,
+                pairs: Vec::new(),
+                index: PairIndex::default(),
+                reference: Vec::new(),
+                reference_strain: 0.0,
+                carried: 0.0,
+                built: false,
+            },
+        }
+    }
+
+    /// The pairs the force kernels evaluate: the near list when it is current, otherwise
+    /// the Verlet list. Either holds every pair in contact.
+    pub fn near_pairs(&self) -> &[(u32, u32)] {
+        self.near().pairs
+    }
+
+    /// [`near_pairs`](Self::near_pairs) with their index, if they have one.
+    pub fn near(&self) -> Candidates<'_> {
+        if self.near.built {
+            let indexed = self.near.pairs.len() >= INDEXED_FROM;
+            Candidates {
+                pairs: &self.near.pairs,
+                index: indexed.then_some(&self.near.index),
+            }
+        } else {
+            (&self.pairs[..]).into()
         }
     }
 
@@ -58,38 +194,110 @@ impl<S: Space> NeighborList<S> {
     /// positions outside the dynamics).
     pub fn invalidate(&mut self) {
         self.built = false;
+        self.near.built = false;
     }
 
-    /// Rebuilds the list if it may have gone stale; returns whether it did. `margin` is a bound
-    /// on how far any particle moves within the coming step.
+    /// Rebuilds the list if it may have gone stale; returns whether it did (the near list is
+    /// refreshed as needed too). `margin` is a bound on how far any particle moves within the
+    /// coming step.
     pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        if self.built && !self.stale(bodies, geom, margin) {
+        self.check(Points::of(bodies), geom, margin)
+    }
+
+    /// Makes both lists valid for the configuration with centers `pos` (particles of bounding
+    /// radius `reach`) in box `geom`, rebuilding what is stale; returns whether the Verlet
+    /// list was rebuilt. An integrator calls it for a configuration it evaluates beyond the
+    /// state (a predicted one), whose motion no margin of the step's start can bound.
+    pub fn ensure(&mut self, pos: &[S::Vector], reach: &[f64], geom: &Geometry<S>) -> bool {
+        self.check(Points { pos, reach }, geom, 0.0)
+    }
+
+    fn check(&mut self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        if !self.built {
+            self.build_from(at, geom);
+            self.refresh_near(at, geom);
+            return true;
+        }
+        if !self.near.built || self.near.reference.len() != at.pos.len() {
+            if self.stale(at, geom, margin) {
+                self.build_from(at, geom);
+                self.refresh_near(at, geom);
+                return true;
+            }
+            self.refresh_near(at, geom);
             return false;
         }
-        self.build(bodies, geom);
-        true
-    }
-
-    fn stale(&self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        let mut max2: f64 = 0.0;
-        for (r, r0) in bodies.kin.pos.iter().zip(&self.reference) {
-            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, self.reference_strain));
-            max2 = max2.max(d.length_squared());
-        }
-        let dgamma = match geom.flow {
-            Flow::None => 0.0,
-            Flow::Simple(_) | Flow::Pure(_) => (geom.strain - self.reference_strain).abs(),
-        };
+        // The one pass per step: displacements since the near build.
+        let moved = max_displacement(at, geom, &self.near.reference, self.near.reference_strain);
+        let since_near = strain_change(geom, self.near.reference_strain);
+        let since_build = strain_change(geom, self.reference_strain);
+        // Bound on the displacement since the Verlet build: the one at the near build, as the
+        // flow has stretched it since (by at most 1 + dgamma, or exp(dgamma/2) under pure
+        // shear), plus the one since.
+        let stretch = (1.0 + since_near).max((0.5 * since_near).exp());
+        let from_build = moved + stretch * self.near.carried;
         let range = 2.0 * self.max_reach + self.skin;
-        2.0 * (max2.sqrt() + margin) + dgamma * range * 1.01 >= self.skin
+        if exceeds(
+            2.0 * (from_build + margin) + since_build * range * 1.01,
+            self.skin,
+        ) {
+            self.build_from(at, geom);
+            self.refresh_near(at, geom);
+            return true;
+        }
+        let near_range = 2.0 * self.max_reach + self.near.skin;
+        if exceeds(
+            2.0 * (moved + margin) + since_near * near_range * 1.01,
+            self.near.skin,
+        ) {
+            self.refresh_near(at, geom);
+        }
+        false
     }
 
-    /// Builds the list from scratch.
+    fn stale(&self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
+        let moved = max_displacement(at, geom, &self.reference, self.reference_strain);
+        let range = 2.0 * self.max_reach + self.skin;
+        exceeds(
+            2.0 * (moved + margin) + strain_change(geom, self.reference_strain) * range * 1.01,
+            self.skin,
+        )
+    }
+
+    /// Rebuilds the near list from the Verlet list (which must be valid).
+    fn refresh_near(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        let near = &mut self.near;
+        near.carried = max_displacement(at, geom, &self.reference, self.reference_strain);
+        near.reference.clear();
+        near.reference.extend_from_slice(at.pos);
+        near.reference_strain = geom.strain;
+        near.pairs.clear();
+        let (pos, reach) = (at.pos, at.reach);
+        near.pairs
+            .extend(self.pairs.iter().copied().filter(|&(i, j)| {
+                let (iu, ju) = (i as usize, j as usize);
+                let (d, _) = geom.min_image(pos[iu] - pos[ju]);
+                let within = reach[iu] + reach[ju] + near.skin;
+                d.length_squared() < within * within
+            }));
+        if near.pairs.len() >= INDEXED_FROM {
+            near.index.rebuild(&near.pairs, pos.len());
+        }
+        near.built = true;
+    }
+
+    /// Builds the list from scratch (the near list is left to the next
+    /// [`update`](Self::update); until then the kernels read this one).
     pub fn build(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
-        let n = bodies.len();
-        self.max_reach = bodies.reach.iter().cloned().fold(0.0, f64::max);
+        self.build_from(Points::of(bodies), geom)
+    }
+
+    fn build_from(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        self.near.built = false;
+        let n = at.pos.len();
+        self.max_reach = at.reach.iter().cloned().fold(0.0, f64::max);
         self.reference.clear();
-        self.reference.extend_from_slice(&bodies.kin.pos);
+        self.reference.extend_from_slice(at.pos);
         self.reference_strain = geom.strain;
         self.pairs.clear();
         self.builds += 1;
@@ -111,40 +319,40 @@ impl<S: Space> NeighborList<S> {
             *dim = cells.clamp(1.0, 4096.0) as usize;
         }
         if brute {
-            self.build_all_pairs(bodies, geom);
+            self.build_all_pairs(at, geom);
         } else {
-            self.build_cells(bodies, geom, &dims[..S::DIM]);
+            self.build_cells(at, geom, &dims[..S::DIM]);
         }
         self.pairs.sort_unstable();
     }
 
     #[inline]
-    fn consider(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, a: u32, b: u32) {
+    fn consider(&mut self, at: Points<S>, geom: &Geometry<S>, a: u32, b: u32) {
         let (i, j) = if a < b { (a, b) } else { (b, a) };
         let (iu, ju) = (i as usize, j as usize);
-        let (d, _) = geom.min_image(bodies.kin.pos[iu] - bodies.kin.pos[ju]);
-        let reach = bodies.reach[iu] + bodies.reach[ju] + self.skin;
+        let (d, _) = geom.min_image(at.pos[iu] - at.pos[ju]);
+        let reach = at.reach[iu] + at.reach[ju] + self.skin;
         if d.length_squared() < reach * reach {
             self.pairs.push((i, j));
         }
     }
 
-    fn build_all_pairs(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>) {
-        let n = bodies.len() as u32;
+    fn build_all_pairs(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        let n = at.pos.len() as u32;
         for i in 0..n {
             for j in i + 1..n {
-                self.consider(bodies, geom, i, j);
+                self.consider(at, geom, i, j);
             }
         }
     }
 
-    fn build_cells(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, dims: &[usize]) {
-        let n = bodies.len();
+    fn build_cells(&mut self, at: Points<S>, geom: &Geometry<S>, dims: &[usize]) {
+        let n = at.pos.len();
         let total: usize = dims.iter().product();
         let shear = geom.le_offset * geom.inv_sides.get(1);
         // Bin every particle by its fractional lattice coordinates.
         self.cell_of.clear();
-        for r in &bodies.kin.pos {
+        for r in at.pos {
             let mut cell = 0usize;
             for k in (0..S::DIM).rev() {
                 let x = if k == 0 {
@@ -183,7 +391,7 @@ impl<S: Space> NeighborList<S> {
             let own = &order[starts[cell] as usize..starts[cell + 1] as usize];
             for (a, &i) in own.iter().enumerate() {
                 for &j in &own[a + 1..] {
-                    self.consider(bodies, geom, i, j);
+                    self.consider(at, geom, i, j);
                 }
             }
             for offset in &stencil {
@@ -195,13 +403,37 @@ impl<S: Space> NeighborList<S> {
                 let theirs = &order[starts[other] as usize..starts[other + 1] as usize];
                 for &i in own {
                     for &j in theirs {
-                        self.consider(bodies, geom, i, j);
+                        self.consider(at, geom, i, j);
                     }
                 }
             }
         }
         self.order = order;
         self.cell_start = starts;
+    }
+}
+
+/// Largest non-affine displacement of any particle from `reference` (positions at strain
+/// `from`): its motion beyond what the host flow did since.
+fn max_displacement<S: Space>(
+    at: Points<S>,
+    geom: &Geometry<S>,
+    reference: &[S::Vector],
+    from: f64,
+) -> f64 {
+    S::max_displacement_squared(geom, at.pos, reference, from).sqrt()
+}
+
+/// Whether the motion bound `need` uses up `skin` (a NaN does: the list is then stale).
+fn exceeds(need: f64, skin: f64) -> bool {
+    need >= skin || need.is_nan()
+}
+
+/// Strain of the flow since strain `from` (zero without flow).
+fn strain_change<S: Space>(geom: &Geometry<S>, from: f64) -> f64 {
+    match geom.flow {
+        Flow::None => 0.0,
+        Flow::Simple(_) | Flow::Pure(_) => (geom.strain - from).abs(),
     }
 }
 
@@ -247,13 +479,7 @@ impl<S: Space> System<S> for CellList {
     fn run(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let geom = state.geometry();
         // One step of the current velocities bounds the motion of the coming step.
-        let vmax2 = state
-            .bodies
-            .kin
-            .vel
-            .iter()
-            .map(|v| v.length_squared())
-            .fold(0.0, f64::max);
+        let vmax2 = S::max_length_squared(&state.bodies.kin.vel);
         let margin = 2.0 * vmax2.sqrt() * state.clock.dt;
         state.neighbors.update(&state.bodies, &geom, margin);
         Ok(())

@@ -183,6 +183,59 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn axis(q: &Self::Orientation) -> Self::Vector;
     /// Turns an orientation by the rotation vector `w dt` (exact for a constant `w`).
     fn rotate(q: &Self::Orientation, rotation: Self::Angular) -> Self::Orientation;
+    /// Turns every `q[k]` by `w[k] dt` into `out[k]`: [`rotate`](Self::rotate) for each
+    /// particle, bitwise (a dimension may turn several at once).
+    fn rotate_all(
+        q: &[Self::Orientation],
+        w: &[Self::Angular],
+        dt: f64,
+        out: &mut [Self::Orientation],
+    ) {
+        for ((o, q), w) in out.iter_mut().zip(q).zip(w) {
+            *o = Self::rotate(q, *w * dt);
+        }
+    }
+    /// The largest `|v[k]|^2`, 0 for none (NaN entries ignored, as `f64::max` does).
+    fn max_length_squared(v: &[Self::Vector]) -> f64 {
+        v.iter().map(|v| v.length_squared()).fold(0.0, f64::max)
+    }
+    /// The largest squared non-affine displacement of `pos[k]` from `reference[k]` (taken
+    /// at strain `from`): `min_image(pos - affine_map(reference, from))`, 0 for none. A bound
+    /// for the neighbor list, so a dimension may round it differently.
+    fn max_displacement_squared(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[Self::Vector],
+        reference: &[Self::Vector],
+        from: f64,
+    ) -> f64 {
+        use crate::sim_box::Flow;
+        let mut max2: f64 = 0.0;
+        match geom.flow {
+            Flow::Pure(_) => {
+                for (r, r0) in pos.iter().zip(reference) {
+                    let d2 = geom
+                        .min_image(*r - geom.affine_map(*r0, from))
+                        .0
+                        .length_squared();
+                    max2 = max2.max(d2);
+                }
+            }
+            // The flow's match taken once: the loop then has no branch but the maximum.
+            Flow::None | Flow::Simple(_) => {
+                let shear = match geom.flow {
+                    Flow::Simple(_) => geom.strain - from,
+                    _ => 0.0,
+                };
+                for (r, r0) in pos.iter().zip(reference) {
+                    let mut mapped = *r0;
+                    mapped.set(0, r0.get(0) + shear * r0.get(1));
+                    let d2 = geom.min_image(*r - mapped).0.length_squared();
+                    max2 = if d2 > max2 { d2 } else { max2 };
+                }
+            }
+        }
+        max2
+    }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
     /// The dyad `a b^T`.
@@ -267,10 +320,13 @@ impl Angle2 {
     }
 }
 
+/// Below this angle (radians) a turn takes the short series rather than `sin_cos`.
+pub(crate) const SMALL_ANGLE: f64 = 1e-2;
+
 /// `(sin x, cos x)` to full double precision; a short series for the tiny angles of one step.
 #[inline]
 fn small_sin_cos(x: f64) -> (f64, f64) {
-    if x.abs() < 1e-2 {
+    if x.abs() < SMALL_ANGLE {
         // Truncation error below x^8/8! ~ 2.5e-21 relative: below rounding.
         let x2 = x * x;
         let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
@@ -312,6 +368,20 @@ impl Space for Space2 {
             theta: q.theta + rotation,
             axis,
         }
+    }
+    fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
+        crate::particle_lanes::rotate_all(q, w, dt, out)
+    }
+    fn max_length_squared(v: &[DVec2]) -> f64 {
+        crate::particle_lanes::max_length_squared(v)
+    }
+    fn max_displacement_squared(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[DVec2],
+        reference: &[DVec2],
+        from: f64,
+    ) -> f64 {
+        crate::particle_lanes::max_displacement_squared(geom, pos, reference, from)
     }
     #[inline]
     fn orientation_is_finite(q: &Angle2) -> bool {

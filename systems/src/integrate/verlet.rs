@@ -31,7 +31,7 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Outputs, WarmStarts};
 use crate::sim_box::SimBox;
 use crate::space::{Space, Vector};
 use crate::system::{Integrator, State};
@@ -165,10 +165,11 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             };
             self.pipeline.evaluate_at_step(
                 &cfg,
-                &neighbors.pairs,
+                neighbors.near(),
                 contacts,
                 &mut self.now,
                 step,
+                Outputs::ALL,
             )?;
             match pending {
                 Some(p) => {
@@ -224,6 +225,10 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             m.orient[k] = q_new;
             m.omega[k] = S::angular_velocity(inertia, &q_new, l_half + tau * half_dt);
         }
+        // The neighbor lists must hold every pair in contact in the moved configuration.
+        state
+            .neighbors
+            .ensure(&self.moved.pos, &state.bodies.reach, &end_geom);
         let cfg = Configuration {
             kin: &self.moved,
             bodies: &state.bodies,
@@ -231,10 +236,11 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         };
         self.pipeline.evaluate_at_step(
             &cfg,
-            &state.neighbors.pairs,
+            state.neighbors.near(),
             &mut self.next_contacts,
             &mut self.next,
             step,
+            Outputs::ALL,
         )?;
         let (vel, omega) = (&self.moved.vel, &self.moved.omega);
         self.eval_vel.clone_from(vel);
