@@ -3,8 +3,6 @@
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use tumble::model::build;
 use tumble::run::{RunError, RunOptions};
 use tumble::scene::{self, Resolved, SceneErrors};
@@ -370,26 +368,6 @@ fn inspect(file: &Path, json: bool, recover: Option<&Path>) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// A flag that SIGINT and SIGTERM set, so that the run stops at the next step boundary with
-/// a checkpoint. The conditional shutdown is registered first: a signal arriving while the
-/// flag is already set (a second Ctrl-C) ends the process at once, with status 1.
-fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    let flag = Arc::new(AtomicBool::new(false));
-    for sig in [SIGINT, SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&flag))?;
-        signal_hook::flag::register(sig, Arc::clone(&flag))?;
-    }
-    // A write past the file-size limit (`ulimit -f`, a quota) would kill the process with
-    // SIGXFSZ; with a handler installed the write fails instead (EFBIG), and the run stops
-    // with the path like for a full disk, keeping its checkpoints.
-    signal_hook::flag::register(
-        signal_hook::consts::SIGXFSZ,
-        Arc::new(AtomicBool::new(false)),
-    )?;
-    Ok(flag)
-}
-
 /// Parses the command line; `--help` and `--version` print and end with status 0, a
 /// command line that cannot be understood with [`EXIT_USAGE`].
 fn parse_command_line() -> Result<Cli, ExitCode> {
@@ -424,7 +402,7 @@ fn main() -> ExitCode {
                 eprintln!("error: {m}");
                 return ExitCode::from(EXIT_USAGE);
             }
-            let stop = match stop_on_signals() {
+            let stop = match tumble::run::stop_on_signals() {
                 Ok(flag) => flag,
                 Err(e) => {
                     eprintln!("error: cannot install the signal handlers: {e}");

@@ -224,3 +224,23 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
         .map_err(|e| RunError::Resume(format!("{e}")))?
         .resume(&resumed, lock)
 }
+
+/// A flag that SIGINT and SIGTERM set, so that the run stops at the next step boundary with
+/// a checkpoint. The conditional shutdown is registered first: a signal arriving while the
+/// flag is already set (a second Ctrl-C) ends the process at once, with status 1.
+pub fn stop_on_signals() -> std::io::Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&flag))?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    // A write past the file-size limit (`ulimit -f`, a quota) would kill the process with
+    // SIGXFSZ; with a handler installed the write fails instead (EFBIG), and the run stops
+    // with the path like for a full disk, keeping its checkpoints.
+    signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        Arc::new(AtomicBool::new(false)),
+    )?;
+    Ok(flag)
+}

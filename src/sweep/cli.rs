@@ -171,7 +171,7 @@ fn point(sweep: &super::Sweep, index: usize, args: &SweepArgs) -> u8 {
         eprintln!("error: cannot start {threads} threads: {e}");
         return exit::BAD_SCENE;
     }
-    let stop = match runner::stop_flag() {
+    let stop = match crate::run::stop_on_signals() {
         Ok(f) => f,
         Err(e) => {
             eprintln!("error: cannot install the signal handlers: {e}");
