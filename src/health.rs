@@ -27,7 +27,7 @@ use serde_json::{json, Value};
 use std::collections::VecDeque;
 use tumble_systems::bodies::Kinematics;
 use tumble_systems::error::SimError;
-use tumble_systems::space::{Space, Vector};
+use tumble_systems::space::Space;
 
 /// Largest non-affine move in one step, as a fraction of the particle's size, before the run
 /// is stopped: a step that resolves the dynamics moves particles by a few percent of their size.
@@ -212,15 +212,7 @@ impl Health {
         let step = st.clock.step - 1;
         let from = st.strain_at(step);
         let geom = st.geometry();
-        let mut worst = (0.0f64, 0usize);
-        for (k, (r, r0)) in st.bodies.kin.pos.iter().zip(&before.pos).enumerate() {
-            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-            let frac = d.length_squared().sqrt() / self.size[k];
-            if frac > worst.0 || frac.is_nan() {
-                worst = (frac, k);
-            }
-        }
-        let (frac, k) = worst;
+        let (frac, k) = S::largest_move(&geom, &st.bodies.kin.pos, &before.pos, from, &self.size);
         if frac > MAX_STEP_FRACTION || frac.is_nan() {
             let evidence = self.evidence(frac, step);
             let message = format!(

@@ -206,14 +206,23 @@ fn steps<S: Dimension>(
         if step == last {
             break;
         }
-        before.clone_from(&sim.state.bodies.kin);
-        let moved = sim
-            .advance()
-            .map_err(|e| Ended::Failed(e, true))
-            .and_then(|_| hooks.each(|h| h.on_moved(&before, sim, step)));
+        // The state before the step: the integrator's own buffer when it keeps one, else a copy.
+        let kept = sim.integrator.previous().is_some();
+        if !kept {
+            before.clone_from(&sim.state.bodies.kin);
+        }
+        let moved = sim.advance().map_err(|e| Ended::Failed(e, true));
+        let moved = moved.and_then(|_| {
+            let sim = &*sim;
+            let from = sim.integrator.previous().unwrap_or(&before);
+            hooks.each(|h| h.on_moved(from, sim, step))
+        });
         if let Err(e) = moved {
             if sim.state.clock.step > step {
                 // The step went through but cannot be kept: back to the state before it.
+                if let Some(previous) = sim.integrator.previous() {
+                    before.clone_from(previous);
+                }
                 std::mem::swap(&mut sim.state.bodies.kin, &mut before);
                 sim.state.clock.step = step;
             }

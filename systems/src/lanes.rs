@@ -197,6 +197,15 @@ impl F2 {
         return F2::new(mask(self.0[0] >= rhs.0[0]), mask(self.0[1] >= rhs.0[1]));
     }
 
+    /// Mask of the lanes that are NaN.
+    #[inline(always)]
+    pub fn is_nan(self) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_cmpunord_pd(self.0, self.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2::new(mask(self.0[0].is_nan()), mask(self.0[1].is_nan()));
+    }
+
     /// Where `mask` is set, `if_set`, elsewhere `otherwise`: a bitwise select.
     #[inline(always)]
     pub fn select(mask: F2, if_set: F2, otherwise: F2) -> F2 {
@@ -271,6 +280,8 @@ mod tests {
                 );
                 assert_eq!(u.lt(v).bitmask(), (a < b) as u32 | (((b < a) as u32) << 1));
                 assert_eq!(u.gt(v).is_set(1), b > a);
+                let nan = F2::new(a, f64::NAN).is_nan();
+                assert_eq!(nan.bitmask(), (a.is_nan() as u32) | 2);
                 assert_eq!(
                     u.ge(v).bitmask(),
                     (a >= b) as u32 | (((b >= a) as u32) << 1)

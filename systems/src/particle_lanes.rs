@@ -150,6 +150,120 @@ pub(crate) fn max_displacement_squared(
     reduce(m).max(last)
 }
 
+/// [`Space::largest_move`] of the 2D model: two particles at a time, by `Geometry`'s rule for
+/// the minimum image (the same operations in the same order, so the same numbers).
+pub(crate) fn largest_move(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    before: &[DVec2],
+    from: f64,
+    size: &[f64],
+) -> (f64, usize) {
+    let n = pos.len().min(before.len()).min(size.len());
+    let (pos, before, size) = (&pos[..n], &before[..n], &size[..n]);
+    // Pure shear maps with an exponential: that rare case takes the scalar rule.
+    let shear = match geom.flow {
+        Flow::None => 0.0,
+        Flow::Simple(_) => geom.strain - from,
+        Flow::Pure(_) => return scalar_largest_move(geom, pos, before, from, size, 0),
+    };
+    if crate::par::shared_out(n) {
+        use rayon::prelude::*;
+        let c = crate::par::PARTICLE_CHUNK;
+        return pos
+            .par_chunks(c)
+            .zip(before.par_chunks(c).zip(size.par_chunks(c)))
+            .enumerate()
+            .map(|(k, (pos, (before, size)))| {
+                let (frac, at) = largest_move(geom, pos, before, from, size);
+                (frac, at + k * c)
+            })
+            .reduce(|| (0.0, 0), later_move);
+    }
+    let magic = F2::splat(ROUNDING_MAGIC);
+    let round = |x: F2| (x + magic) - magic;
+    let (shear, offset) = (F2::splat(shear), F2::splat(geom.le_offset));
+    let (lx, ly) = (F2::splat(geom.sides.x), F2::splat(geom.sides.y));
+    let (inv_lx, inv_ly) = (F2::splat(geom.inv_sides.x), F2::splat(geom.inv_sides.y));
+    // The largest of each lane (even and odd particles) and where it is, as the scalar rule
+    // keeps them; the lanes are merged at the end.
+    let (mut worst, mut worst_at) = (F2::zero(), F2::new(0.0, 1.0));
+    let mut at = F2::new(0.0, 1.0);
+    for ((r, r0), s) in pos
+        .chunks_exact(2)
+        .zip(before.chunks_exact(2))
+        .zip(size.chunks_exact(2))
+    {
+        let (x, y) = split(r[0], r[1]);
+        let (x0, y0) = split(r0[0], r0[1]);
+        let dx = x - (x0 + shear * y0);
+        let dy = y - y0;
+        let ny = round(dy * inv_ly);
+        let dy = dy - ny * ly;
+        let dx = dx - ny * offset;
+        let dx = dx - round(dx * inv_lx) * lx;
+        let frac = (dx * dx + dy * dy).sqrt() / F2::new(s[0], s[1]);
+        let worse = frac.gt(worst) | frac.is_nan();
+        worst = F2::select(worse, frac, worst);
+        worst_at = F2::select(worse, at, worst_at);
+        at = at + F2::splat(2.0);
+    }
+    let (w, a) = (worst.to_array(), worst_at.to_array());
+    let (even, odd) = ((w[0], a[0] as usize), (w[1], a[1] as usize));
+    // The lanes interleave: of two NaN the later particle wins, of two equal numbers the
+    // earlier; when the odd lane holds its start, (0, 1) loses to anything the even one has.
+    let merged = if even.1 < odd.1 {
+        later_move(even, odd)
+    } else {
+        later_move(odd, even)
+    };
+    if n % 2 == 1 {
+        later_move(
+            merged,
+            scalar_largest_move(
+                geom,
+                &pos[n - 1..],
+                &before[n - 1..],
+                from,
+                &size[n - 1..],
+                n - 1,
+            ),
+        )
+    } else {
+        merged
+    }
+}
+
+/// The scalar rule of [`Space::largest_move`] over particles numbered from `first`.
+fn scalar_largest_move(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    before: &[DVec2],
+    from: f64,
+    size: &[f64],
+    first: usize,
+) -> (f64, usize) {
+    let mut worst = (0.0f64, first);
+    for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
+        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+        let frac = d.length_squared().sqrt() / s;
+        if frac > worst.0 || frac.is_nan() {
+            worst = (frac, first + k);
+        }
+    }
+    worst
+}
+
+/// Of the largest move `a` of some particles and `b` of later ones, the largest of all by
+/// the scalar rule: `b` only if it is larger or NaN, unless `a` is NaN and `b` is not.
+fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
+    if b.0.is_nan() || (!a.0.is_nan() && b.0 > a.0) {
+        b
+    } else {
+        a
+    }
+}
+
 /// The series of `small_sin_cos` in `space`, on lanes.
 #[inline(always)]
 fn series(x: F2) -> (F2, F2) {

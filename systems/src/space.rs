@@ -236,6 +236,28 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         }
         max2
     }
+    /// The particle that moved most beyond the host flow, relative to its size, from
+    /// `before` (positions at strain `from`) to `pos`: the largest
+    /// `|min_image(pos[k] - affine_map(before[k], from))| / size[k]` and its `k`, the first of
+    /// equals, a NaN over any number and the last NaN over the others; `(0, 0)` for none.
+    /// Every dimension gives these exact numbers (the step's health check reports them).
+    fn largest_move(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[Self::Vector],
+        before: &[Self::Vector],
+        from: f64,
+        size: &[f64],
+    ) -> (f64, usize) {
+        let mut worst = (0.0f64, 0usize);
+        for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
+            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+            let frac = d.length_squared().sqrt() / s;
+            if frac > worst.0 || frac.is_nan() {
+                worst = (frac, k);
+            }
+        }
+        worst
+    }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
     /// The dyad `a b^T`.
@@ -382,6 +404,15 @@ impl Space for Space2 {
         from: f64,
     ) -> f64 {
         crate::particle_lanes::max_displacement_squared(geom, pos, reference, from)
+    }
+    fn largest_move(
+        geom: &crate::sim_box::Geometry<Self>,
+        pos: &[DVec2],
+        before: &[DVec2],
+        from: f64,
+        size: &[f64],
+    ) -> (f64, usize) {
+        crate::particle_lanes::largest_move(geom, pos, before, from, size)
     }
     #[inline]
     fn orientation_is_finite(q: &Angle2) -> bool {

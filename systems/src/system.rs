@@ -136,6 +136,15 @@ pub trait Integrator<S: Space>: Send {
     /// Moves the state by one step; `prepare` has run on the current configuration. On error
     /// the state is left as it was before the step.
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError>;
+    /// The kinematics the state had before the last [`advance`](Self::advance), if that
+    /// advance succeeded and the integrator still holds them (it moves the state by swapping
+    /// buffers, so the old ones are at hand until its next `advance`). An integrator that
+    /// gives them once gives them after every successful `advance`: a caller that needs the
+    /// state before a step (to check the move, or to go back) copies it only when this is
+    /// `None`. The default keeps nothing.
+    fn previous(&self) -> Option<&Kinematics<S>> {
+        None
+    }
     /// What the integrator carries from one step to the next beyond the state's own
     /// kinematics, for a checkpoint taken between `advance` and the next `prepare`: the
     /// kinematics its cached forces were evaluated at, if it keeps any (velocity Verlet

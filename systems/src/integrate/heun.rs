@@ -29,6 +29,8 @@ pub struct Heun<S: Space> {
     end_contacts: ContactList<S>,
     // Whether the next `prepare` is observed (see `Integrator::observe_next`).
     observed: bool,
+    // Whether the last `advance` went through: `predicted` then holds the state before it.
+    stepped: bool,
 }
 
 impl<S: Space> Heun<S> {
@@ -45,6 +47,7 @@ impl<S: Space> Heun<S> {
             end_omega: Vec::new(),
             end_contacts: ContactList::new(),
             observed: true,
+            stepped: false,
         }
     }
 
@@ -107,6 +110,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let dt = self.dt;
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
         let n = state.len();
+        self.stepped = false;
         let p = &mut self.predicted;
         resize(p, n);
         let kin = &state.bodies.kin;
@@ -196,8 +200,13 @@ impl<S: Space> Integrator<S> for Heun<S> {
             });
         }
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
+        self.stepped = true;
         state.clock.step += 1;
         Ok(())
+    }
+
+    fn previous(&self) -> Option<&Kinematics<S>> {
+        self.stepped.then_some(&self.predicted)
     }
 
     // Every evaluation begins from the starts the previous one left, the predictor's

@@ -59,6 +59,8 @@ pub struct VelocityVerlet<S: Space> {
     eval_omega: Vec<S::Angular>,
     // Kinematics of a checkpoint to evaluate `now` at in the next `prepare` (see `resume`).
     pending: Option<Kinematics<S>>,
+    // Whether the last `advance` went through: `moved` then holds the state before it.
+    stepped: bool,
 }
 
 impl<S: Space> VelocityVerlet<S> {
@@ -79,6 +81,7 @@ impl<S: Space> VelocityVerlet<S> {
             eval_vel: Vec::new(),
             eval_omega: Vec::new(),
             pending: None,
+            stepped: false,
         }
     }
 
@@ -194,6 +197,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         let dt = self.dt;
         let half_dt = 0.5 * dt;
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
+        self.stepped = false;
         let kin = &state.bodies.kin;
         let n = kin.pos.len();
         let m = &mut self.moved;
@@ -267,6 +271,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             self.moved.omega[k] = w;
         }
         std::mem::swap(&mut state.bodies.kin, &mut self.moved);
+        self.stepped = true;
         std::mem::swap(&mut self.now, &mut self.next);
         std::mem::swap(&mut state.contacts, &mut self.next_contacts);
         state.clock.step += 1;
@@ -284,6 +289,10 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             }
         }
         Ok(())
+    }
+
+    fn previous(&self) -> Option<&Kinematics<S>> {
+        self.stepped.then_some(&self.moved)
     }
 
     fn carried(&self) -> Option<Kinematics<S>> {
