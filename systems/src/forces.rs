@@ -60,9 +60,10 @@ pub trait Narrowphase<S: Space>: Send {
     /// [`HarmonicRepulsion`] of stiffness `stiffness`: contacts, pair forces and the
     /// per-particle sums in one sweep over `pairs`, with no contact list built and re-read.
     ///
-    /// `acc` comes zeroed for every particle. The pass adds to it exactly what
-    /// [`ForcePipeline::evaluate_general`] would (same values, same order of summation, so
-    /// the same bits); it fills `out` (empty on entry) only if `outputs.contacts`, and energy
+    /// `acc` comes sized for every particle, holding what an earlier evaluation left: the
+    /// pass zeroes every sum, in a sweep over the particles it makes anyway, and adds to it
+    /// exactly what [`ForcePipeline::evaluate_general`] would (same values, same order of
+    /// summation, so the same bits); it fills `out` (empty on entry) only if `outputs.contacts`, and energy
     /// and virial only if `outputs.totals`. `None`: this narrowphase has no fused pass, and
     /// the pipeline runs the general one.
     fn contacts_with_harmonic(
@@ -123,6 +124,12 @@ pub struct Accumulators<S: Space> {
 }
 
 impl<S: Space> Accumulators<S> {
+    /// Sizes the per-particle sums for `n` particles without zeroing what they hold.
+    pub fn size(&mut self, n: usize) {
+        self.force.resize(n, S::Vector::ZERO);
+        self.torque.resize(n, S::Angular::ZERO);
+    }
+
     /// Zeroes everything for `n` particles.
     pub fn reset(&mut self, n: usize) {
         self.force.clear();
@@ -248,7 +255,7 @@ impl<S: Space> ForcePipeline<S> {
         if let [law] = &self.laws[..] {
             if let Some(stiffness) = law.harmonic_stiffness() {
                 contacts.clear();
-                acc.reset(cfg.bodies.len());
+                acc.size(cfg.bodies.len());
                 if let Some(done) = self
                     .narrowphase
                     .contacts_with_harmonic(cfg, pairs, stiffness, acc, contacts, outputs)

@@ -14,7 +14,7 @@ use crate::forces::{Accumulators, Configuration, Narrowphase, Outputs};
 use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::shapes::shapes_in_order;
 use crate::sim_box::Geometry;
-use crate::space::Space2;
+use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
 use rayon::prelude::*;
@@ -139,33 +139,69 @@ impl SpineContacts {
 
     /// Gathers what the kernels read of the configuration.
     fn pack(&mut self, cfg: &Configuration<Space2>) {
+        self.pack_zeroing(cfg, None)
+    }
+
+    /// [`pack`](Self::pack), zeroing the force and torque sums `sums` of every particle in the
+    /// same sweep when given.
+    fn pack_zeroing(
+        &mut self,
+        cfg: &Configuration<Space2>,
+        sums: Option<(&mut [DVec2], &mut [f64])>,
+    ) {
         let n = cfg.kin.pos.len();
         self.packed.resize(n, Packed::default());
         let (half, class) = (&self.half_length, &self.class);
-        let fill = |from: usize, out: &mut [Packed]| {
+        let fill = |from: usize, out: &mut [Packed], sums: Option<(&mut [DVec2], &mut [f64])>| {
             let to = from + out.len();
-            for ((((p, pos), q), h), c) in out
+            let particles = out
                 .iter_mut()
                 .zip(&cfg.kin.pos[from..to])
                 .zip(&cfg.kin.orient[from..to])
                 .zip(&half[from..to])
-                .zip(&class[from..to])
-            {
-                *p = Packed {
-                    pos: *pos,
-                    axis: q.axis,
-                    half_length: *h,
-                    class: *c,
-                };
+                .zip(&class[from..to]);
+            let packed = |pos: &DVec2, q: &Angle2, h: &f64, c: &u32| Packed {
+                pos: *pos,
+                axis: q.axis,
+                half_length: *h,
+                class: *c,
+            };
+            match sums {
+                Some((force, torque)) => {
+                    for (((((p, pos), q), h), c), (f, t)) in
+                        particles.zip(force.iter_mut().zip(torque.iter_mut()))
+                    {
+                        *p = packed(pos, q, h, c);
+                        *f = DVec2::ZERO;
+                        *t = 0.0;
+                    }
+                }
+                None => {
+                    for ((((p, pos), q), h), c) in particles {
+                        *p = packed(pos, q, h, c);
+                    }
+                }
             }
         };
-        if shared_out(n) {
-            self.packed
+        match sums {
+            Some((force, torque)) if shared_out(n) => self
+                .packed
+                .par_chunks_mut(PARTICLE_CHUNK)
+                .zip(force[..n].par_chunks_mut(PARTICLE_CHUNK))
+                .zip(torque[..n].par_chunks_mut(PARTICLE_CHUNK))
+                .enumerate()
+                .for_each(|(k, ((out, f), t))| fill(k * PARTICLE_CHUNK, out, Some((f, t)))),
+            Some((force, torque)) => fill(
+                0,
+                &mut self.packed,
+                Some((&mut force[..n], &mut torque[..n])),
+            ),
+            None if shared_out(n) => self
+                .packed
                 .par_chunks_mut(PARTICLE_CHUNK)
                 .enumerate()
-                .for_each(|(k, out)| fill(k * PARTICLE_CHUNK, out));
-        } else {
-            fill(0, &mut self.packed);
+                .for_each(|(k, out)| fill(k * PARTICLE_CHUNK, out, None)),
+            None => fill(0, &mut self.packed, None),
         }
     }
 
@@ -339,7 +375,7 @@ impl Narrowphase<Space2> for SpineContacts {
         out: &mut ContactList<Space2>,
         outputs: Outputs,
     ) -> Option<Result<(), SimError>> {
-        self.pack(cfg);
+        self.pack_zeroing(cfg, Some((&mut acc.force, &mut acc.torque)));
         Some(self.fused(cfg, pairs, stiffness, acc, out, outputs))
     }
 }

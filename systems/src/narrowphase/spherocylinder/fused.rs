@@ -222,7 +222,7 @@ impl SpineContacts {
                     force: &mut acc.force,
                     torque: &mut acc.torque,
                     slots,
-                    swept: Swept::new(acc.totals.virial),
+                    swept: Swept::new(DMat2::ZERO),
                 };
                 // SAFETY: every index of `pairs` was checked against `n` above, and in
                 // observed mode there is a slot for every pair.

@@ -81,7 +81,7 @@ impl SpineContacts {
                 record.swept
             })
             .collect();
-        let mut swept = Swept::new(acc.totals.virial);
+        let mut swept = Swept::new(DMat2::ZERO);
         for (c, chunk) in chunks.into_iter().enumerate() {
             if swept.crossed.is_none() {
                 swept.crossed = chunk.crossed;
