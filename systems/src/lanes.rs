@@ -197,6 +197,26 @@ impl F2 {
         return F2::new(mask(self.0[0] >= rhs.0[0]), mask(self.0[1] >= rhs.0[1]));
     }
 
+    /// `if self < rhs { self } else { rhs }` in each lane (`minpd`: `rhs` where either is
+    /// NaN or both are zero, whatever their signs).
+    #[inline(always)]
+    pub fn min(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_min_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2::select(self.lt(rhs), self, rhs);
+    }
+
+    /// `if self > rhs { self } else { rhs }` in each lane (`maxpd`: `rhs` where either is
+    /// NaN or both are zero, whatever their signs).
+    #[inline(always)]
+    pub fn max(self, rhs: F2) -> F2 {
+        #[cfg(target_arch = "x86_64")]
+        return F2(unsafe { _mm_max_pd(self.0, rhs.0) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return F2::select(self.gt(rhs), self, rhs);
+    }
+
     /// Mask of the lanes that are NaN.
     #[inline(always)]
     pub fn is_nan(self) -> F2 {
@@ -273,15 +293,22 @@ mod tests {
                 same(-u, [-a, -b]);
                 same(u.sqrt(), [a.sqrt(), b.sqrt()]);
                 let min = |x: f64, y: f64| if x < y { x } else { y };
+                let max = |x: f64, y: f64| if x > y { x } else { y };
                 same(F2::select(u.lt(v), u, v), [min(a, b), min(b, a)]);
+                same(u.min(v), [min(a, b), min(b, a)]);
+                same(u.max(v), [max(a, b), max(b, a)]);
                 same(
                     u & u.lt(v),
                     [if a < b { a } else { 0.0 }, if b < a { b } else { 0.0 }],
                 );
                 assert_eq!(u.lt(v).bitmask(), (a < b) as u32 | (((b < a) as u32) << 1));
                 assert_eq!(u.gt(v).is_set(1), b > a);
-                let nan = F2::new(a, f64::NAN).is_nan();
-                assert_eq!(nan.bitmask(), (a.is_nan() as u32) | 2);
+                // NaN: the second operand of min and max, a lane of the mask of is_nan.
+                let nan = F2::splat(f64::NAN);
+                assert!(u.min(nan).lane(0).is_nan());
+                assert_eq!(nan.min(u).lane(0).to_bits(), a.to_bits());
+                assert_eq!(nan.max(u).lane(1).to_bits(), b.to_bits());
+                assert_eq!(F2::new(a, f64::NAN).is_nan().bitmask(), 2);
                 assert_eq!(
                     u.ge(v).bitmask(),
                     (a >= b) as u32 | (((b >= a) as u32) << 1)

@@ -67,13 +67,6 @@ impl V2 {
     fn perp_dot(self, o: Self) -> F2 {
         (self.x * o.y) - (self.y * o.x)
     }
-    #[inline(always)]
-    fn neg(self) -> Self {
-        V2 {
-            x: -self.x,
-            y: -self.y,
-        }
-    }
     /// Lane `l` as `(x, y)`.
     #[inline(always)]
     pub fn lane(self, l: usize) -> (f64, f64) {
@@ -95,12 +88,11 @@ pub(super) struct PairLanes {
     pub dij: F2,
 }
 
-/// `x` limited to `[-h, h]`, exactly as the scalar `clamp` of the spine routine.
+/// `x` limited to `[-h, h]`, exactly as the scalar `clamp` of the spine routine: its two
+/// compare-and-selects are `maxpd` and `minpd` with the bound first (no branch, no blend).
 #[inline(always)]
 fn clamp(x: F2, h: F2) -> F2 {
-    let neg_h = -h;
-    let x = F2::select(x.lt(neg_h), neg_h, x);
-    F2::select(x.gt(h), h, x)
+    h.min((-h).max(x))
 }
 
 #[inline(always)]
@@ -217,11 +209,11 @@ impl SpineContacts {
 /// the closest points, its squared length and the position along spine i.
 #[inline(always)]
 fn closest_points(d: V2, ui: V2, hi: F2, uj: V2, hj: F2) -> (V2, F2, F2) {
-    let zero = V2 {
-        x: F2::zero(),
-        y: F2::zero(),
+    // `0 - (-d)`, as the scalar routine forms `ci - cj`: `d` itself, but for `-0` made `+0`.
+    let r = V2 {
+        x: F2::zero() + d.x,
+        y: F2::zero() + d.y,
     };
-    let r = zero.sub(d.neg());
     let b = ui.dot(uj);
     let e = ui.dot(r);
     let f = uj.dot(r);
@@ -230,8 +222,8 @@ fn closest_points(d: V2, ui: V2, hi: F2, uj: V2, hj: F2) -> (V2, F2, F2) {
     let neg_hi = -hi;
     let lo = (-e) - hj;
     let up = hj - e;
-    let lo = F2::select(lo.lt(neg_hi), neg_hi, lo);
-    let up = F2::select(up.gt(hi), hi, up);
+    let lo = neg_hi.max(lo);
+    let up = hi.min(up);
     let s_par = F2::splat(0.5) * (lo + up);
     let s_gen = uj.perp_dot(r) / F2::select(general, cross, F2::splat(1.0));
     let s0 = clamp(F2::select(general, s_gen, s_par), hi);
