@@ -201,15 +201,13 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         let kin = &state.bodies.kin;
         let n = kin.pos.len();
         let m = &mut self.moved;
+        // Sized only: the loop below overwrites every entry.
         for buf in [&mut m.pos, &mut m.vel, &mut self.half_vel] {
-            buf.clear();
             buf.resize(n, S::Vector::ZERO);
         }
         for buf in [&mut m.omega, &mut self.half_momentum] {
-            buf.clear();
             buf.resize(n, <S::Angular as crate::space::Angular>::ZERO);
         }
-        m.orient.clear();
         m.orient.resize(n, Default::default());
         for k in 0..n {
             let (v, w, q) = (kin.vel[k], kin.omega[k], kin.orient[k]);
