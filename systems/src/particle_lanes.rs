@@ -314,6 +314,86 @@ mod tests {
         }
     }
 
+    /// The scalar rule of `Space::largest_move`, as the trait's default states it.
+    fn scalar_rule(
+        geom: &Geometry<Space2>,
+        pos: &[DVec2],
+        before: &[DVec2],
+        from: f64,
+        size: &[f64],
+    ) -> (f64, usize) {
+        let mut worst = (0.0f64, 0usize);
+        for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
+            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+            let frac = d.length_squared().sqrt() / s;
+            if frac > worst.0 || frac.is_nan() {
+                worst = (frac, k);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn largest_move_on_lanes_is_bitwise_the_scalar_rule() {
+        let mut x: u64 = 0x5851_f42d_4c95_7f2d;
+        let mut unif = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let geom = sim_box.geometry(0.71);
+            // Past the size where the sweep is shared out over threads, too.
+            for n in [0, 1, 2, 3, 7, 100, 20001] {
+                let mut before: Vec<DVec2> = (0..n)
+                    .map(|_| DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5))
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 1.0 } else { 1.4 }).collect();
+                let mut pos: Vec<DVec2> = before
+                    .iter()
+                    .map(|r| {
+                        let step = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.1;
+                        geom.wrap(geom.affine_map(*r, 0.68) + step).0
+                    })
+                    .collect();
+                let check = |pos: &[DVec2], before: &[DVec2], what: &str| {
+                    let lanes = largest_move(&geom, pos, before, 0.68, &size);
+                    let scalar = scalar_rule(&geom, pos, before, 0.68, &size);
+                    assert_eq!(lanes.0.to_bits(), scalar.0.to_bits(), "{what} {n}");
+                    assert_eq!(lanes.1, scalar.1, "{what} {n}");
+                    lanes
+                };
+                check(&pos, &before, "random");
+                if n >= 7 {
+                    // Two equal largest moves (one particle's twice, same size): the first
+                    // wins; then NaN: the last NaN wins.
+                    let (a, b) = (2, if n % 2 == 1 { n - 1 } else { n - 2 });
+                    pos[a] = geom
+                        .wrap(geom.affine_map(before[a], 0.68) + DVec2::new(0.3, 0.2))
+                        .0;
+                    (pos[b], before[b]) = (pos[a], before[a]);
+                    assert_eq!(check(&pos, &before, "ties").1, a);
+                    pos[1] = DVec2::NAN;
+                    assert_eq!(check(&pos, &before, "one NaN").1, 1);
+                    pos[n - 3] = DVec2::NAN;
+                    assert_eq!(check(&pos, &before, "two NaN").1, n - 3);
+                }
+                // No move at all: (0, 0).
+                let none = largest_move(&geom, &before, &before, 0.71, &size);
+                assert_eq!((none.0, none.1), (0.0, 0), "{n}");
+            }
+        }
+    }
+
     #[test]
     fn sweeps_agree_with_the_scalar_rules() {
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
