@@ -63,8 +63,8 @@ pub trait Narrowphase<S: Space>: Send {
     /// `acc` comes sized for every particle, holding what an earlier evaluation left: the
     /// pass zeroes every sum, in a sweep over the particles it makes anyway, and adds to it
     /// exactly what [`ForcePipeline::evaluate_general`] would (same values, same order of
-    /// summation, so the same bits); it fills `out` (empty on entry) only if `outputs.contacts`, and energy
-    /// and virial only if `outputs.totals`. `None`: this narrowphase has no fused pass, and
+    /// summation, so the same bits); it fills `out` (empty on entry) only if
+    /// `outputs.contacts`, and energy and virial only if `outputs.totals`. `None`: this narrowphase has no fused pass, and
     /// the pipeline runs the general one.
     fn contacts_with_harmonic(
         &mut self,

@@ -531,7 +531,12 @@ pub(super) mod tests {
             "some candidates out of contact"
         );
         for outputs in [Outputs::ALL, Outputs::FORCES] {
+            // Sums left over from an earlier evaluation: the pass must not read them.
             let (mut fused, mut c_fused) = (Accumulators::default(), ContactList::new());
+            fused.force = vec![DVec2::NAN; n];
+            fused.torque = vec![f64::NAN; n];
+            fused.totals.virial = glam::DMat2::from_cols_array(&[f64::NAN; 4]);
+            fused.totals.energy = f64::NAN;
             p.evaluate_for(&cfg, list.near(), &mut c_fused, &mut fused, outputs)
                 .unwrap();
             for k in 0..n {
