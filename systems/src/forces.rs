@@ -342,13 +342,8 @@ impl<S: Space> PairLaw<S> for HarmonicRepulsion {
 
 /// Checks that every force and torque is finite; names the first particle that is not.
 pub fn check_finite<S: Space>(acc: &Accumulators<S>, step: u64) -> Result<(), SimError> {
-    // One branch-free pass (which the compiler vectorises) tells whether any is not finite;
-    // only then is the first one sought.
-    let mut finite = true;
-    for (f, t) in acc.force.iter().zip(&acc.torque) {
-        finite &= f.is_finite() & t.is_finite();
-    }
-    if finite {
+    // One branch-free pass tells whether any is not finite; only then is the first one sought.
+    if S::all_finite(&acc.force, &acc.torque) {
         return Ok(());
     }
     for (k, (f, t)) in acc.force.iter().zip(&acc.torque).enumerate() {

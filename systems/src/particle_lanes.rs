@@ -150,6 +150,26 @@ pub(crate) fn max_displacement_squared(
     reduce(m).max(last)
 }
 
+/// Whether every force and torque is finite, two particles at a time: `x - x` is `+0` for a
+/// finite `x` and NaN otherwise, and a sum of such terms is `0` exactly when all are finite.
+pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
+    let n = force.len().min(torque.len());
+    let (force, torque) = (&force[..n], &torque[..n]);
+    let mut sum = F2::zero();
+    for (f, t) in force.chunks_exact(2).zip(torque.chunks_exact(2)) {
+        let (a, b) = (F2::new(f[0].x, f[0].y), F2::new(f[1].x, f[1].y));
+        let t = F2::new(t[0], t[1]);
+        sum = sum + ((a - a) + (b - b)) + (t - t);
+    }
+    let [x, y] = sum.to_array();
+    let last = if n % 2 == 1 {
+        force[n - 1].is_finite() && torque[n - 1].is_finite()
+    } else {
+        true
+    };
+    x == 0.0 && y == 0.0 && last
+}
+
 /// [`Space::largest_move`] of the 2D model: two particles at a time, by `Geometry`'s rule for
 /// the minimum image (the same operations in the same order, so the same numbers).
 pub(crate) fn largest_move(
@@ -331,6 +351,33 @@ mod tests {
             }
         }
         worst
+    }
+
+    #[test]
+    fn all_finite_finds_any_infinity_or_nan() {
+        for n in [0usize, 1, 2, 5, 64] {
+            let force: Vec<DVec2> = (0..n)
+                .map(|k| {
+                    DVec2::new(
+                        k as f64 - 3.0,
+                        f64::MAX * if k % 2 == 0 { 1.0 } else { -1.0 },
+                    )
+                })
+                .collect();
+            let torque: Vec<f64> = (0..n).map(|k| 1e-310 * k as f64 - 0.0).collect();
+            assert!(all_finite(&force, &torque), "{n}");
+            for k in 0..n {
+                for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+                    let (mut f, mut t) = (force.clone(), torque.clone());
+                    match k % 3 {
+                        0 => f[k].x = bad,
+                        1 => f[k].y = bad,
+                        _ => t[k] = bad,
+                    }
+                    assert!(!all_finite(&f, &t), "{n} {k} {bad}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -195,6 +195,14 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
             *o = Self::rotate(q, *w * dt);
         }
     }
+    /// Whether every `force[k]` and `torque[k]` holds only finite numbers.
+    fn all_finite(force: &[Self::Vector], torque: &[Self::Angular]) -> bool {
+        let mut finite = true;
+        for (f, t) in force.iter().zip(torque) {
+            finite &= f.is_finite() & t.is_finite();
+        }
+        finite
+    }
     /// The largest `|v[k]|^2`, 0 for none (NaN entries ignored, as `f64::max` does).
     fn max_length_squared(v: &[Self::Vector]) -> f64 {
         v.iter().map(|v| v.length_squared()).fold(0.0, f64::max)
@@ -396,6 +404,9 @@ impl Space for Space2 {
     }
     fn max_length_squared(v: &[DVec2]) -> f64 {
         crate::particle_lanes::max_length_squared(v)
+    }
+    fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
+        crate::particle_lanes::all_finite(force, torque)
     }
     fn max_displacement_squared(
         geom: &crate::sim_box::Geometry<Self>,
