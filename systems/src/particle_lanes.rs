@@ -152,6 +152,8 @@ pub(crate) fn max_displacement_squared(
 
 /// Whether every force and torque is finite, two particles at a time: `x - x` is `+0` for a
 /// finite `x` and NaN otherwise, and a sum of such terms is `0` exactly when all are finite.
+// `x - x` is the point: it is `+0` only for a finite `x`.
+#[allow(clippy::eq_op)]
 pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
     let n = force.len().min(torque.len());
     let (force, torque) = (&force[..n], &torque[..n]);
