@@ -10,9 +10,11 @@
 use crate::components::{AngularVelocity, Orientation, Position, Species, Velocity};
 use crate::space::Space;
 use hecs::World;
+use serde::{Deserialize, Serialize};
 
 /// The dynamic state of every particle: what an integrator advances.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, bound(serialize = "", deserialize = ""))]
 pub struct Kinematics<S: Space> {
     /// Center positions, wrapped into the box.
     pub pos: Vec<S::Vector>,

@@ -9,10 +9,12 @@ use crate::bodies::{Bodies, Kinematics};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
+use crate::persist::{Persist, RestoreError};
 use crate::sim_box::Geometry;
 use crate::space::{Angular, Space, Vector};
 use crate::system::{Deepest, State, Totals};
 use hecs::World;
+use serde::{Deserialize, Serialize};
 
 /// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
 /// data and the box at the configuration's strain.
@@ -27,7 +29,11 @@ pub struct Configuration<'a, S: Space> {
 }
 
 /// Turns candidate pairs into contacts.
-pub trait Narrowphase<S: Space>: Send {
+///
+/// A narrowphase that warm-starts each call from the last (Perram-Wertheim) saves those starts
+/// as its [`Persist`] state, so that a resumed run continues bit for bit; one that starts every
+/// call afresh saves `None`.
+pub trait Narrowphase<S: Space>: Send + Persist<State = Option<WarmStartState>> {
     /// The name the scene uses for it.
     fn name(&self) -> &'static str;
     /// Reads the static per-particle data it needs (shapes) from the world.
@@ -39,23 +45,6 @@ pub trait Narrowphase<S: Space>: Send {
         pairs: &[(u32, u32)],
         out: &mut ContactList<S>,
     ) -> Result<(), SimError>;
-    /// The per-pair warm starts the last call began from and those it left, if this
-    /// narrowphase keeps any: a checkpoint saves the ones the next evaluation must begin from,
-    /// so that a resumed run continues bit for bit.
-    fn warm_starts(&self) -> Option<(WarmStarts, WarmStarts)> {
-        None
-    }
-    /// Sets the warm starts the next call begins from (pairs it does not list start cold).
-    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
-        if starts.pairs.is_empty() {
-            Ok(())
-        } else {
-            Err(SimError::Config(format!(
-                "{} keeps no warm starts, yet the checkpoint holds some",
-                self.name()
-            )))
-        }
-    }
     /// The fused pass of the common pipeline, this narrowphase followed by one
     /// [`HarmonicRepulsion`] of stiffness `stiffness`: contacts, pair forces and the
     /// per-particle sums in one sweep over `pairs`, with no contact list built and re-read.
@@ -103,12 +92,50 @@ impl Outputs {
 
 /// Warm starts of an iterative narrowphase: sorted candidate pairs and a value each (pairs
 /// without a start are left out).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WarmStarts {
     /// Pairs `(i, j)`, `i < j`, sorted.
     pub pairs: Vec<(u32, u32)>,
     /// The start of each pair.
     pub values: Vec<f64>,
+}
+
+/// The [`Persist`] state of a warm-started narrowphase.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WarmStartState {
+    /// The starts its last call began from: an integrator that evaluates that configuration
+    /// again on resuming (velocity Verlet) saves these.
+    pub began: WarmStarts,
+    /// The starts its next call begins from (those the last call left).
+    pub next: WarmStarts,
+}
+
+impl WarmStartState {
+    /// The state of a narrowphase whose next call begins from `starts`.
+    pub fn next_from(starts: WarmStarts) -> Self {
+        WarmStartState {
+            began: starts.clone(),
+            next: starts,
+        }
+    }
+}
+
+/// [`Persist::restore`] of a narrowphase that keeps no warm starts (`name`): accepts only a
+/// state with none.
+pub fn restore_no_warm_starts(
+    name: &str,
+    state: Option<WarmStartState>,
+) -> Result<(), RestoreError> {
+    match state {
+        Some(s) if !(s.began.pairs.is_empty() && s.next.pairs.is_empty()) => {
+            Err(RestoreError::invalid(format!(
+                "{name} keeps no warm starts, yet the checkpoint holds some"
+            )))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Per-particle sums a force law adds to.

@@ -22,6 +22,7 @@ pub mod narrowphase;
 pub mod observe;
 pub mod par;
 mod particle_lanes;
+pub mod persist;
 pub mod relax;
 pub mod shapes;
 pub mod sim_box;

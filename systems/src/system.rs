@@ -10,17 +10,20 @@ use crate::bodies::{Bodies, Kinematics};
 use crate::broadphase::NeighborList;
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::WarmStarts;
+use crate::forces::{Narrowphase, WarmStartState, WarmStarts};
+use crate::persist::{Persist, RestoreError};
 use crate::sim_box::{Geometry, SimBox};
 use crate::space::Space;
 use hecs::World;
+use serde::{Deserialize, Serialize};
 
 /// Step counter and time step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Clock {
     /// Steps completed.
     pub step: u64,
-    /// Time step.
+    /// Time step: its one home while a simulation runs (integrators step by it, times and
+    /// strains are computed from it).
     pub dt: f64,
 }
 
@@ -118,12 +121,14 @@ pub trait System<S: Space>: Send {
     fn run(&mut self, state: &mut State<S>) -> Result<(), SimError>;
 }
 
-/// A time integrator: owns the force pipeline and moves the state by one step.
-pub trait Integrator<S: Space>: Send {
+/// A time integrator: owns the force pipeline and moves the state by one step of the
+/// clock's time step.
+///
+/// Its [`Persist`] state is what it carries from one step to the next beyond the state's own
+/// kinematics, its narrowphase's warm starts included.
+pub trait Integrator<S: Space>: Send + Persist<State = IntegratorState<S>> {
     /// The name the scene uses for it.
     fn name(&self) -> &'static str;
-    /// The time step.
-    fn dt(&self) -> f64;
     /// Evaluates forces, torques and velocities of the current configuration into the state.
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError>;
     /// Whether the next [`prepare`](Self::prepare) will be observed. An unobserved one may
@@ -136,41 +141,30 @@ pub trait Integrator<S: Space>: Send {
     /// Moves the state by one step; `prepare` has run on the current configuration. On error
     /// the state is left as it was before the step.
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError>;
-    /// What the integrator carries from one step to the next beyond the state's own
-    /// kinematics, for a checkpoint taken between `advance` and the next `prepare`: the
-    /// kinematics its cached forces were evaluated at, if it keeps any (velocity Verlet
-    /// evaluates them at predicted velocities, which the state does not hold). `None` for a
+}
+
+/// The [`Persist`] state of an [`Integrator`]. Integrators are interchangeable in a scene, so
+/// their states share one layout, which a checkpoint checks against the particles'.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, bound(serialize = "", deserialize = ""))]
+pub struct IntegratorState<S: Space> {
+    /// The kinematics its cached forces were evaluated at, if it keeps any: velocity Verlet
+    /// evaluates them at predicted velocities, which the state does not hold. `None` for a
     /// scheme that recomputes everything from the state.
-    fn carried(&self) -> Option<Kinematics<S>> {
-        None
-    }
-    /// The narrowphase warm starts the next force evaluation must begin from for a resumed
-    /// run to continue bit for bit (see [`Narrowphase::warm_starts`]), if it keeps any.
-    ///
-    /// [`Narrowphase::warm_starts`]: crate::forces::Narrowphase::warm_starts
-    fn warm_starts(&self) -> Option<WarmStarts> {
-        None
-    }
-    /// Takes back what [`warm_starts`](Self::warm_starts) returned.
-    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
-        if starts.pairs.is_empty() {
-            Ok(())
-        } else {
-            Err(SimError::Config(format!(
-                "{} keeps no warm starts, yet the checkpoint holds some",
-                self.name()
-            )))
-        }
-    }
-    /// Takes back what [`carried`](Self::carried) returned, so that the next `prepare`
-    /// reproduces the cached forces bit for bit. The default accepts only `None`.
-    fn resume(&mut self, carried: Option<Kinematics<S>>) -> Result<(), SimError> {
-        match carried {
-            None => Ok(()),
-            Some(_) => Err(SimError::Config(format!(
-                "{} keeps no state between steps, yet the checkpoint holds some",
-                self.name()
-            ))),
-        }
+    pub carried: Option<Kinematics<S>>,
+    /// The warm starts its narrowphase's next evaluation must begin from for a resumed run
+    /// to continue bit for bit, if the narrowphase keeps any.
+    pub warm_starts: Option<WarmStarts>,
+}
+
+/// [`Persist::restore`] of an integrator that carries nothing of its own: hands the warm
+/// starts to its narrowphase, whose next call begins from them.
+pub fn restore_warm_starts<S: Space>(
+    narrowphase: &mut dyn Narrowphase<S>,
+    starts: Option<WarmStarts>,
+) -> Result<(), RestoreError> {
+    match starts {
+        Some(w) => narrowphase.restore(Some(WarmStartState::next_from(w))),
+        None => Ok(()),
     }
 }

@@ -43,12 +43,12 @@ impl SystemParams for Heun {
         c.positive("dt", self.dt, "the time step, 0.02 in the paper");
     }
     fn build<S: Dimension>(&self, _ctx: &BuildContext) -> Result<Part<S>, String> {
-        let dt = self.dt;
+        // It steps by the clock's time step, which the assembly sets from `time_step`.
         Ok(Part::Integrator(Box::new(
             move |pipeline, mobility, world| {
                 let mobility =
                     mobility.ok_or("Heun needs a mobility (validation should have caught this)")?;
-                let mut heun = tumble_systems::integrate::heun::Heun::new(dt, pipeline, mobility);
+                let mut heun = tumble_systems::integrate::heun::Heun::new(pipeline, mobility);
                 heun.init(world).map_err(|e| e.to_string())?;
                 Ok(Box::new(heun) as _)
             },

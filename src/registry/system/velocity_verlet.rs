@@ -44,11 +44,10 @@ impl SystemParams for VelocityVerlet {
         c.positive("dt", self.dt, "the time step, 0.05 in the paper's 3D model");
     }
     fn build<S: Dimension>(&self, _ctx: &BuildContext) -> Result<Part<S>, String> {
-        let dt = self.dt;
+        // It steps by the clock's time step, which the assembly sets from `time_step`.
         Ok(Part::Integrator(Box::new(
             move |pipeline, _mobility, world| {
-                let mut verlet =
-                    tumble_systems::integrate::verlet::VelocityVerlet::new(dt, pipeline);
+                let mut verlet = tumble_systems::integrate::verlet::VelocityVerlet::new(pipeline);
                 verlet.init(world).map_err(|e| e.to_string())?;
                 Ok(Box::new(verlet) as _)
             },

@@ -5,18 +5,17 @@
 use crate::bodies::{Kinematics, KinematicsMut};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs};
 use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::persist::{Persist, RestoreError};
 use crate::sim_box::Geometry;
 use crate::space::{Space, Vector};
-use crate::system::{Integrator, State};
+use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
 use rayon::prelude::*;
 
 /// Heun integrator with its force pipeline and mobility.
 pub struct Heun<S: Space> {
-    /// Time step.
-    pub dt: f64,
     /// Forces.
     pub pipeline: ForcePipeline<S>,
     /// Forces to velocities.
@@ -32,10 +31,10 @@ pub struct Heun<S: Space> {
 }
 
 impl<S: Space> Heun<S> {
-    /// A Heun integrator; call [`init`](Self::init) before stepping.
-    pub fn new(dt: f64, pipeline: ForcePipeline<S>, mobility: Box<dyn Mobility<S>>) -> Self {
+    /// A Heun integrator (stepping by the state's clock); call [`init`](Self::init) before
+    /// stepping.
+    pub fn new(pipeline: ForcePipeline<S>, mobility: Box<dyn Mobility<S>>) -> Self {
         Heun {
-            dt,
             pipeline,
             mobility,
             start: Accumulators::default(),
@@ -58,10 +57,6 @@ impl<S: Space> Heun<S> {
 impl<S: Space> Integrator<S> for Heun<S> {
     fn name(&self) -> &'static str {
         "Heun"
-    }
-
-    fn dt(&self) -> f64 {
-        self.dt
     }
 
     fn observe_next(&mut self, observed: bool) {
@@ -104,7 +99,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
 
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let step = state.clock.step;
-        let dt = self.dt;
+        let dt = state.clock.dt;
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
         let n = state.len();
         let p = &mut self.predicted;
@@ -199,18 +194,28 @@ impl<S: Space> Integrator<S> for Heun<S> {
         state.clock.step += 1;
         Ok(())
     }
+}
 
-    // Every evaluation begins from the starts the previous one left, the predictor's
-    // included, and `prepare` evaluates afresh: the next one begins from those.
-    fn warm_starts(&self) -> Option<WarmStarts> {
-        self.pipeline
-            .narrowphase
-            .warm_starts()
-            .map(|(_, after)| after)
+// Heun recomputes everything from the state: it carries only its narrowphase's warm starts.
+// Every evaluation begins from the starts the previous one left, the predictor's included,
+// and `prepare` evaluates afresh: the next one begins from those.
+impl<S: Space> Persist for Heun<S> {
+    type State = IntegratorState<S>;
+
+    fn save(&self) -> IntegratorState<S> {
+        IntegratorState {
+            carried: None,
+            warm_starts: self.pipeline.narrowphase.save().map(|w| w.next),
+        }
     }
 
-    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
-        self.pipeline.narrowphase.set_warm_starts(starts)
+    fn restore(&mut self, state: IntegratorState<S>) -> Result<(), RestoreError> {
+        if state.carried.is_some() {
+            return Err(RestoreError::invalid(
+                "Heun keeps no state between steps, yet the checkpoint holds some",
+            ));
+        }
+        restore_warm_starts(self.pipeline.narrowphase.as_mut(), state.warm_starts)
     }
 }
 

@@ -31,16 +31,15 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Outputs, WarmStarts};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Outputs};
+use crate::persist::{Persist, RestoreError};
 use crate::sim_box::SimBox;
 use crate::space::{Space, Vector};
-use crate::system::{Integrator, State};
+use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
 
 /// Modified velocity Verlet with its force pipeline and the bodies' masses and inertias.
 pub struct VelocityVerlet<S: Space> {
-    /// Time step.
-    pub dt: f64,
     /// Forces (elastic and dissipative pair laws).
     pub pipeline: ForcePipeline<S>,
     inv_mass: Vec<f64>,
@@ -57,15 +56,14 @@ pub struct VelocityVerlet<S: Space> {
     // them, since the corrected velocities of the state give different dissipative forces.
     eval_vel: Vec<S::Vector>,
     eval_omega: Vec<S::Angular>,
-    // Kinematics of a checkpoint to evaluate `now` at in the next `prepare` (see `resume`).
+    // Kinematics of a checkpoint to evaluate `now` at in the next `prepare` (see `restore`).
     pending: Option<Kinematics<S>>,
 }
 
 impl<S: Space> VelocityVerlet<S> {
     /// A velocity Verlet integrator; call [`init`](Self::init) before stepping.
-    pub fn new(dt: f64, pipeline: ForcePipeline<S>) -> Self {
+    pub fn new(pipeline: ForcePipeline<S>) -> Self {
         VelocityVerlet {
-            dt,
             pipeline,
             inv_mass: Vec::new(),
             inertia: Vec::new(),
@@ -129,10 +127,6 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         "VelocityVerlet"
     }
 
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let step = state.clock.step;
         if self.inv_mass.len() != state.len() {
@@ -191,7 +185,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
 
     fn advance(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let step = state.clock.step;
-        let dt = self.dt;
+        let dt = state.clock.dt;
         let half_dt = 0.5 * dt;
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
         let kin = &state.bodies.kin;
@@ -285,35 +279,37 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         }
         Ok(())
     }
+}
 
-    fn carried(&self) -> Option<Kinematics<S>> {
-        let (kin, _, _) = self.evaluated.as_ref()?;
-        Some(Kinematics {
-            pos: kin.pos.clone(),
-            orient: kin.orient.clone(),
-            vel: self.eval_vel.clone(),
-            omega: self.eval_omega.clone(),
-        })
+impl<S: Space> Persist for VelocityVerlet<S> {
+    type State = IntegratorState<S>;
+
+    // The forces cached by `advance` were evaluated at the predicted velocities: a resumed run
+    // evaluates that configuration again (see `restore`), so it must begin from the warm
+    // starts that evaluation began from, not from those it left.
+    fn save(&self) -> IntegratorState<S> {
+        let starts = self.pipeline.narrowphase.save();
+        let Some((kin, _, _)) = self.evaluated.as_ref() else {
+            return IntegratorState {
+                carried: None,
+                warm_starts: starts.map(|w| w.next),
+            };
+        };
+        IntegratorState {
+            carried: Some(Kinematics {
+                pos: kin.pos.clone(),
+                orient: kin.orient.clone(),
+                vel: self.eval_vel.clone(),
+                omega: self.eval_omega.clone(),
+            }),
+            warm_starts: starts.map(|w| w.began),
+        }
     }
 
-    // A resumed run evaluates the cached configuration again (see `resume`): it must begin
-    // from the starts that evaluation began from, not from those it left.
-    fn warm_starts(&self) -> Option<WarmStarts> {
-        let (before, after) = self.pipeline.narrowphase.warm_starts()?;
-        Some(if self.evaluated.is_some() {
-            before
-        } else {
-            after
-        })
-    }
-
-    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
-        self.pipeline.narrowphase.set_warm_starts(starts)
-    }
-
-    fn resume(&mut self, carried: Option<Kinematics<S>>) -> Result<(), SimError> {
+    fn restore(&mut self, state: IntegratorState<S>) -> Result<(), RestoreError> {
+        restore_warm_starts(self.pipeline.narrowphase.as_mut(), state.warm_starts)?;
         self.evaluated = None;
-        self.pending = carried;
+        self.pending = state.carried;
         Ok(())
     }
 }

@@ -20,7 +20,8 @@ use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
-use crate::forces::{Configuration, Narrowphase, WarmStarts};
+use crate::forces::{Configuration, Narrowphase, WarmStartState, WarmStarts};
+use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
 use crate::space::Space3;
 use glam::{DMat3, DVec3};
@@ -85,12 +86,10 @@ impl PerramWertheim {
     }
 }
 
-impl Narrowphase<Space3> for PerramWertheim {
-    fn name(&self) -> &'static str {
-        "PerramWertheim"
-    }
+impl Persist for PerramWertheim {
+    type State = Option<WarmStartState>;
 
-    fn warm_starts(&self) -> Option<(WarmStarts, WarmStarts)> {
+    fn save(&self) -> Self::State {
         let known = |values: &[f64]| {
             let mut out = WarmStarts::default();
             for (p, v) in self.warm_pairs.iter().zip(values) {
@@ -101,26 +100,40 @@ impl Narrowphase<Space3> for PerramWertheim {
             }
             out
         };
-        Some((known(&self.start_lambda), known(&self.warm_lambda)))
+        Some(WarmStartState {
+            began: known(&self.start_lambda),
+            next: known(&self.warm_lambda),
+        })
     }
 
-    fn set_warm_starts(&mut self, starts: WarmStarts) -> Result<(), SimError> {
+    // The next call begins from `next`; `began` is not needed, since every call records
+    // afresh what it began from.
+    fn restore(&mut self, state: Self::State) -> Result<(), RestoreError> {
+        let Some(state) = state else {
+            return Ok(());
+        };
         let n = self.semi_axes.len() as u32;
-        let sorted = starts.pairs.windows(2).all(|w| w[0] < w[1]);
-        if starts.pairs.len() != starts.values.len()
-            || !sorted
-            || starts.pairs.iter().any(|&(i, j)| !(i < j && j < n))
-            || starts.values.iter().any(|v| !v.is_finite())
-        {
-            return Err(SimError::Config(
-                "PerramWertheim: the saved warm starts are not sorted pairs of particles with finite values"
-                    .into(),
+        let sound = |w: &WarmStarts| {
+            w.pairs.len() == w.values.len()
+                && w.pairs.windows(2).all(|w| w[0] < w[1])
+                && w.pairs.iter().all(|&(i, j)| i < j && j < n)
+                && w.values.iter().all(|v| v.is_finite())
+        };
+        if !sound(&state.next) {
+            return Err(RestoreError::invalid(
+                "PerramWertheim: the saved warm starts are not sorted pairs of particles with finite values",
             ));
         }
-        self.warm_pairs = starts.pairs;
-        self.warm_lambda = starts.values;
+        self.warm_pairs = state.next.pairs;
+        self.warm_lambda = state.next.values;
         self.start_lambda.clone_from(&self.warm_lambda);
         Ok(())
+    }
+}
+
+impl Narrowphase<Space3> for PerramWertheim {
+    fn name(&self) -> &'static str {
+        "PerramWertheim"
     }
 
     fn init(&mut self, world: &World) -> Result<(), SimError> {

@@ -10,8 +10,11 @@ use crate::broadphase::Candidates;
 use crate::components::Spherocylinder;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, Narrowphase, Outputs};
+use crate::forces::{
+    restore_no_warm_starts, Accumulators, Configuration, Narrowphase, Outputs, WarmStartState,
+};
 use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
 use crate::sim_box::Geometry;
 use crate::space::Space2;
@@ -260,6 +263,17 @@ impl PairGeometry {
             aux: self.dij,
             force,
         }
+    }
+}
+
+// Every call starts afresh: nothing to carry across a checkpoint.
+impl Persist for SpineContacts {
+    type State = Option<WarmStartState>;
+    fn save(&self) -> Self::State {
+        None
+    }
+    fn restore(&mut self, state: Self::State) -> Result<(), RestoreError> {
+        restore_no_warm_starts("SpineContacts", state)
     }
 }
 

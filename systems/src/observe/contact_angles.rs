@@ -6,9 +6,11 @@
 //! Both particles of a contact count, each at the polar angle of the contact point seen from
 //! its own center. `vartheta = pi/2` is the particle's waist (its narrowest width).
 
-use super::{check_series, Estimate, Observer, Table};
+use super::{Estimate, Observer, Table};
+use crate::persist::{Persist, RestoreError, Series};
 use crate::space::Space;
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 
 /// Contact-location histogram over polar angle.
@@ -73,31 +75,6 @@ impl<S: Space> Observer<S> for ContactAngles<S> {
         Vec::new()
     }
 
-    /// One series: the counts per bin (exact as doubles below 2^53).
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![self.counts.iter().map(|c| *c as f64).collect()]
-    }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        check_series("ContactAngles", series, 1)?;
-        let bins = self.counts.len();
-        let counts = &series[0];
-        if counts.len() != bins {
-            return Err(format!(
-                "ContactAngles has {bins} bins, the checkpoint {}",
-                counts.len()
-            ));
-        }
-        if counts
-            .iter()
-            .any(|c| !(c.is_finite() && *c >= 0.0 && c.fract() == 0.0 && *c < 9.0e15))
-        {
-            return Err("ContactAngles: a saved count is not a whole number >= 0".into());
-        }
-        self.counts = counts.iter().map(|c| *c as u64).collect();
-        Ok(())
-    }
-
     fn tables(&self) -> Vec<Table> {
         let bins = self.counts.len();
         let width = self.range / bins as f64;
@@ -120,5 +97,37 @@ impl<S: Space> Observer<S> for ContactAngles<S> {
             columns: vec!["theta_low", "theta_high", "theta", "P", "count"],
             rows,
         }]
+    }
+}
+
+/// What [`ContactAngles`] carries across a checkpoint: its histogram's counts (as doubles,
+/// exact below 2^53).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContactAnglesState([Series; 1]);
+
+impl<S: Space> Persist for ContactAngles<S> {
+    type State = ContactAnglesState;
+    fn save(&self) -> ContactAnglesState {
+        ContactAnglesState([Series(self.counts.iter().map(|c| *c as f64).collect())])
+    }
+    fn restore(&mut self, s: ContactAnglesState) -> Result<(), RestoreError> {
+        let [Series(counts)] = s.0;
+        let bins = self.counts.len();
+        if counts.len() != bins {
+            return Err(RestoreError::invalid(format!(
+                "ContactAngles has {bins} bins, the checkpoint {}",
+                counts.len()
+            )));
+        }
+        if counts
+            .iter()
+            .any(|c| !(c.is_finite() && *c >= 0.0 && c.fract() == 0.0 && *c < 9.0e15))
+        {
+            return Err(RestoreError::invalid(
+                "ContactAngles: a saved count is not a whole number >= 0",
+            ));
+        }
+        self.counts = counts.iter().map(|c| *c as u64).collect();
+        Ok(())
     }
 }

@@ -9,8 +9,10 @@
 //! The layers are fixed in number, so the box height must not change (not for pure shear).
 
 use super::{Estimate, Observer, Table};
+use crate::persist::{Persist, RestoreError, Series};
 use crate::space::{Space, Vector};
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 
 /// Density-correlation observer.
@@ -111,52 +113,6 @@ impl<S: Space> Observer<S> for DensityCorrelation<S> {
         Vec::new()
     }
 
-    /// Two series: the summed products per separation, and the scalars (layers, density sum,
-    /// samples, height, cross-section, number density).
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![
-            self.products.clone(),
-            vec![
-                self.layers as f64,
-                self.density_sum,
-                self.samples as f64,
-                self.height,
-                self.cross_section,
-                self.number_density,
-            ],
-        ]
-    }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        if series.len() != 2 || series[1].len() != 6 {
-            return Err(
-                "DensityCorrelation keeps its products and 6 numbers; the checkpoint holds another layout"
-                    .into(),
-            );
-        }
-        let v = &series[1];
-        let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 1e15;
-        if !whole(v[0]) || !whole(v[2]) || v.iter().any(|x| !x.is_finite()) {
-            return Err("DensityCorrelation: a saved count is not a whole number >= 0".into());
-        }
-        let layers = v[0] as usize;
-        let expected = if layers == 0 { 0 } else { layers / 2 + 1 };
-        if series[0].len() != expected || series[0].iter().any(|x| !x.is_finite()) {
-            return Err(format!(
-                "DensityCorrelation: {} products saved for {layers} layers",
-                series[0].len()
-            ));
-        }
-        self.products.clone_from(&series[0]);
-        self.layers = layers;
-        self.density_sum = v[1];
-        self.samples = v[2] as usize;
-        self.height = v[3];
-        self.cross_section = v[4];
-        self.number_density = v[5];
-        Ok(())
-    }
-
     fn tables(&self) -> Vec<Table> {
         vec![Table {
             name: "density_correlation",
@@ -167,5 +123,58 @@ impl<S: Space> Observer<S> for DensityCorrelation<S> {
                 .map(|(y, c)| vec![y, c])
                 .collect(),
         }]
+    }
+}
+
+/// What [`DensityCorrelation`] carries across a checkpoint: its products, then the layer
+/// count, density sum, sample count, height, cross-section and number density (counts as
+/// doubles).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DensityCorrelationState(Series, Series);
+
+impl<S: Space> Persist for DensityCorrelation<S> {
+    type State = DensityCorrelationState;
+    fn save(&self) -> DensityCorrelationState {
+        DensityCorrelationState(
+            Series::of(&self.products),
+            Series(vec![
+                self.layers as f64,
+                self.density_sum,
+                self.samples as f64,
+                self.height,
+                self.cross_section,
+                self.number_density,
+            ]),
+        )
+    }
+    fn restore(&mut self, s: DensityCorrelationState) -> Result<(), RestoreError> {
+        let (Series(products), Series(v)) = (s.0, s.1);
+        if v.len() != 6 {
+            return Err(RestoreError::invalid(
+                "DensityCorrelation keeps its products and 6 numbers; the checkpoint holds another layout",
+            ));
+        }
+        let whole = |x: f64| x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 1e15;
+        if !whole(v[0]) || !whole(v[2]) || v.iter().any(|x| !x.is_finite()) {
+            return Err(RestoreError::invalid(
+                "DensityCorrelation: a saved count is not a whole number >= 0",
+            ));
+        }
+        let layers = v[0] as usize;
+        let expected = if layers == 0 { 0 } else { layers / 2 + 1 };
+        if products.len() != expected || products.iter().any(|x| !x.is_finite()) {
+            return Err(RestoreError::invalid(format!(
+                "DensityCorrelation: {} products saved for {layers} layers",
+                products.len()
+            )));
+        }
+        self.products = products;
+        self.layers = layers;
+        self.density_sum = v[1];
+        self.samples = v[2] as usize;
+        self.height = v[3];
+        self.cross_section = v[4];
+        self.number_density = v[5];
+        Ok(())
     }
 }

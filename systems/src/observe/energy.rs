@@ -1,8 +1,10 @@
 //! Elastic energy per particle and contacts per particle.
 
-use super::{check_series, scalar_estimate, Estimate, Observer};
+use super::{scalar_estimate, Estimate, Observer};
+use crate::persist::{same_length, Persist, RestoreError, Series};
 use crate::space::Space;
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 
 /// Energy observer.
 #[derive(Clone, Debug, Default)]
@@ -45,15 +47,20 @@ impl<S: Space> Observer<S> for Energy {
             scalar_estimate("contacts_per_particle", &self.contacts, blocks),
         ]
     }
+}
 
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![self.energy.clone(), self.contacts.clone()]
+/// What [`Energy`] carries across a checkpoint: its series of energies and contact numbers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnergyState(Series, Series);
+
+impl Persist for Energy {
+    type State = EnergyState;
+    fn save(&self) -> EnergyState {
+        EnergyState(Series::of(&self.energy), Series::of(&self.contacts))
     }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        check_series("Energy", series, 2)?;
-        self.energy.clone_from(&series[0]);
-        self.contacts.clone_from(&series[1]);
+    fn restore(&mut self, s: EnergyState) -> Result<(), RestoreError> {
+        same_length(&[&s.0, &s.1])?;
+        (self.energy, self.contacts) = (s.0 .0, s.1 .0);
         Ok(())
     }
 }

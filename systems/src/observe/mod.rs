@@ -9,6 +9,7 @@ pub mod rotation;
 pub mod spectrum;
 pub mod stress;
 
+use crate::persist::PersistDyn;
 use crate::space::Space;
 use crate::system::State;
 
@@ -26,7 +27,10 @@ pub struct Estimate {
 }
 
 /// Something measured on the state at each sample.
-pub trait Observer<S: Space>: Send {
+///
+/// Its [`Persist`](crate::persist::Persist) state is its accumulated samples: what it needs to
+/// continue after a checkpoint as if the run had never stopped.
+pub trait Observer<S: Space>: Send + PersistDyn {
     /// The name the scene uses for it.
     fn name(&self) -> &'static str;
     /// Names of the time-series columns it writes, in order.
@@ -36,30 +40,10 @@ pub trait Observer<S: Space>: Send {
     fn sample(&mut self, state: &State<S>, steady: bool, row: &mut Vec<f64>);
     /// Steady-state estimates from the accumulated samples, errors from `blocks` blocks.
     fn summary(&self, blocks: usize) -> Vec<Estimate>;
-    /// The accumulated samples as flat series of numbers, for a checkpoint: what
-    /// [`restore`](Self::restore) needs to continue as if the run had never stopped.
-    fn save(&self) -> Vec<Vec<f64>>;
-    /// Replaces the accumulated samples with series written by [`save`](Self::save); refuses
-    /// (and keeps its own) series of the wrong number or shape.
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String>;
     /// Steady-state distributions (a histogram, a correlation function), one table each.
     fn tables(&self) -> Vec<Table> {
         Vec::new()
     }
-}
-
-/// Checks that `series` holds `count` series of equal length (what scalar observers save).
-pub fn check_series(name: &str, series: &[Vec<f64>], count: usize) -> Result<(), String> {
-    if series.len() != count {
-        return Err(format!(
-            "{name} keeps {count} series of samples, the checkpoint holds {}",
-            series.len()
-        ));
-    }
-    if series.iter().any(|s| s.len() != series[0].len()) {
-        return Err(format!("{name}: the saved series differ in length"));
-    }
-    Ok(())
 }
 
 /// A steady-state distribution: named columns of numbers, one row per bin.

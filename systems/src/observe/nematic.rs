@@ -5,9 +5,11 @@
 //! mean of the instantaneous `S2` is reported beside it, and is biased upward by finite-N
 //! fluctuations (about `sqrt(pi/(4N))` in 2D for a disordered system).
 
-use super::{block_ranges, check_series, scalar_estimate, standard_error, Estimate, Observer};
+use super::{block_ranges, scalar_estimate, standard_error, Estimate, Observer};
+use crate::persist::{Persist, RestoreError, Series};
 use crate::space::{Space, Vector};
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 
 /// Nematic order observer.
 #[derive(Clone, Debug, Default)]
@@ -110,10 +112,16 @@ impl<S: Space> Observer<S> for Nematic<S> {
             scalar_estimate("S2_instantaneous_mean", &self.instantaneous, blocks),
         ]
     }
+}
 
-    /// Two series: the tensors, `DIM * DIM` components each in row-major order, and the
-    /// instantaneous `S2` values.
-    fn save(&self) -> Vec<Vec<f64>> {
+/// What [`Nematic`] carries across a checkpoint: its tensors' components, row by row, and its
+/// instantaneous order parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NematicState(Series, Series);
+
+impl<S: Space> Persist for Nematic<S> {
+    type State = NematicState;
+    fn save(&self) -> NematicState {
         let d = S::DIM;
         let mut flat = Vec::with_capacity(self.tensors.len() * d * d);
         for t in &self.tensors {
@@ -123,20 +131,19 @@ impl<S: Space> Observer<S> for Nematic<S> {
                 }
             }
         }
-        vec![flat, self.instantaneous.clone()]
+        NematicState(Series(flat), Series::of(&self.instantaneous))
     }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
+    fn restore(&mut self, s: NematicState) -> Result<(), RestoreError> {
         let d = S::DIM;
-        if series.len() != 2 || series[0].len() != series[1].len() * d * d {
-            check_series("Nematic", series, 2)?;
-            return Err(format!(
+        let (Series(flat), Series(instantaneous)) = (s.0, s.1);
+        if flat.len() != instantaneous.len() * d * d {
+            return Err(RestoreError::invalid(format!(
                 "Nematic: {} tensor components do not make {} tensors of {d}x{d}",
-                series[0].len(),
-                series[1].len()
-            ));
+                flat.len(),
+                instantaneous.len()
+            )));
         }
-        self.tensors = series[0]
+        self.tensors = flat
             .chunks_exact(d * d)
             .map(|w| {
                 let mut t = S::Tensor::default();
@@ -148,7 +155,7 @@ impl<S: Space> Observer<S> for Nematic<S> {
                 t
             })
             .collect();
-        self.instantaneous.clone_from(&series[1]);
+        self.instantaneous = instantaneous;
         Ok(())
     }
 }

@@ -2,9 +2,11 @@
 //! samples). Clockwise rotation, the sense simple shear drives, gives positive values; a free
 //! disk gives 1/2. With no strain rate the column holds `-<omega_z>` itself.
 
-use super::{check_series, scalar_estimate, Estimate, Observer};
+use super::{scalar_estimate, Estimate, Observer};
+use crate::persist::{Persist, RestoreError, Series};
 use crate::space::{Angular, Space};
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 
 /// Rotation-rate observer.
 #[derive(Clone, Debug, Default)]
@@ -42,14 +44,20 @@ impl<S: Space> Observer<S> for Rotation {
     fn summary(&self, blocks: usize) -> Vec<Estimate> {
         vec![scalar_estimate("rotation", &self.samples, blocks)]
     }
+}
 
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![self.samples.clone()]
+/// What [`Rotation`] carries across a checkpoint: its one series of samples.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RotationState([Series; 1]);
+
+impl Persist for Rotation {
+    type State = RotationState;
+    fn save(&self) -> RotationState {
+        RotationState([Series::of(&self.samples)])
     }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        check_series("Rotation", series, 1)?;
-        self.samples.clone_from(&series[0]);
+    fn restore(&mut self, s: RotationState) -> Result<(), RestoreError> {
+        let [samples] = s.0;
+        self.samples = samples.0;
         Ok(())
     }
 }

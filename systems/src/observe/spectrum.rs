@@ -8,10 +8,12 @@
 //! `omega/gammadot` up to a constant, so spectra of runs of different lengths compare.
 
 use super::nematic::{nematic_tensor, order_and_director};
-use super::{check_series, Estimate, Observer, Table};
+use super::{Estimate, Observer, Table};
+use crate::persist::{same_length, Persist, RestoreError, Series};
 use crate::space::Space;
 use crate::system::State;
 use rustfft::{num_complex::Complex, FftPlanner};
+use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 
 /// Spectrum observer.
@@ -76,21 +78,6 @@ impl<S: Space> Observer<S> for Spectrum<S> {
         Vec::new()
     }
 
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![self.order.clone(), self.angle.clone(), self.strain.clone()]
-    }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        check_series("Spectrum", series, 3)?;
-        if series.iter().flatten().any(|v| !v.is_finite()) {
-            return Err("Spectrum: the saved samples are not all finite".into());
-        }
-        self.order.clone_from(&series[0]);
-        self.angle.clone_from(&series[1]);
-        self.strain.clone_from(&series[2]);
-        Ok(())
-    }
-
     fn tables(&self) -> Vec<Table> {
         // The last sample of a run may fall off the cadence: keep the evenly spaced ones.
         let n = self.strain.len();
@@ -117,6 +104,35 @@ impl<S: Space> Observer<S> for Spectrum<S> {
                 .map(|(a, b)| vec![a.0, a.1, b.1])
                 .collect(),
         }]
+    }
+}
+
+/// What [`Spectrum`] carries across a checkpoint: its series of order parameters, angles and
+/// strains.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpectrumState(Series, Series, Series);
+
+impl<S: Space> Persist for Spectrum<S> {
+    type State = SpectrumState;
+    fn save(&self) -> SpectrumState {
+        SpectrumState(
+            Series::of(&self.order),
+            Series::of(&self.angle),
+            Series::of(&self.strain),
+        )
+    }
+    fn restore(&mut self, s: SpectrumState) -> Result<(), RestoreError> {
+        same_length(&[&s.0, &s.1, &s.2])?;
+        if [&s.0, &s.1, &s.2]
+            .iter()
+            .any(|x| x.0.iter().any(|v| !v.is_finite()))
+        {
+            return Err(RestoreError::invalid(
+                "Spectrum: the saved samples are not all finite",
+            ));
+        }
+        (self.order, self.angle, self.strain) = (s.0 .0, s.1 .0, s.2 .0);
+        Ok(())
     }
 }
 

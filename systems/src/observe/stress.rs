@@ -3,9 +3,11 @@
 //! packing resists simple shear), normal-stress difference `P_xx - P_yy`, and the angle from
 //! +x of the minimal stress axis of `sigma = -P` (the most compressive direction).
 
-use super::{check_series, scalar_estimate, Estimate, Observer};
+use super::{scalar_estimate, Estimate, Observer};
+use crate::persist::{same_length, Persist, RestoreError, Series};
 use crate::space::{Space, Vector};
 use crate::system::State;
+use serde::{Deserialize, Serialize};
 
 /// Stress observer.
 #[derive(Clone, Debug, Default)]
@@ -80,22 +82,30 @@ impl<S: Space> Observer<S> for Stress {
             scalar_estimate("stress_angle", &self.angle, blocks),
         ]
     }
+}
 
-    fn save(&self) -> Vec<Vec<f64>> {
-        vec![
-            self.pressure.clone(),
-            self.shear.clone(),
-            self.normal_difference.clone(),
-            self.angle.clone(),
-        ]
+/// What [`Stress`] carries across a checkpoint: its four series of samples.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StressState(Series, Series, Series, Series);
+
+impl Persist for Stress {
+    type State = StressState;
+    fn save(&self) -> StressState {
+        StressState(
+            Series::of(&self.pressure),
+            Series::of(&self.shear),
+            Series::of(&self.normal_difference),
+            Series::of(&self.angle),
+        )
     }
-
-    fn restore(&mut self, series: &[Vec<f64>]) -> Result<(), String> {
-        check_series("Stress", series, 4)?;
-        self.pressure.clone_from(&series[0]);
-        self.shear.clone_from(&series[1]);
-        self.normal_difference.clone_from(&series[2]);
-        self.angle.clone_from(&series[3]);
+    fn restore(&mut self, s: StressState) -> Result<(), RestoreError> {
+        same_length(&[&s.0, &s.1, &s.2, &s.3])?;
+        (
+            self.pressure,
+            self.shear,
+            self.normal_difference,
+            self.angle,
+        ) = (s.0 .0, s.1 .0, s.2 .0, s.3 .0);
         Ok(())
     }
 }
