@@ -25,12 +25,14 @@
 //! whose writer was killed has no summary: `tumble inspect` reads it from the start, reports
 //! what it recovered, and `--recover OUT.mcap` writes those messages to a complete file.
 
+mod error;
 pub mod gaps;
 pub mod inspect;
 pub mod scene_update;
-
-pub use gaps::close_segments;
 pub mod state;
+
+pub use error::{CloseFailure, RecordError, WriteFailure};
+pub use gaps::close_segments;
 
 use crate::scene::Resolved;
 use glam::{DQuat, DVec3};
@@ -160,7 +162,7 @@ pub enum Shapes {
 
 impl Shapes {
     /// The shapes of the `n` particles of `world`; fails unless all carry the same shape.
-    pub fn from_world(world: &World, n: usize) -> Result<Self, String> {
+    pub fn from_world(world: &World, n: usize) -> Result<Self, RecordError> {
         let sc = shapes_in_order::<Spherocylinder>(world);
         if sc.len() == n {
             return Ok(Shapes::Spherocylinders(sc));
@@ -169,11 +171,11 @@ impl Shapes {
         if el.len() == n {
             return Ok(Shapes::Ellipsoids(el));
         }
-        Err(format!(
+        Err(RecordError::Particles(format!(
             "the trajectory recorder draws worlds of one shape; of {n} particles {} are spherocylinders and {} ellipsoids",
             sc.len(),
             el.len()
-        ))
+        )))
     }
 }
 
@@ -248,12 +250,8 @@ pub struct Recorder {
     frames: u64,
     samples: u64,
     last_frame_step: Option<u64>,
-    failed: Option<String>,
+    failed: Option<RecordError>,
     stopped: bool,
-}
-
-fn mcap_error(path: &Path, e: impl std::fmt::Display) -> String {
-    format!("cannot write the trajectory {}: {e}", path.display())
 }
 
 /// File name of trajectory segment `segment`: `trajectory.mcap` for the first, then
@@ -299,7 +297,7 @@ pub fn start<S: RecordSpace>(
     resolved: &Resolved,
     state: &State<S>,
     header: &[&str],
-) -> Result<Option<Recorder>, String> {
+) -> Result<Option<Recorder>, RecordError> {
     start_segment(dir, resolved, state, header, 0)
 }
 
@@ -310,7 +308,7 @@ pub fn start_segment<S: RecordSpace>(
     state: &State<S>,
     header: &[&str],
     segment: u32,
-) -> Result<Option<Recorder>, String> {
+) -> Result<Option<Recorder>, RecordError> {
     let (Some(spec), Some(every)) = (&resolved.scene.output.trajectory, resolved.trajectory_steps)
     else {
         return Ok(None);
@@ -338,10 +336,12 @@ impl Recorder {
         state: &State<S>,
         header: &[&str],
         cadence: Cadence,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RecordError> {
         let shapes = Shapes::from_world(&state.world, state.len())?;
-        let file = File::create(path).map_err(|e| mcap_error(path, e))?;
-        let sync_handle = file.try_clone().map_err(|e| mcap_error(path, e))?;
+        let file = File::create(path).map_err(|e| RecordError::write("create", path, e))?;
+        let sync_handle = file
+            .try_clone()
+            .map_err(|e| RecordError::write("create", path, e))?;
         let options = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             // Compress in the calling thread: worker threads would compete with rayon's.
@@ -351,72 +351,11 @@ impl Recorder {
             .library(format!("tumble {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options
             .create(BufWriter::with_capacity(1 << 18, file))
-            .map_err(|e| mcap_error(path, e))?;
-        let err = |e: mcap::McapError| mcap_error(path, e);
-        let none = BTreeMap::new();
-        let schema = writer
-            .add_schema(
-                scene_update::SCHEMA_NAME,
-                "jsonschema",
-                scene_update::SCHEMA.trim_end().as_bytes(),
-            )
-            .map_err(err)?;
-        let scene = writer
-            .add_channel(schema, SCENE_TOPIC, "json", &none)
-            .map_err(err)?;
-        let schema = writer
-            .add_schema(
-                OBSERVABLES_SCHEMA_NAME,
-                "jsonschema",
-                observables_schema(header).as_bytes(),
-            )
-            .map_err(err)?;
-        let observables = writer
-            .add_channel(schema, OBSERVABLES_TOPIC, "json", &none)
-            .map_err(err)?;
-        let schema = writer
-            .add_schema(
-                state::SCHEMA_NAME,
-                state::ENCODING,
-                state::LAYOUT.as_bytes(),
-            )
-            .map_err(err)?;
-        let state_channel = writer
-            .add_channel(schema, STATE_TOPIC, state::ENCODING, &none)
-            .map_err(err)?;
-
+            .map_err(|e| RecordError::write("create", path, e))?;
+        let err = |e: mcap::McapError| RecordError::write("write", path, e);
+        let (scene, observables, state_channel) = add_channels(&mut writer, header).map_err(err)?;
         let ron = resolved.to_ron();
-        let scene_spec = &resolved.scene;
-        let mut meta = BTreeMap::new();
-        let mut put = |k: &str, v: String| {
-            meta.insert(k.to_string(), v);
-        };
-        put("name", scene_spec.name.clone().unwrap_or_default());
-        put("ron", ron.clone());
-        put("dimension", S::DIM.to_string());
-        put("particles", state.len().to_string());
-        put(
-            "shape",
-            match shapes {
-                Shapes::Spherocylinders(_) => "spherocylinder",
-                Shapes::Ellipsoids(_) => "ellipsoid",
-            }
-            .into(),
-        );
-        put("dt", format!("{:?}", resolved.dt()));
-        put(
-            "strain_rate",
-            format!("{:?}", scene_spec.sim_box.strain_rate()),
-        );
-        put("steps", resolved.steps.to_string());
-        put("sample_every_steps", resolved.sample_steps.to_string());
-        put("frame_every_steps", cadence.every.to_string());
-        put(
-            "log_time",
-            "nanoseconds of simulated time, round(step * dt * 1e9): one time unit shows as one second"
-                .into(),
-        );
-        put("tumble_version", env!("CARGO_PKG_VERSION").into());
+        let meta = scene_metadata(resolved, state, &shapes, cadence.every);
         writer
             .write_metadata(&Metadata {
                 name: SCENE_METADATA.into(),
@@ -512,7 +451,7 @@ impl Recorder {
         }
     }
 
-    fn write(&mut self, which: Which, time: u64) -> Result<(), String> {
+    fn write(&mut self, which: Which, time: u64) -> Result<(), RecordError> {
         let channel = match which {
             Which::Scene => &mut self.scene,
             Which::Observables => &mut self.observables,
@@ -527,13 +466,13 @@ impl Recorder {
         channel.sequence = channel.sequence.wrapping_add(1);
         self.writer
             .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_error(&self.path, e))?;
+            .map_err(|e| RecordError::write("write", &self.path, e))?;
         self.unflushed_since.get_or_insert_with(Instant::now);
         Ok(())
     }
 
     /// Writes one observables message from a time-series row (step, time, strain, columns).
-    pub fn observables(&mut self, row: &[f64]) -> Result<(), String> {
+    pub fn observables(&mut self, row: &[f64]) -> Result<(), RecordError> {
         self.buf.clear();
         self.buf.push(b'{');
         let mut first = true;
@@ -561,7 +500,7 @@ impl Recorder {
     }
 
     /// Writes one frame (scene and state) of the current state.
-    pub fn frame<S: RecordSpace>(&mut self, state: &State<S>) -> Result<(), String> {
+    pub fn frame<S: RecordSpace>(&mut self, state: &State<S>) -> Result<(), RecordError> {
         let time = log_time(state.clock.time());
         scene_update::encode(state, &self.shapes, time, &mut self.buf);
         self.write(Which::Scene, time)?;
@@ -572,7 +511,7 @@ impl Recorder {
         Ok(())
     }
 
-    fn flush_if_due(&mut self) -> Result<(), String> {
+    fn flush_if_due(&mut self) -> Result<(), RecordError> {
         match self.unflushed_since {
             Some(t) if t.elapsed() >= self.cadence.flush_interval => self.flush(),
             _ => Ok(()),
@@ -580,8 +519,10 @@ impl Recorder {
     }
 
     /// Closes the open chunk and writes everything recorded so far to the file.
-    pub fn flush(&mut self) -> Result<(), String> {
-        self.writer.flush().map_err(|e| mcap_error(&self.path, e))?;
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer
+            .flush()
+            .map_err(|e| RecordError::write("write", &self.path, e))?;
         self.unflushed_since = None;
         Ok(())
     }
@@ -597,7 +538,7 @@ impl Recorder {
         let result = self.flush().and_then(|_| {
             self.sync_handle
                 .sync_data()
-                .map_err(|e| mcap_error(&self.path, e))
+                .map_err(|e| RecordError::write("sync", &self.path, e))
         });
         if let Err(e) = result {
             eprintln!("warning: {e}; the run goes on without recording");
@@ -611,7 +552,7 @@ impl Recorder {
         mut self,
         state: &State<S>,
         error: Option<&dyn std::fmt::Display>,
-    ) -> Result<Recorded, String> {
+    ) -> Result<Recorded, RecordError> {
         if let Some(e) = self.failed.take() {
             return Err(e);
         }
@@ -633,7 +574,7 @@ impl Recorder {
         outcome.insert("last_step".into(), state.clock.step.to_string());
         outcome.insert("last_strain".into(), format!("{:?}", state.strain()));
         let path = self.path.clone();
-        let err = |e: mcap::McapError| mcap_error(&path, e);
+        let err = |e: mcap::McapError| RecordError::write("finish", &path, e);
         self.writer
             .write_metadata(&Metadata {
                 name: OUTCOME_METADATA.into(),
@@ -645,8 +586,9 @@ impl Recorder {
             .writer
             .into_inner()
             .into_inner()
-            .map_err(|e| mcap_error(&path, e.error()))?;
-        file.sync_all().map_err(|e| mcap_error(&path, e))?;
+            .map_err(|e| RecordError::write("finish", &path, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| RecordError::write("sync", &path, e))?;
         let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
         Ok(Recorded {
             path,
@@ -655,6 +597,76 @@ impl Recorder {
             bytes,
         })
     }
+}
+
+/// The schemas and channels of a trajectory (scene, observables with the time-series
+/// `header`, state), in that order.
+fn add_channels<W: std::io::Write + std::io::Seek>(
+    writer: &mut Writer<W>,
+    header: &[&str],
+) -> Result<(u16, u16, u16), mcap::McapError> {
+    let none = BTreeMap::new();
+    let schema = writer.add_schema(
+        scene_update::SCHEMA_NAME,
+        "jsonschema",
+        scene_update::SCHEMA.trim_end().as_bytes(),
+    )?;
+    let scene = writer.add_channel(schema, SCENE_TOPIC, "json", &none)?;
+    let schema = writer.add_schema(
+        OBSERVABLES_SCHEMA_NAME,
+        "jsonschema",
+        observables_schema(header).as_bytes(),
+    )?;
+    let observables = writer.add_channel(schema, OBSERVABLES_TOPIC, "json", &none)?;
+    let schema = writer.add_schema(
+        state::SCHEMA_NAME,
+        state::ENCODING,
+        state::LAYOUT.as_bytes(),
+    )?;
+    let state_channel = writer.add_channel(schema, STATE_TOPIC, state::ENCODING, &none)?;
+
+    Ok((scene, observables, state_channel))
+}
+
+/// The metadata `tumble.scene` of a trajectory: what the scene is and how it is recorded.
+fn scene_metadata<S: RecordSpace>(
+    resolved: &Resolved,
+    state: &State<S>,
+    shapes: &Shapes,
+    frame_every: u64,
+) -> BTreeMap<String, String> {
+    let scene_spec = &resolved.scene;
+    let mut meta = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        meta.insert(k.to_string(), v);
+    };
+    put("name", scene_spec.name.clone().unwrap_or_default());
+    put("ron", resolved.to_ron());
+    put("dimension", S::DIM.to_string());
+    put("particles", state.len().to_string());
+    put(
+        "shape",
+        match shapes {
+            Shapes::Spherocylinders(_) => "spherocylinder",
+            Shapes::Ellipsoids(_) => "ellipsoid",
+        }
+        .into(),
+    );
+    put("dt", format!("{:?}", resolved.dt()));
+    put(
+        "strain_rate",
+        format!("{:?}", scene_spec.sim_box.strain_rate()),
+    );
+    put("steps", resolved.steps.to_string());
+    put("sample_every_steps", resolved.sample_steps.to_string());
+    put("frame_every_steps", frame_every.to_string());
+    put(
+        "log_time",
+        "nanoseconds of simulated time, round(step * dt * 1e9): one time unit shows as one second"
+            .into(),
+    );
+    put("tumble_version", env!("CARGO_PKG_VERSION").into());
+    meta
 }
 
 #[derive(Clone, Copy)]

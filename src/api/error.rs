@@ -83,9 +83,12 @@ impl fmt::Display for Error {
                 checkpoint,
             } => write!(
                 f,
-                "stopped at step {step}; checkpoint {} written: `tumble run --resume {}` continues the run",
-                checkpoint.display(),
-                dir.display()
+                "{}",
+                crate::run::Stopped {
+                    step: *step,
+                    checkpoint,
+                    dir
+                }
             ),
             Error::State(m)
             | Error::Output(m)
@@ -108,7 +111,7 @@ impl From<SceneErrors> for Error {
 impl From<RunError> for Error {
     fn from(e: RunError) -> Self {
         match e {
-            RunError::Output(m) => Error::Output(m),
+            RunError::Output(e) => Error::Output(e.to_string()),
             RunError::InUse(m) => Error::InUse(m),
             RunError::Resume(m) => Error::Resume(m),
             ref failed @ RunError::Simulation(_, ref dir) => Error::RunFailed {

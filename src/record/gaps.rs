@@ -10,7 +10,7 @@
 //! yet is not a gap.
 
 use super::inspect::{copy_readable, inspect, InspectError, Inspection};
-use super::{segments, OUTCOME_METADATA};
+use super::{segments, CloseFailure, RecordError, OUTCOME_METADATA};
 use mcap::records::Metadata;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -169,7 +169,7 @@ impl fmt::Display for Gaps {
 /// `tumble.outcome` saying so (status `killed`, `recovered = true`), its summary and index,
 /// through a temporary file and a rename, so that a crash meanwhile leaves it as it was.
 /// Returns a note for each segment closed.
-pub fn close_segments(dir: &Path) -> Result<Vec<String>, String> {
+pub fn close_segments(dir: &Path) -> Result<Vec<String>, RecordError> {
     let mut notes = Vec::new();
     for (_, path) in segments(dir) {
         let report = match inspect(&path) {
@@ -178,7 +178,7 @@ pub fn close_segments(dir: &Path) -> Result<Vec<String>, String> {
                 notes.push(format!("warning: {m}; left as it is"));
                 continue;
             }
-            Err(InspectError::Io(m)) => return Err(m),
+            Err(e @ InspectError::Io(_)) => return Err(RecordError::Inspect(e)),
         };
         if report.end.complete {
             continue;
@@ -205,27 +205,28 @@ pub fn close_segments(dir: &Path) -> Result<Vec<String>, String> {
             name: OUTCOME_METADATA.into(),
             metadata: outcome,
         };
+        fn io(action: &'static str, at: &Path) -> impl FnOnce(std::io::Error) -> CloseFailure {
+            let path = at.to_path_buf();
+            move |source| CloseFailure::Io {
+                action,
+                path,
+                source,
+            }
+        }
         let result = copy_readable(&path, &tmp, Some(extra))
-            .map_err(|e| e.to_string())
-            .and_then(|(_, file)| {
-                file.sync_all()
-                    .map_err(|e| format!("cannot write {}: {e}", tmp.display()))
-            })
-            .and_then(|_| {
-                std::fs::rename(&tmp, &path)
-                    .map_err(|e| format!("cannot replace {}: {e}", path.display()))
-            })
+            .map_err(CloseFailure::Copy)
+            .and_then(|(_, file)| file.sync_all().map_err(io("write", &tmp)))
+            .and_then(|_| std::fs::rename(&tmp, &path).map_err(io("replace", &path)))
             .and_then(|_| {
                 std::fs::File::open(dir)
                     .and_then(|d| d.sync_all())
-                    .map_err(|e| format!("cannot sync {}: {e}", dir.display()))
+                    .map_err(io("sync", dir))
             });
-        if let Err(e) = result {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(format!(
-                "cannot close the trajectory segment {} left open by a killed run: {e}",
-                path.display()
-            ));
+        if let Err(reason) = result {
+            // The failure to close is the error to report; a temporary file left behind is
+            // harmless (it is not named like a segment).
+            let _partial = std::fs::remove_file(&tmp);
+            return Err(RecordError::Close { path, reason });
         }
         notes.push(format!(
             "closed {}: its writer was killed; it keeps the {} frames and {} samples it had flushed{}, and is now a complete file",

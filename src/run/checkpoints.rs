@@ -3,7 +3,7 @@
 //! simulation's state is written ([`crate::checkpoint`]).
 
 use super::driver::{Ended, Hooks, Segment};
-use super::RunError;
+use super::OutputError;
 use crate::checkpoint;
 use crate::dimension::Dimension;
 use crate::model::Simulation;
@@ -67,7 +67,7 @@ impl Checkpoints {
         seg: &Segment,
         hooks: &mut Hooks,
         sim: &Simulation<S>,
-    ) -> Result<PathBuf, RunError> {
+    ) -> Result<PathBuf, OutputError> {
         let mut progress = checkpoint::Progress {
             run_segments: seg.earlier.segments + 1,
             ..Default::default()
@@ -75,8 +75,7 @@ impl Checkpoints {
         hooks.on_checkpoint::<S>(&mut progress)?;
         progress.wall_seconds = seg.wall_seconds();
         let cp = checkpoint::capture(seg.resolved, &self.scene_text, sim, progress);
-        let path = checkpoint::write(&seg.dir, sim.state.clock.step, &checkpoint::encode(&cp))
-            .map_err(|e| RunError::Output(e.to_string()))?;
+        let path = checkpoint::write(&seg.dir, sim.state.clock.step, &checkpoint::encode(&cp))?;
         self.last = Instant::now();
         Ok(path)
     }

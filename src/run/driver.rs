@@ -7,7 +7,7 @@ use super::hook::Hook;
 use super::report::Report;
 use super::timeseries::Timeseries;
 use super::trajectory::Trajectory;
-use super::{RunError, RunOptions};
+use super::{OutputError, RunError, RunOptions};
 use crate::dimension::Dimension;
 use crate::health::{Health, OverlapWatch};
 use crate::lock::FolderLock;
@@ -52,7 +52,7 @@ pub enum Ended {
     /// A fault, and whether it arose while taking a step (not in the state it started from).
     Failed(SimError, bool),
     /// An output could not be written.
-    Output(RunError),
+    Output(OutputError),
 }
 
 /// The running segment: what the loop and the end of the run read besides the hooks.
@@ -97,7 +97,7 @@ impl Hooks {
     pub fn on_checkpoint<S: Dimension>(
         &mut self,
         progress: &mut crate::checkpoint::Progress,
-    ) -> Result<(), RunError> {
+    ) -> Result<(), OutputError> {
         let hooks: [&mut dyn Hook<S>; 4] = [
             &mut self.health,
             &mut self.timeseries,

@@ -3,7 +3,7 @@
 
 use super::driver::{Ended, Hooks, Segment};
 use super::output::{io_error, write_atomically};
-use super::RunError;
+use super::{OutputError, RunError};
 use crate::checkpoint;
 use crate::dimension::Dimension;
 use crate::health::Fault;
@@ -59,15 +59,16 @@ pub(super) fn finish<S: Dimension>(
             return Err(failed(fault, dir, sim));
         }
         Ended::Output(e) => {
-            let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
-            if let Some((_, cp)) = checkpoint::list(&dir).first() {
-                m.push_str(&format!(
-                    "; its last checkpoint, {}, is kept: `tumble run --resume {}` continues from it once the problem is fixed",
-                    cp.display(),
-                    dir.display()
-                ));
+            let kept = checkpoint::list(&dir)
+                .into_iter()
+                .next()
+                .map(|(_, cp)| (cp, dir.clone()));
+            return Err(OutputError::Interrupted {
+                source: Box::new(e),
+                step: sim.state.clock.step,
+                kept,
             }
-            return Err(RunError::Output(m));
+            .into());
         }
         Ended::Stopped(step, checkpoint) => {
             flushed?;
@@ -108,10 +109,8 @@ pub(super) fn finish<S: Dimension>(
             eprintln!("warning: cannot remove {}: {e}", cp.display());
         }
     }
-    if let Some(Err(m)) = recorded {
-        return Err(RunError::Output(format!(
-            "{m}\nthe other results are complete; `tumble inspect` reads what was recorded"
-        )));
+    if let Some(Err(e)) = recorded {
+        return Err(OutputError::Trajectory(e).into());
     }
     Ok(summary)
 }
@@ -120,15 +119,17 @@ pub(super) fn finish<S: Dimension>(
 /// the run ends with.
 fn failed<S: Dimension>(fault: Fault, dir: std::path::PathBuf, sim: &Simulation<S>) -> RunError {
     let report = dir.join("error.txt");
-    if let Err(e) = fs::write(&report, format!("{fault}\n")) {
-        return RunError::Output(format!(
-            "the run stopped: {fault}\nand its report cannot be written: cannot write {}: {e}",
-            report.display()
-        ));
+    if let Err(source) = fs::write(&report, format!("{fault}\n")) {
+        return OutputError::Report {
+            fault: Box::new(fault),
+            path: report,
+            source,
+        }
+        .into();
     }
     let path = dir.join("last_good_state.csv");
     if let Err(e) = fs::write(&path, last_good_state(sim)) {
-        return io_error("write", &path, e);
+        return io_error("write", &path, e).into();
     }
     RunError::Simulation(fault, dir)
 }

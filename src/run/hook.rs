@@ -1,7 +1,7 @@
 //! What the run loop tells the parts that watch it: the [`Hook`] trait.
 
 use super::driver::Ended;
-use super::RunError;
+use super::OutputError;
 use crate::checkpoint::Progress;
 use crate::dimension::Dimension;
 use crate::model::Simulation;
@@ -36,7 +36,7 @@ pub trait Hook<S: Dimension> {
     }
     /// A checkpoint is about to be taken: make what was written durable and note the hook's
     /// part of the run's progress in it.
-    fn on_checkpoint(&mut self, _progress: &mut Progress) -> Result<(), RunError> {
+    fn on_checkpoint(&mut self, _progress: &mut Progress) -> Result<(), OutputError> {
         Ok(())
     }
 }

@@ -21,6 +21,7 @@
 
 mod checkpoints;
 mod driver;
+mod error;
 mod finish;
 mod hook;
 mod output;
@@ -31,13 +32,13 @@ mod trajectory;
 mod watch;
 
 pub use driver::{is_sampled, sample_row};
+pub use error::{OutputError, RunError, Stopped};
 pub use output::{prepare_output, write_atomically};
 pub use report::{ProgressHook, RunProgress};
 pub use resume::Resumed;
 
 use crate::checkpoint;
 use crate::dimension::Dimension;
-use crate::health::Fault;
 use crate::model::Simulation;
 use crate::scene::Resolved;
 use driver::{drive, Earlier, Start};
@@ -77,65 +78,6 @@ pub struct RunOptions {
     pub checkpoint_seconds: Option<f64>,
 }
 
-/// Why a run did not finish.
-#[derive(Debug)]
-pub enum RunError {
-    /// The output folder cannot be used.
-    Output(String),
-    /// Another run holds the output folder (its lock names it).
-    InUse(String),
-    /// The simulation failed; the state before the failing step was saved.
-    Simulation(Fault, PathBuf),
-    /// The run was stopped (signal or `--stop-after-steps`) at `step` and can be resumed from
-    /// the checkpoint it wrote.
-    Stopped {
-        /// The output folder.
-        dir: PathBuf,
-        /// The step the checkpoint holds.
-        step: u64,
-        /// The checkpoint file.
-        checkpoint: PathBuf,
-    },
-    /// A run could not be resumed (no usable checkpoint, a folder that holds no run).
-    Resume(String),
-}
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RunError::Output(m) | RunError::Resume(m) | RunError::InUse(m) => write!(f, "{m}"),
-            RunError::Simulation(e, dir) => {
-                write!(
-                    f,
-                    "the run stopped: {e}\nthe last good state is in {}",
-                    dir.join("last_good_state.csv").display()
-                )?;
-                if let Some((_, cp)) = checkpoint::list(dir).first() {
-                    write!(
-                        f,
-                        "\nthe last checkpoint, {}, is kept: `tumble run --resume {}` continues from it (with the same scene)",
-                        cp.display(),
-                        dir.display()
-                    )?;
-                }
-                Ok(())
-            }
-            RunError::Stopped {
-                dir,
-                step,
-                checkpoint,
-            } => write!(
-                f,
-                "stopped at step {step}; checkpoint {} written: `tumble run --resume {}` continues the run",
-                checkpoint.display(),
-                dir.display()
-            ),
-        }
-    }
-}
-
-impl std::error::Error for RunError {}
-
 /// Runs a built simulation to the end of the scene; returns the summary it wrote.
 pub fn run<S: Dimension>(
     resolved: &Resolved,
@@ -167,7 +109,7 @@ pub fn run_in_place<S: Dimension>(
     let header = timeseries::header(sim);
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let recorder =
-        crate::record::start(&dir, resolved, &sim.state, &header).map_err(RunError::Output)?;
+        crate::record::start(&dir, resolved, &sim.state, &header).map_err(OutputError::Record)?;
     let start = Start {
         dir,
         lock,

@@ -2,7 +2,7 @@
 //! resumed run continues.
 
 use super::timeseries::Timeseries;
-use super::RunError;
+use super::{OutputError, RunError};
 use crate::checkpoint;
 use crate::lock::{FolderLock, LockError};
 use std::fs;
@@ -10,8 +10,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The error of an I/O operation `what` on `path`.
-pub(super) fn io_error(what: &str, path: &Path, e: std::io::Error) -> RunError {
-    RunError::Output(format!("cannot {what} {}: {e}", path.display()))
+pub(super) fn io_error(what: &'static str, path: &Path, e: std::io::Error) -> OutputError {
+    OutputError::io(what, path, e)
 }
 
 /// Files a finished or failed run writes besides the observers' tables; an earlier run's
@@ -53,19 +53,18 @@ fn earlier_results(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Makes the output folder ready, refusing to mix results with an earlier run's.
-pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), RunError> {
+pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), OutputError> {
     let existing = earlier_results(dir);
     if !existing.is_empty() {
         if !overwrite {
-            let names: Vec<String> = existing
+            let files: Vec<String> = existing
                 .iter()
                 .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
                 .collect();
-            return Err(RunError::Output(format!(
-                "{} already holds results of a run ({}); pass --overwrite to replace them, choose another folder with --output, or continue a stopped run with --resume",
-                dir.display(),
-                names.join(", ")
-            )));
+            return Err(OutputError::EarlierRun {
+                dir: dir.to_path_buf(),
+                files,
+            });
         }
         for f in existing {
             fs::remove_file(&f).map_err(|e| io_error("remove", &f, e))?;
@@ -75,7 +74,7 @@ pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), RunError> {
 }
 
 /// Writes `contents` to `path` through a temporary file and a rename.
-pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<(), RunError> {
+pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<(), OutputError> {
     let tmp = path.with_extension("tmp");
     let mut f = fs::File::create(&tmp).map_err(|e| io_error("create", &tmp, e))?;
     f.write_all(contents)
@@ -89,7 +88,7 @@ pub(super) fn take_lock(dir: &Path) -> Result<FolderLock, RunError> {
     fs::create_dir_all(dir).map_err(|e| io_error("create", dir, e))?;
     let lock = crate::lock::acquire(dir).map_err(|e| match e {
         LockError::InUse(m) => RunError::InUse(m),
-        LockError::Io(m) => RunError::Output(m),
+        LockError::Io(m) => OutputError::Lock(m).into(),
     })?;
     if let Some(old) = &lock.taken_over {
         // Said even with --quiet: the folder may hold a killed run's partial files.

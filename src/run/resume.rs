@@ -3,7 +3,7 @@
 use super::driver::{drive, Earlier, Start};
 use super::output::{cut_timeseries, io_error};
 use super::trajectory::Trajectory;
-use super::{RunError, RunOptions};
+use super::{OutputError, RunError, RunOptions};
 use crate::checkpoint;
 use crate::dimension::Dimension;
 use crate::lock::FolderLock;
@@ -106,7 +106,7 @@ impl<'a> Resumed<'a> {
             let path = dir.join(f);
             match fs::remove_file(&path) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(io_error("remove", &path, e));
+                    return Err(io_error("remove", &path, e).into());
                 }
                 _ => {}
             }
@@ -114,7 +114,7 @@ impl<'a> Resumed<'a> {
         // Segments a killed writer left open are closed before the next one starts, so
         // that every segment is a complete file.
         // Said even with --quiet: a file of the run was rewritten.
-        for note in crate::record::close_segments(dir).map_err(RunError::Output)? {
+        for note in crate::record::close_segments(dir).map_err(OutputError::Record)? {
             eprintln!("{note}");
         }
         let header = super::timeseries::header(&sim);
@@ -128,7 +128,7 @@ impl<'a> Resumed<'a> {
             .max(progress.trajectory_segment + 1);
         let recorder =
             crate::record::start_segment(dir, self.resolved, &sim.state, &header, segment)
-                .map_err(RunError::Output)?;
+                .map_err(OutputError::Record)?;
         let start = Start {
             dir: dir.to_path_buf(),
             lock,

@@ -3,7 +3,7 @@
 use super::driver::Ended;
 use super::hook::Hook;
 use super::output::io_error;
-use super::RunError;
+use super::OutputError;
 use crate::checkpoint::Progress;
 use crate::dimension::Dimension;
 use crate::model::Simulation;
@@ -26,7 +26,7 @@ pub struct Timeseries {
 
 impl Timeseries {
     /// A new `timeseries.csv` in `dir`, its header written.
-    pub fn create<S: Space>(dir: &Path, sim: &Simulation<S>) -> Result<Self, RunError> {
+    pub fn create<S: Space>(dir: &Path, sim: &Simulation<S>) -> Result<Self, OutputError> {
         let path = dir.join("timeseries.csv");
         let file = fs::File::create(&path).map_err(|e| io_error("create", &path, e))?;
         let mut t = Timeseries::continued(file, path, 0, 0);
@@ -45,7 +45,7 @@ impl Timeseries {
         }
     }
 
-    fn line(&mut self, text: &str) -> Result<(), RunError> {
+    fn line(&mut self, text: &str) -> Result<(), OutputError> {
         self.out
             .write_all(text.as_bytes())
             .and_then(|_| self.out.write_all(b"\n"))
@@ -55,7 +55,7 @@ impl Timeseries {
     }
 
     /// Writes out and syncs what was written.
-    pub fn flush(&mut self) -> Result<(), RunError> {
+    pub fn flush(&mut self) -> Result<(), OutputError> {
         self.out
             .flush()
             .and_then(|_| self.out.get_ref().sync_data())
@@ -88,7 +88,7 @@ impl<S: Dimension> Hook<S> for Timeseries {
         Ok(())
     }
 
-    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), RunError> {
+    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), OutputError> {
         self.flush()?;
         progress.samples = self.samples as u64;
         progress.csv_bytes = self.bytes;

@@ -2,7 +2,7 @@
 
 use super::driver::Ended;
 use super::hook::Hook;
-use super::RunError;
+use super::OutputError;
 use crate::checkpoint::Progress;
 use crate::dimension::Dimension;
 use crate::model::Simulation;
@@ -31,7 +31,7 @@ impl<S: Dimension> Hook<S> for Trajectory {
         Ok(())
     }
 
-    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), RunError> {
+    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), OutputError> {
         // Every frame before the checkpoint is on disk before it: a resume from it leaves no
         // gap in the trajectory.
         if let Some(r) = self.recorder.as_mut() {

@@ -3,7 +3,7 @@
 
 use super::driver::Ended;
 use super::hook::Hook;
-use super::RunError;
+use super::OutputError;
 use crate::checkpoint::Progress;
 use crate::dimension::Dimension;
 use crate::health::Health;
@@ -26,7 +26,7 @@ impl<S: Dimension> Hook<S> for Health {
             .map_err(|e| Ended::Failed(e, true))
     }
 
-    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), RunError> {
+    fn on_checkpoint(&mut self, progress: &mut Progress) -> Result<(), OutputError> {
         progress.overlaps = self.overlaps.clone();
         Ok(())
     }
