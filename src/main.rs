@@ -423,7 +423,7 @@ fn main() -> ExitCode {
                     Ok(r) => r,
                     Err(e) => return scene_failure(e),
                 };
-                let model = match build(&resolved) {
+                let model = match tumble::model::build_with(&resolved, quiet) {
                     Ok(m) => m,
                     Err(e) => return scene_failure(e),
                 };

@@ -97,25 +97,40 @@ pub fn shape_of(scene: &crate::scene::Scene) -> ShapeSpec {
     }
 }
 
-/// Builds the simulation a resolved scene describes, in the dimension its shape picks.
+/// Builds the simulation a resolved scene describes, in the dimension its shape picks; a
+/// start whose compression takes long says so on stderr.
 pub fn build(resolved: &Resolved) -> Result<Box<dyn AnySimulation>, SceneErrors> {
+    build_with(resolved, false)
+}
+
+/// [`build`], saying nothing on the way if `quiet` (`--quiet`, the API); warnings are
+/// still printed.
+pub fn build_with(resolved: &Resolved, quiet: bool) -> Result<Box<dyn AnySimulation>, SceneErrors> {
     check_memory(resolved)?;
-    struct Build<'a>(&'a Resolved);
+    struct Build<'a>(&'a Resolved, bool);
     impl WithDimension for Build<'_> {
         type Output = Result<Box<dyn AnySimulation>, SceneErrors>;
         fn call<D: Dimension>(self) -> Self::Output {
-            Ok(Box::new(build_as::<D>(self.0)?))
+            Ok(Box::new(build_as_with::<D>(self.0, self.1)?))
         }
     }
-    dispatch(&shape_of(&resolved.scene), Build(resolved))
+    dispatch(&shape_of(&resolved.scene), Build(resolved, quiet))
 }
 
 /// Builds the simulation of a resolved scene in dimension `S` (refused for a scene of the
 /// other dimension): the typed builder, for code that knows the dimension.
 pub fn build_as<S: Dimension>(resolved: &Resolved) -> Result<Simulation<S>, SceneErrors> {
+    build_as_with::<S>(resolved, false)
+}
+
+/// [`build_as`], saying nothing on the way if `quiet`.
+pub fn build_as_with<S: Dimension>(
+    resolved: &Resolved,
+    quiet: bool,
+) -> Result<Simulation<S>, SceneErrors> {
     expect_dimension(resolved, S::DIM)?;
     let (world, sim_box) =
-        crate::init::fill::<S::Body>(resolved).map_err(|e| SceneErrors(vec![e]))?;
+        crate::init::fill::<S::Body>(resolved, quiet).map_err(|e| SceneErrors(vec![e]))?;
     crate::assemble::assemble::<S>(resolved, world, sim_box)
 }
 

@@ -620,3 +620,42 @@ fn runs_leave_figures_and_plot_redraws_them() {
     assert!(text(&out.stderr).contains("timeseries.csv"));
     let _ = fs::remove_dir_all(&dir);
 }
+
+/// `--quiet` says nothing on stderr about a slow start's compression (it said "compressing
+/// the start ..." before); without it the notice comes once the compression has taken a second.
+#[test]
+fn quiet_runs_say_nothing_of_the_compression() {
+    let dir = temp_dir("quiet-compression");
+    let scene = dir.join("s.ron");
+    fs::write(
+        &scene,
+        "(name: \"q\", seed: 3, particles: Bidisperse(shape: Spherocylinder(alpha: 4.0), \
+         count: 1024, phi: 0.84, start: Compressed), box: LeesEdwards(strain_rate: 1e-3), \
+         run: (duration: Steps(2)))",
+    )
+    .unwrap();
+    let run = |quiet: bool| {
+        let out = dir.join(if quiet { "quiet" } else { "told" });
+        let mut args = vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let began = std::time::Instant::now();
+        let o = tumble(&args);
+        assert_success(&o, "the run");
+        (text(&o.stderr), began.elapsed())
+    };
+    let (stderr, _) = run(true);
+    assert!(!stderr.contains("compress"), "{stderr}");
+    let (stderr, took) = run(false);
+    // The notice is due only after a second of compressing: a fast machine may not give it.
+    if took.as_secs_f64() > 2.0 {
+        assert!(stderr.contains("compressing the start"), "{stderr}");
+    }
+    fs::remove_dir_all(&dir).ok();
+}

@@ -120,7 +120,8 @@ pub(super) trait Engine: Send {
 /// Builds the engine a resolved scene describes, in the dimension of its particles: the one
 /// place the API chooses the dimension.
 pub(super) fn build(resolved: &Resolved) -> Result<Box<dyn Engine>, Error> {
-    let sim = model::build(resolved)?;
+    // Quiet: a caller shows progress through its own hook.
+    let sim = model::build_with(resolved, true)?;
     // `model::build` picked the dimension; the engine takes the simulation back as its type.
     Ok(match sim.dimension() {
         2 => Box::new(Dim::new(resolved, typed::<Space2>(sim))?),

@@ -55,12 +55,16 @@ fn vector<S: Space>(xs: &[f64]) -> S::Vector {
 }
 
 /// The world of `B` particles a resolved scene places, and its box: explicit particles as
-/// given, a bidisperse fill by its `start`.
-pub fn fill<B: Body>(resolved: &Resolved) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
+/// given, a bidisperse fill by its `start`. Unless `quiet`, a compression that takes long
+/// says so on stderr.
+pub fn fill<B: Body>(
+    resolved: &Resolved,
+    quiet: bool,
+) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
     let scene = &resolved.scene;
     let deform = deformation(&scene.sim_box);
     match &scene.particles {
-        Particles::Bidisperse { .. } => bidisperse::<B>(resolved),
+        Particles::Bidisperse { .. } => bidisperse::<B>(resolved, quiet),
         Particles::Explicit {
             shape,
             box_size,
@@ -112,7 +116,10 @@ fn fill_sides<B: Body>(
 
 /// Equal numbers of small and big particles in a box sized for `phi`, started as the scene's
 /// `start` asks.
-fn bidisperse<B: Body>(resolved: &Resolved) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
+fn bidisperse<B: Body>(
+    resolved: &Resolved,
+    quiet: bool,
+) -> Result<(hecs::World, SimBox<B::S>), SceneError> {
     let scene = &resolved.scene;
     let Particles::Bidisperse {
         shape,
@@ -151,7 +158,7 @@ fn bidisperse<B: Body>(resolved: &Resolved) -> Result<(hecs::World, SimBox<B::S>
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(scene.seed);
     let drawn = match start {
         Start::Overlapping => place::overlapping(&mut rng, &shapes, n, &sim_box),
-        Start::Compressed => place::compressed(&mut rng, &shapes, n, phi, &sim_box),
+        Start::Compressed => place::compressed(&mut rng, &shapes, n, phi, &sim_box, quiet),
     }
     .map_err(|m| fail("particles.phi", m))?;
     let mut world = hecs::World::new();

@@ -214,6 +214,7 @@ pub(super) fn compressed<B: Body>(
     n: usize,
     phi: f64,
     sim_box: &SimBox<B::S>,
+    quiet: bool,
 ) -> Result<Vec<Drawn<B>>, String> {
     let dim = <B::S as Space>::DIM;
     let mut dilute = placement_fraction(dim).min(phi);
@@ -233,7 +234,7 @@ pub(super) fn compressed<B: Body>(
         }
     };
     let from = sim_box.sides * (phi / dilute).powf(1.0 / dim as f64);
-    let report = relax_to(&mut drawn, from, sim_box.sides, phi).map_err(|e| {
+    let report = relax_to(&mut drawn, from, sim_box.sides, phi, quiet).map_err(|e| {
         format!("the compression of the start to phi = {phi} failed: {e}; use `start: Overlapping`")
     })?;
     let worst = report.last.max_overlap;
@@ -299,6 +300,7 @@ fn relax_to<B: Body>(
     from: <B::S as Space>::Vector,
     to: <B::S as Space>::Vector,
     phi: f64,
+    quiet: bool,
 ) -> Result<Compressed, tumble_systems::SimError> {
     let mut shapes = hecs::World::new();
     for (k, d) in drawn.iter().enumerate() {
@@ -334,7 +336,7 @@ fn relax_to<B: Body>(
     let began = Instant::now();
     let mut told = false;
     let mut progress = |_scale: f64| {
-        if !told && began.elapsed() > Duration::from_secs(1) {
+        if !quiet && !told && began.elapsed() > Duration::from_secs(1) {
             told = true;
             eprintln!("compressing the start to phi = {phi} ({n} particles) ...");
         }

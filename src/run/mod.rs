@@ -162,7 +162,7 @@ pub fn resume(dir: &Path, options: &RunOptions) -> Result<Value, RunError> {
         )));
     }
     let resumed = Resumed::new(&resolved, dir, &scene_text, &candidates, options);
-    crate::model::build(&resolved)
+    crate::model::build_with(&resolved, options.quiet)
         .map_err(|e| RunError::Resume(format!("{e}")))?
         .resume(&resumed, lock)
 }
