@@ -27,16 +27,19 @@
 
 mod error;
 pub mod gaps;
+mod header;
 pub mod inspect;
 pub mod scene_update;
+mod space;
 pub mod state;
 
 pub use error::{CloseFailure, RecordError, WriteFailure};
 pub use gaps::close_segments;
+pub use space::{RecordSpace, Shapes};
+
+use header::{add_channels, scene_metadata};
 
 use crate::scene::Resolved;
-use glam::{DQuat, DVec3};
-use hecs::World;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions, Writer};
 use std::collections::BTreeMap;
@@ -44,9 +47,6 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tumble_systems::components::{Ellipsoid, Spherocylinder};
-use tumble_systems::shapes::shapes_in_order;
-use tumble_systems::space::{Angle2, Space, Space2, Space3};
 use tumble_systems::system::State;
 
 /// Name of the trajectory file in the output folder.
@@ -72,112 +72,6 @@ const CHUNK_BYTES: u64 = 4 << 20;
 const COMPRESSION_LEVEL: u32 = 1;
 /// Steps between wall-clock checks of the flush interval.
 const FLUSH_CHECK_STEPS: u64 = 64;
-
-/// What the recorder needs of a dimension beyond [`Space`]: how to lay out orientations and
-/// angular velocities as words, and the orientation as a quaternion for drawing.
-pub trait RecordSpace: Space {
-    /// Orientation words per particle in the state layout.
-    const ORIENTATION_WORDS: usize;
-    /// Angular-velocity words per particle in the state layout.
-    const ANGULAR_WORDS: usize;
-    /// Writes the orientation's words into `out[..ORIENTATION_WORDS]`.
-    fn orientation_words(q: &Self::Orientation, out: &mut [f64; 4]);
-    /// Writes the angular velocity's words into `out[..ANGULAR_WORDS]`.
-    fn angular_words(w: Self::Angular, out: &mut [f64; 4]);
-    /// The rotation taking the body frame (symmetry axis = body x) to the lab frame.
-    fn quaternion(q: &Self::Orientation) -> DQuat;
-    /// The outline of the primary cell of half-sides `h` (its `z` unused in 2D) as a
-    /// Foxglove line primitive: its type as an ASCII digit and its points.
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>);
-}
-
-impl RecordSpace for Space2 {
-    const ORIENTATION_WORDS: usize = 3;
-    const ANGULAR_WORDS: usize = 1;
-    fn orientation_words(q: &Angle2, out: &mut [f64; 4]) {
-        out[0] = q.theta;
-        out[1] = q.axis.x;
-        out[2] = q.axis.y;
-    }
-    fn angular_words(w: f64, out: &mut [f64; 4]) {
-        out[0] = w;
-    }
-    fn quaternion(q: &Angle2) -> DQuat {
-        DQuat::from_rotation_z(q.theta)
-    }
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
-        // LINE_LOOP through the four corners of the rectangle.
-        let corners = vec![
-            DVec3::new(-h.x, -h.y, 0.0),
-            DVec3::new(h.x, -h.y, 0.0),
-            DVec3::new(h.x, h.y, 0.0),
-            DVec3::new(-h.x, h.y, 0.0),
-        ];
-        (b'1', corners)
-    }
-}
-
-impl RecordSpace for Space3 {
-    const ORIENTATION_WORDS: usize = 4;
-    const ANGULAR_WORDS: usize = 3;
-    fn orientation_words(q: &DQuat, out: &mut [f64; 4]) {
-        *out = q.to_array();
-    }
-    fn angular_words(w: DVec3, out: &mut [f64; 4]) {
-        out[..3].copy_from_slice(&w.to_array());
-    }
-    fn quaternion(q: &DQuat) -> DQuat {
-        *q
-    }
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
-        // LINE_LIST: the cuboid's 12 edges, each a pair of points.
-        let c = |i: u32| {
-            DVec3::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            )
-        };
-        let mut pts = Vec::with_capacity(24);
-        for i in 0..8u32 {
-            for bit in [1u32, 2, 4] {
-                if i & bit == 0 {
-                    pts.push(c(i));
-                    pts.push(c(i | bit));
-                }
-            }
-        }
-        (b'2', pts)
-    }
-}
-
-/// The particle shapes, in index order, as found in the world.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Shapes {
-    /// Every particle is a spherocylinder.
-    Spherocylinders(Vec<Spherocylinder>),
-    /// Every particle is an ellipsoid.
-    Ellipsoids(Vec<Ellipsoid>),
-}
-
-impl Shapes {
-    /// The shapes of the `n` particles of `world`; fails unless all carry the same shape.
-    pub fn from_world(world: &World, n: usize) -> Result<Self, RecordError> {
-        let sc = shapes_in_order::<Spherocylinder>(world);
-        if sc.len() == n {
-            return Ok(Shapes::Spherocylinders(sc));
-        }
-        let el = shapes_in_order::<Ellipsoid>(world);
-        if el.len() == n {
-            return Ok(Shapes::Ellipsoids(el));
-        }
-        Err(RecordError::Particles(format!(
-            "the trajectory recorder draws worlds of one shape; of {n} particles {} are spherocylinders and {} ellipsoids",
-            sc.len(),
-            el.len()
-        )))
-    }
-}
 
 /// Log time in ns of simulated time `time` (one time unit shown as one second).
 pub fn log_time(time: f64) -> u64 {
@@ -597,76 +491,6 @@ impl Recorder {
             bytes,
         })
     }
-}
-
-/// The schemas and channels of a trajectory (scene, observables with the time-series
-/// `header`, state), in that order.
-fn add_channels<W: std::io::Write + std::io::Seek>(
-    writer: &mut Writer<W>,
-    header: &[&str],
-) -> Result<(u16, u16, u16), mcap::McapError> {
-    let none = BTreeMap::new();
-    let schema = writer.add_schema(
-        scene_update::SCHEMA_NAME,
-        "jsonschema",
-        scene_update::SCHEMA.trim_end().as_bytes(),
-    )?;
-    let scene = writer.add_channel(schema, SCENE_TOPIC, "json", &none)?;
-    let schema = writer.add_schema(
-        OBSERVABLES_SCHEMA_NAME,
-        "jsonschema",
-        observables_schema(header).as_bytes(),
-    )?;
-    let observables = writer.add_channel(schema, OBSERVABLES_TOPIC, "json", &none)?;
-    let schema = writer.add_schema(
-        state::SCHEMA_NAME,
-        state::ENCODING,
-        state::LAYOUT.as_bytes(),
-    )?;
-    let state_channel = writer.add_channel(schema, STATE_TOPIC, state::ENCODING, &none)?;
-
-    Ok((scene, observables, state_channel))
-}
-
-/// The metadata `tumble.scene` of a trajectory: what the scene is and how it is recorded.
-fn scene_metadata<S: RecordSpace>(
-    resolved: &Resolved,
-    state: &State<S>,
-    shapes: &Shapes,
-    frame_every: u64,
-) -> BTreeMap<String, String> {
-    let scene_spec = &resolved.scene;
-    let mut meta = BTreeMap::new();
-    let mut put = |k: &str, v: String| {
-        meta.insert(k.to_string(), v);
-    };
-    put("name", scene_spec.name.clone().unwrap_or_default());
-    put("ron", resolved.to_ron());
-    put("dimension", S::DIM.to_string());
-    put("particles", state.len().to_string());
-    put(
-        "shape",
-        match shapes {
-            Shapes::Spherocylinders(_) => "spherocylinder",
-            Shapes::Ellipsoids(_) => "ellipsoid",
-        }
-        .into(),
-    );
-    put("dt", format!("{:?}", resolved.dt()));
-    put(
-        "strain_rate",
-        format!("{:?}", scene_spec.sim_box.strain_rate()),
-    );
-    put("steps", resolved.steps.to_string());
-    put("sample_every_steps", resolved.sample_steps.to_string());
-    put("frame_every_steps", frame_every.to_string());
-    put(
-        "log_time",
-        "nanoseconds of simulated time, round(step * dt * 1e9): one time unit shows as one second"
-            .into(),
-    );
-    put("tumble_version", env!("CARGO_PKG_VERSION").into());
-    meta
 }
 
 #[derive(Clone, Copy)]

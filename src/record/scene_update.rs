@@ -13,7 +13,7 @@
 use super::{RecordSpace, Shapes};
 use glam::{DQuat, DVec3};
 use std::io::Write;
-use tumble_systems::components::Species;
+use tumble_systems::components::{Species, Spherocylinder};
 use tumble_systems::space::Vector;
 use tumble_systems::system::State;
 
@@ -133,15 +133,6 @@ fn open_entity(out: &mut Vec<u8>, sec: u64, nsec: u64, id: &str, metadata: &[(&s
 /// Writes the SceneUpdate of `state` into `out` (cleared first); `log_time` is in ns.
 pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, out: &mut Vec<u8>) {
     let (sec, nsec) = (log_time / 1_000_000_000, log_time % 1_000_000_000);
-    let kin = &state.bodies.kin;
-    let species = &state.bodies.species;
-    let lift = |v: S::Vector| {
-        let mut r = DVec3::ZERO;
-        for k in 0..S::DIM {
-            r[k] = v.get(k);
-        }
-        r
-    };
     out.clear();
     out.extend_from_slice(b"{\"deletions\":[],\"entities\":[");
     open_entity(
@@ -155,8 +146,29 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
         ],
     );
     out.extend_from_slice(b",\"lines\":[],\"spheres\":[");
-    // A cylinder's axis is its local z; turning z onto body x lines it up with the body axis.
-    let z_to_x = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+    spheres(state, shapes, out);
+    out.extend_from_slice(b"],\"cylinders\":[");
+    if let Shapes::Spherocylinders(v) = shapes {
+        cylinders(state, v, out);
+    }
+    out.extend_from_slice(b"]},");
+    box_entity(state, sec, nsec, out);
+}
+
+/// A vector of the state's space as a 3D one (z = 0 in 2D).
+fn lift<S: RecordSpace>(v: S::Vector) -> DVec3 {
+    let mut r = DVec3::ZERO;
+    for k in 0..S::DIM {
+        r[k] = v.get(k);
+    }
+    r
+}
+
+/// The spheres of the particles: two caps per spherocylinder (one for a disk), one scaled
+/// sphere per ellipsoid.
+fn spheres<S: RecordSpace>(state: &State<S>, shapes: &Shapes, out: &mut Vec<u8>) {
+    let kin = &state.bodies.kin;
+    let species = &state.bodies.species;
     let mut first = true;
     let mut comma = |out: &mut Vec<u8>| {
         if !first {
@@ -167,8 +179,8 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
     match shapes {
         Shapes::Spherocylinders(v) => {
             for (k, sc) in v.iter().enumerate() {
-                let c = lift(kin.pos[k]);
-                let axis = lift(S::axis(&kin.orient[k]));
+                let c = lift::<S>(kin.pos[k]);
+                let axis = lift::<S>(S::axis(&kin.orient[k]));
                 let d = DVec3::splat(sc.diameter);
                 let half = axis * (0.5 * sc.spine_length);
                 // Caps are round: the identity orientation is shorter to write.
@@ -186,7 +198,7 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
                 comma(out);
                 sphere(
                     out,
-                    lift(kin.pos[k]),
+                    lift::<S>(kin.pos[k]),
                     S::quaternion(&kin.orient[k]),
                     e.semi_axes * 2.0,
                     color(species[k]),
@@ -194,33 +206,39 @@ pub fn encode<S: RecordSpace>(state: &State<S>, shapes: &Shapes, log_time: u64, 
             }
         }
     }
-    out.extend_from_slice(b"],\"cylinders\":[");
-    if let Shapes::Spherocylinders(v) = shapes {
-        let mut first = true;
-        for (k, sc) in v.iter().enumerate() {
-            if sc.spine_length <= 0.0 {
-                continue;
-            }
-            if !first {
-                out.push(b',');
-            }
-            first = false;
-            let q = S::quaternion(&kin.orient[k]) * z_to_x;
-            out.push(b'{');
-            pose(out, lift(kin.pos[k]), q);
-            out.extend_from_slice(b",\"size\":");
-            vec3(out, DVec3::new(sc.diameter, sc.diameter, sc.spine_length));
-            out.extend_from_slice(b",\"bottom_scale\":1,\"top_scale\":1,\"color\":");
-            out.extend_from_slice(color(species[k]));
-            out.push(b'}');
-        }
-    }
-    out.extend_from_slice(b"]},");
+}
 
-    // The box: the primary cell, a rectangle (2D) or cuboid (3D) centred on the origin.
+/// The cylinders of the spherocylinders' spines (none for disks).
+fn cylinders<S: RecordSpace>(state: &State<S>, shapes: &[Spherocylinder], out: &mut Vec<u8>) {
+    let kin = &state.bodies.kin;
+    let species = &state.bodies.species;
+    // A cylinder's axis is its local z; turning z onto body x lines it up with the body axis.
+    let z_to_x = DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2);
+    let mut first = true;
+    for (k, sc) in shapes.iter().enumerate() {
+        if sc.spine_length <= 0.0 {
+            continue;
+        }
+        if !first {
+            out.push(b',');
+        }
+        first = false;
+        let q = S::quaternion(&kin.orient[k]) * z_to_x;
+        out.push(b'{');
+        pose(out, lift::<S>(kin.pos[k]), q);
+        out.extend_from_slice(b",\"size\":");
+        vec3(out, DVec3::new(sc.diameter, sc.diameter, sc.spine_length));
+        out.extend_from_slice(b",\"bottom_scale\":1,\"top_scale\":1,\"color\":");
+        out.extend_from_slice(color(species[k]));
+        out.push(b'}');
+    }
+}
+
+/// The box entity: the primary cell, a rectangle (2D) or cuboid (3D) centred on the origin.
+fn box_entity<S: RecordSpace>(state: &State<S>, sec: u64, nsec: u64, out: &mut Vec<u8>) {
     open_entity(out, sec, nsec, "box", &[]);
     out.extend_from_slice(b",\"spheres\":[],\"cylinders\":[],\"lines\":[{\"type\":");
-    let h = lift(state.geometry().sides) * 0.5;
+    let h = lift::<S>(state.geometry().sides) * 0.5;
     let (line_type, corners) = S::box_outline(h);
     out.push(line_type);
     out.push(b',');

@@ -32,20 +32,7 @@ pub(super) fn finish<S: Dimension>(
         }),
         _ => None,
     };
-    let recorded = hooks.trajectory.recorder.take().map(|mut r| {
-        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
-            r.set_stopped();
-        }
-        r.finish(
-            &sim.state,
-            fault.as_ref().map(|f| f as &dyn std::fmt::Display),
-        )
-    });
-    if let Some(Err(m)) = &recorded {
-        if !matches!(ended, Ended::Finished) {
-            eprintln!("warning: {m}");
-        }
-    }
+    let recorded = close_trajectory(&mut hooks, sim, &ended, fault.as_ref());
     let dir = seg.dir.clone();
     let warnings = hooks.health.warnings(resolved.steps);
     if !matches!(ended, Ended::Stopped(..)) {
@@ -81,6 +68,47 @@ pub(super) fn finish<S: Dimension>(
         Ended::Finished => {}
     }
     flushed?;
+    let samples = hooks.timeseries.samples;
+    let summary = write_results(&seg, sim, samples, warnings, segment_seconds)?;
+    if let Some(Err(e)) = recorded {
+        return Err(OutputError::Trajectory(e).into());
+    }
+    Ok(summary)
+}
+
+/// Ends the trajectory's segment, as stopped if the run goes on in another, with the fault of
+/// a failed run; a failure is warned of at once unless the run otherwise finished (then it is
+/// the run's error).
+fn close_trajectory<S: Dimension>(
+    hooks: &mut Hooks,
+    sim: &Simulation<S>,
+    ended: &Ended,
+    fault: Option<&Fault>,
+) -> Option<Result<crate::record::Recorded, crate::record::RecordError>> {
+    let recorded = hooks.trajectory.recorder.take().map(|mut r| {
+        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
+            r.set_stopped();
+        }
+        r.finish(&sim.state, fault.map(|f| f as &dyn std::fmt::Display))
+    });
+    if let Some(Err(m)) = &recorded {
+        if !matches!(ended, Ended::Finished) {
+            eprintln!("warning: {m}");
+        }
+    }
+    recorded
+}
+
+/// Writes the results of a finished run (the observers' tables, `summary.json`) and removes
+/// its checkpoints; returns the summary.
+fn write_results<S: Dimension>(
+    seg: &Segment<'_>,
+    sim: &Simulation<S>,
+    samples: usize,
+    warnings: Vec<Value>,
+    segment_seconds: f64,
+) -> Result<Value, RunError> {
+    let (resolved, dir) = (seg.resolved, &seg.dir);
     for table in sim.observers.iter().flat_map(|o| o.tables()) {
         write_atomically(
             &dir.join(format!("{}.csv", table.name)),
@@ -93,7 +121,6 @@ pub(super) fn finish<S: Dimension>(
         total_seconds: seg.earlier.wall_seconds + segment_seconds,
         segments: seg.earlier.segments + 1,
     };
-    let samples = hooks.timeseries.samples;
     let mut summary = summarise(resolved, sim, timing, samples, warnings);
     summary["steady_state"]["stationarity"] = crate::stationarity::assess(
         &dir.join("timeseries.csv"),
@@ -108,9 +135,6 @@ pub(super) fn finish<S: Dimension>(
         if let Err(e) = fs::remove_file(&cp) {
             eprintln!("warning: cannot remove {}: {e}", cp.display());
         }
-    }
-    if let Some(Err(e)) = recorded {
-        return Err(OutputError::Trajectory(e).into());
     }
     Ok(summary)
 }
