@@ -141,25 +141,46 @@ pub fn peek_strain(data: &[u8]) -> Option<(u64, f64)> {
     Some((step, strain))
 }
 
+/// Why a state message cannot be decoded.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MalformedFrame {
+    /// Shorter than the header.
+    #[error("a state message is at least {HEADER_BYTES} bytes, this one has {0}")]
+    Short(usize),
+    /// Not a state message.
+    #[error("not a state message (magic is not TMBS)")]
+    Magic,
+    /// A layout version this build does not read.
+    #[error("state layout version {0}; this build reads version {VERSION}")]
+    Version(u16),
+    /// A length that does not fit its header.
+    #[error("a state message of {particles} particles with {words} words each is {expected} bytes, this one has {found}")]
+    Length {
+        /// Particles the header announces.
+        particles: usize,
+        /// Words per particle.
+        words: usize,
+        /// The length they make.
+        expected: usize,
+        /// The message's length.
+        found: usize,
+    },
+}
+
 /// Decodes a state message; says what is wrong with a malformed one.
-pub fn decode(data: &[u8]) -> Result<Frame, String> {
+pub fn decode(data: &[u8]) -> Result<Frame, MalformedFrame> {
     if data.len() < HEADER_BYTES {
-        return Err(format!(
-            "a state message is at least {HEADER_BYTES} bytes, this one has {}",
-            data.len()
-        ));
+        return Err(MalformedFrame::Short(data.len()));
     }
     if &data[..4] != MAGIC {
-        return Err("not a state message (magic is not TMBS)".into());
+        return Err(MalformedFrame::Magic);
     }
     let u16_at = |o: usize| u16::from_le_bytes([data[o], data[o + 1]]);
     let u32_at = |o: usize| u32::from_le_bytes(data[o..o + 4].try_into().expect("4 bytes"));
     let f64_at = |o: usize| f64::from_le_bytes(data[o..o + 8].try_into().expect("8 bytes"));
     let version = u16_at(4);
     if version != VERSION {
-        return Err(format!(
-            "state layout version {version}; this build reads version {VERSION}"
-        ));
+        return Err(MalformedFrame::Version(version));
     }
     let dim = data[6] as usize;
     let shape = data[7];
@@ -168,10 +189,12 @@ pub fn decode(data: &[u8]) -> Result<Frame, String> {
     let words = 2 * dim + q + w + s;
     let expected = HEADER_BYTES + 8 * n * words + n;
     if data.len() != expected {
-        return Err(format!(
-            "a state message of {n} particles with {words} words each is {expected} bytes, this one has {}",
-            data.len()
-        ));
+        return Err(MalformedFrame::Length {
+            particles: n,
+            words,
+            expected,
+            found: data.len(),
+        });
     }
     let mut at = HEADER_BYTES;
     let mut take = |count: usize| -> Vec<f64> {
