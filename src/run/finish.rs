@@ -131,7 +131,7 @@ fn write_results<S: Dimension>(
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
     // A finished run needs no checkpoints: its results are complete. One that cannot be
     // removed is said, not fatal (a resume refuses a folder with a summary).
-    for (_, cp) in checkpoint::list(&dir) {
+    for (_, cp) in checkpoint::list(dir) {
         if let Err(e) = fs::remove_file(&cp) {
             eprintln!("warning: cannot remove {}: {e}", cp.display());
         }
