@@ -102,3 +102,42 @@ fn a_write_that_fails_names_the_file() {
         "{err}"
     );
 }
+
+#[test]
+fn a_part_that_refuses_its_state_is_named() {
+    let text = "(particles: Bidisperse(shape: Spherocylinder(alpha: 1.0), count: 16, phi: 0.5), \
+                box: LeesEdwards(strain_rate: 0.01), observers: [Energy, Stress], \
+                run: (duration: Steps(50)))";
+    let r = crate::scene::parse(text, Path::new("t.ron")).unwrap();
+    let scene_text = r.to_ron();
+    let sim = crate::model::build_2d(&r).unwrap();
+    let cp = capture(&r, &scene_text, &sim, Progress::default());
+    let names: Vec<&str> = cp.observers.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["Energy", "Stress"]);
+    // The genuine one applies.
+    apply(cp.clone(), &mut crate::model::build_2d(&r).unwrap()).unwrap();
+    // Energy keeps two series.
+    let mut bad = cp.clone();
+    bad.observers[0].state = serde_json::json!([[1]]);
+    let err = apply(bad, &mut crate::model::build_2d(&r).unwrap()).unwrap_err();
+    assert!(
+        matches!(&err, CheckpointError::Restore { part, source: RestoreError::Layout(_) } if part == "observer Energy"),
+        "{err:?}"
+    );
+    // Stress's series must be equally long.
+    let mut bad = cp.clone();
+    bad.observers[1].state = serde_json::json!([[1], [], [], []]);
+    let err = apply(bad, &mut crate::model::build_2d(&r).unwrap()).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "observer Stress: the saved series differ in length"
+    );
+    // Heun carries nothing between steps.
+    let mut bad = cp;
+    bad.integrator = Some(bad.kinematics.clone());
+    let err = apply(bad, &mut crate::model::build_2d(&r).unwrap()).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "integrator Heun: Heun keeps no state between steps, yet the checkpoint holds some"
+    );
+}
