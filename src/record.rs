@@ -125,6 +125,13 @@ struct Channel {
     sequence: u32,
 }
 
+impl Channel {
+    /// Channel `id`, nothing written to it yet.
+    fn new(id: u16) -> Self {
+        Channel { id, sequence: 0 }
+    }
+}
+
 /// Writes a run's trajectory: call [`on_step`](Self::on_step) at every step after the state
 /// is prepared, and [`finish`](Self::finish) at the end, whether the run succeeded or not.
 pub struct Recorder {
@@ -284,18 +291,9 @@ impl Recorder {
             path: path.to_path_buf(),
             cadence,
             shapes,
-            scene: Channel {
-                id: scene,
-                sequence: 0,
-            },
-            observables: Channel {
-                id: observables,
-                sequence: 0,
-            },
-            state: Channel {
-                id: state_channel,
-                sequence: 0,
-            },
+            scene: Channel::new(scene),
+            observables: Channel::new(observables),
+            state: Channel::new(state_channel),
             keys,
             buf: Vec::new(),
             unflushed_since: None,
