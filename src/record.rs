@@ -25,16 +25,21 @@
 //! whose writer was killed has no summary: `tumble inspect` reads it from the start, reports
 //! what it recovered, and `--recover OUT.mcap` writes those messages to a complete file.
 
+mod error;
 pub mod gaps;
+mod header;
 pub mod inspect;
 pub mod scene_update;
-
-pub use gaps::close_segments;
+mod space;
 pub mod state;
 
+pub use error::{CloseFailure, RecordError, WriteFailure};
+pub use gaps::close_segments;
+pub use space::{RecordSpace, Shapes};
+
+use header::{add_channels, scene_metadata};
+
 use crate::scene::Resolved;
-use glam::{DQuat, DVec3};
-use hecs::World;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions, Writer};
 use std::collections::BTreeMap;
@@ -42,9 +47,6 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tumble_systems::components::{Ellipsoid, Spherocylinder};
-use tumble_systems::shapes::shapes_in_order;
-use tumble_systems::space::{Angle2, Space, Space2, Space3};
 use tumble_systems::system::State;
 
 /// Name of the trajectory file in the output folder.
@@ -70,112 +72,6 @@ const CHUNK_BYTES: u64 = 4 << 20;
 const COMPRESSION_LEVEL: u32 = 1;
 /// Steps between wall-clock checks of the flush interval.
 const FLUSH_CHECK_STEPS: u64 = 64;
-
-/// What the recorder needs of a dimension beyond [`Space`]: how to lay out orientations and
-/// angular velocities as words, and the orientation as a quaternion for drawing.
-pub trait RecordSpace: Space {
-    /// Orientation words per particle in the state layout.
-    const ORIENTATION_WORDS: usize;
-    /// Angular-velocity words per particle in the state layout.
-    const ANGULAR_WORDS: usize;
-    /// Writes the orientation's words into `out[..ORIENTATION_WORDS]`.
-    fn orientation_words(q: &Self::Orientation, out: &mut [f64; 4]);
-    /// Writes the angular velocity's words into `out[..ANGULAR_WORDS]`.
-    fn angular_words(w: Self::Angular, out: &mut [f64; 4]);
-    /// The rotation taking the body frame (symmetry axis = body x) to the lab frame.
-    fn quaternion(q: &Self::Orientation) -> DQuat;
-    /// The outline of the primary cell of half-sides `h` (its `z` unused in 2D) as a
-    /// Foxglove line primitive: its type as an ASCII digit and its points.
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>);
-}
-
-impl RecordSpace for Space2 {
-    const ORIENTATION_WORDS: usize = 3;
-    const ANGULAR_WORDS: usize = 1;
-    fn orientation_words(q: &Angle2, out: &mut [f64; 4]) {
-        out[0] = q.theta;
-        out[1] = q.axis.x;
-        out[2] = q.axis.y;
-    }
-    fn angular_words(w: f64, out: &mut [f64; 4]) {
-        out[0] = w;
-    }
-    fn quaternion(q: &Angle2) -> DQuat {
-        DQuat::from_rotation_z(q.theta)
-    }
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
-        // LINE_LOOP through the four corners of the rectangle.
-        let corners = vec![
-            DVec3::new(-h.x, -h.y, 0.0),
-            DVec3::new(h.x, -h.y, 0.0),
-            DVec3::new(h.x, h.y, 0.0),
-            DVec3::new(-h.x, h.y, 0.0),
-        ];
-        (b'1', corners)
-    }
-}
-
-impl RecordSpace for Space3 {
-    const ORIENTATION_WORDS: usize = 4;
-    const ANGULAR_WORDS: usize = 3;
-    fn orientation_words(q: &DQuat, out: &mut [f64; 4]) {
-        *out = q.to_array();
-    }
-    fn angular_words(w: DVec3, out: &mut [f64; 4]) {
-        out[..3].copy_from_slice(&w.to_array());
-    }
-    fn quaternion(q: &DQuat) -> DQuat {
-        *q
-    }
-    fn box_outline(h: DVec3) -> (u8, Vec<DVec3>) {
-        // LINE_LIST: the cuboid's 12 edges, each a pair of points.
-        let c = |i: u32| {
-            DVec3::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            )
-        };
-        let mut pts = Vec::with_capacity(24);
-        for i in 0..8u32 {
-            for bit in [1u32, 2, 4] {
-                if i & bit == 0 {
-                    pts.push(c(i));
-                    pts.push(c(i | bit));
-                }
-            }
-        }
-        (b'2', pts)
-    }
-}
-
-/// The particle shapes, in index order, as found in the world.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Shapes {
-    /// Every particle is a spherocylinder.
-    Spherocylinders(Vec<Spherocylinder>),
-    /// Every particle is an ellipsoid.
-    Ellipsoids(Vec<Ellipsoid>),
-}
-
-impl Shapes {
-    /// The shapes of the `n` particles of `world`; fails unless all carry the same shape.
-    pub fn from_world(world: &World, n: usize) -> Result<Self, String> {
-        let sc = shapes_in_order::<Spherocylinder>(world);
-        if sc.len() == n {
-            return Ok(Shapes::Spherocylinders(sc));
-        }
-        let el = shapes_in_order::<Ellipsoid>(world);
-        if el.len() == n {
-            return Ok(Shapes::Ellipsoids(el));
-        }
-        Err(format!(
-            "the trajectory recorder draws worlds of one shape; of {n} particles {} are spherocylinders and {} ellipsoids",
-            sc.len(),
-            el.len()
-        ))
-    }
-}
 
 /// Log time in ns of simulated time `time` (one time unit shown as one second).
 pub fn log_time(time: f64) -> u64 {
@@ -229,6 +125,13 @@ struct Channel {
     sequence: u32,
 }
 
+impl Channel {
+    /// Channel `id`, nothing written to it yet.
+    fn new(id: u16) -> Self {
+        Channel { id, sequence: 0 }
+    }
+}
+
 /// Writes a run's trajectory: call [`on_step`](Self::on_step) at every step after the state
 /// is prepared, and [`finish`](Self::finish) at the end, whether the run succeeded or not.
 pub struct Recorder {
@@ -248,12 +151,8 @@ pub struct Recorder {
     frames: u64,
     samples: u64,
     last_frame_step: Option<u64>,
-    failed: Option<String>,
+    failed: Option<RecordError>,
     stopped: bool,
-}
-
-fn mcap_error(path: &Path, e: impl std::fmt::Display) -> String {
-    format!("cannot write the trajectory {}: {e}", path.display())
 }
 
 /// File name of trajectory segment `segment`: `trajectory.mcap` for the first, then
@@ -299,7 +198,7 @@ pub fn start<S: RecordSpace>(
     resolved: &Resolved,
     state: &State<S>,
     header: &[&str],
-) -> Result<Option<Recorder>, String> {
+) -> Result<Option<Recorder>, RecordError> {
     start_segment(dir, resolved, state, header, 0)
 }
 
@@ -310,7 +209,7 @@ pub fn start_segment<S: RecordSpace>(
     state: &State<S>,
     header: &[&str],
     segment: u32,
-) -> Result<Option<Recorder>, String> {
+) -> Result<Option<Recorder>, RecordError> {
     let (Some(spec), Some(every)) = (&resolved.scene.output.trajectory, resolved.trajectory_steps)
     else {
         return Ok(None);
@@ -338,10 +237,12 @@ impl Recorder {
         state: &State<S>,
         header: &[&str],
         cadence: Cadence,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RecordError> {
         let shapes = Shapes::from_world(&state.world, state.len())?;
-        let file = File::create(path).map_err(|e| mcap_error(path, e))?;
-        let sync_handle = file.try_clone().map_err(|e| mcap_error(path, e))?;
+        let file = File::create(path).map_err(|e| RecordError::write("create", path, e))?;
+        let sync_handle = file
+            .try_clone()
+            .map_err(|e| RecordError::write("create", path, e))?;
         let options = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             // Compress in the calling thread: worker threads would compete with rayon's.
@@ -351,72 +252,11 @@ impl Recorder {
             .library(format!("tumble {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options
             .create(BufWriter::with_capacity(1 << 18, file))
-            .map_err(|e| mcap_error(path, e))?;
-        let err = |e: mcap::McapError| mcap_error(path, e);
-        let none = BTreeMap::new();
-        let schema = writer
-            .add_schema(
-                scene_update::SCHEMA_NAME,
-                "jsonschema",
-                scene_update::SCHEMA.trim_end().as_bytes(),
-            )
-            .map_err(err)?;
-        let scene = writer
-            .add_channel(schema, SCENE_TOPIC, "json", &none)
-            .map_err(err)?;
-        let schema = writer
-            .add_schema(
-                OBSERVABLES_SCHEMA_NAME,
-                "jsonschema",
-                observables_schema(header).as_bytes(),
-            )
-            .map_err(err)?;
-        let observables = writer
-            .add_channel(schema, OBSERVABLES_TOPIC, "json", &none)
-            .map_err(err)?;
-        let schema = writer
-            .add_schema(
-                state::SCHEMA_NAME,
-                state::ENCODING,
-                state::LAYOUT.as_bytes(),
-            )
-            .map_err(err)?;
-        let state_channel = writer
-            .add_channel(schema, STATE_TOPIC, state::ENCODING, &none)
-            .map_err(err)?;
-
+            .map_err(|e| RecordError::write("create", path, e))?;
+        let err = |e: mcap::McapError| RecordError::write("write", path, e);
+        let (scene, observables, state_channel) = add_channels(&mut writer, header).map_err(err)?;
         let ron = resolved.to_ron();
-        let scene_spec = &resolved.scene;
-        let mut meta = BTreeMap::new();
-        let mut put = |k: &str, v: String| {
-            meta.insert(k.to_string(), v);
-        };
-        put("name", scene_spec.name.clone().unwrap_or_default());
-        put("ron", ron.clone());
-        put("dimension", S::DIM.to_string());
-        put("particles", state.len().to_string());
-        put(
-            "shape",
-            match shapes {
-                Shapes::Spherocylinders(_) => "spherocylinder",
-                Shapes::Ellipsoids(_) => "ellipsoid",
-            }
-            .into(),
-        );
-        put("dt", format!("{:?}", resolved.dt()));
-        put(
-            "strain_rate",
-            format!("{:?}", scene_spec.sim_box.strain_rate()),
-        );
-        put("steps", resolved.steps.to_string());
-        put("sample_every_steps", resolved.sample_steps.to_string());
-        put("frame_every_steps", cadence.every.to_string());
-        put(
-            "log_time",
-            "nanoseconds of simulated time, round(step * dt * 1e9): one time unit shows as one second"
-                .into(),
-        );
-        put("tumble_version", env!("CARGO_PKG_VERSION").into());
+        let meta = scene_metadata(resolved, state, &shapes, cadence.every);
         writer
             .write_metadata(&Metadata {
                 name: SCENE_METADATA.into(),
@@ -451,18 +291,9 @@ impl Recorder {
             path: path.to_path_buf(),
             cadence,
             shapes,
-            scene: Channel {
-                id: scene,
-                sequence: 0,
-            },
-            observables: Channel {
-                id: observables,
-                sequence: 0,
-            },
-            state: Channel {
-                id: state_channel,
-                sequence: 0,
-            },
+            scene: Channel::new(scene),
+            observables: Channel::new(observables),
+            state: Channel::new(state_channel),
             keys,
             buf: Vec::new(),
             unflushed_since: None,
@@ -512,7 +343,7 @@ impl Recorder {
         }
     }
 
-    fn write(&mut self, which: Which, time: u64) -> Result<(), String> {
+    fn write(&mut self, which: Which, time: u64) -> Result<(), RecordError> {
         let channel = match which {
             Which::Scene => &mut self.scene,
             Which::Observables => &mut self.observables,
@@ -527,13 +358,13 @@ impl Recorder {
         channel.sequence = channel.sequence.wrapping_add(1);
         self.writer
             .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_error(&self.path, e))?;
+            .map_err(|e| RecordError::write("write", &self.path, e))?;
         self.unflushed_since.get_or_insert_with(Instant::now);
         Ok(())
     }
 
     /// Writes one observables message from a time-series row (step, time, strain, columns).
-    pub fn observables(&mut self, row: &[f64]) -> Result<(), String> {
+    pub fn observables(&mut self, row: &[f64]) -> Result<(), RecordError> {
         self.buf.clear();
         self.buf.push(b'{');
         let mut first = true;
@@ -561,7 +392,7 @@ impl Recorder {
     }
 
     /// Writes one frame (scene and state) of the current state.
-    pub fn frame<S: RecordSpace>(&mut self, state: &State<S>) -> Result<(), String> {
+    pub fn frame<S: RecordSpace>(&mut self, state: &State<S>) -> Result<(), RecordError> {
         let time = log_time(state.clock.time());
         scene_update::encode(state, &self.shapes, time, &mut self.buf);
         self.write(Which::Scene, time)?;
@@ -572,7 +403,7 @@ impl Recorder {
         Ok(())
     }
 
-    fn flush_if_due(&mut self) -> Result<(), String> {
+    fn flush_if_due(&mut self) -> Result<(), RecordError> {
         match self.unflushed_since {
             Some(t) if t.elapsed() >= self.cadence.flush_interval => self.flush(),
             _ => Ok(()),
@@ -580,8 +411,10 @@ impl Recorder {
     }
 
     /// Closes the open chunk and writes everything recorded so far to the file.
-    pub fn flush(&mut self) -> Result<(), String> {
-        self.writer.flush().map_err(|e| mcap_error(&self.path, e))?;
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer
+            .flush()
+            .map_err(|e| RecordError::write("write", &self.path, e))?;
         self.unflushed_since = None;
         Ok(())
     }
@@ -597,7 +430,7 @@ impl Recorder {
         let result = self.flush().and_then(|_| {
             self.sync_handle
                 .sync_data()
-                .map_err(|e| mcap_error(&self.path, e))
+                .map_err(|e| RecordError::write("sync", &self.path, e))
         });
         if let Err(e) = result {
             eprintln!("warning: {e}; the run goes on without recording");
@@ -611,7 +444,7 @@ impl Recorder {
         mut self,
         state: &State<S>,
         error: Option<&dyn std::fmt::Display>,
-    ) -> Result<Recorded, String> {
+    ) -> Result<Recorded, RecordError> {
         if let Some(e) = self.failed.take() {
             return Err(e);
         }
@@ -633,7 +466,7 @@ impl Recorder {
         outcome.insert("last_step".into(), state.clock.step.to_string());
         outcome.insert("last_strain".into(), format!("{:?}", state.strain()));
         let path = self.path.clone();
-        let err = |e: mcap::McapError| mcap_error(&path, e);
+        let err = |e: mcap::McapError| RecordError::write("finish", &path, e);
         self.writer
             .write_metadata(&Metadata {
                 name: OUTCOME_METADATA.into(),
@@ -645,8 +478,9 @@ impl Recorder {
             .writer
             .into_inner()
             .into_inner()
-            .map_err(|e| mcap_error(&path, e.error()))?;
-        file.sync_all().map_err(|e| mcap_error(&path, e))?;
+            .map_err(|e| RecordError::write("finish", &path, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| RecordError::write("sync", &path, e))?;
         let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
         Ok(Recorded {
             path,
