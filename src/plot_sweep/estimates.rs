@@ -85,7 +85,7 @@ pub(super) fn estimate_figures(
         .find(|p| vary.contains(p));
     if let Some(x) = x {
         let others: Vec<&str> = vary.iter().copied().filter(|p| *p != x).collect();
-        let groups = curves(&combined, &rows, &others, x);
+        let groups = curves(combined, rows, &others, x);
         let estimates: [(&str, &str, bool); 5] = [
             ("S2", "Nematic order S₂", false),
             ("rotation", "Rotation rate −⟨ω_z⟩/γ̇", false),
@@ -98,11 +98,11 @@ pub(super) fn estimate_figures(
                 continue;
             }
             let mut plots = vec![estimate_plot(
-                &combined, &groups, &others, x, est, title, log,
+                combined, &groups, &others, x, est, title, log,
             )];
             if est == "pressure" && combined.col("shear_stress").is_some() {
                 plots.push(estimate_plot(
-                    &combined,
+                    combined,
                     &groups,
                     &others,
                     x,
