@@ -28,6 +28,7 @@ impl Factor {
     }
 }
 
+/// An error at `field` of the sweep section, located in the scene's text.
 fn fail(file: &str, text: &str, field: &str, message: String) -> SceneError {
     SceneError {
         file: file.to_string(),
@@ -40,8 +41,51 @@ fn fail(file: &str, text: &str, field: &str, message: String) -> SceneError {
 /// The factors of the product in point order: zip groups first (slowest), then the lists of
 /// `over` in the order written (the last varies fastest).
 fn factors(spec: &SweepSpec, file: &str, text: &str) -> Result<Vec<Factor>, SceneErrors> {
-    let mut out: Vec<Factor> = Vec::new();
     let mut errors = Vec::new();
+    let mut out = zip_factors(spec, file, text, &mut errors);
+    for axis in &spec.over.0 {
+        out.push(Factor {
+            axes: vec![axis.clone()],
+            section: "over".into(),
+        });
+    }
+    check_swept_once(&out, file, text, &mut errors);
+    if out.is_empty() && errors.is_empty() {
+        errors.push(fail(
+            file,
+            text,
+            "sweep",
+            "the sweep varies nothing: give lists in `over: (phi: [0.82, 0.84])` or in `zip: [...]`"
+                .into(),
+        ));
+    }
+    let total = out
+        .iter()
+        .try_fold(1usize, |acc, f| acc.checked_mul(f.len()));
+    if errors.is_empty() && total.is_none_or(|t| t > MAX_POINTS) {
+        errors.push(fail(
+            file,
+            text,
+            "sweep",
+            format!("the sweep has more than {MAX_POINTS} points: split it into several sweeps"),
+        ));
+    }
+    if errors.is_empty() {
+        Ok(out)
+    } else {
+        Err(SceneErrors(errors))
+    }
+}
+
+/// The zip groups as factors; an empty group, or one whose lists differ in length, is an
+/// error (pushed to `errors`; an empty group gives no factor).
+fn zip_factors(
+    spec: &SweepSpec,
+    file: &str,
+    text: &str,
+    errors: &mut Vec<SceneError>,
+) -> Vec<Factor> {
+    let mut out = Vec::new();
     for (k, group) in spec.zip.iter().enumerate() {
         let section = format!("zip[{k}]");
         let where_ = format!("sweep.zip[{k}]");
@@ -79,14 +123,13 @@ fn factors(spec: &SweepSpec, file: &str, text: &str) -> Result<Vec<Factor>, Scen
             section,
         });
     }
-    for axis in &spec.over.0 {
-        out.push(Factor {
-            axes: vec![axis.clone()],
-            section: "over".into(),
-        });
-    }
+    out
+}
+
+/// A field may be swept by one list only: each second list is an error.
+fn check_swept_once(factors: &[Factor], file: &str, text: &str, errors: &mut Vec<SceneError>) {
     let mut seen: Vec<(Field, &str)> = Vec::new();
-    for f in &out {
+    for f in factors {
         for a in &f.axes {
             if let Some((_, first)) = seen.iter().find(|(g, _)| *g == a.field) {
                 errors.push(fail(
@@ -103,31 +146,6 @@ fn factors(spec: &SweepSpec, file: &str, text: &str) -> Result<Vec<Factor>, Scen
                 seen.push((a.field, &f.section));
             }
         }
-    }
-    if out.is_empty() && errors.is_empty() {
-        errors.push(fail(
-            file,
-            text,
-            "sweep",
-            "the sweep varies nothing: give lists in `over: (phi: [0.82, 0.84])` or in `zip: [...]`"
-                .into(),
-        ));
-    }
-    let total = out
-        .iter()
-        .try_fold(1usize, |acc, f| acc.checked_mul(f.len()));
-    if errors.is_empty() && total.is_none_or(|t| t > MAX_POINTS) {
-        errors.push(fail(
-            file,
-            text,
-            "sweep",
-            format!("the sweep has more than {MAX_POINTS} points: split it into several sweeps"),
-        ));
-    }
-    if errors.is_empty() {
-        Ok(out)
-    } else {
-        Err(SceneErrors(errors))
     }
 }
 
@@ -273,6 +291,44 @@ pub struct Point {
     pub resolved: Resolved,
 }
 
+/// The problems of a sweep's points, each problem once with the points that have it.
+#[derive(Default)]
+struct Problems(Vec<(SceneError, Vec<String>)>);
+
+impl Problems {
+    /// Notes `e` at `point`; the same field and message at another point joins its list.
+    fn report(&mut self, e: SceneError, point: String) {
+        match self
+            .0
+            .iter_mut()
+            .find(|(f, _)| f.field == e.field && f.message == e.message)
+        {
+            Some((_, at)) => at.push(point),
+            None => self.0.push((e, vec![point])),
+        }
+    }
+
+    /// The errors, each message led by the points it concerns (the first few of them).
+    fn into_errors(self) -> SceneErrors {
+        SceneErrors(
+            self.0
+                .into_iter()
+                .map(|(mut e, at)| {
+                    let which = if at.len() == 1 {
+                        at[0].clone()
+                    } else if at.len() > 3 {
+                        format!("{}, {} and {} more points", at[0], at[1], at.len() - 2)
+                    } else {
+                        at.join(", ")
+                    };
+                    e.message = format!("{which}: {}", e.message);
+                    e
+                })
+                .collect(),
+        )
+    }
+}
+
 /// Expands a parsed sweep scene into its points, each validated by the single-scene rules;
 /// every problem is reported with the point and the field (nothing has run yet).
 pub fn points(
@@ -285,31 +341,16 @@ pub fn points(
 ) -> Result<(SweptAxes, Vec<Point>), SceneErrors> {
     let file = path.display().to_string();
     let (axes, assignments) = assignments(spec, &file, text)?;
-    let mut errors: Vec<(SceneError, Vec<String>)> = Vec::new();
-    let mut report = |e: SceneError, point: String| match errors
-        .iter_mut()
-        .find(|(f, _)| f.field == e.field && f.message == e.message)
-    {
-        Some((_, at)) => at.push(point),
-        None => errors.push((e, vec![point])),
-    };
+    let mut problems = Problems::default();
     let mut points = Vec::with_capacity(assignments.len());
     let mut keys = std::collections::HashMap::new();
     for (index, values) in assignments.into_iter().enumerate() {
         let key = key(&values);
         let label = format!("point {index} ({key})");
         if let Some(other) = keys.insert(key.clone(), index) {
-            report(
-                fail(
-                    &file,
-                    text,
-                    "sweep",
-                    format!(
-                        "points {other} and {index} have the same key {key}: give distinct values"
-                    ),
-                ),
-                label.clone(),
-            );
+            let m =
+                format!("points {other} and {index} have the same key {key}: give distinct values");
+            problems.report(fail(&file, text, "sweep", m), label.clone());
             continue;
         }
         let mut scene = base.clone();
@@ -320,7 +361,7 @@ pub fn points(
         for (field, value, origin) in &values {
             if let Err(m) = apply(&mut scene, *field, *value) {
                 let at = format!("sweep.{}.{}", origin.section, field.name());
-                report(fail(&file, text, &at, m), label.clone());
+                problems.report(fail(&file, text, &at, m), label.clone());
                 ok = false;
             }
         }
@@ -335,40 +376,26 @@ pub fn points(
                 resolved,
             }),
             Err(SceneErrors(list)) => {
-                for mut e in list {
-                    // A problem with a swept value is shown where the sweep sets it.
-                    if let Some((f, v, origin)) =
-                        values.iter().find(|(f, _, _)| e.field == f.scene_field())
-                    {
-                        let at = format!("sweep.{}.{}", origin.section, f.name());
-                        e.position = scene::locate(text, &at).or(e.position);
-                        e.message =
-                            format!("{}={} set by {at}: {}", f.name(), v.key_text(), e.message);
-                    }
-                    report(e, label.clone());
+                for e in list {
+                    problems.report(at_sweep(e, &values, text), label.clone());
                 }
             }
         }
     }
-    if errors.is_empty() {
+    if problems.0.is_empty() {
         return Ok((axes, points));
     }
-    Err(SceneErrors(
-        errors
-            .into_iter()
-            .map(|(mut e, at)| {
-                let which = if at.len() == 1 {
-                    at[0].clone()
-                } else if at.len() > 3 {
-                    format!("{}, {} and {} more points", at[0], at[1], at.len() - 2)
-                } else {
-                    at.join(", ")
-                };
-                e.message = format!("{which}: {}", e.message);
-                e
-            })
-            .collect(),
-    ))
+    Err(problems.into_errors())
+}
+
+/// A problem with a swept value is shown where the sweep sets it, naming the value.
+fn at_sweep(mut e: SceneError, values: &Assignment, text: &str) -> SceneError {
+    if let Some((f, v, origin)) = values.iter().find(|(f, _, _)| e.field == f.scene_field()) {
+        let at = format!("sweep.{}.{}", origin.section, f.name());
+        e.position = scene::locate(text, &at).or(e.position);
+        e.message = format!("{}={} set by {at}: {}", f.name(), v.key_text(), e.message);
+    }
+    e
 }
 
 /// The folder a sweep writes to: `--output`, else the scene's `output.dir`, else
