@@ -5,8 +5,7 @@
 //! file, line and column of the field, what is wrong and what would be accepted.
 
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A whole scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -298,53 +297,6 @@ fn default_flush_seconds() -> f64 {
     2.0
 }
 
-/// A scene problem, located in its file.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneError {
-    /// The scene file.
-    pub file: String,
-    /// Line and column (1-based) of the offending text, when known.
-    pub position: Option<(usize, usize)>,
-    /// The field, as a dotted path (`particles.phi`).
-    pub field: String,
-    /// What is wrong and what would be accepted.
-    pub message: String,
-}
-
-impl fmt::Display for SceneError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.position {
-            Some((l, c)) => write!(f, "{}:{l}:{c}: ", self.file)?,
-            None => write!(f, "{}: ", self.file)?,
-        }
-        if self.field.is_empty() {
-            write!(f, "{}", self.message)
-        } else {
-            write!(f, "{}: {}", self.field, self.message)
-        }
-    }
-}
-
-impl std::error::Error for SceneError {}
-
-/// Every problem found in a scene.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneErrors(pub Vec<SceneError>);
-
-impl fmt::Display for SceneErrors {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (k, e) in self.0.iter().enumerate() {
-            if k > 0 {
-                writeln!(f)?;
-            }
-            write!(f, "error: {e}")?;
-        }
-        Ok(())
-    }
-}
-
-impl std::error::Error for SceneErrors {}
-
 /// A scene with every default filled in and its values checked: what a run is built from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Resolved {
@@ -434,99 +386,9 @@ pub fn default_observers() -> Vec<ObserverSpec> {
     ]
 }
 
-/// The RON options scenes are read and written with: optional fields written plainly
-/// (`dir: "out/x"`, not `dir: Some("out/x")`), and a system's parameters written as its own
-/// (`CellList(skin: 0.3)`, a newtype variant around the parameter struct).
-pub fn ron_options() -> ron::Options {
-    ron::Options::default()
-        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
-        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
-}
-
-/// Largest scene file read: far above any hand-written scene or explicit list of particles
-/// the engine can run, and a bound on what a wrong path (a device, a huge file) can cost.
-pub const MAX_SCENE_BYTES: u64 = 256 << 20;
-
-/// Reads, parses and validates a scene file.
-pub fn load(path: &Path) -> Result<Resolved, SceneErrors> {
-    parse(&read(path)?, path)
-}
-
-/// Reads a scene file's text: a regular file or a pipe, UTF-8, at most [`MAX_SCENE_BYTES`].
-pub fn read(path: &Path) -> Result<String, SceneErrors> {
-    let file = path.display().to_string();
-    let fail = |message: String| {
-        SceneErrors(vec![SceneError {
-            file: file.clone(),
-            position: None,
-            field: String::new(),
-            message,
-        }])
-    };
-    let meta =
-        std::fs::metadata(path).map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
-    // A pipe ends (`tumble run <(generate-scene)`); a device such as /dev/zero need not.
-    #[cfg(unix)]
-    let device = {
-        use std::os::unix::fs::FileTypeExt;
-        let t = meta.file_type();
-        t.is_char_device() || t.is_block_device()
-    };
-    #[cfg(not(unix))]
-    let device = false;
-    if meta.is_dir() || device {
-        return Err(fail(
-            "cannot read the scene file: it is a folder or a device, not a file".into(),
-        ));
-    }
-    if meta.len() > MAX_SCENE_BYTES {
-        return Err(fail(format!(
-            "the scene file is {} MB, more than the {} MB a scene may have",
-            meta.len() >> 20,
-            MAX_SCENE_BYTES >> 20
-        )));
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| {
-            std::io::Read::read_to_end(&mut std::io::Read::take(f, MAX_SCENE_BYTES), &mut bytes)
-        })
-        .map_err(|e| fail(format!("cannot read the scene file: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| fail(format!("the scene file is not UTF-8 text: {e}")))
-}
-
-/// Parses and validates scene text; `path` names it in errors and gives the default name.
-pub fn parse(text: &str, path: &Path) -> Result<Resolved, SceneErrors> {
-    resolve(parse_scene(text, path)?, text, path)
-}
-
-/// Parses scene text without validating its values (see [`resolve`]).
-pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneErrors> {
-    let file = path.display().to_string();
-    let scene: Scene = ron_options().from_str(text).map_err(|e| {
-        SceneErrors(vec![SceneError {
-            file: file.clone(),
-            position: Some((e.span.start.line, e.span.start.col)),
-            field: String::new(),
-            message: explain_parse_error(&e.code),
-        }])
-    })?;
-    Ok(scene)
-}
-
-fn explain_parse_error(code: &ron::Error) -> String {
-    let base = code.to_string();
-    match code {
-        ron::Error::NoSuchStructField { .. } | ron::Error::MissingStructField { .. } => base,
-        ron::Error::NoSuchEnumVariant { outer, .. } if outer.as_deref() == Some("Start") => {
-            format!("{base} (`start` of a bidisperse fill; see `tumble systems`)")
-        }
-        ron::Error::NoSuchEnumVariant { .. } => format!(
-            "{base} (systems are listed in `dynamics`, observers in `observers`; see `tumble systems`)"
-        ),
-        _ => base,
-    }
-}
-
+mod error;
+mod read;
 mod resolve;
+pub use error::{SceneError, SceneErrors};
+pub use read::{load, parse, parse_scene, read, ron_options, MAX_SCENE_BYTES};
 pub use resolve::{locate, resolve, Checker};
