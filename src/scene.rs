@@ -386,9 +386,11 @@ pub fn default_observers() -> Vec<ObserverSpec> {
     ]
 }
 
+mod checker;
 mod error;
 mod read;
 mod resolve;
+pub use checker::{locate, Checker};
 pub use error::{SceneError, SceneErrors};
 pub use read::{load, parse, parse_scene, read, ron_options, MAX_SCENE_BYTES};
-pub use resolve::{locate, resolve, Checker};
+pub use resolve::resolve;
