@@ -144,6 +144,7 @@ mod axes;
 mod clip;
 mod legend;
 mod series;
+mod text;
 
 use axes::{tick, undisplay};
 
@@ -203,7 +204,8 @@ pub fn save(
     let png = stem.with_extension("png");
     let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
+        // Text laid out by `text::Kerned`: plotters' own bitmap text misplaces letters.
+        let root = text::Kerned(BitMapBackend::with_buffer(&mut buffer, size)).into_drawing_area();
         draw_all(&root, grid, plots)?;
         root.present()
             .map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
