@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use tumble::model::build;
+use tumble::model::build_with;
 use tumble::run::{RunError, RunOptions};
 
 /// Runs `tumble run` with its arguments and returns its exit status.
@@ -56,7 +56,7 @@ fn start(
     stop: Arc<AtomicBool>,
 ) -> Result<Result<(serde_json::Value, PathBuf), RunError>, ExitCode> {
     let resolved = load(args.scene.as_deref()).map_err(scene_failure)?;
-    let model = build(&resolved).map_err(scene_failure)?;
+    let model = build_with(&resolved, args.quiet).map_err(scene_failure)?;
     // The quickstart is a demonstration: running it again replaces its own results.
     let options = RunOptions {
         overwrite: args.overwrite || args.scene.is_none(),

@@ -3,7 +3,7 @@
 
 use super::driver::{Ended, Hooks, Segment};
 use super::output::{io_error, write_atomically};
-use super::RunError;
+use super::{OutputError, RunError};
 use crate::checkpoint;
 use crate::dimension::Dimension;
 use crate::health::Fault;
@@ -32,20 +32,7 @@ pub(super) fn finish<S: Dimension>(
         }),
         _ => None,
     };
-    let recorded = hooks.trajectory.recorder.take().map(|mut r| {
-        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
-            r.set_stopped();
-        }
-        r.finish(
-            &sim.state,
-            fault.as_ref().map(|f| f as &dyn std::fmt::Display),
-        )
-    });
-    if let Some(Err(m)) = &recorded {
-        if !matches!(ended, Ended::Finished) {
-            eprintln!("warning: {m}");
-        }
-    }
+    let recorded = close_trajectory(&mut hooks, sim, &ended, fault.as_ref());
     let dir = seg.dir.clone();
     let warnings = hooks.health.warnings(resolved.steps);
     if !matches!(ended, Ended::Stopped(..)) {
@@ -59,15 +46,16 @@ pub(super) fn finish<S: Dimension>(
             return Err(failed(fault, dir, sim));
         }
         Ended::Output(e) => {
-            let mut m = format!("{e}\nthe run stopped at step {}", sim.state.clock.step);
-            if let Some((_, cp)) = checkpoint::list(&dir).first() {
-                m.push_str(&format!(
-                    "; its last checkpoint, {}, is kept: `tumble run --resume {}` continues from it once the problem is fixed",
-                    cp.display(),
-                    dir.display()
-                ));
+            let kept = checkpoint::list(&dir)
+                .into_iter()
+                .next()
+                .map(|(_, cp)| (cp, dir.clone()));
+            return Err(OutputError::Interrupted {
+                source: Box::new(e),
+                step: sim.state.clock.step,
+                kept,
             }
-            return Err(RunError::Output(m));
+            .into());
         }
         Ended::Stopped(step, checkpoint) => {
             flushed?;
@@ -80,6 +68,47 @@ pub(super) fn finish<S: Dimension>(
         Ended::Finished => {}
     }
     flushed?;
+    let samples = hooks.timeseries.samples;
+    let summary = write_results(&seg, sim, samples, warnings, segment_seconds)?;
+    if let Some(Err(e)) = recorded {
+        return Err(OutputError::Trajectory(e).into());
+    }
+    Ok(summary)
+}
+
+/// Ends the trajectory's segment, as stopped if the run goes on in another, with the fault of
+/// a failed run; a failure is warned of at once unless the run otherwise finished (then it is
+/// the run's error).
+fn close_trajectory<S: Dimension>(
+    hooks: &mut Hooks,
+    sim: &Simulation<S>,
+    ended: &Ended,
+    fault: Option<&Fault>,
+) -> Option<Result<crate::record::Recorded, crate::record::RecordError>> {
+    let recorded = hooks.trajectory.recorder.take().map(|mut r| {
+        if matches!(ended, Ended::Stopped(..) | Ended::Output(_)) {
+            r.set_stopped();
+        }
+        r.finish(&sim.state, fault.map(|f| f as &dyn std::fmt::Display))
+    });
+    if let Some(Err(m)) = &recorded {
+        if !matches!(ended, Ended::Finished) {
+            eprintln!("warning: {m}");
+        }
+    }
+    recorded
+}
+
+/// Writes the results of a finished run (the observers' tables, `summary.json`) and removes
+/// its checkpoints; returns the summary.
+fn write_results<S: Dimension>(
+    seg: &Segment<'_>,
+    sim: &Simulation<S>,
+    samples: usize,
+    warnings: Vec<Value>,
+    segment_seconds: f64,
+) -> Result<Value, RunError> {
+    let (resolved, dir) = (seg.resolved, &seg.dir);
     for table in sim.observers.iter().flat_map(|o| o.tables()) {
         write_atomically(
             &dir.join(format!("{}.csv", table.name)),
@@ -92,7 +121,6 @@ pub(super) fn finish<S: Dimension>(
         total_seconds: seg.earlier.wall_seconds + segment_seconds,
         segments: seg.earlier.segments + 1,
     };
-    let samples = hooks.timeseries.samples;
     let mut summary = summarise(resolved, sim, timing, samples, warnings);
     summary["steady_state"]["stationarity"] = crate::stationarity::assess(
         &dir.join("timeseries.csv"),
@@ -103,15 +131,10 @@ pub(super) fn finish<S: Dimension>(
     write_atomically(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
     // A finished run needs no checkpoints: its results are complete. One that cannot be
     // removed is said, not fatal (a resume refuses a folder with a summary).
-    for (_, cp) in checkpoint::list(&dir) {
+    for (_, cp) in checkpoint::list(dir) {
         if let Err(e) = fs::remove_file(&cp) {
             eprintln!("warning: cannot remove {}: {e}", cp.display());
         }
-    }
-    if let Some(Err(m)) = recorded {
-        return Err(RunError::Output(format!(
-            "{m}\nthe other results are complete; `tumble inspect` reads what was recorded"
-        )));
     }
     Ok(summary)
 }
@@ -120,15 +143,17 @@ pub(super) fn finish<S: Dimension>(
 /// the run ends with.
 fn failed<S: Dimension>(fault: Fault, dir: std::path::PathBuf, sim: &Simulation<S>) -> RunError {
     let report = dir.join("error.txt");
-    if let Err(e) = fs::write(&report, format!("{fault}\n")) {
-        return RunError::Output(format!(
-            "the run stopped: {fault}\nand its report cannot be written: cannot write {}: {e}",
-            report.display()
-        ));
+    if let Err(source) = fs::write(&report, format!("{fault}\n")) {
+        return OutputError::Report {
+            fault: Box::new(fault),
+            path: report,
+            source,
+        }
+        .into();
     }
     let path = dir.join("last_good_state.csv");
     if let Err(e) = fs::write(&path, last_good_state(sim)) {
-        return io_error("write", &path, e);
+        return io_error("write", &path, e).into();
     }
     RunError::Simulation(fault, dir)
 }
