@@ -5,7 +5,6 @@ mod common;
 
 use common::*;
 use glam::DVec2;
-use tumble::model::Simulation;
 use tumble::run::{run, RunOptions};
 use tumble_systems::space::Space2;
 
@@ -15,11 +14,6 @@ fn hertzian(k_e: f64) -> String {
         "[CellList(skin: 0.3), SpineContacts, HertzianRepulsion(k_e: {k_e:?}), \
          MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)]"
     )
-}
-
-fn energy_of(sim: &mut Simulation<Space2>) -> f64 {
-    sim.prepare().unwrap();
-    sim.state.totals.energy
 }
 
 /// Two disks at center distance `r`: the energy and force are the closed forms
@@ -66,48 +60,7 @@ fn hertzian_forces_are_minus_the_energy_gradient() {
     let mut sim = build(&text);
     sim.prepare().unwrap();
     assert!(sim.state.contacts.len() >= 2, "a cluster with contacts");
-    let (force, torque) = (sim.state.force.clone(), sim.state.torque.clone());
-    let h = 1e-6;
-    for k in 0..parts.len() {
-        let (p0, t0) = (
-            sim.state.bodies.kin.pos[k],
-            sim.state.bodies.kin.orient[k].theta,
-        );
-        let mut grad = [0.0; 3];
-        for (axis, g) in grad.iter_mut().enumerate() {
-            let mut e = [0.0; 2];
-            for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
-                let (mut p, mut t) = (p0, t0);
-                match axis {
-                    0 => p.x += sign * h,
-                    1 => p.y += sign * h,
-                    _ => t += sign * h,
-                }
-                place(&mut sim, k, p, t);
-                e[s] = energy_of(&mut sim);
-            }
-            *g = (e[0] - e[1]) / (2.0 * h);
-            place(&mut sim, k, p0, t0);
-        }
-        close(
-            force[k].x,
-            -grad[0],
-            1e-8,
-            &format!("F_x = -dU/dx, particle {k}"),
-        );
-        close(
-            force[k].y,
-            -grad[1],
-            1e-8,
-            &format!("F_y = -dU/dy, particle {k}"),
-        );
-        close(
-            torque[k],
-            -grad[2],
-            1e-8,
-            &format!("tau = -dU/dtheta, particle {k}"),
-        );
-    }
+    assert_forces_are_minus_energy_gradient(&mut sim, "Hertzian");
 }
 
 /// A short shear of a dense packing with the Hertzian law runs to its end and measures a

@@ -362,12 +362,6 @@ fn spine_distance_matches_independent_computation() {
     assert!(worst < 1e-12);
 }
 
-/// Total energy of the current configuration, recomputed by the engine.
-fn energy_of(sim: &mut Simulation<Space2>) -> f64 {
-    sim.prepare().unwrap();
-    sim.state.totals.energy
-}
-
 /// (c) Force and torque are minus the gradient of the elastic energy (central differences in
 /// x, y and theta of every particle of a small cluster).
 #[test]
@@ -394,40 +388,7 @@ fn forces_and_torques_are_minus_the_energy_gradient() {
         for c in contacts.iter() {
             assert!(c.xi < 0.999, "no contact at the edge of range (non-smooth)");
         }
-        let force = sim.state.force.clone();
-        let torque = sim.state.torque.clone();
-        let h = 1e-6;
-        for k in 0..parts.len() {
-            let (p0, t0) = (
-                sim.state.bodies.kin.pos[k],
-                sim.state.bodies.kin.orient[k].theta,
-            );
-            let mut grad = [0.0; 3];
-            for (axis, g) in grad.iter_mut().enumerate() {
-                let mut e = [0.0; 2];
-                for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
-                    let (mut p, mut t) = (p0, t0);
-                    match axis {
-                        0 => p.x += sign * h,
-                        1 => p.y += sign * h,
-                        _ => t += sign * h,
-                    }
-                    place(&mut sim, k, p, t);
-                    e[s] = energy_of(&mut sim);
-                }
-                *g = (e[0] - e[1]) / (2.0 * h);
-                place(&mut sim, k, p0, t0);
-            }
-            let tag = format!("alpha {alpha} particle {k}");
-            close(force[k].x, -grad[0], 1e-8, &format!("F_x = -dU/dx {tag}"));
-            close(force[k].y, -grad[1], 1e-8, &format!("F_y = -dU/dy {tag}"));
-            close(
-                torque[k],
-                -grad[2],
-                1e-8,
-                &format!("tau = -dU/dtheta {tag}"),
-            );
-        }
+        assert_forces_are_minus_energy_gradient(&mut sim, &format!("alpha {alpha}"));
     }
 }
 

@@ -85,15 +85,7 @@ impl Body for Spherocylinder {
         Angle2::new(p.angle)
     }
     fn xi(a: (&Self, &Angle2), b: (&Self, &Angle2), d: DVec2) -> f64 {
-        let c = closest_points(
-            DVec2::ZERO,
-            a.1.axis,
-            0.5 * a.0.spine_length,
-            -d,
-            b.1.axis,
-            0.5 * b.0.spine_length,
-        );
-        c.dist2.sqrt() / (0.5 * (a.0.diameter + b.0.diameter))
+        spine_distance2(a, b, d).sqrt() / (0.5 * (a.0.diameter + b.0.diameter))
     }
     fn narrowphase() -> Box<dyn Narrowphase<Space2>> {
         Box::new(SpineContacts::new())
@@ -102,17 +94,22 @@ impl Body for Spherocylinder {
     fn degenerate(a: (&Self, &Angle2), b: (&Self, &Angle2), d: DVec2) -> bool {
         let reach = a.0.reach() + b.0.reach();
         d.length_squared() < reach * reach
-            && closest_points(
-                DVec2::ZERO,
-                a.1.axis,
-                0.5 * a.0.spine_length,
-                -d,
-                b.1.axis,
-                0.5 * b.0.spine_length,
-            )
-            .dist2
-                < MIN_SPINE_DISTANCE * MIN_SPINE_DISTANCE
+            && spine_distance2(a, b, d) < MIN_SPINE_DISTANCE * MIN_SPINE_DISTANCE
     }
+}
+
+/// The squared distance between the spines of `a` (centered at the origin) and `b` (centered
+/// at `-d`).
+fn spine_distance2(a: (&Spherocylinder, &Angle2), b: (&Spherocylinder, &Angle2), d: DVec2) -> f64 {
+    closest_points(
+        DVec2::ZERO,
+        a.1.axis,
+        0.5 * a.0.spine_length,
+        -d,
+        b.1.axis,
+        0.5 * b.0.spine_length,
+    )
+    .dist2
 }
 
 impl Body for Ellipsoid {

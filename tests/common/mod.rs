@@ -108,6 +108,52 @@ pub fn place(sim: &mut Simulation<Space2>, k: usize, pos: DVec2, angle: f64) {
     sim.state.neighbors.invalidate();
 }
 
+/// Total elastic energy of the current configuration, recomputed by the engine.
+pub fn energy_of(sim: &mut Simulation<Space2>) -> f64 {
+    sim.prepare().unwrap();
+    sim.state.totals.energy
+}
+
+/// Asserts that the engine's force and torque on every particle are minus the gradient of the
+/// elastic energy (central differences of step 1e-6 in x, y and theta; tolerance 1e-8).
+/// `tag` names the case in a failure.
+pub fn assert_forces_are_minus_energy_gradient(sim: &mut Simulation<Space2>, tag: &str) {
+    sim.prepare().unwrap();
+    let (force, torque) = (sim.state.force.clone(), sim.state.torque.clone());
+    let h = 1e-6;
+    for k in 0..force.len() {
+        let (p0, t0) = (
+            sim.state.bodies.kin.pos[k],
+            sim.state.bodies.kin.orient[k].theta,
+        );
+        let mut grad = [0.0; 3];
+        for (axis, g) in grad.iter_mut().enumerate() {
+            let mut e = [0.0; 2];
+            for (s, sign) in [1.0, -1.0].into_iter().enumerate() {
+                let (mut p, mut t) = (p0, t0);
+                match axis {
+                    0 => p.x += sign * h,
+                    1 => p.y += sign * h,
+                    _ => t += sign * h,
+                }
+                place(sim, k, p, t);
+                e[s] = energy_of(sim);
+            }
+            *g = (e[0] - e[1]) / (2.0 * h);
+            place(sim, k, p0, t0);
+        }
+        let tag = format!("{tag}, particle {k}");
+        close(force[k].x, -grad[0], 1e-8, &format!("F_x = -dU/dx {tag}"));
+        close(force[k].y, -grad[1], 1e-8, &format!("F_y = -dU/dy {tag}"));
+        close(
+            torque[k],
+            -grad[2],
+            1e-8,
+            &format!("tau = -dU/dtheta {tag}"),
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // The model's formulas (MODEL.md, 2D section), written independently of the engine.
 
