@@ -9,6 +9,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
+pub use error::PlotError;
+
 /// The embedded font (DejaVu Sans: Latin, Greek, sub- and superscripts, math signs).
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans-subset.ttf");
 
@@ -136,12 +138,13 @@ pub struct Plot {
 }
 
 /// Turns a drawing error into a message naming the panel.
-fn err<E: std::fmt::Display>(what: &str) -> impl Fn(E) -> String + '_ {
-    move |e| format!("cannot draw {what}: {e}")
+fn err<E: std::fmt::Display>(what: &str) -> impl Fn(E) -> PlotError + '_ {
+    move |e| PlotError::draw(what, e)
 }
 
 mod axes;
 mod clip;
+mod error;
 mod legend;
 mod series;
 mod text;
@@ -150,7 +153,7 @@ use axes::{tick, undisplay};
 
 impl Plot {
     /// Draws the panel on `area` (nothing when it has no finite data).
-    pub fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+    pub fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         register_fonts();
         let Some(((x0, x1), (y0, y1))) = self.ranges() else {
             return Ok(());
@@ -191,15 +194,17 @@ pub fn save(
     grid: (usize, usize),
     panel: (u32, u32),
     plots: &[Plot],
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, PlotError> {
     register_fonts();
     let size = (panel.0 * grid.1 as u32, panel.1 * grid.0 as u32);
     let svg = stem.with_extension("svg");
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw_all(&root, grid, plots)?;
-        root.present()
-            .map_err(|e| format!("cannot write {}: {e}", svg.display()))?;
+        root.present().map_err(|e| PlotError::Svg {
+            path: svg.clone(),
+            message: e.to_string(),
+        })?;
     }
     let png = stem.with_extension("png");
     let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
@@ -208,7 +213,7 @@ pub fn save(
         let root = text::Kerned(BitMapBackend::with_buffer(&mut buffer, size)).into_drawing_area();
         draw_all(&root, grid, plots)?;
         root.present()
-            .map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
+            .map_err(|e| PlotError::draw(png.display(), e))?;
     }
     write_png(&png, size, &buffer)?;
     Ok(vec![svg, png])
@@ -218,8 +223,9 @@ fn draw_all<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     grid: (usize, usize),
     plots: &[Plot],
-) -> Result<(), String> {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+) -> Result<(), PlotError> {
+    root.fill(&WHITE)
+        .map_err(|e| PlotError::draw("the background", e))?;
     let areas = root.split_evenly(grid);
     for (area, plot) in areas.iter().zip(plots) {
         plot.draw(area)?;
@@ -228,15 +234,18 @@ fn draw_all<DB: DrawingBackend>(
 }
 
 /// Encodes an RGB buffer as PNG.
-fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> Result<(), String> {
-    let fail = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
-    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+fn write_png(path: &Path, size: (u32, u32), rgb: &[u8]) -> Result<(), PlotError> {
+    let fail = |source| PlotError::Png {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::create(path).map_err(|e| PlotError::io("write", path, e))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| fail(&e))?;
-    w.write_image_data(rgb).map_err(|e| fail(&e))?;
-    w.finish().map_err(|e| fail(&e))
+    let mut w = enc.write_header().map_err(fail)?;
+    w.write_image_data(rgb).map_err(fail)?;
+    w.finish().map_err(fail)
 }
 
 #[cfg(test)]

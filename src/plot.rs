@@ -8,7 +8,7 @@
 //! transient on), so the start transient, clipped at the panel's edge, does not flatten it;
 //! a dashed line marks where averaging starts and dotted lines the steady-state estimates.
 
-use crate::figure::{self, Datum, Plot, Rule, Series, Style};
+use crate::figure::{self, Datum, Plot, PlotError, Rule, Series, Style};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -22,12 +22,11 @@ pub struct Columns {
 
 impl Columns {
     /// Reads a CSV of numbers; `None` if the file does not exist or is empty.
-    pub fn read(path: &Path) -> Result<Option<Columns>, String> {
+    pub fn read(path: &Path) -> Result<Option<Columns>, PlotError> {
         if !path.exists() {
             return Ok(None);
         }
-        let text =
-            fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = fs::read_to_string(path).map_err(|e| PlotError::io("read", path, e))?;
         let mut lines = text.lines();
         let names: Vec<String> = match lines.next() {
             Some(h) => h.split(',').map(|s| s.trim().to_string()).collect(),
@@ -203,11 +202,13 @@ fn series_panel(series: &Columns, names: &[&str], info: &Steady, title: &str) ->
 }
 
 /// Draws every figure the results in `dir` allow, as SVG and PNG; returns the files written.
-pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let out = dir.join("figures");
-    let series = Columns::read(&dir.join("timeseries.csv"))?
-        .ok_or_else(|| format!("{} has no timeseries.csv to plot", dir.display()))?;
-    fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let series =
+        Columns::read(&dir.join("timeseries.csv"))?.ok_or_else(|| PlotError::NoTimeseries {
+            dir: dir.to_path_buf(),
+        })?;
+    fs::create_dir_all(&out).map_err(|e| PlotError::io("create", &out, e))?;
     let info = steady(dir);
     let mut written = Vec::new();
     let panels: [(&str, &[&str]); 6] = [

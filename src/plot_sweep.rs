@@ -15,7 +15,7 @@
 //! - `contact_angles`, `density_correlation`, `spectrum`: the observer tables of one point per
 //!   alpha (its smallest strain rate, the phi nearest the jamming point, the first seed).
 
-use crate::figure::{self, Plot};
+use crate::figure::{self, Plot, PlotError};
 use serde_json::{json, Value};
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -73,21 +73,21 @@ fn save(
     name: &str,
     grid: (usize, usize),
     plots: &[Plot],
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, PlotError> {
     let stem = out.join(name);
     let mut files = figure::save(&stem, grid, (760, 500), plots)?;
     let csv = stem.with_extension("csv");
-    fs::write(&csv, data_csv(plots)).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    fs::write(&csv, data_csv(plots)).map_err(|e| PlotError::io("write", &csv, e))?;
     files.push(csv);
     Ok(files)
 }
 
 /// Draws every figure the sweep's tables allow; returns the files written.
-pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let results = Table::read(&dir.join("results.csv"))?;
     let combined = Table::read(&dir.join("results-combined.csv"))?;
     let out = dir.join("figures");
-    fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    fs::create_dir_all(&out).map_err(|e| PlotError::io("create", &out, e))?;
     let mut files = Vec::new();
     let rows: Vec<usize> = (0..combined.rows.len()).collect();
     if rows.is_empty() {
@@ -102,7 +102,7 @@ pub fn figures(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let fits_path = out.join("fits.json");
     let text = serde_json::to_string_pretty(&json!({ "alpha": fits })).expect("json");
     fs::write(&fits_path, format!("{text}\n"))
-        .map_err(|e| format!("cannot write {}: {e}", fits_path.display()))?;
+        .map_err(|e| PlotError::io("write", &fits_path, e))?;
     files.push(fits_path);
     observers::table_figures(&results, dir, &out, &mut files)?;
     Ok(files)

@@ -1,7 +1,7 @@
 //! The legend: whether a panel has one, and the corner where it hides the least data.
 
 use super::axes::display;
-use super::{err, Plot};
+use super::{err, Plot, PlotError};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
@@ -21,7 +21,7 @@ impl Plot {
         chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
         bx: (f64, f64),
         by: (f64, f64),
-    ) -> Result<(), String> {
+    ) -> Result<(), PlotError> {
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))

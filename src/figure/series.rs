@@ -3,7 +3,7 @@
 
 use super::axes::display;
 use super::clip::clipped_pieces;
-use super::{err, Datum, Plot, Rule, Series, Style, PALETTE};
+use super::{err, Datum, Plot, PlotError, Rule, Series, Style, PALETTE};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
@@ -23,7 +23,7 @@ impl Plot {
         chart: &mut Chart<'_, DB>,
         bx: (f64, f64),
         by: (f64, f64),
-    ) -> Result<(), String> {
+    ) -> Result<(), PlotError> {
         for r in &self.vlines {
             let x = display(r.at, self.x_log);
             self.draw_rule(chart, r, vec![(x, by.0), (x, by.1)], (6, 4))?;
@@ -53,7 +53,7 @@ impl Plot {
         rule: &Rule,
         ends: Vec<(f64, f64)>,
         (dash, gap): (u32, u32),
-    ) -> Result<(), String> {
+    ) -> Result<(), PlotError> {
         let shade = rule
             .color
             .map_or(RGBColor(90, 90, 90), |k| PALETTE[k % PALETTE.len()]);
@@ -82,7 +82,7 @@ impl Plot {
         pts: &[(f64, f64)],
         bx: (f64, f64),
         by: (f64, f64),
-    ) -> Result<(), String> {
+    ) -> Result<(), PlotError> {
         let e = err(&self.title);
         let color = PALETTE[s.color % PALETTE.len()];
         let width = match s.style {
@@ -119,7 +119,7 @@ impl Plot {
         pts: &[(f64, f64)],
         bx: (f64, f64),
         by: (f64, f64),
-    ) -> Result<(), String> {
+    ) -> Result<(), PlotError> {
         let e = err(&self.title);
         let color = PALETTE[s.color % PALETTE.len()];
         let inside = |p: &(f64, f64)| {

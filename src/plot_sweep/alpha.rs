@@ -4,7 +4,7 @@
 
 use super::table::{curve_label, curves, varying, Table};
 use super::{phi_jamming, save};
-use crate::figure::{Datum, Plot, Series, Style};
+use crate::figure::{Datum, Plot, PlotError, Series, Style};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -91,7 +91,7 @@ pub(super) fn alpha_figures(
     out: &Path,
     rows: &[usize],
     files: &mut Vec<PathBuf>,
-) -> Result<Value, String> {
+) -> Result<Value, PlotError> {
     let others: Vec<&str> = varying(t, rows)
         .into_iter()
         .filter(|p| !["alpha", "phi", "strain_rate"].contains(p))

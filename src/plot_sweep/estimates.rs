@@ -3,7 +3,7 @@
 
 use super::table::{curve_label, curves, Table};
 use super::{phi_jamming, save};
-use crate::figure::{Datum, Plot, Rule, Series, Style};
+use crate::figure::{Datum, Plot, PlotError, Rule, Series, Style};
 use std::path::{Path, PathBuf};
 
 /// Axis label of a parameter.
@@ -79,7 +79,7 @@ pub(super) fn estimate_figures(
     vary: &[&str],
     out: &Path,
     files: &mut Vec<PathBuf>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let x = ["phi", "alpha", "strain_rate", "count", "dt"]
         .into_iter()
         .find(|p| vary.contains(p));

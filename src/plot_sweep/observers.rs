@@ -3,7 +3,7 @@
 
 use super::table::{curve_label, short, varying, Table};
 use super::{phi_jamming, save};
-use crate::figure::{Datum, Plot, Rule, Series, Style};
+use crate::figure::{Datum, Plot, PlotError, Rule, Series, Style};
 use std::path::{Path, PathBuf};
 
 /// One done point per value of `by` for the observer tables: smallest strain rate, phi
@@ -47,7 +47,7 @@ pub(super) fn table_figures(
     dir: &Path,
     out: &Path,
     files: &mut Vec<PathBuf>,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let all: Vec<usize> = (0..t.rows.len()).collect();
     let vary = varying(t, &all);
     let by = ["alpha", "strain_rate", "count", "dt", "box"]

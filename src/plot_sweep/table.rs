@@ -1,6 +1,7 @@
 //! The sweep's tables as read for its figures, and how their rows are grouped into curves:
 //! one curve per combination of the parameters that vary, labelled by their values.
 
+use crate::figure::PlotError;
 use std::fs;
 use std::path::Path;
 
@@ -35,9 +36,8 @@ fn split_csv(line: &str) -> Vec<String> {
 
 impl Table {
     /// Reads a CSV file.
-    pub fn read(path: &Path) -> Result<Table, String> {
-        let text =
-            fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    pub fn read(path: &Path) -> Result<Table, PlotError> {
+        let text = fs::read_to_string(path).map_err(|e| PlotError::io("read", path, e))?;
         let mut lines = text.lines();
         let names = split_csv(lines.next().unwrap_or(""));
         let rows = lines

@@ -1,0 +1,70 @@
+//! Why a figure, or the tables it is drawn from, could not be made.
+
+use std::path::{Path, PathBuf};
+
+/// Why a run's or a sweep's figures could not be drawn: the file, what was being done, and what
+/// failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// A file operation failed (reading a table, creating the figures' folder, writing a file).
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// What was being done (`read`, `create`, `write`).
+        action: &'static str,
+        /// The file or folder.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The folder holds no `timeseries.csv`, so there is no run to plot.
+    #[error("{} has no timeseries.csv to plot", dir.display())]
+    NoTimeseries {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// The drawing library failed on a panel or a picture.
+    #[error("cannot draw {what}: {message}")]
+    Draw {
+        /// The panel's title, or the picture.
+        what: String,
+        /// The drawing library's message (its error type depends on the backend).
+        message: String,
+    },
+    /// A drawn SVG picture cannot be written out.
+    #[error("cannot write {}: {message}", path.display())]
+    Svg {
+        /// The SVG file.
+        path: PathBuf,
+        /// The drawing library's message.
+        message: String,
+    },
+    /// A drawn picture cannot be encoded or written as PNG.
+    #[error("cannot write {}: {source}", path.display())]
+    Png {
+        /// The PNG file.
+        path: PathBuf,
+        /// The encoder's error.
+        #[source]
+        source: png::EncodingError,
+    },
+}
+
+impl PlotError {
+    /// A failure to `action` `path`.
+    pub fn io(action: &'static str, path: &Path, source: std::io::Error) -> Self {
+        PlotError::Io {
+            action,
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// A drawing failure on `what` (a panel's title or a picture).
+    pub fn draw(what: impl std::fmt::Display, message: impl std::fmt::Display) -> Self {
+        PlotError::Draw {
+            what: what.to_string(),
+            message: message.to_string(),
+        }
+    }
+}
