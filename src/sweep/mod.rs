@@ -15,6 +15,7 @@
 //! - `figures/`: the sweep's figures (see [`crate::plot_sweep`]).
 
 pub mod cli;
+mod error;
 pub mod expand;
 pub mod runner;
 pub mod slurm;
@@ -22,6 +23,7 @@ pub mod spec;
 pub mod status;
 pub mod table;
 
+pub use error::{SlurmError, SweepError};
 pub use expand::Point;
 pub use spec::{Field, SweepSpec, Value};
 

@@ -11,6 +11,7 @@ pub use point::run_point;
 use super::status::{self, State};
 use super::Sweep;
 use crate::exit;
+use crate::sweep::SweepError;
 use child::{count_signals, terminate};
 use point::{changed_message, running_message};
 use pool::{progress_bar, Pool};
@@ -44,7 +45,7 @@ pub struct Tally {
 }
 
 /// Refuses a sweep whose folders hold runs of another scene; the message lists them.
-pub(crate) fn refuse_changed(sweep: &Sweep) -> Result<(), String> {
+pub(crate) fn refuse_changed(sweep: &Sweep) -> Result<(), SweepError> {
     let changed: Vec<String> = sweep
         .points
         .iter()
@@ -54,11 +55,7 @@ pub(crate) fn refuse_changed(sweep: &Sweep) -> Result<(), String> {
     if changed.is_empty() {
         return Ok(());
     }
-    let mut m: Vec<String> = changed.iter().take(10).cloned().collect();
-    if changed.len() > 10 {
-        m.push(format!("... and {} more points", changed.len() - 10));
-    }
-    Err(m.join("\nerror: "))
+    Err(SweepError::Changed(changed))
 }
 
 /// Runs every point that is not done, `options.jobs` at a time; returns the exit status

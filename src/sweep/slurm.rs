@@ -26,6 +26,7 @@
 mod script;
 mod submit;
 
+use crate::sweep::SlurmError;
 use script::job_name;
 pub(crate) use script::quote_path;
 pub use script::{array_spec, script, shell_quote};
@@ -117,13 +118,9 @@ pub struct Plan {
 }
 
 /// A Slurm time limit in seconds: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS`.
-pub fn time_limit_seconds(text: &str) -> Result<u64, String> {
-    let bad = || {
-        format!(
-            "--time {text:?} is not a Slurm time limit: give MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. 24:00:00"
-        )
-    };
-    let number = |s: &str| -> Result<u64, String> {
+pub fn time_limit_seconds(text: &str) -> Result<u64, SlurmError> {
+    let bad = || SlurmError::Time(text.to_string());
+    let number = |s: &str| -> Result<u64, SlurmError> {
         if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) || s.len() > 9 {
             return Err(bad());
         }
@@ -136,7 +133,7 @@ pub fn time_limit_seconds(text: &str) -> Result<u64, String> {
     let parts = rest
         .split(':')
         .map(number)
-        .collect::<Result<Vec<u64>, String>>()?;
+        .collect::<Result<Vec<u64>, SlurmError>>()?;
     let seconds = match (days, parts.as_slice()) {
         (None, [m]) => m * 60,
         (None, [m, s]) => m * 60 + s,
@@ -147,15 +144,13 @@ pub fn time_limit_seconds(text: &str) -> Result<u64, String> {
         _ => return Err(bad()),
     };
     if seconds == 0 {
-        return Err(format!(
-            "--time {text:?} is no time at all: give e.g. 24:00:00"
-        ));
+        return Err(SlurmError::NoTime(text.to_string()));
     }
     Ok(seconds)
 }
 
 /// Refuses a value that cannot stand on an `#SBATCH` line (white space, quotes, `#`).
-fn sbatch_word(option: &str, value: &str) -> Result<String, String> {
+fn sbatch_word(option: &str, value: &str) -> Result<String, SlurmError> {
     let ok = !value.is_empty()
         && value
             .chars()
@@ -163,15 +158,16 @@ fn sbatch_word(option: &str, value: &str) -> Result<String, String> {
     if ok {
         Ok(value.to_string())
     } else {
-        Err(format!(
-            "--{option} {value:?} cannot be written on an #SBATCH line: give one word without spaces, quotes or #"
-        ))
+        Err(SlurmError::Word {
+            option: option.to_string(),
+            value: value.to_string(),
+        })
     }
 }
 
-fn at_least_one(option: &str, value: Option<usize>) -> Result<Option<usize>, String> {
+fn at_least_one(option: &'static str, value: Option<usize>) -> Result<Option<usize>, SlurmError> {
     match value {
-        Some(0) => Err(format!("--{option} must be at least 1")),
+        Some(0) => Err(SlurmError::Zero(option)),
         v => Ok(v),
     }
 }
@@ -186,7 +182,7 @@ impl Plan {
         workdir: PathBuf,
         output: Option<PathBuf>,
         retry_failed: bool,
-    ) -> Result<Plan, String> {
+    ) -> Result<Plan, SlurmError> {
         let word = |option: &str, v: &Option<String>| {
             v.as_deref().map(|v| sbatch_word(option, v)).transpose()
         };
@@ -200,14 +196,12 @@ impl Plan {
                 || !digits.bytes().all(|b| b.is_ascii_digit())
                 || m.len() - digits.len() > 1
             {
-                return Err(format!(
-                    "--mem {m:?} is not a Slurm memory size: give a number of megabytes or one with K, M, G or T, e.g. 2G"
-                ));
+                return Err(SlurmError::Mem(m.clone()));
             }
         }
         let limit = time.as_ref().map(|t| t.1);
         let stop_before = match (args.stop_before, limit) {
-            (Some(0), _) => return Err("--stop-before must be at least 1 second".into()),
+            (Some(0), _) => return Err(SlurmError::StopBeforeZero),
             (Some(s), _) => s,
             (None, Some(l)) => (l / 4).min(300),
             (None, None) => 300,
@@ -217,17 +211,15 @@ impl Plan {
             // limit; the task should have run a while by then.
             let runs = l.saturating_sub(stop_before + SLURM_CHECK_SECONDS);
             if runs < 10 {
-                return Err(format!(
-                    "--stop-before {stop_before} with --time {} leaves a task no time to run: Slurm looks at time limits every {SLURM_CHECK_SECONDS} s and may signal that much early; give at most --stop-before {}, or a longer --time",
-                    args.time.as_deref().unwrap_or(""),
-                    l.saturating_sub(SLURM_CHECK_SECONDS + 10).max(1)
-                ));
+                return Err(SlurmError::NoTimeToRun {
+                    stop_before,
+                    time: args.time.clone().unwrap_or_default(),
+                    check: SLURM_CHECK_SECONDS,
+                    most: l.saturating_sub(SLURM_CHECK_SECONDS + 10).max(1),
+                });
             }
             if stop_before < 10 {
-                return Err(format!(
-                    "--time {} leaves less than 10 s between the signal and the limit: give a longer --time",
-                    args.time.as_deref().unwrap_or("")
-                ));
+                return Err(SlurmError::ShortTime(args.time.clone().unwrap_or_default()));
             }
         }
         Ok(Plan {

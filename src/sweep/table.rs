@@ -30,6 +30,7 @@
 
 use super::status::{self, State};
 use super::Sweep;
+use crate::sweep::SweepError;
 use serde_json::{json, Map, Value};
 use std::fs;
 use std::path::Path;
@@ -294,14 +295,13 @@ pub fn to_csv(rows: &[Map<String, Value>], cols: &[String]) -> String {
     out
 }
 
-fn write(path: &Path, text: &str) -> Result<(), String> {
-    crate::run::write_atomically(path, text.as_bytes()).map_err(|e| e.to_string())
+fn write(path: &Path, text: &str) -> Result<(), SweepError> {
+    Ok(crate::run::write_atomically(path, text.as_bytes())?)
 }
 
 /// Writes `sweep.json`, the sweep's axes and points.
-pub fn write_sweep_json(sweep: &Sweep) -> Result<(), String> {
-    fs::create_dir_all(&sweep.dir)
-        .map_err(|e| format!("cannot create {}: {e}", sweep.dir.display()))?;
+pub fn write_sweep_json(sweep: &Sweep) -> Result<(), SweepError> {
+    fs::create_dir_all(&sweep.dir).map_err(|e| SweepError::io("create", &sweep.dir, e))?;
     let text = serde_json::to_string_pretty(&sweep.to_json()).expect("json");
     write(&sweep.dir.join("sweep.json"), &format!("{text}\n"))
 }
@@ -399,7 +399,7 @@ pub fn combined_columns(cols: &[String]) -> Vec<String> {
 
 /// Gathers every point's results from its folder and writes `results.csv`, `results.json`,
 /// `results-combined.csv` and `sweep.json`.
-pub fn collect(sweep: &Sweep) -> Result<Report, String> {
+pub fn collect(sweep: &Sweep) -> Result<Report, SweepError> {
     write_sweep_json(sweep)?;
     let mut report = Report::default();
     let mut rows = Vec::with_capacity(sweep.points.len());

@@ -5,6 +5,7 @@ use super::super::status::{self, State};
 use super::super::{Point, Sweep};
 use super::point::record_failure;
 use super::SweepOptions;
+use crate::sweep::SweepError;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -38,25 +39,30 @@ pub(super) fn terminate(child: &Child) {
 /// The binary to run points with: this very one. On Linux `/proc/self/exe` names it even
 /// after the file was replaced (a rebuild while the sweep runs), so every point runs the
 /// same code; elsewhere, its path.
-fn own_binary() -> Result<PathBuf, String> {
+fn own_binary() -> Result<PathBuf, SweepError> {
     let proc_exe = Path::new("/proc/self/exe");
     if cfg!(target_os = "linux") && proc_exe.exists() {
         return Ok(proc_exe.to_path_buf());
     }
-    std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))
+    std::env::current_exe().map_err(SweepError::Binary)
 }
 
 /// Starts the process of one point, its output appended to the point's `log.txt`.
-pub(super) fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Result<Child, String> {
+pub(super) fn spawn(
+    sweep: &Sweep,
+    point: &Point,
+    options: &SweepOptions,
+) -> Result<Child, SweepError> {
     let dir = sweep.point_dir(point);
-    fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    fs::create_dir_all(&dir).map_err(|e| SweepError::io("create", &dir, e))?;
     let log_path = dir.join("log.txt");
     let mut log = fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&log_path)
-        .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
-    let _ = writeln!(log, "== tumble sweep --point {}", point.index);
+        .map_err(|e| SweepError::io("open", &log_path, e))?;
+    writeln!(log, "== tumble sweep --point {}", point.index)
+        .map_err(|e| SweepError::io("write", &log_path, e))?;
     let mut cmd = Command::new(own_binary()?);
     cmd.arg("sweep")
         .arg(&sweep.source)
@@ -71,7 +77,7 @@ pub(super) fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Res
     }
     let err = log
         .try_clone()
-        .map_err(|e| format!("cannot open {}: {e}", log_path.display()))?;
+        .map_err(|e| SweepError::io("open", &log_path, e))?;
     cmd.stdin(Stdio::null()).stdout(log).stderr(err);
     #[cfg(unix)]
     {
@@ -89,8 +95,10 @@ pub(super) fn spawn(sweep: &Sweep, point: &Point, options: &SweepOptions) -> Res
             });
         }
     }
-    cmd.spawn()
-        .map_err(|e| format!("cannot start point {}: {e}", point.index))
+    cmd.spawn().map_err(|source| SweepError::Start {
+        point: point.index,
+        source,
+    })
 }
 
 /// How a point's process ended, from its exit status and its folder.

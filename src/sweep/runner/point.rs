@@ -5,13 +5,22 @@ use super::super::status::{self, State};
 use super::super::{Point, Sweep};
 use crate::exit;
 use crate::run::{RunError, RunOptions};
+use crate::sweep::SweepError;
 use std::fs;
 use std::path::Path;
 
-/// Writes `error.txt` for a point that could not run, so that its folder says it failed.
+/// Writes `error.txt` for a point that could not run, so that its folder says it failed; a
+/// failure to write it is a warning (the point's failure is reported anyway).
 pub(super) fn record_failure(dir: &Path, message: &str) {
-    let _ = fs::create_dir_all(dir);
-    let _ = fs::write(dir.join("error.txt"), format!("{message}\n"));
+    let path = dir.join("error.txt");
+    let written = fs::create_dir_all(dir)
+        .map_err(|e| SweepError::io("create", dir, e))
+        .and_then(|_| {
+            fs::write(&path, format!("{message}\n")).map_err(|e| SweepError::io("write", &path, e))
+        });
+    if let Err(e) = written {
+        eprintln!("warning: the point's failure is not noted in its folder: {e}");
+    }
 }
 
 /// Runs (or resumes) one point in this process, in its folder; returns the exit status of

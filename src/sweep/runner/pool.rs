@@ -83,7 +83,8 @@ impl Pool<'_> {
                     child,
                     started: Instant::now(),
                 }),
-                Err(m) => {
+                Err(e) => {
+                    let m = e.to_string();
                     record_failure(&self.sweep.point_dir(point), &m);
                     self.tally.failed.push((index, m));
                 }

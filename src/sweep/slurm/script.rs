@@ -2,6 +2,7 @@
 //! shell code (`task.sh`).
 
 use super::{sbatch_word, script_path, slurm_dir, Plan, Sweep, TASK};
+use crate::sweep::SweepError;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -61,16 +62,11 @@ pub fn array_spec(tasks: &[usize], max_running: Option<usize>) -> String {
 }
 
 /// The job-array script for the whole sweep.
-pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, String> {
+pub fn script(sweep: &Sweep, plan: &Plan) -> Result<String, SweepError> {
     let dir = slurm_dir(sweep, plan);
     let logs = dir.join("logs");
     let logs_text = logs.to_string_lossy();
-    sbatch_word("output", &logs_text).map_err(|_| {
-        format!(
-            "the sweep's folder {} has white space, quotes or # in its path, which an #SBATCH line cannot hold: give the sweep another folder with --output",
-            logs.display()
-        )
-    })?;
+    sbatch_word("output", &logs_text).map_err(|_| SweepError::SbatchPath(logs.clone()))?;
     let mut s = header(sweep, plan, &logs_text);
     s.push_str(&variables(sweep, plan, &dir));
     s.push_str(TASK);

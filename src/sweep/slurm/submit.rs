@@ -5,6 +5,7 @@ use super::{array_spec, quote_path, script, script_path, slurm_dir, Plan, SlurmA
 use crate::exit;
 use crate::sweep::status::{self, State};
 use crate::sweep::Sweep;
+use crate::sweep::SweepError;
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::fs;
@@ -103,7 +104,7 @@ pub fn queued_points(squeue: &str, jobs: &[Submission]) -> BTreeSet<usize> {
 }
 
 /// The points still queued (or running) in the jobs of `jobs.txt`, asking `squeue`.
-fn ask_squeue(jobs_file: &Path) -> Result<BTreeSet<usize>, String> {
+fn ask_squeue(jobs_file: &Path) -> Result<BTreeSet<usize>, SweepError> {
     let Ok(text) = fs::read_to_string(jobs_file) else {
         return Ok(BTreeSet::new());
     };
@@ -116,14 +117,14 @@ fn ask_squeue(jobs_file: &Path) -> Result<BTreeSet<usize>, String> {
         .args(["--noheader", "--array", "--format=%A %a", "--jobs"])
         .arg(ids.join(","))
         .output()
-        .map_err(|e| format!("cannot run squeue: {e}"))?;
+        .map_err(SweepError::SqueueMissing)?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     if !out.status.success() {
         // Jobs that ended long ago are forgotten: then none is queued.
         if stderr.contains("Invalid job id") {
             return Ok(BTreeSet::new());
         }
-        return Err(format!("squeue failed: {}", stderr.trim()));
+        return Err(SweepError::Squeue(stderr.trim().to_string()));
     }
     Ok(queued_points(&String::from_utf8_lossy(&out.stdout), &jobs))
 }
@@ -164,19 +165,16 @@ fn say_left_out(sel: &Selection, plan: &Plan) {
 }
 
 /// Absolute paths of the binary, the scene and the working directory.
-fn locate(scene: &Path) -> Result<(PathBuf, PathBuf, PathBuf), String> {
-    let binary =
-        std::env::current_exe().map_err(|e| format!("cannot find the tumble binary: {e}"))?;
+fn locate(scene: &Path) -> Result<(PathBuf, PathBuf, PathBuf), SweepError> {
+    let binary = std::env::current_exe().map_err(SweepError::Binary)?;
     if !binary.is_file() {
-        return Err(format!(
-            "the tumble binary {} was replaced or removed since this command started: run it again",
-            binary.display()
-        ));
+        return Err(SweepError::BinaryGone(binary));
     }
-    let scene = fs::canonicalize(scene)
-        .map_err(|e| format!("cannot find the scene {}: {e}", scene.display()))?;
-    let workdir =
-        std::env::current_dir().map_err(|e| format!("cannot read the working directory: {e}"))?;
+    let scene = fs::canonicalize(scene).map_err(|source| SweepError::Scene {
+        path: scene.to_path_buf(),
+        source,
+    })?;
+    let workdir = std::env::current_dir().map_err(SweepError::WorkDir)?;
     Ok((binary, scene, workdir))
 }
 
@@ -212,7 +210,7 @@ pub fn main(sweep: &Sweep, args: &SlurmArgs, output: Option<&Path>, retry_failed
         .and_then(|text| {
             fs::create_dir_all(dir.join("logs"))
                 .and_then(|_| fs::write(&path, text))
-                .map_err(|e| format!("cannot write {}: {e}", path.display()))
+                .map_err(|e| SweepError::io("write", &path, e))
         });
     if let Err(m) = written {
         eprintln!("error: {m}");

@@ -11,6 +11,7 @@ fn plan(args: &SlurmArgs) -> Result<Plan, String> {
         None,
         false,
     )
+    .map_err(|e| e.to_string())
 }
 
 #[test]
@@ -36,7 +37,7 @@ fn slurm_time_limits_are_read_in_every_form_slurm_takes() {
         "00:00:00",
         "a:00",
     ] {
-        let e = time_limit_seconds(bad).unwrap_err();
+        let e = time_limit_seconds(bad).unwrap_err().to_string();
         assert!(e.contains("--time"), "{bad}: {e}");
     }
 }
