@@ -70,16 +70,33 @@ fn start(
     Ok(model.run(&resolved, &options).map(|s| (s, dir)))
 }
 
+/// Why the worker pool cannot be set up.
+#[derive(Debug, thiserror::Error)]
+enum ThreadsError {
+    /// `--threads 0`.
+    #[error("--threads must be at least 1")]
+    Zero,
+    /// The pool cannot be started.
+    #[error("cannot start {n} threads: {source}")]
+    Start {
+        /// The threads asked for.
+        n: usize,
+        /// rayon's error.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+}
+
 /// Sets the size of the worker pool, if asked.
-fn set_threads(threads: Option<usize>) -> Result<(), String> {
+fn set_threads(threads: Option<usize>) -> Result<(), ThreadsError> {
     if let Some(n) = threads {
         if n == 0 {
-            return Err("--threads must be at least 1".into());
+            return Err(ThreadsError::Zero);
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
-            .map_err(|e| format!("cannot start {n} threads: {e}"))?;
+            .map_err(|source| ThreadsError::Start { n, source })?;
     }
     Ok(())
 }

@@ -68,3 +68,41 @@ impl PlotError {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_that_cannot_be_read_names_its_path() {
+        // A folder where the table should be: it exists, and reading it fails.
+        let dir = std::env::temp_dir().join(format!("tumble-plot-error-{}", std::process::id()));
+        let table = dir.join("timeseries.csv");
+        std::fs::create_dir_all(&table).unwrap();
+        let e = crate::plot::figures(&dir).unwrap_err();
+        std::fs::remove_dir_all(&dir).unwrap();
+        match &e {
+            PlotError::Io { action, path, .. } => {
+                assert_eq!((*action, path.as_path()), ("read", table.as_path()))
+            }
+            other => panic!("not an Io error: {other:?}"),
+        }
+        assert!(
+            e.to_string()
+                .starts_with(&format!("cannot read {}: ", table.display())),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_folder_without_a_run_says_so() {
+        let dir = std::env::temp_dir().join(format!("tumble-plot-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = crate::plot::figures(&dir).unwrap_err();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(
+            e.to_string(),
+            format!("{} has no timeseries.csv to plot", dir.display())
+        );
+    }
+}

@@ -131,3 +131,32 @@ pub enum SlurmError {
     )]
     ShortTime(String),
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn changed_points_are_listed_ten_at_most_with_the_count_of_the_rest() {
+        let points: Vec<String> = (0..12).map(|k| format!("point {k} changed")).collect();
+        let text = SweepError::Changed(points).to_string();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 11, "{text}");
+        assert_eq!(lines[0], "point 0 changed");
+        assert_eq!(lines[9], "error: point 9 changed");
+        assert_eq!(lines[10], "error: ... and 2 more points");
+        let one = SweepError::Changed(vec!["point 3 changed".into()]).to_string();
+        assert_eq!(one, "point 3 changed");
+    }
+
+    #[test]
+    fn a_failed_file_operation_names_the_action_and_the_path() {
+        let e = SweepError::io(
+            "open",
+            Path::new("/x/log.txt"),
+            std::io::Error::from(std::io::ErrorKind::PermissionDenied),
+        );
+        assert!(e.to_string().starts_with("cannot open /x/log.txt: "), "{e}");
+        assert!(std::error::Error::source(&e).is_some());
+    }
+}
