@@ -1,0 +1,248 @@
+//! Tests of the fused pass: bitwise agreement with the general pipeline, and its edge cases.
+
+use crate::bodies::Bodies;
+use crate::broadphase::NeighborList;
+use crate::components::{
+    AngularVelocity, Orientation, ParticleIndex, Position, Species, Spherocylinder, Velocity,
+};
+use crate::contact::ContactList;
+use crate::error::SimError;
+use crate::forces::{
+    Accumulators, Configuration, ForcePipeline, HarmonicRepulsion, Narrowphase, Outputs,
+};
+use crate::narrowphase::spherocylinder::SpineContacts;
+use crate::narrowphase::spine::closest_points;
+use crate::sim_box::{Deformation, Geometry, SimBox};
+use crate::space::{Angle2, Space2};
+use glam::DVec2;
+
+/// A small deterministic generator: the comparison needs variety, not statistics.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// `n` spherocylinders of asphericity `alpha` at random in box `geom`, no two spines
+/// crossing (the normal is undefined there); `diameter(k)` sizes particle k.
+fn world(
+    n: usize,
+    alpha: f64,
+    geom: &Geometry<Space2>,
+    seed: u64,
+    diameter: impl Fn(usize) -> f64,
+) -> hecs::World {
+    let side = geom.sides.x;
+    let mut rng = Lcg(seed);
+    let mut world = hecs::World::new();
+    let mut placed: Vec<(DVec2, DVec2, f64)> = Vec::new();
+    while placed.len() < n {
+        let k = placed.len();
+        let pos = DVec2::new(side * (rng.next() - 0.5), side * (rng.next() - 0.5));
+        let theta = std::f64::consts::TAU * rng.next();
+        let shape = Spherocylinder::from_alpha(diameter(k), alpha);
+        let orient = Angle2::new(theta);
+        let half = 0.5 * shape.spine_length;
+        let crosses = placed.iter().any(|&(c, u, h)| {
+            let (d, _) = geom.min_image(pos - c);
+            closest_points(DVec2::ZERO, orient.axis, half, -d, u, h).dist2 < 1e-6
+        });
+        if crosses {
+            continue;
+        }
+        placed.push((pos, orient.axis, half));
+        world.spawn((
+            ParticleIndex(k as u32),
+            shape,
+            if k % 2 == 0 {
+                Species::Small
+            } else {
+                Species::Big
+            },
+            Position::<Space2>(pos),
+            Orientation::<Space2>(orient),
+            Velocity::<Space2>(DVec2::ZERO),
+            AngularVelocity::<Space2>(0.0),
+        ));
+    }
+    world
+}
+
+/// `n` bidisperse spherocylinders (diameters 1 and 1.4) of asphericity `alpha` at random
+/// at packing fraction `phi` in a sheared box, and their neighbor list.
+pub fn packing(
+    alpha: f64,
+    n: usize,
+    phi: f64,
+    seed: u64,
+) -> (
+    hecs::World,
+    Bodies<Space2>,
+    Geometry<Space2>,
+    NeighborList<Space2>,
+) {
+    let area = 0.5 * (1.0 + 1.96) * (std::f64::consts::PI / 4.0 + alpha);
+    let side = (n as f64 * area / phi).sqrt();
+    let sim_box = SimBox::<Space2> {
+        sides: DVec2::splat(side),
+        deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+    };
+    let geom = sim_box.geometry(0.37);
+    let world = world(
+        n,
+        alpha,
+        &geom,
+        seed,
+        |k| if k % 2 == 0 { 1.0 } else { 1.4 },
+    );
+    let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+    let mut list = NeighborList::<Space2>::new(0.3);
+    list.build(&bodies, &geom);
+    (world, bodies, geom, list)
+}
+
+pub fn pipeline(world: &hecs::World) -> ForcePipeline<Space2> {
+    let mut p = ForcePipeline {
+        narrowphase: Box::new(SpineContacts::new()) as Box<dyn Narrowphase<Space2>>,
+        laws: vec![Box::new(HarmonicRepulsion { stiffness: 1.3 })],
+    };
+    p.init(world).unwrap();
+    p
+}
+
+fn bits(v: DVec2) -> [u64; 2] {
+    [v.x.to_bits(), v.y.to_bits()]
+}
+
+/// Fused and general passes agree bit for bit on forces, torques, energy, virial and
+/// every field of every contact, for each choice of outputs.
+fn compare(alpha: f64, diameter: impl Fn(usize) -> f64, seed: u64) {
+    let (n, side) = (300, 18.0);
+    let sim_box = SimBox::<Space2> {
+        sides: DVec2::splat(side),
+        deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+    };
+    let geom = sim_box.geometry(0.37);
+    let world = world(n, alpha, &geom, seed, diameter);
+    let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+    let mut list = NeighborList::<Space2>::new(0.3);
+    list.build(&bodies, &geom);
+    let cfg = Configuration {
+        kin: &bodies.kin,
+        bodies: &bodies,
+        geometry: &geom,
+    };
+    let mut p = pipeline(&world);
+    let (mut general, mut c_general) = (Accumulators::default(), ContactList::new());
+    p.evaluate_general(&cfg, &list.pairs, &mut c_general, &mut general)
+        .unwrap();
+    assert!(
+        c_general.len() > n / 2,
+        "a dense enough packing: {}",
+        c_general.len()
+    );
+    assert!(
+        c_general.len() < list.pairs.len(),
+        "some candidates out of contact"
+    );
+    for outputs in [Outputs::ALL, Outputs::FORCES] {
+        // Sums left over from an earlier evaluation: the pass must not read them.
+        let (mut fused, mut c_fused) = (Accumulators::default(), ContactList::new());
+        fused.force = vec![DVec2::NAN; n];
+        fused.torque = vec![f64::NAN; n];
+        fused.totals.virial = glam::DMat2::from_cols_array(&[f64::NAN; 4]);
+        fused.totals.energy = f64::NAN;
+        p.evaluate_for(&cfg, list.near(), &mut c_fused, &mut fused, outputs)
+            .unwrap();
+        for k in 0..n {
+            assert_eq!(bits(fused.force[k]), bits(general.force[k]), "force {k}");
+            assert_eq!(
+                fused.torque[k].to_bits(),
+                general.torque[k].to_bits(),
+                "torque {k}"
+            );
+        }
+        assert!(general.totals.deepest.is_some());
+        assert_eq!(fused.totals.deepest, general.totals.deepest);
+        if outputs.totals {
+            assert_eq!(
+                fused.totals.energy.to_bits(),
+                general.totals.energy.to_bits()
+            );
+            let (a, b) = (fused.totals.virial, general.totals.virial);
+            for (x, y) in a.to_cols_array().iter().zip(b.to_cols_array()) {
+                assert_eq!(x.to_bits(), y.to_bits(), "virial");
+            }
+        }
+        if outputs.contacts {
+            assert_eq!(c_fused.len(), c_general.len());
+            for (a, b) in c_fused.iter().zip(c_general.iter()) {
+                assert_eq!((a.i, a.j), (b.i, b.j));
+                assert_eq!(a.xi.to_bits(), b.xi.to_bits());
+                assert_eq!(a.aux.to_bits(), b.aux.to_bits());
+                for (u, v) in [
+                    (a.grad, b.grad),
+                    (a.normal, b.normal),
+                    (a.arm_i, b.arm_i),
+                    (a.arm_j, b.arm_j),
+                    (a.shift, b.shift),
+                    (a.force, b.force),
+                ] {
+                    assert_eq!(bits(u), bits(v), "contact {} {}", a.i, a.j);
+                }
+            }
+        } else {
+            assert!(c_fused.is_empty());
+        }
+    }
+}
+
+#[test]
+fn fused_pass_is_bitwise_the_general_pipeline() {
+    let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
+    for (alpha, seed) in [(0.0, 1), (0.001, 2), (0.3, 3), (1.0, 4), (2.5, 5)] {
+        compare(alpha, bidisperse, seed);
+    }
+    // Many sizes: past the table of pair constants.
+    compare(0.5, |k| 0.8 + 0.01 * k as f64, 6);
+    compare(0.0, |k| 0.8 + 0.01 * k as f64, 7);
+}
+
+#[test]
+fn fused_pass_reports_the_first_crossing_like_the_general_one() {
+    let geom = SimBox::<Space2> {
+        sides: DVec2::splat(10.0),
+        deformation: Deformation::Still,
+    }
+    .geometry(0.0);
+    let world = world(3, 1.0, &geom, 9, |_| 1.0);
+    let mut bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+    // 0 and 2 cross exactly at their centers; 0 and 1 are apart.
+    bodies.kin.pos = vec![DVec2::ZERO, DVec2::new(3.0, 0.0), DVec2::ZERO];
+    bodies.kin.orient = vec![Angle2::new(0.0), Angle2::new(0.0), Angle2::new(1.0)];
+    let cfg = Configuration {
+        kin: &bodies.kin,
+        bodies: &bodies,
+        geometry: &geom,
+    };
+    let pairs = [(0, 1), (0, 2), (1, 2)];
+    let mut p = pipeline(&world);
+    let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+    let general = p.evaluate_general(&cfg, &pairs, &mut contacts, &mut acc);
+    assert_eq!(
+        general,
+        Err(SimError::SpinesCrossed {
+            step: 0,
+            pair: (0, 2)
+        })
+    );
+    for outputs in [Outputs::ALL, Outputs::FORCES] {
+        let fused = p.evaluate_for(&cfg, (&pairs[..]).into(), &mut contacts, &mut acc, outputs);
+        assert_eq!(fused, general);
+    }
+}
