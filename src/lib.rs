@@ -21,6 +21,7 @@ pub mod figure;
 pub mod fit;
 pub mod health;
 pub mod init;
+pub mod io_error;
 pub mod lock;
 pub mod model;
 pub mod plot;

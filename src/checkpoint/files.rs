@@ -2,6 +2,7 @@
 //! reading.
 
 use super::{CheckpointError, KEEP, MAX_BYTES};
+use crate::io_error::IoError;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -54,11 +55,11 @@ pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, CheckpointE
         // The write's error is the one to report; a temporary file left behind is harmless
         // (it is not named like a checkpoint).
         let _partial = fs::remove_file(&tmp);
-        return Err(CheckpointError::Io {
+        return Err(CheckpointError::Io(IoError {
             action: "write the checkpoint",
             path,
             source,
-        });
+        }));
     }
     for (_, old) in list(dir).into_iter().skip(KEEP) {
         // Only the newest are ever read: an older one left behind is said, not fatal.
@@ -76,11 +77,7 @@ pub fn write(dir: &Path, step: u64, bytes: &[u8]) -> Result<PathBuf, CheckpointE
 /// [`MAX_BYTES`] or than the memory available; never reads past the size it had when opened
 /// (plus one byte, so that a file still growing fails its length check).
 pub fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
-    let io = |source| CheckpointError::Io {
-        action: "read",
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| CheckpointError::Io(IoError::new("read", path, source));
     let meta = fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
         // A device or a pipe (a symlink to /dev/zero) would never end.

@@ -47,9 +47,9 @@ pub use format::{decode, encode, fnv1a64};
 pub use parts::{apply, capture};
 
 use crate::health::OverlapWatch;
+use crate::io_error::IoError;
 use crate::scene::Resolved;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
 use tumble_systems::bodies::Kinematics;
 use tumble_systems::forces::WarmStarts;
 use tumble_systems::persist::RestoreError;
@@ -62,16 +62,8 @@ use tumble_systems::system::IntegratorState;
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// Reading or writing the file failed.
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        /// What was being done (`read`, `write the checkpoint`).
-        action: &'static str,
-        /// The file.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
     /// The file is not one this build can load: not a regular file, too large, a wrong
     /// magic or version, a length or checksum that does not match, an unreadable payload.
     #[error("{0}")]

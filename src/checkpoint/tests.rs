@@ -89,10 +89,10 @@ fn a_write_that_fails_names_the_file() {
     assert!(
         matches!(
             err,
-            CheckpointError::Io {
+            CheckpointError::Io(crate::io_error::IoError {
                 action: "write the checkpoint",
                 ..
-            }
+            })
         ),
         "{err:?}"
     );

@@ -1,5 +1,6 @@
 //! Why a figure, or the tables it is drawn from, could not be made.
 
+use crate::io_error::IoError;
 use std::path::{Path, PathBuf};
 
 /// Why a run's or a sweep's figures could not be drawn: the file, what was being done, and what
@@ -7,16 +8,8 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
     /// A file operation failed (reading a table, creating the figures' folder, writing a file).
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        /// What was being done (`read`, `create`, `write`).
-        action: &'static str,
-        /// The file or folder.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
     /// The folder holds no `timeseries.csv`, so there is no run to plot.
     #[error("{} has no timeseries.csv to plot", dir.display())]
     NoTimeseries {
@@ -53,11 +46,7 @@ pub enum PlotError {
 impl PlotError {
     /// A failure to `action` `path`.
     pub fn io(action: &'static str, path: &Path, source: std::io::Error) -> Self {
-        PlotError::Io {
-            action,
-            path: path.to_path_buf(),
-            source,
-        }
+        PlotError::Io(IoError::new(action, path, source))
     }
 
     /// A drawing failure on `what` (a panel's title or a picture).
@@ -82,7 +71,7 @@ mod tests {
         let e = crate::plot::figures(&dir).unwrap_err();
         std::fs::remove_dir_all(&dir).unwrap();
         match &e {
-            PlotError::Io { action, path, .. } => {
+            PlotError::Io(IoError { action, path, .. }) => {
                 assert_eq!((*action, path.as_path()), ("read", table.as_path()))
             }
             other => panic!("not an Io error: {other:?}"),

@@ -1,6 +1,7 @@
 //! Why a trajectory cannot be recorded or closed.
 
 use super::inspect::InspectError;
+use crate::io_error::IoError;
 use std::path::PathBuf;
 
 /// A recording failed: the file, what was being done and what the system or the MCAP writer
@@ -53,16 +54,8 @@ pub enum CloseFailure {
     #[error("{0}")]
     Copy(#[source] InspectError),
     /// A file operation failed.
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        /// What was being done (`write`, `replace`, `sync`).
-        action: &'static str,
-        /// The file or folder.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
 }
 
 impl RecordError {

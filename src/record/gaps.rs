@@ -11,6 +11,7 @@
 
 use super::inspect::{copy_readable, inspect, InspectError, Inspection};
 use super::{segments, CloseFailure, RecordError, OUTCOME_METADATA};
+use crate::io_error::IoError;
 use mcap::records::Metadata;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -207,10 +208,12 @@ pub fn close_segments(dir: &Path) -> Result<Vec<String>, RecordError> {
         };
         fn io(action: &'static str, at: &Path) -> impl FnOnce(std::io::Error) -> CloseFailure {
             let path = at.to_path_buf();
-            move |source| CloseFailure::Io {
-                action,
-                path,
-                source,
+            move |source| {
+                CloseFailure::Io(IoError {
+                    action,
+                    path,
+                    source,
+                })
             }
         }
         let result = copy_readable(&path, &tmp, Some(extra))

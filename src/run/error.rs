@@ -2,6 +2,7 @@
 
 use crate::checkpoint::{self, CheckpointError};
 use crate::health::Fault;
+use crate::io_error::IoError;
 use crate::record::RecordError;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -39,16 +40,8 @@ pub enum RunError {
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     /// A file operation failed.
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        /// What was being done (`create`, `write`, `remove`, `rename`, `truncate`, `seek`).
-        action: &'static str,
-        /// The file or folder.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
     /// The folder holds results of an earlier run, and replacing them was not asked for.
     #[error(
         "{} already holds results of a run ({}); pass --overwrite to replace them, choose another folder with --output, or continue a stopped run with --resume",
@@ -99,11 +92,7 @@ pub enum OutputError {
 impl OutputError {
     /// A failure to `action` `path`.
     pub fn io(action: &'static str, path: &Path, source: std::io::Error) -> Self {
-        OutputError::Io {
-            action,
-            path: path.to_path_buf(),
-            source,
-        }
+        OutputError::Io(IoError::new(action, path, source))
     }
 }
 

@@ -1,6 +1,7 @@
 //! Why a sweep's files, processes or Slurm jobs could not be made, and why its Slurm options
 //! are refused.
 
+use crate::io_error::IoError;
 use crate::run::OutputError;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -9,16 +10,8 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
     /// A file operation failed.
-    #[error("cannot {action} {}: {source}", path.display())]
-    Io {
-        /// What was being done (`create`, `open`, `write`).
-        action: &'static str,
-        /// The file or folder.
-        path: PathBuf,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] IoError),
     /// A table or `sweep.json` cannot be written in place.
     #[error(transparent)]
     Output(#[from] OutputError),
@@ -66,11 +59,7 @@ pub enum SweepError {
 impl SweepError {
     /// A failure to `action` `path`.
     pub fn io(action: &'static str, path: &Path, source: std::io::Error) -> Self {
-        SweepError::Io {
-            action,
-            path: path.to_path_buf(),
-            source,
-        }
+        SweepError::Io(IoError::new(action, path, source))
     }
 }
 
