@@ -12,7 +12,7 @@
 
 use crate::lanes::F2;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
-use crate::space::{Angle2, Space, Space2, SMALL_ANGLE};
+use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
 use glam::DVec2;
 
 /// Turns `q[k]` by the angle `w[k] * dt` into `out[k]` for every `k`.
@@ -256,26 +256,6 @@ pub(crate) fn largest_move(
     }
 }
 
-/// The scalar rule of [`Space::largest_move`] over particles numbered from `first`.
-fn scalar_largest_move(
-    geom: &Geometry<Space2>,
-    pos: &[DVec2],
-    before: &[DVec2],
-    from: f64,
-    size: &[f64],
-    first: usize,
-) -> (f64, usize) {
-    let mut worst = (0.0f64, first);
-    for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
-        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-        let frac = d.length_squared().sqrt() / s;
-        if frac > worst.0 || frac.is_nan() {
-            worst = (frac, first + k);
-        }
-    }
-    worst
-}
-
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by
 /// the scalar rule: `b` only if it is larger or NaN, unless `a` is NaN and `b` is not.
 fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
@@ -334,25 +314,6 @@ mod tests {
                 assert_eq!(out[k].axis.y.to_bits(), each.axis.y.to_bits(), "{k}");
             }
         }
-    }
-
-    /// The scalar rule of `Space::largest_move`, as the trait's default states it.
-    fn scalar_rule(
-        geom: &Geometry<Space2>,
-        pos: &[DVec2],
-        before: &[DVec2],
-        from: f64,
-        size: &[f64],
-    ) -> (f64, usize) {
-        let mut worst = (0.0f64, 0usize);
-        for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
-            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-            let frac = d.length_squared().sqrt() / s;
-            if frac > worst.0 || frac.is_nan() {
-                worst = (frac, k);
-            }
-        }
-        worst
     }
 
     #[test]
@@ -416,7 +377,7 @@ mod tests {
                     .collect();
                 let check = |pos: &[DVec2], before: &[DVec2], what: &str| {
                     let lanes = largest_move(&geom, pos, before, 0.68, &size);
-                    let scalar = scalar_rule(&geom, pos, before, 0.68, &size);
+                    let scalar = scalar_largest_move(&geom, pos, before, 0.68, &size, 0);
                     assert_eq!(lanes.0.to_bits(), scalar.0.to_bits(), "{what} {n}");
                     assert_eq!(lanes.1, scalar.1, "{what} {n}");
                     lanes

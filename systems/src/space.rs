@@ -256,15 +256,7 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         from: f64,
         size: &[f64],
     ) -> (f64, usize) {
-        let mut worst = (0.0f64, 0usize);
-        for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
-            let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
-            let frac = d.length_squared().sqrt() / s;
-            if frac > worst.0 || frac.is_nan() {
-                worst = (frac, k);
-            }
-        }
-        worst
+        scalar_largest_move(geom, pos, before, from, size, 0)
     }
     /// Whether the orientation holds only finite numbers.
     fn orientation_is_finite(q: &Self::Orientation) -> bool;
@@ -311,6 +303,27 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         w: Self::Angular,
         torque: Self::Angular,
     ) -> Self::Angular;
+}
+
+/// The scalar rule of [`Space::largest_move`] over particles numbered from `first`: the
+/// default of every dimension, and the rule the 2D lanes reproduce bit for bit.
+pub fn scalar_largest_move<S: Space>(
+    geom: &crate::sim_box::Geometry<S>,
+    pos: &[S::Vector],
+    before: &[S::Vector],
+    from: f64,
+    size: &[f64],
+    first: usize,
+) -> (f64, usize) {
+    let mut worst = (0.0f64, first);
+    for (k, ((r, r0), s)) in pos.iter().zip(before).zip(size).enumerate() {
+        let (d, _) = geom.min_image(*r - geom.affine_map(*r0, from));
+        let frac = d.length_squared().sqrt() / s;
+        if frac > worst.0 || frac.is_nan() {
+            worst = (frac, first + k);
+        }
+    }
+    worst
 }
 
 mod three;
