@@ -25,12 +25,13 @@ pub fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(EXIT_OUTPUT);
         }
     };
-    let result = match &args.resume {
-        Some(dir) => tumble::run::resume(dir, &options(&args, stop)).map(|s| (s, dir.clone())),
-        None => match start(&args, stop) {
-            Ok(result) => result,
-            Err(code) => return code,
-        },
+    let result = tumble::run::on_the_pool(|| match &args.resume {
+        Some(dir) => Ok(tumble::run::resume(dir, &options(&args, stop)).map(|s| (s, dir.clone()))),
+        None => start(&args, stop),
+    });
+    let result = match result {
+        Ok(result) => result,
+        Err(code) => return code,
     };
     match result {
         Ok((summary, dir)) => finished(&summary, &dir),

@@ -190,7 +190,7 @@ fn point(sweep: &super::Sweep, index: usize, args: &SweepArgs) -> u8 {
         checkpoint_seconds: args.checkpoint_seconds,
         ..Default::default()
     };
-    match runner::run_point(sweep, index, args.retry_failed, options) {
+    match crate::run::on_the_pool(|| runner::run_point(sweep, index, args.retry_failed, options)) {
         Ok(summary) => {
             let p = &sweep.points[index];
             println!(
