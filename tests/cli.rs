@@ -190,6 +190,33 @@ fn run_refuses_to_overwrite_without_the_flag() {
 }
 
 #[test]
+fn run_refuses_an_earlier_runs_folder_before_building_the_start() {
+    let dir = temp_dir("refused-early");
+    let out_dir = dir.join("out");
+    fs::create_dir_all(&out_dir).unwrap();
+    fs::write(out_dir.join("summary.json"), "{}").unwrap();
+    // A start that takes seconds to compress in a debug build, long enough to say so.
+    let large = fs::read_to_string(scene_path("tiny.ron"))
+        .unwrap()
+        .replace("count: 16, phi: 0.5", "count: 16384, phi: 0.84");
+    let scene = dir.join("large.ron");
+    fs::write(&scene, large).unwrap();
+    let args = [
+        "run",
+        scene.to_str().unwrap(),
+        "--output",
+        out_dir.to_str().unwrap(),
+    ];
+    let out = tumble(&args);
+    assert!(!out.status.success(), "the run must refuse");
+    let err = text(&out.stderr);
+    assert!(err.contains("--overwrite"), "message: {err}");
+    assert!(!err.contains("compressing"), "built the start first: {err}");
+    assert_eq!(fs::read(out_dir.join("summary.json")).unwrap(), b"{}");
+    let _ = fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn results_are_the_same_for_one_and_two_threads() {
     let dir = temp_dir("threads");
     let scene = scene_path("sheared_800.ron");

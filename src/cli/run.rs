@@ -57,7 +57,6 @@ fn start(
     stop: Arc<AtomicBool>,
 ) -> Result<Result<(serde_json::Value, PathBuf), RunError>, ExitCode> {
     let resolved = load(args.scene.as_deref()).map_err(scene_failure)?;
-    let model = build_with(&resolved, args.quiet).map_err(scene_failure)?;
     // The quickstart is a demonstration: running it again replaces its own results.
     let options = RunOptions {
         overwrite: args.overwrite || args.scene.is_none(),
@@ -68,6 +67,11 @@ fn start(
         .output
         .clone()
         .unwrap_or_else(|| resolved.output_dir());
+    // An earlier run's folder is refused before the start is built, not minutes later.
+    if let Err(e) = tumble::run::refuse_earlier_run(&dir, options.overwrite) {
+        return Ok(Err(e.into()));
+    }
+    let model = build_with(&resolved, args.quiet).map_err(scene_failure)?;
     Ok(model.run(&resolved, &options).map(|s| (s, dir)))
 }
 

@@ -33,7 +33,7 @@ mod watch;
 
 pub use driver::{is_sampled, sample_row};
 pub use error::{OutputError, RunError, Stopped};
-pub use output::{prepare_output, write_atomically};
+pub use output::{prepare_output, refuse_earlier_run, write_atomically};
 pub use report::{ProgressHook, RunProgress};
 pub use resume::Resumed;
 

@@ -52,23 +52,28 @@ fn earlier_results(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Refuses a folder holding an earlier run's results unless `overwrite`; returns those
+/// results (for the caller to replace). A run checks before it builds its start, which can
+/// take minutes at large N, and again when it writes.
+pub fn refuse_earlier_run(dir: &Path, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
+    let existing = earlier_results(dir);
+    if !existing.is_empty() && !overwrite {
+        let files: Vec<String> = existing
+            .iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        return Err(OutputError::EarlierRun {
+            dir: dir.to_path_buf(),
+            files,
+        });
+    }
+    Ok(existing)
+}
+
 /// Makes the output folder ready, refusing to mix results with an earlier run's.
 pub fn prepare_output(dir: &Path, overwrite: bool) -> Result<(), OutputError> {
-    let existing = earlier_results(dir);
-    if !existing.is_empty() {
-        if !overwrite {
-            let files: Vec<String> = existing
-                .iter()
-                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                .collect();
-            return Err(OutputError::EarlierRun {
-                dir: dir.to_path_buf(),
-                files,
-            });
-        }
-        for f in existing {
-            fs::remove_file(&f).map_err(|e| io_error("remove", &f, e))?;
-        }
+    for f in refuse_earlier_run(dir, overwrite)? {
+        fs::remove_file(&f).map_err(|e| io_error("remove", &f, e))?;
     }
     fs::create_dir_all(dir).map_err(|e| io_error("create", dir, e))
 }
