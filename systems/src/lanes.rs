@@ -271,6 +271,234 @@ fn mask(t: bool) -> f64 {
     f64::from_bits(if t { u64::MAX } else { 0 })
 }
 
+/// A packed width of `f64` lanes, for kernels written once for two lanes ([`F2`]) and four
+/// ([`F4`], AVX): every operation is the IEEE operation of each lane, so a kernel gives each
+/// lane bitwise the same number whatever the width it runs at.
+pub(crate) trait Lanes:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + BitAnd<Output = Self>
+    + BitOr<Output = Self>
+{
+    /// How many lanes.
+    const N: usize;
+    /// Lane `l` is `f(l)`, called for `l = 0, 1, ...` in order.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Every lane `v`.
+    fn splat(v: f64) -> Self;
+    /// Every lane `+0.0`.
+    #[inline(always)]
+    fn zero() -> Self {
+        Self::splat(0.0)
+    }
+    /// Lane `l` holds `l`.
+    #[inline(always)]
+    fn iota() -> Self {
+        Self::from_fn(|l| l as f64)
+    }
+    /// Lane `l`.
+    fn lane(self, l: usize) -> f64;
+    /// Correctly rounded square root of each lane.
+    fn sqrt(self) -> Self;
+    /// Mask of `self < rhs` (false where either is NaN).
+    fn lt(self, rhs: Self) -> Self;
+    /// Mask of `self > rhs` (false where either is NaN).
+    #[inline(always)]
+    fn gt(self, rhs: Self) -> Self {
+        rhs.lt(self)
+    }
+    /// Mask of `self >= rhs` (false where either is NaN).
+    fn ge(self, rhs: Self) -> Self;
+    /// `if self < rhs { self } else { rhs }` in each lane.
+    fn min(self, rhs: Self) -> Self;
+    /// `if self > rhs { self } else { rhs }` in each lane.
+    fn max(self, rhs: Self) -> Self;
+    /// Where `mask` is set, `if_set`, elsewhere `otherwise`.
+    fn select(mask: Self, if_set: Self, otherwise: Self) -> Self;
+    /// Which lanes of a mask are set: bit `l` for lane `l`.
+    fn bitmask(self) -> u32;
+    /// Whether lane `l` of a mask is set.
+    #[inline(always)]
+    fn is_set(self, l: usize) -> bool {
+        self.bitmask() & (1 << l) != 0
+    }
+}
+
+impl Lanes for F2 {
+    const N: usize = 2;
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> F2 {
+        let a = f(0);
+        F2::new(a, f(1))
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> F2 {
+        F2::splat(v)
+    }
+    #[inline(always)]
+    fn lane(self, l: usize) -> f64 {
+        F2::lane(self, l)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F2 {
+        F2::sqrt(self)
+    }
+    #[inline(always)]
+    fn lt(self, rhs: F2) -> F2 {
+        F2::lt(self, rhs)
+    }
+    #[inline(always)]
+    fn ge(self, rhs: F2) -> F2 {
+        F2::ge(self, rhs)
+    }
+    #[inline(always)]
+    fn min(self, rhs: F2) -> F2 {
+        F2::min(self, rhs)
+    }
+    #[inline(always)]
+    fn max(self, rhs: F2) -> F2 {
+        F2::max(self, rhs)
+    }
+    #[inline(always)]
+    fn select(mask: F2, if_set: F2, otherwise: F2) -> F2 {
+        F2::select(mask, if_set, otherwise)
+    }
+    #[inline(always)]
+    fn bitmask(self) -> u32 {
+        F2::bitmask(self)
+    }
+}
+
+/// Whether this CPU runs AVX, so that kernels may take the four-lane path ([`F4`]). Asked of
+/// the CPU once and kept: the one place where the lane width of the 2D kernels is decided.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn avx() -> bool {
+    use std::sync::atomic::{AtomicU8, Ordering};
+    // 0: not asked yet, 1: no, 2: yes.
+    static AVX: AtomicU8 = AtomicU8::new(0);
+    match AVX.load(Ordering::Relaxed) {
+        0 => {
+            let yes = std::is_x86_feature_detected!("avx");
+            AVX.store(1 + yes as u8, Ordering::Relaxed);
+            yes
+        }
+        known => known == 2,
+    }
+}
+
+/// Four `f64` lanes (or four lane masks) in an AVX register: the same IEEE operations as
+/// [`F2`], twice as many per instruction (AVX has no fused multiply-add: FMA is a separate
+/// extension, never enabled here, so products are rounded before they are added as on two
+/// lanes).
+///
+/// Every method executes AVX instructions: use it only inside a function compiled with
+/// `#[target_feature(enable = "avx")]`, reached after [`avx`] said yes (the methods are
+/// inlined there, which is also what lets the intrinsics inline).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct F4(__m256d);
+
+#[cfg(target_arch = "x86_64")]
+macro_rules! binary4 {
+    ($trait:ident, $method:ident, $intrinsic:ident) => {
+        impl $trait for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $method(self, rhs: F4) -> F4 {
+                // SAFETY: AVX is enabled where F4 is used (see the type).
+                F4(unsafe { $intrinsic(self.0, rhs.0) })
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+binary4!(Add, add, _mm256_add_pd);
+#[cfg(target_arch = "x86_64")]
+binary4!(Sub, sub, _mm256_sub_pd);
+#[cfg(target_arch = "x86_64")]
+binary4!(Mul, mul, _mm256_mul_pd);
+#[cfg(target_arch = "x86_64")]
+binary4!(Div, div, _mm256_div_pd);
+#[cfg(target_arch = "x86_64")]
+binary4!(BitAnd, bitand, _mm256_and_pd);
+#[cfg(target_arch = "x86_64")]
+binary4!(BitOr, bitor, _mm256_or_pd);
+
+#[cfg(target_arch = "x86_64")]
+impl Neg for F4 {
+    type Output = F4;
+    /// Flips the sign bits, as scalar negation does.
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        // SAFETY: AVX is enabled where F4 is used (see the type).
+        F4(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+    }
+}
+
+// SAFETY (every block below): AVX is enabled where F4 is used (see the type).
+#[cfg(target_arch = "x86_64")]
+impl Lanes for F4 {
+    const N: usize = 4;
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> F4 {
+        let (a, b, c, d) = (f(0), f(1), f(2), f(3));
+        F4(unsafe { _mm256_set_pd(d, c, b, a) })
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> F4 {
+        F4(unsafe { _mm256_set1_pd(v) })
+    }
+    #[inline(always)]
+    fn lane(self, l: usize) -> f64 {
+        let mut out = [0.0; 4];
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self.0) };
+        out[l]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F4 {
+        F4(unsafe { _mm256_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
+    fn lt(self, rhs: F4) -> F4 {
+        // Ordered, as `cmpltpd`: false where either is NaN.
+        F4(unsafe { _mm256_cmp_pd::<_CMP_LT_OS>(self.0, rhs.0) })
+    }
+    #[inline(always)]
+    fn ge(self, rhs: F4) -> F4 {
+        // Ordered, as `cmpgepd` (`cmplepd` with the operands swapped).
+        F4(unsafe { _mm256_cmp_pd::<_CMP_GE_OS>(self.0, rhs.0) })
+    }
+    #[inline(always)]
+    fn min(self, rhs: F4) -> F4 {
+        // `vminpd`: `rhs` where either is NaN or both are zero, as `minpd`.
+        F4(unsafe { _mm256_min_pd(self.0, rhs.0) })
+    }
+    #[inline(always)]
+    fn max(self, rhs: F4) -> F4 {
+        F4(unsafe { _mm256_max_pd(self.0, rhs.0) })
+    }
+    #[inline(always)]
+    fn select(mask: F4, if_set: F4, otherwise: F4) -> F4 {
+        // Bitwise, as F2's: the same lanes whatever the mask's bits.
+        F4(unsafe {
+            _mm256_or_pd(
+                _mm256_and_pd(mask.0, if_set.0),
+                _mm256_andnot_pd(mask.0, otherwise.0),
+            )
+        })
+    }
+    #[inline(always)]
+    fn bitmask(self) -> u32 {
+        unsafe { _mm256_movemask_pd(self.0) as u32 }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::F2;

@@ -4,8 +4,9 @@
 //! and update the list, then reads it once more to sum forces per particle. Here each pair is
 //! read once: its force, torques, energy and virial are added on the spot, in the same order
 //! (pair order) and from the same expressions, so the sums are bitwise those of the general
-//! pipeline. Pairs go two at a time through the lane version of the pair routine (one packed
-//! square root and division for both), and are summed one after the other. The sweep has no
+//! pipeline. Pairs go through the lane version of the pair routine several at a time (one
+//! packed square root and division for all of them: four pairs with AVX, two otherwise, see
+//! [`SpineContacts::dispatch`]), and are summed one after the other. The sweep has no
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
@@ -15,7 +16,9 @@ use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
-use crate::lanes::F2;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::F4;
+use crate::lanes::{Lanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -52,28 +55,28 @@ impl PairGeometry {
     }
 }
 
-/// [`Share`] of two pairs, lane by lane.
-struct Shares {
-    force: V2,
-    torque_i: F2,
-    torque_j: F2,
-    energy: F2,
-    overlap: F2,
+/// [`Share`] of a pair per lane.
+struct Shares<L> {
+    force: V2<L>,
+    torque_i: L,
+    torque_j: L,
+    energy: L,
+    overlap: L,
 }
 
-impl PairLanes {
+impl<L: Lanes> PairLanes<L> {
     /// [`PairGeometry::harmonic`] on lanes.
     #[inline(always)]
-    fn harmonic(&self, stiffness: f64) -> Shares {
-        let k = F2::splat(stiffness);
-        let overlap = F2::splat(1.0) - self.xi;
+    fn harmonic(&self, stiffness: f64) -> Shares<L> {
+        let k = L::splat(stiffness);
+        let overlap = L::splat(1.0) - self.xi;
         let magnitude = k * overlap;
-        let zero = F2::zero();
+        let zero = L::zero();
         let force = V2 {
             x: zero + self.grad.x * magnitude,
             y: zero + self.grad.y * magnitude,
         };
-        let energy = F2::splat(0.5 * stiffness) * overlap * overlap;
+        let energy = L::splat(0.5 * stiffness) * overlap * overlap;
         let torque_i = (self.arm_i.x * force.y) - (self.arm_i.y * force.x);
         let torque_j = (self.arm_j.x * force.y) - (self.arm_j.y * force.x);
         let keep = self.touching;
@@ -85,14 +88,14 @@ impl PairLanes {
             torque_i: keep & torque_i,
             torque_j: keep & torque_j,
             energy: keep & energy,
-            overlap: F2::select(keep, overlap, F2::splat(f64::NEG_INFINITY)),
+            overlap: L::select(keep, overlap, L::splat(f64::NEG_INFINITY)),
         }
     }
 
     /// Lane `l` as a [`PairGeometry`].
     #[inline(always)]
     fn lane(&self, l: usize) -> PairGeometry {
-        let v = |v: V2| {
+        let v = |v: V2<L>| {
             let (x, y) = v.lane(l);
             DVec2::new(x, y)
         };
@@ -254,7 +257,11 @@ impl SpineContacts {
         Ok(())
     }
 
-    /// The sweep for this narrowphase's shapes and size table.
+    /// The sweep for this narrowphase's shapes and size table, at the widest lanes the CPU
+    /// runs: four pairs at a time with AVX, two (SSE2) otherwise. This is the one place the
+    /// width is chosen (the one-thread and the parallel pass both come here); both widths
+    /// give every pair bitwise the same share and the sink the same shares in the same order,
+    /// so the results do not depend on the machine.
     ///
     /// # Safety
     /// As [`Accumulate::add`], for every pair.
@@ -265,18 +272,58 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx() {
+            // SAFETY: the CPU runs AVX; the rest is the caller's promise.
+            return unsafe { self.dispatch_avx::<A, OBSERVED>(cfg, pairs, stiffness, sink) };
+        }
+        // SAFETY: the caller's promise.
+        unsafe { self.dispatch_at::<F2, A, OBSERVED>(cfg, pairs, stiffness, sink) }
+    }
+
+    /// [`Self::dispatch`] on four lanes, compiled for AVX (so that its intrinsics inline).
+    ///
+    /// # Safety
+    /// The CPU runs AVX, and as [`Accumulate::add`] for every pair.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn dispatch_avx<A: Accumulate, const OBSERVED: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe { self.dispatch_at::<F4, A, OBSERVED>(cfg, pairs, stiffness, sink) }
+    }
+
+    /// The sweep on lanes `L`, for this narrowphase's shapes and size table.
+    ///
+    /// # Safety
+    /// As [`Accumulate::add`], for every pair (and `L` must run on this CPU).
+    #[inline(always)]
+    pub(super) unsafe fn dispatch_at<L: Lanes, A: Accumulate, const OBSERVED: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
         let table = !self.table.is_empty();
         unsafe {
             match (self.disks, table) {
-                (true, true) => self.sweep::<A, true, true, OBSERVED>(cfg, pairs, stiffness, sink),
+                (true, true) => {
+                    self.sweep::<L, A, true, true, OBSERVED>(cfg, pairs, stiffness, sink)
+                }
                 (true, false) => {
-                    self.sweep::<A, true, false, OBSERVED>(cfg, pairs, stiffness, sink)
+                    self.sweep::<L, A, true, false, OBSERVED>(cfg, pairs, stiffness, sink)
                 }
                 (false, true) => {
-                    self.sweep::<A, false, true, OBSERVED>(cfg, pairs, stiffness, sink)
+                    self.sweep::<L, A, false, true, OBSERVED>(cfg, pairs, stiffness, sink)
                 }
                 (false, false) => {
-                    self.sweep::<A, false, false, OBSERVED>(cfg, pairs, stiffness, sink)
+                    self.sweep::<L, A, false, false, OBSERVED>(cfg, pairs, stiffness, sink)
                 }
             }
         }
@@ -285,7 +332,13 @@ impl SpineContacts {
     /// # Safety
     /// As [`Accumulate::add`], for every pair.
     #[inline(always)]
-    unsafe fn sweep<A: Accumulate, const DISKS: bool, const TABLE: bool, const OBSERVED: bool>(
+    unsafe fn sweep<
+        L: Lanes,
+        A: Accumulate,
+        const DISKS: bool,
+        const TABLE: bool,
+        const OBSERVED: bool,
+    >(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -293,33 +346,30 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         let geom = cfg.geometry;
-        let lanes = BoxLanes::new(geom);
-        let batches = pairs.chunks_exact(LANES);
+        let lanes = BoxLanes::<L>::new(geom);
+        let batches = pairs.chunks_exact(L::N);
         let rest = batches.remainder();
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes.
-        let mut crossed = F2::zero();
+        let mut crossed = L::zero();
         // The deepest overlap of each lane so far and the index of its pair (a later pair
-        // wins a tie, as in the general pipeline); the lanes are merged at the end.
-        let mut deepest = F2::splat(f64::NEG_INFINITY);
-        let mut deepest_at = F2::zero();
-        let mut at = F2::new(0.0, 1.0);
+        // wins a tie, as in the general pipeline); the lanes are merged at the end, the
+        // largest overlap and of equals the latest pair, so the outcome is the same at any
+        // width.
+        let mut deepest = L::splat(f64::NEG_INFINITY);
+        let mut deepest_at = L::zero();
+        let mut at = L::iota();
         for batch in batches {
-            let i: [u32; LANES] = std::array::from_fn(|l| batch[l].0);
-            let j: [u32; LANES] = std::array::from_fn(|l| batch[l].1);
-            let p = unsafe { self.pair_lanes::<DISKS, TABLE>(&lanes, &i, &j) };
+            let p = unsafe { self.pair_lanes::<L, DISKS, TABLE>(&lanes, batch) };
             crossed = crossed | p.crossed;
             let s = p.harmonic(stiffness);
             let deeper = s.overlap.ge(deepest);
-            deepest = F2::select(deeper, s.overlap, deepest);
-            deepest_at = F2::select(deeper, at, deepest_at);
-            at = at + F2::splat(LANES as f64);
-            for l in 0..LANES {
+            deepest = L::select(deeper, s.overlap, deepest);
+            deepest_at = L::select(deeper, at, deepest_at);
+            at = at + L::splat(L::N as f64);
+            for (l, &(i, j)) in batch.iter().enumerate() {
                 let share = Share {
-                    force: {
-                        let (x, y) = s.force.lane(l);
-                        DVec2::new(x, y)
-                    },
+                    force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
                     torque_i: s.torque_i.lane(l),
                     torque_j: s.torque_j.lane(l),
                     energy: s.energy.lane(l),
@@ -331,19 +381,22 @@ impl SpineContacts {
                 } else {
                     PairGeometry::UNUSED
                 };
-                unsafe { sink.add::<OBSERVED>(i[l], j[l], &geometry, &share) };
+                unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
             }
         }
         let mut best = (f64::NEG_INFINITY, 0usize);
-        for l in 0..LANES {
+        for l in 0..L::N {
             let candidate = (deepest.lane(l), deepest_at.lane(l) as usize);
             if candidate.0 > best.0 || (candidate.0 == best.0 && candidate.1 > best.1) {
                 best = candidate;
             }
         }
+        // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
+        // what a lane would.
+        let mut any_crossed = crossed.bitmask() != 0;
         for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(geom, i, j);
-            crossed = crossed | F2::splat(f64::from_bits(if p.crossed { u64::MAX } else { 0 }));
+            any_crossed |= p.crossed;
             let share = p.harmonic(stiffness);
             if share.overlap >= best.0 {
                 best = (share.overlap, pairs.len() - rest.len() + k);
@@ -351,7 +404,7 @@ impl SpineContacts {
             unsafe { sink.add::<OBSERVED>(i, j, &p, &share) };
         }
         sink.swept().deepest = best;
-        if crossed.bitmask() != 0 {
+        if any_crossed {
             sink.swept().crossed = pairs
                 .iter()
                 .find(|&&(i, j)| self.pair::<DISKS>(geom, i, j).crossed)
@@ -359,9 +412,6 @@ impl SpineContacts {
         }
     }
 }
-
-/// Pairs per batch of the lane kernel.
-const LANES: usize = 2;
 
 impl PairGeometry {
     /// A placeholder where no geometry is read.

@@ -1,42 +1,44 @@
-//! [`SpineContacts::pair`] for two pairs at once, on [`F2`] lanes: the same operations in the
-//! same order, so each lane holds bitwise what the scalar routine gives for its pair.
+//! [`SpineContacts::pair`] for several pairs at once, on [`Lanes`] (two with SSE2, four with
+//! AVX): the same operations in the same order, so each lane holds bitwise what the scalar
+//! routine gives for its pair, whatever the width.
 
-use super::{table_index, Packed, PairConstants, SpineContacts};
-use crate::lanes::F2;
+use super::{table_index, PairConstants, SpineContacts};
+use crate::lanes::Lanes;
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
 use crate::space::Space2;
 
 /// The box as the lane kernel reads it, every number spread over the lanes once per sweep.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct BoxLanes {
-    sides_x: F2,
-    sides_y: F2,
-    inv_x: F2,
-    inv_y: F2,
-    offset: F2,
+pub(super) struct BoxLanes<L> {
+    sides_x: L,
+    sides_y: L,
+    inv_x: L,
+    inv_y: L,
+    offset: L,
 }
 
-impl BoxLanes {
+impl<L: Lanes> BoxLanes<L> {
+    #[inline(always)]
     pub fn new(geom: &Geometry<Space2>) -> Self {
         BoxLanes {
-            sides_x: F2::splat(geom.sides.x),
-            sides_y: F2::splat(geom.sides.y),
-            inv_x: F2::splat(geom.inv_sides.x),
-            inv_y: F2::splat(geom.inv_sides.y),
-            offset: F2::splat(geom.le_offset),
+            sides_x: L::splat(geom.sides.x),
+            sides_y: L::splat(geom.sides.y),
+            inv_x: L::splat(geom.inv_sides.x),
+            inv_y: L::splat(geom.inv_sides.y),
+            offset: L::splat(geom.le_offset),
         }
     }
 }
 
 /// A 2D vector per lane.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct V2 {
-    pub x: F2,
-    pub y: F2,
+pub(super) struct V2<L> {
+    pub x: L,
+    pub y: L,
 }
 
-impl V2 {
+impl<L: Lanes> V2<L> {
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
         V2 {
@@ -52,19 +54,19 @@ impl V2 {
         }
     }
     #[inline(always)]
-    fn scale(self, s: F2) -> Self {
+    fn scale(self, s: L) -> Self {
         V2 {
             x: self.x * s,
             y: self.y * s,
         }
     }
     #[inline(always)]
-    fn dot(self, o: Self) -> F2 {
+    fn dot(self, o: Self) -> L {
         (self.x * o.x) + (self.y * o.y)
     }
     /// `self.x * o.y - self.y * o.x`, as glam's `perp_dot`.
     #[inline(always)]
-    fn perp_dot(self, o: Self) -> F2 {
+    fn perp_dot(self, o: Self) -> L {
         (self.x * o.y) - (self.y * o.x)
     }
     /// Lane `l` as `(x, y)`.
@@ -74,55 +76,52 @@ impl V2 {
     }
 }
 
-/// Two [`PairGeometry`](super::PairGeometry)s, lane by lane (masks for the booleans).
+/// A [`PairGeometry`](super::PairGeometry) per lane (masks for the booleans).
 #[derive(Clone, Copy, Debug)]
-pub(super) struct PairLanes {
-    pub touching: F2,
-    pub crossed: F2,
-    pub xi: F2,
-    pub grad: V2,
-    pub normal: V2,
-    pub arm_i: V2,
-    pub arm_j: V2,
-    pub shift: V2,
-    pub dij: F2,
+pub(super) struct PairLanes<L> {
+    pub touching: L,
+    pub crossed: L,
+    pub xi: L,
+    pub grad: V2<L>,
+    pub normal: V2<L>,
+    pub arm_i: V2<L>,
+    pub arm_j: V2<L>,
+    pub shift: V2<L>,
+    pub dij: L,
 }
 
 /// `x` limited to `[-h, h]`, exactly as the scalar `clamp` of the spine routine: its two
 /// compare-and-selects are `maxpd` and `minpd` with the bound first (no branch, no blend).
 #[inline(always)]
-fn clamp(x: F2, h: F2) -> F2 {
+fn clamp<L: Lanes>(x: L, h: L) -> L {
     h.min((-h).max(x))
 }
 
 #[inline(always)]
-fn nearest_integer(x: F2) -> F2 {
-    let magic = F2::splat(ROUNDING_MAGIC);
+fn nearest_integer<L: Lanes>(x: L) -> L {
+    let magic = L::splat(ROUNDING_MAGIC);
     (x + magic) - magic
 }
 
 impl SpineContacts {
-    /// The contact geometry of pairs `(i[l], j[l])`, `l < W`.
+    /// The contact geometry of pairs `batch[l]`, lane `l` for `l < L::N`.
     ///
     /// # Safety
-    /// Every index must be below `self.packed.len()`.
+    /// `batch` must hold `L::N` pairs, every index below `self.packed.len()`.
     #[inline(always)]
-    pub(super) unsafe fn pair_lanes<const DISKS: bool, const TABLE: bool>(
+    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool, const TABLE: bool>(
         &self,
-        geom: &BoxLanes,
-        i: &[u32; 2],
-        j: &[u32; 2],
-    ) -> PairLanes {
+        geom: &BoxLanes<L>,
+        batch: &[(u32, u32)],
+    ) -> PairLanes<L> {
+        debug_assert_eq!(batch.len(), L::N);
         // SAFETY: the caller's promise.
-        let a: [&Packed; 2] =
-            std::array::from_fn(|l| unsafe { self.packed.get_unchecked(i[l] as usize) });
-        let b: [&Packed; 2] =
-            std::array::from_fn(|l| unsafe { self.packed.get_unchecked(j[l] as usize) });
-        let field = |p: &[&Packed; 2], f: fn(&Packed) -> f64| F2::new(f(p[0]), f(p[1]));
+        let a = |l: usize| unsafe { self.packed.get_unchecked(batch.get_unchecked(l).0 as usize) };
+        let b = |l: usize| unsafe { self.packed.get_unchecked(batch.get_unchecked(l).1 as usize) };
         // Minimum image of the center separation, as `Geometry::min_image`.
         let raw = V2 {
-            x: field(&a, |p| p.pos.x) - field(&b, |p| p.pos.x),
-            y: field(&a, |p| p.pos.y) - field(&b, |p| p.pos.y),
+            x: L::from_fn(|l| a(l).pos.x) - L::from_fn(|l| b(l).pos.x),
+            y: L::from_fn(|l| a(l).pos.y) - L::from_fn(|l| b(l).pos.y),
         };
         let ny = nearest_integer(raw.y * geom.inv_y);
         let dy = raw.y - ny * geom.sides_y;
@@ -135,10 +134,9 @@ impl SpineContacts {
         let shift = d.sub(raw);
 
         let (dij, dij2, inv_dij, ratio_i, crossing) = if TABLE {
-            let k = [0, 1].map(|l| table_index(a[l].class, b[l].class));
+            let k = |l: usize| table_index(a(l).class, b(l).class);
             // SAFETY: classes index `sizes`, and the columns hold every pair of them.
-            let col =
-                |c: &Vec<f64>| unsafe { F2::new(*c.get_unchecked(k[0]), *c.get_unchecked(k[1])) };
+            let col = |c: &Vec<f64>| L::from_fn(|l| unsafe { *c.get_unchecked(k(l)) });
             let c = &self.columns;
             (
                 col(&c.dij),
@@ -148,13 +146,13 @@ impl SpineContacts {
                 col(&c.crossing),
             )
         } else {
-            let consts = [0, 1].map(|l| {
+            let consts = |l: usize| {
                 PairConstants::new(
-                    self.sizes[a[l].class as usize],
-                    self.sizes[b[l].class as usize],
+                    self.sizes[a(l).class as usize],
+                    self.sizes[b(l).class as usize],
                 )
-            });
-            let pc = |f: fn(&PairConstants) -> f64| F2::new(f(&consts[0]), f(&consts[1]));
+            };
+            let pc = |f: fn(&PairConstants) -> f64| L::from_fn(|l| f(&consts(l)));
             (
                 pc(|c| c.dij),
                 pc(|c| c.dij2),
@@ -165,27 +163,27 @@ impl SpineContacts {
         };
 
         let ui = V2 {
-            x: field(&a, |p| p.axis.x),
-            y: field(&a, |p| p.axis.y),
+            x: L::from_fn(|l| a(l).axis.x),
+            y: L::from_fn(|l| a(l).axis.y),
         };
         let (closest, dist2, si) = if DISKS {
-            (d, d.dot(d), F2::zero())
+            (d, d.dot(d), L::zero())
         } else {
             let uj = V2 {
-                x: field(&b, |p| p.axis.x),
-                y: field(&b, |p| p.axis.y),
+                x: L::from_fn(|l| b(l).axis.x),
+                y: L::from_fn(|l| b(l).axis.y),
             };
-            let hi = field(&a, |p| p.half_length);
-            let hj = field(&b, |p| p.half_length);
+            let hi = L::from_fn(|l| a(l).half_length);
+            let hj = L::from_fn(|l| b(l).half_length);
             closest_points(d, ui, hi, uj, hj)
         };
         let touching = dist2.lt(dij2);
         let r = dist2.sqrt();
-        let normal = closest.scale(F2::splat(1.0) / r);
+        let normal = closest.scale(L::splat(1.0) / r);
         let on_i = if DISKS {
             V2 {
-                x: F2::zero(),
-                y: F2::zero(),
+                x: L::zero(),
+                y: L::zero(),
             }
         } else {
             ui.scale(si)
@@ -208,25 +206,25 @@ impl SpineContacts {
 /// `closest_points(0, ui, hi, -d, uj, hj)` of the spine routine on lanes: the vector between
 /// the closest points, its squared length and the position along spine i.
 #[inline(always)]
-fn closest_points(d: V2, ui: V2, hi: F2, uj: V2, hj: F2) -> (V2, F2, F2) {
+fn closest_points<L: Lanes>(d: V2<L>, ui: V2<L>, hi: L, uj: V2<L>, hj: L) -> (V2<L>, L, L) {
     // `0 - (-d)`, as the scalar routine forms `ci - cj`: `d` itself, but for `-0` made `+0`.
     let r = V2 {
-        x: F2::zero() + d.x,
-        y: F2::zero() + d.y,
+        x: L::zero() + d.x,
+        y: L::zero() + d.y,
     };
     let b = ui.dot(uj);
     let e = ui.dot(r);
     let f = uj.dot(r);
     let cross = ui.perp_dot(uj);
-    let general = (cross * cross).gt(F2::splat(PARALLEL_EPS));
+    let general = (cross * cross).gt(L::splat(PARALLEL_EPS));
     let neg_hi = -hi;
     let lo = (-e) - hj;
     let up = hj - e;
     let lo = neg_hi.max(lo);
     let up = hi.min(up);
-    let s_par = F2::splat(0.5) * (lo + up);
-    let s_gen = uj.perp_dot(r) / F2::select(general, cross, F2::splat(1.0));
-    let s0 = clamp(F2::select(general, s_gen, s_par), hi);
+    let s_par = L::splat(0.5) * (lo + up);
+    let s_gen = uj.perp_dot(r) / L::select(general, cross, L::splat(1.0));
+    let s0 = clamp(L::select(general, s_gen, s_par), hi);
     let t = clamp(b * s0 + f, hj);
     let s = clamp(b * t - e, hi);
     let c = r.add(ui.scale(s)).sub(uj.scale(t));

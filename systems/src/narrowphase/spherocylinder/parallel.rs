@@ -18,7 +18,8 @@ use crate::space::Space2;
 use glam::{DMat2, DVec2};
 use rayon::prelude::*;
 
-/// Pairs per task of the pair kernel (even, so that lane batches do not straddle tasks).
+/// Pairs per task of the pair kernel (a multiple of every lane width, so that each task but
+/// the last runs whole batches).
 const PAIR_CHUNK: usize = 2048;
 /// Particles per task of the sums.
 const PARTICLE_CHUNK: usize = 1024;

@@ -246,3 +246,138 @@ fn fused_pass_reports_the_first_crossing_like_the_general_one() {
         assert_eq!(fused, general);
     }
 }
+
+/// What one sweep of the fused pass leaves: the per-particle sums, the contacts and the
+/// sums beside them, as bits.
+#[cfg(target_arch = "x86_64")]
+fn swept_bits(
+    sums: (Vec<DVec2>, Vec<f64>),
+    contacts: &ContactList<Space2>,
+    swept: &super::Swept,
+) -> Vec<u64> {
+    let mut b: Vec<u64> = sums.0.iter().flat_map(|&f| bits(f)).collect();
+    b.extend(sums.1.iter().map(|t| t.to_bits()));
+    for c in contacts.iter() {
+        b.extend([c.i as u64, c.j as u64, c.xi.to_bits(), c.aux.to_bits()]);
+        for v in [c.grad, c.normal, c.arm_i, c.arm_j, c.shift, c.force] {
+            b.extend(bits(v));
+        }
+    }
+    b.extend([swept.found as u64, swept.energy.to_bits()]);
+    b.extend(swept.virial.to_cols_array().map(f64::to_bits));
+    b.extend([swept.deepest.0.to_bits(), swept.deepest.1 as u64]);
+    let crossed = swept
+        .crossed
+        .map_or([u64::MAX; 2], |(i, j)| [i as u64, j as u64]);
+    b.extend(crossed);
+    b
+}
+
+/// One sweep over `pairs`, on four lanes (AVX) or two; observed (contacts, energy, virial)
+/// or not.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+unsafe fn sweep_at(
+    sc: &SpineContacts,
+    cfg: &Configuration<Space2>,
+    pairs: &[(u32, u32)],
+    four: bool,
+    observed: bool,
+) -> Vec<u64> {
+    use super::{Sink, Swept};
+    let n = sc.packed.len();
+    let (mut force, mut torque) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+    let mut contacts = ContactList::new();
+    let slots = if observed {
+        contacts.slots(pairs.len())
+    } else {
+        &mut []
+    };
+    let mut sink = Sink {
+        force: &mut force,
+        torque: &mut torque,
+        slots,
+        swept: Swept::new(glam::DMat2::ZERO),
+    };
+    let k = 1.3;
+    // SAFETY: every pair names particles of `sc.packed`, with a slot for each when observed;
+    // AVX is the caller's promise.
+    unsafe {
+        match (four, observed) {
+            (true, true) => sc.dispatch_avx::<_, true>(cfg, pairs, k, &mut sink),
+            (true, false) => sc.dispatch_avx::<_, false>(cfg, pairs, k, &mut sink),
+            (false, true) => sc.dispatch_at::<crate::lanes::F2, _, true>(cfg, pairs, k, &mut sink),
+            (false, false) => {
+                sc.dispatch_at::<crate::lanes::F2, _, false>(cfg, pairs, k, &mut sink)
+            }
+        }
+    }
+    let swept = sink.swept;
+    contacts.commit(swept.found);
+    swept_bits((force, torque), &contacts, &swept)
+}
+
+/// Four lanes (AVX) and two give bitwise the same sweep: forces, torques, contacts, energy,
+/// virial and deepest overlap, for disks and spherocylinders, with and without the table of
+/// pair constants, on pair counts of every remainder by four (the last pairs of a sweep run
+/// apart from the batches) and on sub-lists starting off a batch boundary.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn four_lanes_are_bitwise_two_lanes() {
+    if !std::is_x86_feature_detected!("avx") {
+        eprintln!("no AVX on this CPU: only the two-lane path runs");
+        return;
+    }
+    let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
+    let many = |k: usize| 0.8 + 0.01 * k as f64;
+    let cases: [(f64, &dyn Fn(usize) -> f64, bool); 5] = [
+        (0.0, &bidisperse, true),
+        (0.001, &bidisperse, false),
+        (0.7, &bidisperse, false),
+        (0.5, &many, false),
+        (0.0, &many, true),
+    ];
+    for (seed, &(alpha, diameter, disks)) in cases.iter().enumerate() {
+        let geom = SimBox::<Space2> {
+            sides: DVec2::splat(18.0),
+            deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+        }
+        .geometry(0.37);
+        let world = world(300, alpha, &geom, 20 + seed as u64, diameter);
+        let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.build(&bodies, &geom);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut sc = SpineContacts::new();
+        sc.init(&world).unwrap();
+        assert_eq!(sc.disks, disks);
+        sc.pack(&cfg);
+        let all = &list.pairs[..];
+        assert!(all.len() > 100, "{} pairs", all.len());
+        let mut lists: Vec<&[(u32, u32)]> = (0..8).map(|cut| &all[..all.len() - cut]).collect();
+        lists.extend((1..8).map(|m| &all[3..3 + m]));
+        lists.push(&all[1..]);
+        for pairs in lists {
+            for observed in [false, true] {
+                // SAFETY: AVX was detected above.
+                let (two, four) = unsafe {
+                    (
+                        sweep_at(&sc, &cfg, pairs, false, observed),
+                        sweep_at(&sc, &cfg, pairs, true, observed),
+                    )
+                };
+                assert!(
+                    two == four,
+                    "alpha {alpha}, {} pairs, observed {observed}",
+                    pairs.len()
+                );
+            }
+        }
+    }
+}
