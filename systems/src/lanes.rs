@@ -546,4 +546,66 @@ mod tests {
             }
         }
     }
+
+    /// Each lane of [`F4`](super::F4) is the lane of [`F2`] (and so the scalar operation).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lanes_are_two_lanes() {
+        if !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        // SAFETY: the CPU runs AVX.
+        unsafe { four_lanes_are_two_lanes_avx() }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn four_lanes_are_two_lanes_avx() {
+        use super::{Lanes, F4};
+        let xs = [1.0, -0.0, 0.0, 3.7e-300, -2.5, f64::MAX, 1e-310, f64::NAN];
+        for l in 0..4 {
+            assert_eq!(F4::iota().lane(l), l as f64);
+        }
+        for &a in &xs {
+            for &b in &xs {
+                // Lanes 0..4 hold (a, b), (b, a), (a, a), (b, b).
+                let (u, v) = (
+                    F4::from_fn(|l| [a, b, a, b][l]),
+                    F4::from_fn(|l| [b, a, a, b][l]),
+                );
+                let (p, q) = (F2::new(a, b), F2::new(b, a));
+                let (r, s) = (F2::new(a, b), F2::new(a, b));
+                let same = |x: F4, lo: F2, hi: F2| {
+                    for l in 0..2 {
+                        assert_eq!(x.lane(l).to_bits(), lo.lane(l).to_bits(), "{a} {b}");
+                        assert_eq!(x.lane(l + 2).to_bits(), hi.lane(l).to_bits(), "{a} {b}");
+                    }
+                };
+                let mask = |x: F4, lo: F2, hi: F2| {
+                    assert_eq!(x.bitmask(), lo.bitmask() | (hi.bitmask() << 2), "{a} {b}");
+                };
+                same(u + v, p + q, r + s);
+                same(u - v, p - q, r - s);
+                same(u * v, p * q, r * s);
+                same(u / v, p / q, r / s);
+                same(-u, -p, -r);
+                same(Lanes::sqrt(u), p.sqrt(), r.sqrt());
+                same(Lanes::min(u, v), p.min(q), r.min(s));
+                same(Lanes::max(u, v), p.max(q), r.max(s));
+                mask(Lanes::lt(u, v), p.lt(q), r.lt(s));
+                mask(Lanes::gt(u, v), p.gt(q), r.gt(s));
+                mask(Lanes::ge(u, v), p.ge(q), r.ge(s));
+                let m = Lanes::lt(u, v);
+                let (m2, n2) = (p.lt(q), r.lt(s));
+                same(m & u, m2 & p, n2 & r);
+                same(m | Lanes::ge(u, v), m2 | p.ge(q), n2 | r.ge(s));
+                same(
+                    F4::select(m, u, v),
+                    F2::select(m2, p, q),
+                    F2::select(n2, r, s),
+                );
+                assert_eq!(F4::splat(a).lane(3).to_bits(), a.to_bits());
+            }
+        }
+    }
 }

@@ -200,7 +200,15 @@ impl SpineContacts {
         let pairs = candidates.pairs;
         let n = self.packed.len();
         assert!(acc.force.len() == n && acc.torque.len() == n);
-        if let Some(&(i, j)) = pairs.iter().find(|&&(i, j)| i.max(j) as usize >= n) {
+        // The largest index first, without a branch per pair (the compiler vectorises the
+        // fold, where a search stops at every pair to test it): the culprit is only looked
+        // for when there is one.
+        let largest = pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j));
+        if !pairs.is_empty() && largest as usize >= n {
+            let &(i, j) = pairs
+                .iter()
+                .find(|&&(i, j)| i.max(j) as usize >= n)
+                .expect("a pair holds the largest index");
             return Err(SimError::Config(format!(
                 "candidate pair ({i}, {j}) names a particle beyond the {n} there are"
             )));
