@@ -375,7 +375,11 @@ impl SpineContacts {
             deepest = L::select(deeper, s.overlap, deepest);
             deepest_at = L::select(deeper, at, deepest_at);
             at = at + L::splat(L::N as f64);
-            for (l, &(i, j)) in batch.iter().enumerate() {
+            // Over `0..L::N` rather than the batch: a known count, so the loop is unrolled and
+            // each lane is taken out of its register directly.
+            for l in 0..L::N {
+                // SAFETY: a batch holds `L::N` pairs.
+                let (i, j) = unsafe { *batch.get_unchecked(l) };
                 let share = Share {
                     force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
                     torque_i: s.torque_i.lane(l),
