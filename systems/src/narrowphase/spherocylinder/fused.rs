@@ -23,6 +23,34 @@ use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
 
+/// `body` for each lane `l` of a width `n` of two or four, written out: every copy sees its
+/// lane as a constant, so lanes come straight out of their registers (a loop over the lanes,
+/// which the compiler does not unroll when the body is large, takes each one through memory;
+/// a closure would not be compiled for AVX).
+macro_rules! each_lane {
+    ($n:expr, $l:ident, $body:block) => {{
+        debug_assert!($n == 2 || $n == 4);
+        {
+            let $l = 0;
+            $body
+        }
+        {
+            let $l = 1;
+            $body
+        }
+        if $n == 4 {
+            {
+                let $l = 2;
+                $body
+            }
+            {
+                let $l = 3;
+                $body
+            }
+        }
+    }};
+}
+
 /// What one pair adds to the sums.
 pub(super) struct Share {
     pub force: DVec2,
@@ -375,9 +403,7 @@ impl SpineContacts {
             deepest = L::select(deeper, s.overlap, deepest);
             deepest_at = L::select(deeper, at, deepest_at);
             at = at + L::splat(L::N as f64);
-            // Over `0..L::N` rather than the batch: a known count, so the loop is unrolled and
-            // each lane is taken out of its register directly.
-            for l in 0..L::N {
+            each_lane!(L::N, l, {
                 // SAFETY: a batch holds `L::N` pairs.
                 let (i, j) = unsafe { *batch.get_unchecked(l) };
                 let share = Share {
@@ -394,7 +420,7 @@ impl SpineContacts {
                     PairGeometry::UNUSED
                 };
                 unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
-            }
+            });
         }
         let mut best = (f64::NEG_INFINITY, 0usize);
         for l in 0..L::N {
