@@ -228,9 +228,9 @@ impl SpineContacts {
         let pairs = candidates.pairs;
         let n = self.packed.len();
         assert!(acc.force.len() == n && acc.torque.len() == n);
-        // The largest index first, without a branch per pair (the compiler vectorises the
-        // fold, where a search stops at every pair to test it): the culprit is only looked
-        // for when there is one.
+        // The largest index first, without a branch per pair (a search tests and branches at
+        // every pair: measured twice the instructions): the culprit is only looked for when
+        // there is one.
         let largest = pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j));
         if !pairs.is_empty() && largest as usize >= n {
             let &(i, j) = pairs
