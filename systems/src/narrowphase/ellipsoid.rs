@@ -34,6 +34,8 @@
 
 use glam::{DMat3, DQuat, DVec3};
 
+pub(crate) mod lanes;
+
 /// Inverse shape matrix `B^-1 = Q diag(b^2) Q^T` of an ellipsoid with unit quaternion `q`
 /// (body axes to lab) and semi-axes `semi_axes`.
 #[inline]

@@ -16,6 +16,7 @@
 //! them the last bits of every result, depend only on the previous configuration evaluated,
 //! not on the neighbor list's rebuild schedule or contents.
 
+use super::ellipsoid::lanes::perram_wertheim_pair;
 use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::{Contact, ContactList};
@@ -42,6 +43,17 @@ pub struct PerramWertheim {
     // The starts the last call began from (aligned with `warm_pairs`), for a checkpoint of an
     // integrator that evaluates that configuration again on resuming.
     start_lambda: Vec<f64>,
+    // The candidates of the current call that pass both rejection tests.
+    survivors: Vec<Survivor>,
+}
+
+/// A candidate pair that passed both rejection tests: its index in the candidate list (and
+/// the warm starts), its minimum-image separation `r_i - r_j` and the lattice shift used.
+#[derive(Clone, Copy, Debug)]
+struct Survivor {
+    slot: u32,
+    d: DVec3,
+    shift: DVec3,
 }
 
 impl PerramWertheim {
@@ -168,7 +180,8 @@ impl Narrowphase<Space3> for PerramWertheim {
         self.align_warm_starts(pairs);
         self.start_lambda.clone_from(&self.warm_lambda);
         let shapes = &self.inverse_shapes;
-        for (&(i, j), warm) in pairs.iter().zip(self.warm_lambda.iter_mut()) {
+        self.survivors.clear();
+        for (k, (&(i, j), warm)) in pairs.iter().zip(self.warm_lambda.iter_mut()).enumerate() {
             let (iu, ju) = (i as usize, j as usize);
             let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
             let dist2 = d.length_squared();
@@ -184,24 +197,48 @@ impl Narrowphase<Space3> for PerramWertheim {
                 *warm = f64::NAN;
                 continue;
             }
-            // Relative to the center of i, so the contact point is the moment arm directly.
-            let pw = perram_wertheim_from(DVec3::ZERO, *ai, -d, *aj, *warm);
-            *warm = pw.lambda;
-            if pw.delta >= 1.0 {
-                continue;
-            }
-            out.push(Contact {
-                i,
-                j,
-                xi: pw.delta,
-                grad: pw.grad_i,
-                normal: pw.normal,
-                arm_i: pw.point,
-                arm_j: pw.point + d,
+            self.survivors.push(Survivor {
+                slot: k as u32,
+                d,
                 shift,
-                aux: pw.lambda,
-                force: DVec3::ZERO,
             });
+        }
+        // The kernel on the survivors, two at a time (the last one paired with itself if
+        // their number is odd), in pair order; a lane the packed kernel declines is solved by
+        // the scalar kernel, which gives the same bits where both apply.
+        let survivors = &self.survivors;
+        let warm = &mut self.warm_lambda;
+        for at in (0..survivors.len()).step_by(2) {
+            let s = [survivors[at], survivors[(at + 1).min(survivors.len() - 1)]];
+            let ij = s.map(|s| pairs[s.slot as usize]);
+            let a = ij.map(|(i, _)| &shapes[i as usize]);
+            let c = ij.map(|(_, j)| &shapes[j as usize]);
+            // Relative to the center of i, so the contact point is the moment arm directly.
+            let lanes =
+                perram_wertheim_pair(a, s.map(|s| -s.d), c, s.map(|s| warm[s.slot as usize]));
+            let used = if at + 1 < survivors.len() { 2 } else { 1 };
+            for l in 0..used {
+                let (Survivor { slot, d, shift }, (i, j)) = (s[l], ij[l]);
+                let warm = &mut warm[slot as usize];
+                let pw = lanes[l]
+                    .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], *warm));
+                *warm = pw.lambda;
+                if pw.delta >= 1.0 {
+                    continue;
+                }
+                out.push(Contact {
+                    i,
+                    j,
+                    xi: pw.delta,
+                    grad: pw.grad_i,
+                    normal: pw.normal,
+                    arm_i: pw.point,
+                    arm_j: pw.point + d,
+                    shift,
+                    aux: pw.lambda,
+                    force: DVec3::ZERO,
+                });
+            }
         }
         Ok(())
     }
