@@ -238,9 +238,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             step,
             Outputs::ALL,
         )?;
-        let (vel, omega) = (&self.moved.vel, &self.moved.omega);
-        self.eval_vel.clone_from(vel);
-        self.eval_omega.clone_from(omega);
+        // The predicted velocities are kept for a checkpoint by swapping them out (every entry
+        // of the buffers swapped in is overwritten by the corrector below, once sized).
+        std::mem::swap(&mut self.eval_vel, &mut self.moved.vel);
+        std::mem::swap(&mut self.eval_omega, &mut self.moved.omega);
+        self.moved.vel.resize(n, S::Vector::ZERO);
+        self.moved
+            .omega
+            .resize(n, <S::Angular as crate::space::Angular>::ZERO);
         // Corrector, into the moved buffers; the state is replaced only if all is finite.
         for k in 0..n {
             let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);

@@ -55,11 +55,19 @@ pub fn shape_matrix(q: DQuat, semi_axes: DVec3) -> DMat3 {
 #[inline]
 fn scaled_rotation_outer(q: DQuat, w: DVec3) -> DMat3 {
     let rot = DMat3::from_quat(q);
-    let e = [rot.x_axis, rot.y_axis, rot.z_axis];
-    let w = [w.x, w.y, w.z];
-    let entry = |m: usize, n: usize| -> f64 { (0..3).map(|k| w[k] * (e[k][m] * e[k][n])).sum() };
-    let (xx, xy, xz) = (entry(0, 0), entry(0, 1), entry(0, 2));
-    let (yy, yz, zz) = (entry(1, 1), entry(1, 2), entry(2, 2));
+    let (e0, e1, e2) = (rot.x_axis, rot.y_axis, rot.z_axis);
+    // Written out rather than as a sum over k: the same operations in the same order (a float
+    // sum starts from -0.0, which adding leaves every value as it is), without the indexing
+    // the compiler kept in the loop form (about 300 instructions per particle, measured).
+    let entry = |m0: f64, n0: f64, m1: f64, n1: f64, m2: f64, n2: f64| -> f64 {
+        w.x * (m0 * n0) + w.y * (m1 * n1) + w.z * (m2 * n2)
+    };
+    let xx = entry(e0.x, e0.x, e1.x, e1.x, e2.x, e2.x);
+    let xy = entry(e0.x, e0.y, e1.x, e1.y, e2.x, e2.y);
+    let xz = entry(e0.x, e0.z, e1.x, e1.z, e2.x, e2.z);
+    let yy = entry(e0.y, e0.y, e1.y, e1.y, e2.y, e2.y);
+    let yz = entry(e0.y, e0.z, e1.y, e1.z, e2.y, e2.z);
+    let zz = entry(e0.z, e0.z, e1.z, e1.z, e2.z, e2.z);
     DMat3::from_cols(
         DVec3::new(xx, xy, xz),
         DVec3::new(xy, yy, yz),
@@ -347,5 +355,46 @@ pub fn perram_wertheim_from(
         point,
         normal,
         grad_i,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The written-out shape matrices are bitwise those of the sum over the body axes they
+    /// replaced (`sum_k w_k (e_k[m] e_k[n])`), for inverse and direct shape matrices alike.
+    #[test]
+    fn shape_matrices_are_the_sum_over_axes() {
+        let mut x: u64 = 0x853c_49e6_748f_ea9b;
+        let mut unif = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let oracle = |q: DQuat, w: DVec3| {
+            let rot = DMat3::from_quat(q);
+            let e = [rot.x_axis, rot.y_axis, rot.z_axis];
+            let w = [w.x, w.y, w.z];
+            let entry =
+                |m: usize, n: usize| -> f64 { (0..3).map(|k| w[k] * (e[k][m] * e[k][n])).sum() };
+            DMat3::from_cols(
+                DVec3::new(entry(0, 0), entry(0, 1), entry(0, 2)),
+                DVec3::new(entry(1, 0), entry(1, 1), entry(1, 2)),
+                DVec3::new(entry(2, 0), entry(2, 1), entry(2, 2)),
+            )
+        };
+        let bits = |m: DMat3| m.to_cols_array().map(f64::to_bits);
+        for case in 0..2000 {
+            let q = if case == 0 {
+                DQuat::IDENTITY
+            } else {
+                DQuat::from_xyzw(unif() - 0.5, unif() - 0.5, unif() - 0.5, unif() - 0.5).normalize()
+            };
+            let b = DVec3::new(0.3 + unif(), 0.1 + unif(), 0.1 + unif());
+            assert_eq!(bits(inverse_shape_matrix(q, b)), bits(oracle(q, b * b)));
+            assert_eq!(bits(shape_matrix(q, b)), bits(oracle(q, (b * b).recip())));
+        }
     }
 }

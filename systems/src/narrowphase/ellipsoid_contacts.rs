@@ -178,7 +178,11 @@ impl Narrowphase<Space3> for PerramWertheim {
                 .map(|(q, b)| inverse_shape_matrix(*q, *b)),
         );
         self.align_warm_starts(pairs);
-        self.start_lambda.clone_from(&self.warm_lambda);
+        // The starts become `start_lambda` (kept for a checkpoint) and this call's results
+        // go to `warm_lambda`, every slot of which is written below: a swap, not a copy.
+        std::mem::swap(&mut self.start_lambda, &mut self.warm_lambda);
+        self.warm_lambda.resize(pairs.len(), f64::NAN);
+        let starts = &self.start_lambda;
         let shapes = &self.inverse_shapes;
         self.survivors.clear();
         for (k, (&(i, j), warm)) in pairs.iter().zip(self.warm_lambda.iter_mut()).enumerate() {
@@ -210,19 +214,23 @@ impl Narrowphase<Space3> for PerramWertheim {
         let warm = &mut self.warm_lambda;
         for at in (0..survivors.len()).step_by(2) {
             let s = [survivors[at], survivors[(at + 1).min(survivors.len() - 1)]];
-            let ij = s.map(|s| pairs[s.slot as usize]);
-            let a = ij.map(|(i, _)| &shapes[i as usize]);
-            let c = ij.map(|(_, j)| &shapes[j as usize]);
+            let ij = [pairs[s[0].slot as usize], pairs[s[1].slot as usize]];
+            let a = [&shapes[ij[0].0 as usize], &shapes[ij[1].0 as usize]];
+            let c = [&shapes[ij[0].1 as usize], &shapes[ij[1].1 as usize]];
             // Relative to the center of i, so the contact point is the moment arm directly.
-            let lanes =
-                perram_wertheim_pair(a, s.map(|s| -s.d), c, s.map(|s| warm[s.slot as usize]));
+            let lanes = perram_wertheim_pair(
+                a,
+                [-s[0].d, -s[1].d],
+                c,
+                [starts[s[0].slot as usize], starts[s[1].slot as usize]],
+            );
             let used = if at + 1 < survivors.len() { 2 } else { 1 };
             for l in 0..used {
                 let (Survivor { slot, d, shift }, (i, j)) = (s[l], ij[l]);
-                let warm = &mut warm[slot as usize];
+                let start = starts[slot as usize];
                 let pw = lanes[l]
-                    .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], *warm));
-                *warm = pw.lambda;
+                    .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], start));
+                warm[slot as usize] = pw.lambda;
                 if pw.delta >= 1.0 {
                     continue;
                 }
