@@ -360,7 +360,7 @@ mod tests {
         };
         let (mut answered, mut total) = (0, 0);
         for case in 0..4000 {
-            let mut pair = |unif: &mut dyn FnMut() -> f64| {
+            let pair = |unif: &mut dyn FnMut() -> f64| {
                 let mut quat = || {
                     DQuat::from_xyzw(unif() - 0.5, unif() - 0.5, unif() - 0.5, unif() - 0.5)
                         .normalize()
