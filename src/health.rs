@@ -97,6 +97,12 @@ fn sizes<S: Dimension>(sim: &Simulation<S>) -> Vec<f64> {
 }
 
 impl Health {
+    /// The size of each particle that moves are measured by (for
+    /// [`Integrator::measure_moves`](tumble_systems::system::Integrator::measure_moves)).
+    pub fn sizes(&self) -> &[f64] {
+        &self.size
+    }
+
     /// The watch for `sim`, built from `resolved`.
     pub fn new<S: Dimension>(resolved: &Resolved, sim: &Simulation<S>) -> Self {
         let dt = sim.state.clock.dt;

@@ -53,7 +53,11 @@ impl Health {
         let step = st.clock.step - 1;
         let from = st.strain_at(step);
         let geom = st.geometry();
-        let (frac, k) = S::largest_move(&geom, &st.bodies.kin.pos, &before.pos, from, &self.size);
+        // The integrator's own measure when it took one in the pass that moved the particles
+        // (the same rule, bitwise), else a pass of its own.
+        let (frac, k) = sim.integrator.largest_move().unwrap_or_else(|| {
+            S::largest_move(&geom, &st.bodies.kin.pos, &before.pos, from, &self.size)
+        });
         if frac > MAX_STEP_FRACTION || frac.is_nan() {
             let evidence = self.evidence(frac, step);
             let message = format!(

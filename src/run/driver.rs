@@ -150,6 +150,7 @@ pub(super) fn drive<S: Dimension>(
         every,
     );
     let mut health = Health::new(resolved, sim);
+    sim.integrator.measure_moves(health.sizes());
     health.overlaps = start.earlier.overlaps.clone();
     let mut hooks = Hooks {
         health,

@@ -8,10 +8,13 @@
 //! which for simple shear is the paper's `-gammadot f(theta)`, `f = (1 - C cos 2 theta)/2`,
 //! and for pure shear `-(gammadot/2) C sin 2 theta`.
 
+use crate::bodies::KinematicsMut;
 use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
+use crate::integrate::heun::{Corrected, Corrector, HeunSweeps};
 use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::particle_lanes::DragCoefficients;
 use crate::shapes::{shapes_in_order, Shape};
 use crate::sim_box::Flow;
 use crate::space::Space2;
@@ -84,9 +87,43 @@ impl Mobility<Space2> for MeanFieldDrag {
             self.some(cfg, acc, 0, &mut vel[..n], &mut omega[..n]);
         }
     }
+
+    fn heun_sweeps(&self) -> Option<&dyn HeunSweeps<Space2>> {
+        Some(self)
+    }
+}
+
+impl HeunSweeps<Space2> for MeanFieldDrag {
+    fn correct(&self, job: &Corrector<'_, Space2>, out: KinematicsMut<'_, Space2>) -> Corrected {
+        crate::particle_lanes::heun_drag_correct(self.coefficients(), job, out)
+    }
 }
 
 impl MeanFieldDrag {
+    /// Drag with these per-particle coefficients, as [`Mobility::init`] would set them.
+    #[cfg(test)]
+    pub(crate) fn with_coefficients(
+        inv_drag: Vec<f64>,
+        inv_rot_drag: Vec<f64>,
+        anisotropy: Vec<f64>,
+    ) -> Self {
+        MeanFieldDrag {
+            k_d: 1.0,
+            inv_drag,
+            inv_rot_drag,
+            anisotropy,
+        }
+    }
+
+    /// The per-particle coefficients, for the fused sweeps.
+    fn coefficients(&self) -> DragCoefficients<'_> {
+        DragCoefficients {
+            inv_drag: &self.inv_drag,
+            inv_rot_drag: &self.inv_rot_drag,
+            anisotropy: &self.anisotropy,
+        }
+    }
+
     /// The velocities of particles `from..from + vel.len()`.
     fn some(
         &self,

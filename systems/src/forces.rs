@@ -199,6 +199,11 @@ pub trait Mobility<S: Space>: Send {
         vel: &mut [S::Vector],
         omega: &mut [S::Angular],
     );
+    /// The sweeps of a [`Heun`](crate::integrate::heun::Heun) step fused with these
+    /// velocities, if this mobility has them (bitwise the general path's results).
+    fn heun_sweeps(&self) -> Option<&dyn crate::integrate::heun::HeunSweeps<S>> {
+        None
+    }
 }
 
 /// Narrowphase followed by pair laws, summed per particle.

@@ -10,6 +10,8 @@
 //!
 //! [`Space2::rotate`]: crate::space::Space::rotate
 
+use crate::bodies::KinematicsMut;
+use crate::integrate::heun::{Corrected, Corrector};
 use crate::lanes::F2;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
@@ -19,37 +21,71 @@ use glam::DVec2;
 pub(crate) fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
     let n = q.len().min(w.len()).min(out.len());
     let (q, w, out) = (&q[..n], &w[..n], &mut out[..n]);
-    let abs_mask = F2::splat(f64::from_bits(!(1u64 << 63)));
-    let (dt2, small_angle) = (F2::splat(dt), F2::splat(SMALL_ANGLE));
+    let turn = Turn::by(dt);
     for ((q, w), out) in q
         .chunks_exact(2)
         .zip(w.chunks_exact(2))
         .zip(out.chunks_exact_mut(2))
     {
-        let x = F2::new(w[0], w[1]) * dt2;
-        if (x & abs_mask).lt(small_angle).bitmask() == 3 {
+        (out[0], out[1]) = turn.pair(&q[0], &q[1], F2::new(w[0], w[1]));
+    }
+    if n % 2 == 1 {
+        out[n - 1] = Space2::rotate(&q[n - 1], w[n - 1] * dt);
+    }
+}
+
+/// [`Space2::rotate`] by `w dt` of two orientations at a time, bitwise.
+///
+/// [`Space2::rotate`]: crate::space::Space::rotate
+#[derive(Clone, Copy)]
+struct Turn {
+    dt: f64,
+    dt2: F2,
+    abs_mask: F2,
+    small_angle: F2,
+}
+
+impl Turn {
+    #[inline(always)]
+    fn by(dt: f64) -> Self {
+        Turn {
+            dt,
+            dt2: F2::splat(dt),
+            abs_mask: F2::splat(f64::from_bits(!(1u64 << 63))),
+            small_angle: F2::splat(SMALL_ANGLE),
+        }
+    }
+
+    /// `a` and `b` turned at the rates of the lanes of `w`.
+    #[inline(always)]
+    fn pair(self, a: &Angle2, b: &Angle2, w: F2) -> (Angle2, Angle2) {
+        let x = w * self.dt2;
+        if (x & self.abs_mask).lt(self.small_angle).bitmask() == 3 {
             let (s, c) = series(x);
-            let ux = F2::new(q[0].axis.x, q[1].axis.x);
-            let uy = F2::new(q[0].axis.y, q[1].axis.y);
+            let (ux, uy) = split(a.axis, b.axis);
             let rx = c * ux - s * uy;
             let ry = s * ux + c * uy;
             // One Newton step back onto the unit circle, as `Space2::rotate`.
             let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
             let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
-            let theta = (F2::new(q[0].theta, q[1].theta) + x).to_array();
-            for l in 0..2 {
-                out[l] = Angle2 {
-                    theta: theta[l],
-                    axis: DVec2::new(ax[l], ay[l]),
-                };
-            }
+            let theta = (F2::new(a.theta, b.theta) + x).to_array();
+            (
+                Angle2 {
+                    theta: theta[0],
+                    axis: DVec2::new(ax[0], ay[0]),
+                },
+                Angle2 {
+                    theta: theta[1],
+                    axis: DVec2::new(ax[1], ay[1]),
+                },
+            )
         } else {
-            out[0] = Space2::rotate(&q[0], w[0] * dt);
-            out[1] = Space2::rotate(&q[1], w[1] * dt);
+            let [wa, wb] = w.to_array();
+            (
+                Space2::rotate(a, wa * self.dt),
+                Space2::rotate(b, wb * self.dt),
+            )
         }
-    }
-    if n % 2 == 1 {
-        out[n - 1] = Space2::rotate(&q[n - 1], w[n - 1] * dt);
     }
 }
 
@@ -69,6 +105,90 @@ fn max(m: F2, x: F2) -> F2 {
 fn reduce(m: F2) -> f64 {
     let [a, b] = m.to_array();
     a.max(b)
+}
+
+/// `Geometry::min_image` on lanes, for a box whose lattice is `(L_x, 0)`, `(offset, L_y)`
+/// (still or simple shear): the same operations in the same order, so the same numbers.
+#[derive(Clone, Copy)]
+struct Lattice {
+    magic: F2,
+    offset: F2,
+    lx: F2,
+    ly: F2,
+    inv_lx: F2,
+    inv_ly: F2,
+}
+
+impl Lattice {
+    #[inline(always)]
+    fn of(geom: &Geometry<Space2>) -> Self {
+        Lattice {
+            magic: F2::splat(ROUNDING_MAGIC),
+            offset: F2::splat(geom.le_offset),
+            lx: F2::splat(geom.sides.x),
+            ly: F2::splat(geom.sides.y),
+            inv_lx: F2::splat(geom.inv_sides.x),
+            inv_ly: F2::splat(geom.inv_sides.y),
+        }
+    }
+
+    /// `nearest_integer` of `sim_box`.
+    #[inline(always)]
+    fn round(self, x: F2) -> F2 {
+        (x + self.magic) - self.magic
+    }
+
+    /// The minimum image of `(dx, dy)` (also `Geometry::wrap` of a position).
+    #[inline(always)]
+    fn min_image(self, dx: F2, dy: F2) -> (F2, F2) {
+        let ny = self.round(dy * self.inv_ly);
+        let dy = dy - ny * self.ly;
+        let dx = dx - ny * self.offset;
+        let dx = dx - self.round(dx * self.inv_lx) * self.lx;
+        (dx, dy)
+    }
+}
+
+/// The largest move of each lane (even and odd particles, numbered from 0) and where it is,
+/// as the scalar rule of [`Space::largest_move`] keeps them; the lanes are merged at the end.
+struct Worst {
+    worst: F2,
+    worst_at: F2,
+    at: F2,
+}
+
+impl Worst {
+    #[inline(always)]
+    fn new() -> Self {
+        Worst {
+            worst: F2::zero(),
+            worst_at: F2::new(0.0, 1.0),
+            at: F2::new(0.0, 1.0),
+        }
+    }
+
+    /// The moves of the next two particles.
+    #[inline(always)]
+    fn push(&mut self, frac: F2) {
+        let worse = frac.gt(self.worst) | frac.is_nan();
+        self.worst = F2::select(worse, frac, self.worst);
+        self.worst_at = F2::select(worse, self.at, self.worst_at);
+        self.at = self.at + F2::splat(2.0);
+    }
+
+    /// The largest move of the particles pushed, by the scalar rule.
+    fn merged(self) -> (f64, usize) {
+        let (w, a) = (self.worst.to_array(), self.worst_at.to_array());
+        let (even, odd) = ((w[0], a[0] as usize), (w[1], a[1] as usize));
+        // The lanes interleave: of two NaN the later particle wins, of two equal numbers the
+        // earlier; when the odd lane holds its start, (0, 1) loses to anything the even one
+        // has.
+        if even.1 < odd.1 {
+            later_move(even, odd)
+        } else {
+            later_move(odd, even)
+        }
+    }
 }
 
 /// The largest `|v[k]|^2` (0 for none).
@@ -121,22 +241,13 @@ pub(crate) fn max_displacement_squared(
             .map(|(pos, reference)| max_displacement_squared(geom, pos, reference, from))
             .reduce(|| 0.0, f64::max);
     }
-    let magic = F2::splat(ROUNDING_MAGIC);
-    let round = |x: F2| (x + magic) - magic;
-    let (shear, offset) = (F2::splat(shear), F2::splat(geom.le_offset));
-    let (lx, ly) = (F2::splat(geom.sides.x), F2::splat(geom.sides.y));
-    let (inv_lx, inv_ly) = (F2::splat(geom.inv_sides.x), F2::splat(geom.inv_sides.y));
+    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
     let mut m = F2::zero();
     for (r, r0) in pos.chunks_exact(2).zip(reference.chunks_exact(2)) {
         let (x, y) = split(r[0], r[1]);
         let (x0, y0) = split(r0[0], r0[1]);
         // A bound, not a result: any rounding will do, but this is `Geometry`'s rule.
-        let dx = x - (x0 + shear * y0);
-        let dy = y - y0;
-        let ny = round(dy * inv_ly);
-        let dy = dy - ny * ly;
-        let dx = dx - ny * offset;
-        let dx = dx - round(dx * inv_lx) * lx;
+        let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
         m = max(m, dx * dx + dy * dy);
     }
     let last = if n % 2 == 1 {
@@ -148,6 +259,15 @@ pub(crate) fn max_displacement_squared(
         0.0
     };
     reduce(m).max(last)
+}
+
+/// `x - x`: `+0` in a lane where `x` is finite, NaN elsewhere (a sum of these is `0` exactly
+/// when every term's `x` was finite).
+// `x - x` is the point.
+#[allow(clippy::eq_op)]
+#[inline(always)]
+fn naught(x: F2) -> F2 {
+    x - x
 }
 
 /// Whether every force and torque is finite, two particles at a time: `x - x` is `+0` for a
@@ -202,15 +322,8 @@ pub(crate) fn largest_move(
             })
             .reduce(|| (0.0, 0), later_move);
     }
-    let magic = F2::splat(ROUNDING_MAGIC);
-    let round = |x: F2| (x + magic) - magic;
-    let (shear, offset) = (F2::splat(shear), F2::splat(geom.le_offset));
-    let (lx, ly) = (F2::splat(geom.sides.x), F2::splat(geom.sides.y));
-    let (inv_lx, inv_ly) = (F2::splat(geom.inv_sides.x), F2::splat(geom.inv_sides.y));
-    // The largest of each lane (even and odd particles) and where it is, as the scalar rule
-    // keeps them; the lanes are merged at the end.
-    let (mut worst, mut worst_at) = (F2::zero(), F2::new(0.0, 1.0));
-    let mut at = F2::new(0.0, 1.0);
+    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
+    let mut worst = Worst::new();
     for ((r, r0), s) in pos
         .chunks_exact(2)
         .zip(before.chunks_exact(2))
@@ -218,27 +331,10 @@ pub(crate) fn largest_move(
     {
         let (x, y) = split(r[0], r[1]);
         let (x0, y0) = split(r0[0], r0[1]);
-        let dx = x - (x0 + shear * y0);
-        let dy = y - y0;
-        let ny = round(dy * inv_ly);
-        let dy = dy - ny * ly;
-        let dx = dx - ny * offset;
-        let dx = dx - round(dx * inv_lx) * lx;
-        let frac = (dx * dx + dy * dy).sqrt() / F2::new(s[0], s[1]);
-        let worse = frac.gt(worst) | frac.is_nan();
-        worst = F2::select(worse, frac, worst);
-        worst_at = F2::select(worse, at, worst_at);
-        at = at + F2::splat(2.0);
+        let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+        worst.push((dx * dx + dy * dy).sqrt() / F2::new(s[0], s[1]));
     }
-    let (w, a) = (worst.to_array(), worst_at.to_array());
-    let (even, odd) = ((w[0], a[0] as usize), (w[1], a[1] as usize));
-    // The lanes interleave: of two NaN the later particle wins, of two equal numbers the
-    // earlier; when the odd lane holds its start, (0, 1) loses to anything the even one has.
-    let merged = if even.1 < odd.1 {
-        later_move(even, odd)
-    } else {
-        later_move(odd, even)
-    };
+    let merged = worst.merged();
     if n % 2 == 1 {
         later_move(
             merged,
@@ -253,6 +349,284 @@ pub(crate) fn largest_move(
         )
     } else {
         merged
+    }
+}
+
+/// The per-particle coefficients of mean-field drag ([`MeanFieldDrag`]).
+///
+/// [`MeanFieldDrag`]: crate::drag::MeanFieldDrag
+#[derive(Clone, Copy)]
+pub(crate) struct DragCoefficients<'a> {
+    /// `1 / (k_d v)`.
+    pub inv_drag: &'a [f64],
+    /// `1 / (k_d v I)`.
+    pub inv_rot_drag: &'a [f64],
+    /// The shape's `C` of the torque of the flow.
+    pub anisotropy: &'a [f64],
+}
+
+/// Heun's corrector under mean-field drag in one pass, two particles at a time: the drag's
+/// velocities at the predicted end of the step (as `MeanFieldDrag::velocities`), averaged
+/// with those of the start, the move by them wrapped into the box (as `heun::correct`), the
+/// checks that the sums and the result are finite and, if asked, the step's largest move (as
+/// [`largest_move`]): the same operations in the same order for every particle, so the same
+/// bits. `out` holds the predicted positions and orientations on entry.
+pub(crate) fn heun_drag_correct(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    let n = out.pos.len();
+    if crate::par::shared_out(n) {
+        use rayon::prelude::*;
+        let c = crate::par::PARTICLE_CHUNK;
+        let KinematicsMut {
+            pos,
+            orient,
+            vel,
+            omega,
+        } = out;
+        return pos
+            .par_chunks_mut(c)
+            .zip(orient.par_chunks_mut(c))
+            .zip(vel.par_chunks_mut(c).zip(omega.par_chunks_mut(c)))
+            .enumerate()
+            .map(|(k, ((pos, orient), (vel, omega)))| {
+                let out = KinematicsMut {
+                    pos,
+                    orient,
+                    vel,
+                    omega,
+                };
+                correct_flow(drag, job, k * c, out)
+            })
+            .reduce(
+                || Corrected {
+                    forces_finite: true,
+                    finite: true,
+                    largest_move: job.moves.map(|_| (0.0, 0)),
+                },
+                |a, b| Corrected {
+                    forces_finite: a.forces_finite && b.forces_finite,
+                    finite: a.finite && b.finite,
+                    largest_move: a
+                        .largest_move
+                        .zip(b.largest_move)
+                        .map(|(a, b)| later_move(a, b)),
+                },
+            );
+    }
+    correct_flow(drag, job, 0, out)
+}
+
+/// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of flow
+/// and of check, so that the loop body has no branch.
+fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    let geom = job.geometry;
+    let strain = job.moves.map_or(0.0, |(from, _)| geom.strain - from);
+    macro_rules! run {
+        ($host:expr, $affine:expr) => {
+            if job.moves.is_some() {
+                correct_some::<true>(drag, job, from, out, $host, $affine)
+            } else {
+                correct_some::<false>(drag, job, from, out, $host, $affine)
+            }
+        };
+    }
+    // Each host velocity as `Geometry::flow_velocity` forms it, each map of the flow as
+    // `largest_move` does.
+    match geom.flow {
+        Flow::None => run!(|_: F2, _: F2| (F2::zero(), F2::zero()), |x0: F2, y0: F2| (
+            x0 + F2::zero() * y0,
+            y0
+        )),
+        Flow::Simple(rate) => {
+            let (rate, shear) = (F2::splat(rate), F2::splat(strain));
+            run!(|_: F2, y: F2| (rate * y, F2::zero()), |x0: F2, y0: F2| (
+                x0 + shear * y0,
+                y0
+            ))
+        }
+        Flow::Pure(rate) => {
+            let (half, neg_half) = (F2::splat(0.5 * rate), F2::splat(-0.5 * rate));
+            // `Geometry::affine_map`: the same exponential for every particle.
+            let s = F2::splat((0.5 * strain).exp());
+            run!(|x: F2, y: F2| (half * x, neg_half * y), |x0: F2, y0: F2| (
+                x0 * s,
+                y0 / s
+            ))
+        }
+    }
+}
+
+/// The loop of [`correct_flow`]; `MOVES`: whether it measures the largest move.
+#[inline(always)]
+fn correct_some<const MOVES: bool>(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+    host: impl Fn(F2, F2) -> (F2, F2),
+    affine: impl Fn(F2, F2) -> (F2, F2),
+) -> Corrected {
+    let n = out.pos.len();
+    let to = from + n;
+    let (geom, start) = (job.geometry, job.start);
+    let size = match job.moves {
+        Some((_, size)) if MOVES => &size[from..to],
+        // Not read.
+        _ => &drag.inv_drag[from..to],
+    };
+    let at = Particles {
+        r0: &start.pos[from..to],
+        q0: &start.orient[from..to],
+        v0: &start.vel[from..to],
+        w0: &start.omega[from..to],
+        force: &job.end.force[from..to],
+        torque: &job.end.torque[from..to],
+        inv_drag: &drag.inv_drag[from..to],
+        inv_rot_drag: &drag.inv_rot_drag[from..to],
+        anisotropy: &drag.anisotropy[from..to],
+        size,
+    };
+    let KinematicsMut {
+        pos,
+        orient,
+        vel,
+        omega,
+    } = out;
+    let mut out = KinematicsMut {
+        pos,
+        orient: &mut orient[..n],
+        vel: &mut vel[..n],
+        omega: &mut omega[..n],
+    };
+    let (vorticity, exx, exy) = geom.plane_rates();
+    let step = CorrectorStep {
+        lattice: Lattice::of(geom),
+        turn: Turn::by(job.dt),
+        dt: F2::splat(job.dt),
+        vorticity: F2::splat(vorticity),
+        exx: F2::splat(exx),
+        exy: F2::splat(exy),
+        host,
+        affine,
+    };
+    let mut checks = (F2::zero(), F2::zero());
+    let mut worst = Worst::new();
+    for a in (0..n / 2).map(|k| 2 * k) {
+        let frac = step.pair::<MOVES>(&at, &mut out, a, a + 1, &mut checks);
+        if MOVES {
+            worst.push(frac);
+        }
+    }
+    // The last of an odd count in both lanes.
+    let tail = (n % 2 == 1).then(|| {
+        let frac = step.pair::<MOVES>(&at, &mut out, n - 1, n - 1, &mut checks);
+        (frac.lane(0), from + n - 1)
+    });
+    let ([s0, s1], [t0, t1]) = (checks.0.to_array(), checks.1.to_array());
+    let largest_move = MOVES.then(|| {
+        let (frac, at) = worst.merged();
+        let merged = (frac, from + at);
+        tail.map_or(merged, |t| later_move(merged, t))
+    });
+    Corrected {
+        forces_finite: s0 == 0.0 && s1 == 0.0,
+        finite: t0 == 0.0 && t1 == 0.0,
+        largest_move,
+    }
+}
+
+/// What the fused corrector reads of each particle.
+struct Particles<'a> {
+    r0: &'a [DVec2],
+    q0: &'a [Angle2],
+    v0: &'a [DVec2],
+    w0: &'a [f64],
+    force: &'a [DVec2],
+    torque: &'a [f64],
+    inv_drag: &'a [f64],
+    inv_rot_drag: &'a [f64],
+    anisotropy: &'a [f64],
+    size: &'a [f64],
+}
+
+/// The constants of the fused corrector's loop, and its body.
+struct CorrectorStep<H, A> {
+    lattice: Lattice,
+    turn: Turn,
+    dt: F2,
+    vorticity: F2,
+    exx: F2,
+    exy: F2,
+    host: H,
+    affine: A,
+}
+
+impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
+    /// Particles `a` and `b` (the same one, for the last of an odd count): corrects them in
+    /// `out` (which holds their predicted positions and orientations), adds to the checks of
+    /// the sums and of the state (`+0` while finite), and gives their moves if `MOVES`.
+    #[inline(always)]
+    fn pair<const MOVES: bool>(
+        &self,
+        at: &Particles<'_>,
+        out: &mut KinematicsMut<'_, Space2>,
+        a: usize,
+        b: usize,
+        checks: &mut (F2, F2),
+    ) -> F2 {
+        let lanes = |x: &[f64]| F2::new(x[a], x[b]);
+        // The drag's velocities at the end of the step, as `MeanFieldDrag::velocities`.
+        let (x, y) = split(out.pos[a], out.pos[b]);
+        let (fx, fy) = split(at.force[a], at.force[b]);
+        let inv = lanes(at.inv_drag);
+        let (hx, hy) = (self.host)(x, y);
+        let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
+        let (ux, uy) = split(out.orient[a].axis, out.orient[b].axis);
+        let cos2 = ux * ux - uy * uy;
+        let sin2 = F2::splat(2.0) * ux * uy;
+        let tau = lanes(at.torque);
+        let w1 = self.vorticity
+            + lanes(at.anisotropy) * (self.exy * cos2 - self.exx * sin2)
+            + tau * lanes(at.inv_rot_drag);
+        checks.0 = checks.0 + (naught(fx) + naught(fy)) + naught(tau);
+        // The corrector, as `heun::correct`.
+        let half = F2::splat(0.5);
+        let (v0x, v0y) = split(at.v0[a], at.v0[b]);
+        let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
+        let w = (lanes(at.w0) + w1) * half;
+        let (x0, y0) = split(at.r0[a], at.r0[b]);
+        let (x, y) = self.lattice.min_image(x0 + vx * self.dt, y0 + vy * self.dt);
+        let (qa, qb) = self.turn.pair(&at.q0[a], &at.q0[b], w);
+        let (theta, ax, ay) = (
+            F2::new(qa.theta, qb.theta),
+            F2::new(qa.axis.x, qb.axis.x),
+            F2::new(qa.axis.y, qb.axis.y),
+        );
+        checks.1 = checks.1 + (naught(x) + naught(y)) + (naught(theta) + naught(ax)) + naught(ay);
+        let (vx, vy, w) = (vx.to_array(), vy.to_array(), w.to_array());
+        let (px, py) = (x.to_array(), y.to_array());
+        out.vel[a] = DVec2::new(vx[0], vy[0]);
+        out.vel[b] = DVec2::new(vx[1], vy[1]);
+        (out.omega[a], out.omega[b]) = (w[0], w[1]);
+        out.pos[a] = DVec2::new(px[0], py[0]);
+        out.pos[b] = DVec2::new(px[1], py[1]);
+        (out.orient[a], out.orient[b]) = (qa, qb);
+        if MOVES {
+            // The move beyond the host flow, as `largest_move`.
+            let (mx, my) = (self.affine)(x0, y0);
+            let (dx, dy) = self.lattice.min_image(x - mx, y - my);
+            (dx * dx + dy * dy).sqrt() / lanes(at.size)
+        } else {
+            F2::zero()
+        }
     }
 }
 

@@ -150,6 +150,17 @@ pub trait Integrator<S: Space>: Send + Persist<State = IntegratorState<S>> {
     fn previous(&self) -> Option<&Kinematics<S>> {
         None
     }
+    /// Asks the integrator to measure each step's largest move ([`Space::largest_move`]) with
+    /// these sizes, where it can do so in a pass it makes anyway. The default ignores it.
+    fn measure_moves(&mut self, size: &[f64]) {
+        let _ = size;
+    }
+    /// [`Space::largest_move`] of the last [`advance`](Self::advance), from the state before
+    /// it to the state after it with the sizes of [`measure_moves`](Self::measure_moves),
+    /// bitwise: if that advance succeeded and measured it. The default measures nothing.
+    fn largest_move(&self) -> Option<(f64, usize)> {
+        None
+    }
 }
 
 /// The [`Persist`] state of an [`Integrator`]. Integrators are interchangeable in a scene, so

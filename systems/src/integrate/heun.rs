@@ -5,6 +5,7 @@
 use crate::bodies::{Kinematics, KinematicsMut};
 use crate::contact::ContactList;
 use crate::error::SimError;
+use crate::forces::check_finite;
 use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs};
 use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::persist::{Persist, RestoreError};
@@ -30,6 +31,47 @@ pub struct Heun<S: Space> {
     observed: bool,
     // Whether the last `advance` went through: `predicted` then holds the state before it.
     stepped: bool,
+    // The sizes of `Integrator::measure_moves` (empty: none given).
+    move_sizes: Vec<f64>,
+    // The largest move of the last `advance`, when the fused corrector measured it.
+    last_move: Option<(f64, usize)>,
+}
+
+/// The sweeps over the particles of a [`Heun`] step that a mobility may fuse with its own
+/// velocities ([`Mobility::heun_sweeps`]): each gives bitwise what the general path (the
+/// mobility's velocities, then the integrator's own loops) gives, in one pass.
+pub trait HeunSweeps<S: Space>: Sync {
+    /// The corrector: with the end-of-step sums `job.end` of the predicted configuration
+    /// held in `out` (positions and orientations), sets `out` to the corrected state (the
+    /// velocities averaged over the start and the end of the step, the move by them wrapped
+    /// into the box), and reports what the checks of the step need.
+    fn correct(&self, job: &Corrector<'_, S>, out: KinematicsMut<'_, S>) -> Corrected;
+}
+
+/// What the fused corrector reads beside the predicted configuration.
+pub struct Corrector<'a, S: Space> {
+    /// The state at the start of the step, with its velocities.
+    pub start: &'a Kinematics<S>,
+    /// Forces and torques at the predicted end of the step.
+    pub end: &'a Accumulators<S>,
+    /// The box at the end of the step.
+    pub geometry: &'a Geometry<S>,
+    /// The time step.
+    pub dt: f64,
+    /// Measures the step's largest move ([`Space::largest_move`]) if given: the strain at
+    /// the start of the step and each particle's size.
+    pub moves: Option<(f64, &'a [f64])>,
+}
+
+/// What the fused corrector found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Corrected {
+    /// Whether every end-of-step force and torque was finite.
+    pub forces_finite: bool,
+    /// Whether every corrected position and orientation is finite.
+    pub finite: bool,
+    /// [`Space::largest_move`] of the step, if it was asked for (bitwise that rule's).
+    pub largest_move: Option<(f64, usize)>,
 }
 
 impl<S: Space> Heun<S> {
@@ -47,6 +89,8 @@ impl<S: Space> Heun<S> {
             end_contacts: ContactList::new(),
             observed: true,
             stepped: false,
+            move_sizes: Vec::new(),
+            last_move: None,
         }
     }
 
@@ -106,6 +150,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
         let n = state.len();
         self.stepped = false;
+        self.last_move = None;
         let p = &mut self.predicted;
         resize(p, n);
         let kin = &state.bodies.kin;
@@ -144,60 +189,96 @@ impl<S: Space> Integrator<S> for Heun<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        let evaluated = self.pipeline.evaluate_at_step(
-            &cfg,
-            state.neighbors.near(),
-            &mut self.end_contacts,
-            &mut self.end,
-            step,
-            Outputs::FORCES,
-        );
-        if evaluated.is_ok() {
-            self.mobility
-                .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);
-        }
+        // The fused corrector checks the sums itself, in the pass that reads them.
+        let sweeps = self.mobility.heun_sweeps();
+        let evaluated = self
+            .pipeline
+            .evaluate_for(
+                &cfg,
+                state.neighbors.near(),
+                &mut self.end_contacts,
+                &mut self.end,
+                Outputs::FORCES,
+            )
+            .map_err(|e| e.at_step(step));
+        let evaluated = match sweeps {
+            Some(_) => evaluated,
+            None => evaluated.and_then(|_| {
+                check_finite(&self.end, step)?;
+                self.mobility
+                    .velocities(&cfg, &self.end, &mut self.end_vel, &mut self.end_omega);
+                Ok(())
+            }),
+        };
         let p = &mut self.predicted;
         std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
         std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
         evaluated?;
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.
         let kin = &state.bodies.kin;
-        let (v1, w1) = (&self.end_vel, &self.end_omega);
-        if shared_out(n) {
-            let c = PARTICLE_CHUNK;
-            p.pos
-                .par_chunks_mut(c)
-                .zip(p.orient.par_chunks_mut(c))
-                .zip(p.vel.par_chunks_mut(c).zip(p.omega.par_chunks_mut(c)))
-                .enumerate()
-                .for_each(|(k, ((pos, orient), (vel, omega)))| {
-                    let r = k * c..(k * c + pos.len());
-                    let out = Kinematics::<S>::slices(pos, orient, vel, omega);
-                    correct::<S>(
-                        kin,
-                        &v1[r.clone()],
-                        &w1[r.clone()],
-                        r.start,
-                        dt,
-                        &end_geom,
-                        out,
-                    );
-                });
-        } else {
+        if let Some(sweeps) = sweeps {
+            let moves =
+                (self.move_sizes.len() == n).then(|| (state.strain_at(step), &self.move_sizes[..]));
+            let job = Corrector {
+                start: kin,
+                end: &self.end,
+                geometry: &end_geom,
+                dt,
+                moves,
+            };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
-            correct::<S>(kin, v1, w1, 0, dt, &end_geom, out);
-        }
-        if let Some(k) = first_non_finite::<S>(p) {
-            return Err(SimError::NonFinite {
-                step,
-                particle: k,
-                what: "the position or orientation",
-            });
+            let done = sweeps.correct(&job, out);
+            if !done.forces_finite {
+                check_finite(&self.end, step)?;
+            }
+            if !done.finite {
+                return Err(non_finite::<S>(p, step));
+            }
+            self.last_move = done.largest_move;
+        } else {
+            let (v1, w1) = (&self.end_vel, &self.end_omega);
+            if shared_out(n) {
+                let c = PARTICLE_CHUNK;
+                p.pos
+                    .par_chunks_mut(c)
+                    .zip(p.orient.par_chunks_mut(c))
+                    .zip(p.vel.par_chunks_mut(c).zip(p.omega.par_chunks_mut(c)))
+                    .enumerate()
+                    .for_each(|(k, ((pos, orient), (vel, omega)))| {
+                        let r = k * c..(k * c + pos.len());
+                        let out = Kinematics::<S>::slices(pos, orient, vel, omega);
+                        correct::<S>(
+                            kin,
+                            &v1[r.clone()],
+                            &w1[r.clone()],
+                            r.start,
+                            dt,
+                            &end_geom,
+                            out,
+                        );
+                    });
+            } else {
+                let out =
+                    Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
+                correct::<S>(kin, v1, w1, 0, dt, &end_geom, out);
+            }
+            if first_non_finite::<S>(p).is_some() {
+                return Err(non_finite::<S>(p, step));
+            }
         }
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
         self.stepped = true;
         state.clock.step += 1;
         Ok(())
+    }
+
+    fn measure_moves(&mut self, size: &[f64]) {
+        self.move_sizes.clear();
+        self.move_sizes.extend_from_slice(size);
+    }
+
+    fn largest_move(&self) -> Option<(f64, usize)> {
+        self.stepped.then_some(self.last_move).flatten()
     }
 
     fn previous(&self) -> Option<&Kinematics<S>> {
@@ -235,6 +316,16 @@ fn resize<S: Space>(kin: &mut Kinematics<S>, n: usize) {
     kin.vel.resize(n, S::Vector::ZERO);
     kin.omega
         .resize(n, <S::Angular as crate::space::Angular>::ZERO);
+}
+
+/// The error of a step whose corrected state `kin` holds a position or orientation that is
+/// not finite (naming the first such particle).
+fn non_finite<S: Space>(kin: &Kinematics<S>, step: u64) -> SimError {
+    SimError::NonFinite {
+        step,
+        particle: first_non_finite::<S>(kin).unwrap_or(0),
+        what: "the position or orientation",
+    }
 }
 
 /// The first particle whose position or orientation is not finite.
@@ -291,4 +382,161 @@ fn correct<S: Space>(
         *pos = geom.wrap(*r + *v * dt).0;
     }
     S::rotate_all(q0, out.omega, dt, out.orient);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bodies::Bodies;
+    use crate::drag::MeanFieldDrag;
+    use crate::sim_box::{Deformation, SimBox};
+    use crate::space::{Angle2, Space2};
+    use glam::DVec2;
+
+    fn same(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits()
+    }
+
+    /// The general corrector (the drag's velocities at the end of the step, `correct`, the
+    /// checks and `Space::largest_move`) and the fused one, on the same random step.
+    #[test]
+    fn fused_drag_corrector_is_bitwise_the_general_one() {
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut unif = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (from, dt) = (0.68, 0.1);
+            let geom = sim_box.geometry(0.71);
+            // Past the size where the sweep is shared out over threads, too.
+            for n in [0usize, 1, 2, 7, 100, 20001] {
+                let drag = MeanFieldDrag::with_coefficients(
+                    (0..n).map(|_| 0.5 + unif()).collect(),
+                    (0..n).map(|_| 1.0 + 3.0 * unif()).collect(),
+                    (0..n).map(|_| unif()).collect(),
+                );
+                let mut start = Kinematics::<Space2>::default();
+                resize(&mut start, n);
+                for k in 0..n {
+                    start.pos[k] = DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5);
+                    start.orient[k] = Angle2::new(20.0 * unif() - 10.0);
+                    start.vel[k] = DVec2::new(unif() - 0.5, unif() - 0.5);
+                    // Turns within the series' range and beyond it (the scalar route).
+                    start.omega[k] = if k % 5 == 3 { 2.0 } else { 0.1 } * (unif() - 0.5);
+                }
+                let mut predicted = start.clone();
+                for k in 0..n {
+                    predicted.pos[k] = start.pos[k] + start.vel[k] * dt;
+                    predicted.orient[k] = Space2::rotate(&start.orient[k], start.omega[k] * dt);
+                }
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = if k % 7 == 2 { 30.0 } else { 0.2 } * (unif() - 0.5);
+                }
+                let size: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 1.0 } else { 1.4 }).collect();
+                let bodies = Bodies::<Space2>::default();
+                let check = |end: &Accumulators<Space2>, what: &str| {
+                    // General.
+                    let cfg = Configuration {
+                        kin: &predicted,
+                        bodies: &bodies,
+                        geometry: &geom,
+                    };
+                    let (mut v1, mut w1) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+                    drag.velocities(&cfg, end, &mut v1, &mut w1);
+                    let mut general = predicted.clone();
+                    let out = Kinematics::<Space2>::slices(
+                        &mut general.pos,
+                        &mut general.orient,
+                        &mut general.vel,
+                        &mut general.omega,
+                    );
+                    correct::<Space2>(&start, &v1, &w1, 0, dt, &geom, out);
+                    let moved = Space2::largest_move(&geom, &general.pos, &start.pos, from, &size);
+                    // Fused.
+                    let mut fused = predicted.clone();
+                    let job = Corrector {
+                        start: &start,
+                        end,
+                        geometry: &geom,
+                        dt,
+                        moves: Some((from, &size[..])),
+                    };
+                    let out = Kinematics::<Space2>::slices(
+                        &mut fused.pos,
+                        &mut fused.orient,
+                        &mut fused.vel,
+                        &mut fused.omega,
+                    );
+                    let done = drag.heun_sweeps().unwrap().correct(&job, out);
+                    for k in 0..n {
+                        let (g, f) = (&general, &fused);
+                        assert!(
+                            same(g.pos[k].x, f.pos[k].x)
+                                && same(g.pos[k].y, f.pos[k].y)
+                                && same(g.vel[k].x, f.vel[k].x)
+                                && same(g.vel[k].y, f.vel[k].y)
+                                && same(g.omega[k], f.omega[k])
+                                && same(g.orient[k].theta, f.orient[k].theta)
+                                && same(g.orient[k].axis.x, f.orient[k].axis.x)
+                                && same(g.orient[k].axis.y, f.orient[k].axis.y),
+                            "{deformation:?} {n} {what}: particle {k}"
+                        );
+                    }
+                    assert_eq!(
+                        done.forces_finite,
+                        Space2::all_finite(&end.force, &end.torque),
+                        "{what}"
+                    );
+                    assert_eq!(done.finite, first_non_finite::<Space2>(&general).is_none());
+                    let (frac, at) = done.largest_move.unwrap();
+                    assert!(same(frac, moved.0) && at == moved.1, "{what} {n}");
+                    // Without sizes: no move measured, the same state.
+                    let mut unmeasured = predicted.clone();
+                    let job = Corrector { moves: None, ..job };
+                    let out = Kinematics::<Space2>::slices(
+                        &mut unmeasured.pos,
+                        &mut unmeasured.orient,
+                        &mut unmeasured.vel,
+                        &mut unmeasured.omega,
+                    );
+                    let bare = drag.heun_sweeps().unwrap().correct(&job, out);
+                    assert_eq!(bare.largest_move, None);
+                    let bits = |v: &[DVec2]| -> Vec<[u64; 2]> {
+                        v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
+                    };
+                    assert_eq!(bits(&unmeasured.pos), bits(&fused.pos));
+                    done
+                };
+                let done = check(&end, "random");
+                assert!(done.forces_finite && done.finite);
+                if n >= 7 {
+                    // A force that is not finite, then one that is finite but throws a
+                    // particle out of range, at the end of an odd count.
+                    let mut bad = end.clone();
+                    bad.torque[n / 2] = f64::NAN;
+                    assert!(!check(&bad, "NaN torque").forces_finite);
+                    let mut far = end.clone();
+                    // (The torque times a rotational mobility above 1 overflows.)
+                    far.force[n - 1] = DVec2::new(f64::MAX, 0.0);
+                    far.torque[n - 1] = f64::MAX;
+                    let done = check(&far, "huge force");
+                    assert!(done.forces_finite && !done.finite);
+                }
+            }
+        }
+    }
 }
