@@ -201,7 +201,7 @@ impl<S: Space> NeighborList<S> {
     /// refreshed as needed too). `margin` is a bound on how far any particle moves within the
     /// coming step.
     pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        self.check(Points::of(bodies), geom, margin)
+        self.check(Points::of(bodies), geom, margin, None)
     }
 
     /// Makes both lists valid for the configuration with centers `pos` (particles of bounding
@@ -209,10 +209,41 @@ impl<S: Space> NeighborList<S> {
     /// list was rebuilt. An integrator calls it for a configuration it evaluates beyond the
     /// state (a predicted one), whose motion no margin of the step's start can bound.
     pub fn ensure(&mut self, pos: &[S::Vector], reach: &[f64], geom: &Geometry<S>) -> bool {
-        self.check(Points { pos, reach }, geom, 0.0)
+        self.check(Points { pos, reach }, geom, 0.0, None)
     }
 
-    fn check(&mut self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
+    /// What [`ensure`](Self::ensure) for `n` particles measures the motion against, if it
+    /// would measure it: the positions of the near list's last refresh and the strain then.
+    /// A pass that makes the configuration anyway can take the measure on the way
+    /// ([`Space::max_displacement_squared`] from these) and hand it to
+    /// [`ensure_measured`](Self::ensure_measured).
+    pub fn displacement_reference(&self, n: usize) -> Option<(&[S::Vector], f64)> {
+        (self.built && self.near.built && self.near.reference.len() == n)
+            .then(|| (&self.near.reference[..], self.near.reference_strain))
+    }
+
+    /// [`ensure`](Self::ensure) with the motion measured already: `moved_squared` is
+    /// [`Space::max_displacement_squared`] of `pos` from
+    /// [`displacement_reference`](Self::displacement_reference), taken with the list as it
+    /// is now (with `None`, or with no such reference, it is measured here).
+    pub fn ensure_measured(
+        &mut self,
+        pos: &[S::Vector],
+        reach: &[f64],
+        geom: &Geometry<S>,
+        moved_squared: Option<f64>,
+    ) -> bool {
+        let moved = moved_squared.filter(|_| self.displacement_reference(pos.len()).is_some());
+        self.check(Points { pos, reach }, geom, 0.0, moved)
+    }
+
+    fn check(
+        &mut self,
+        at: Points<S>,
+        geom: &Geometry<S>,
+        margin: f64,
+        moved_squared: Option<f64>,
+    ) -> bool {
         if !self.built {
             self.build_from(at, geom);
             self.refresh_near(at, geom);
@@ -227,8 +258,12 @@ impl<S: Space> NeighborList<S> {
             self.refresh_near(at, geom);
             return false;
         }
-        // The one pass per step: displacements since the near build.
-        let moved = max_displacement(at, geom, &self.near.reference, self.near.reference_strain);
+        // The one pass per step: displacements since the near build (unless the caller took
+        // them in a pass of its own).
+        let moved = match moved_squared {
+            Some(d2) => d2.sqrt(),
+            None => max_displacement(at, geom, &self.near.reference, self.near.reference_strain),
+        };
         let since_near = strain_change(geom, self.near.reference_strain);
         let since_build = strain_change(geom, self.reference_strain);
         // Bound on the displacement since the Verlet build: the one at the near build, as the

@@ -12,12 +12,12 @@ use crate::bodies::KinematicsMut;
 use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
-use crate::integrate::heun::{Corrected, Corrector, HeunSweeps};
+use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor};
 use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::particle_lanes::DragCoefficients;
 use crate::shapes::{shapes_in_order, Shape};
 use crate::sim_box::Flow;
-use crate::space::Space2;
+use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
 use rayon::prelude::*;
@@ -96,6 +96,15 @@ impl Mobility<Space2> for MeanFieldDrag {
 impl HeunSweeps<Space2> for MeanFieldDrag {
     fn correct(&self, job: &Corrector<'_, Space2>, out: KinematicsMut<'_, Space2>) -> Corrected {
         crate::particle_lanes::heun_drag_correct(self.coefficients(), job, out)
+    }
+
+    fn predict(
+        &self,
+        job: &Predictor<'_, Space2>,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+    ) -> Option<f64> {
+        crate::particle_lanes::heun_predict(job, pos, orient)
     }
 }
 

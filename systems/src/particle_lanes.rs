@@ -11,7 +11,7 @@
 //! [`Space2::rotate`]: crate::space::Space::rotate
 
 use crate::bodies::KinematicsMut;
-use crate::integrate::heun::{Corrected, Corrector};
+use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
 use crate::lanes::F2;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
@@ -54,6 +54,57 @@ impl Turn {
             abs_mask: F2::splat(f64::from_bits(!(1u64 << 63))),
             small_angle: F2::splat(SMALL_ANGLE),
         }
+    }
+
+    /// Whether the angle `w dt` of each lane is within the series' range (a mask).
+    #[inline(always)]
+    fn in_range(self, w: F2) -> F2 {
+        ((w * self.dt2) & self.abs_mask).lt(self.small_angle)
+    }
+
+    /// `a` and `b` turned at the rates of the lanes of `w` by the series, right when
+    /// [`in_range`](Self::in_range) (otherwise to be replaced by [`pair`](Self::pair)'s):
+    /// a loop without a call in its body keeps its numbers in registers.
+    #[inline(always)]
+    fn series_pair(self, a: &Angle2, b: &Angle2, w: F2) -> (Angle2, Angle2) {
+        let x = w * self.dt2;
+        let (s, c) = series(x);
+        let (ux, uy) = split(a.axis, b.axis);
+        let rx = c * ux - s * uy;
+        let ry = s * ux + c * uy;
+        let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
+        let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
+        let theta = (F2::new(a.theta, b.theta) + x).to_array();
+        (
+            Angle2 {
+                theta: theta[0],
+                axis: DVec2::new(ax[0], ay[0]),
+            },
+            Angle2 {
+                theta: theta[1],
+                axis: DVec2::new(ax[1], ay[1]),
+            },
+        )
+    }
+
+    /// Redoes by [`pair`](Self::pair) the turns of `q` at rates `w` into `out` of every two
+    /// particles (from the first) not [`in_range`](Self::in_range); returns whether those
+    /// are finite.
+    fn redo_out_of_range(self, q: &[Angle2], w: &[f64], out: &mut [Angle2]) -> bool {
+        let mut finite = true;
+        for ((q, w), out) in q
+            .chunks_exact(2)
+            .zip(w.chunks_exact(2))
+            .zip(out.chunks_exact_mut(2))
+        {
+            let w = F2::new(w[0], w[1]);
+            if self.in_range(w).bitmask() != 3 {
+                (out[0], out[1]) = self.pair(&q[0], &q[1], w);
+                finite &= Space2::orientation_is_finite(&out[0])
+                    && Space2::orientation_is_finite(&out[1]);
+            }
+        }
+        finite
     }
 
     /// `a` and `b` turned at the rates of the lanes of `w`.
@@ -120,6 +171,20 @@ struct Lattice {
 }
 
 impl Lattice {
+    /// A lattice that is not read (a loop that measures nothing).
+    #[inline(always)]
+    fn zero() -> Self {
+        let zero = F2::zero();
+        Lattice {
+            magic: zero,
+            offset: zero,
+            lx: zero,
+            ly: zero,
+            inv_lx: zero,
+            inv_ly: zero,
+        }
+    }
+
     #[inline(always)]
     fn of(geom: &Geometry<Space2>) -> Self {
         Lattice {
@@ -352,6 +417,128 @@ pub(crate) fn largest_move(
     }
 }
 
+/// Heun's predictor in one pass, two particles at a time: `pos = r + v dt` (unwrapped) and
+/// the orientations turned by `w dt` (as `heun::predict`), and, if `job.measure` gives the
+/// box at the end of the step and the neighbor list's reference (positions and their
+/// strain), [`max_displacement_squared`] of the predicted positions from it, taken on the
+/// way: the same numbers as the separate passes.
+pub(crate) fn heun_predict(
+    job: &Predictor<'_, Space2>,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    let n = pos.len().min(orient.len()).min(job.start.pos.len());
+    let (pos, orient) = (&mut pos[..n], &mut orient[..n]);
+    if crate::par::shared_out(n) {
+        use rayon::prelude::*;
+        let c = crate::par::PARTICLE_CHUNK;
+        return pos
+            .par_chunks_mut(c)
+            .zip(orient.par_chunks_mut(c))
+            .enumerate()
+            .map(|(k, (pos, orient))| predict_flow(job, k * c, pos, orient))
+            .reduce(
+                || job.measure.map(|_| 0.0),
+                |a, b| a.zip(b).map(|(a, b)| a.max(b)),
+            );
+    }
+    predict_flow(job, 0, pos, orient)
+}
+
+/// [`heun_predict`] of particles `from..from + pos.len()`.
+fn predict_flow(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    let to = from + pos.len();
+    let Some(Measure {
+        geometry: geom,
+        reference,
+        strain,
+    }) = job.measure
+    else {
+        predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+        return None;
+    };
+    let shear = match geom.flow {
+        Flow::None => 0.0,
+        Flow::Simple(_) => geom.strain - strain,
+        // Pure shear maps with an exponential: that rare case takes the separate pass.
+        Flow::Pure(_) => {
+            predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+            let reference = &reference[from..to];
+            return Some(max_displacement_squared(geom, pos, reference, strain));
+        }
+    };
+    let lattice = Lattice::of(geom);
+    Some(predict_some::<true>(job, from, pos, orient, lattice, shear))
+}
+
+/// The loop of [`predict_flow`]; `MEASURE`: whether it measures the displacement (as
+/// [`max_displacement_squared`] does for a box without pure shear, `shear` its strain since
+/// the reference's).
+#[inline(always)]
+fn predict_some<const MEASURE: bool>(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+    lattice: Lattice,
+    shear: f64,
+) -> f64 {
+    let n = pos.len();
+    let to = from + n;
+    let start = job.start;
+    let (r, v) = (&start.pos[from..to], &start.vel[from..to]);
+    let (q, w) = (&start.orient[from..to], &start.omega[from..to]);
+    let reference = match job.measure {
+        Some(m) if MEASURE => &m.reference[from..to],
+        // Not read.
+        _ => r,
+    };
+    let orient = &mut orient[..n];
+    let (turn, dt, shear) = (Turn::by(job.dt), F2::splat(job.dt), F2::splat(shear));
+    let mut m = F2::zero();
+    let starts = (r.chunks_exact(2).zip(v.chunks_exact(2)))
+        .zip(q.chunks_exact(2).zip(w.chunks_exact(2)))
+        .zip(reference.chunks_exact(2));
+    let outs = pos.chunks_exact_mut(2).zip(orient.chunks_exact_mut(2));
+    let mut in_range = F2::zero().ge(F2::zero());
+    for ((((r, v), (q, w)), r0), (pos, orient)) in starts.zip(outs) {
+        let (x, y) = split(r[0], r[1]);
+        let (vx, vy) = split(v[0], v[1]);
+        let (x, y) = (x + vx * dt, y + vy * dt);
+        let (px, py) = (x.to_array(), y.to_array());
+        pos[0] = DVec2::new(px[0], py[0]);
+        pos[1] = DVec2::new(px[1], py[1]);
+        let w = F2::new(w[0], w[1]);
+        (orient[0], orient[1]) = turn.series_pair(&q[0], &q[1], w);
+        in_range = in_range & turn.in_range(w);
+        if MEASURE {
+            let (x0, y0) = split(r0[0], r0[1]);
+            let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+            m = max(m, dx * dx + dy * dy);
+        }
+    }
+    if in_range.bitmask() != 3 {
+        turn.redo_out_of_range(q, w, orient);
+    }
+    let mut last = 0.0;
+    if n % 2 == 1 {
+        let k = n - 1;
+        pos[k] = r[k] + v[k] * job.dt;
+        orient[k] = Space2::rotate(&q[k], w[k] * job.dt);
+        if let Some(m) = job.measure.filter(|_| MEASURE) {
+            // As the last of an odd count in `max_displacement_squared`.
+            let d = pos[k] - m.geometry.affine_map(reference[k], m.strain);
+            last = m.geometry.min_image(d).0.length_squared();
+        }
+    }
+    reduce(m).max(last)
+}
+
 /// The per-particle coefficients of mean-field drag ([`MeanFieldDrag`]).
 ///
 /// [`MeanFieldDrag`]: crate::drag::MeanFieldDrag
@@ -500,7 +687,7 @@ fn correct_some<const MOVES: bool>(
         vel,
         omega,
     } = out;
-    let mut out = KinematicsMut {
+    let out: KinematicsMut<'_, Space2> = KinematicsMut {
         pos,
         orient: &mut orient[..n],
         vel: &mut vel[..n],
@@ -517,19 +704,53 @@ fn correct_some<const MOVES: bool>(
         host,
         affine,
     };
-    let mut checks = (F2::zero(), F2::zero());
+    // The sums' check, the state's and whether every turn was within the series' range.
+    let mut checks = (F2::zero(), F2::zero(), F2::zero().ge(F2::zero()));
     let mut worst = Worst::new();
-    for a in (0..n / 2).map(|k| 2 * k) {
-        let frac = step.pair::<MOVES>(&at, &mut out, a, a + 1, &mut checks);
+    // Views of two particles each, so that the body indexes within known lengths.
+    let outs = (out
+        .pos
+        .chunks_exact_mut(2)
+        .zip(out.orient.chunks_exact_mut(2)))
+    .zip(
+        out.vel
+            .chunks_exact_mut(2)
+            .zip(out.omega.chunks_exact_mut(2)),
+    )
+    .map(|((pos, orient), (vel, omega))| KinematicsMut {
+        pos,
+        orient,
+        vel,
+        omega,
+    });
+    for (two, mut out) in at.pairs().zip(outs) {
+        let frac = step.pair::<MOVES>(&two, &mut out, 0, 1, &mut checks);
         if MOVES {
             worst.push(frac);
         }
     }
     // The last of an odd count in both lanes.
     let tail = (n % 2 == 1).then(|| {
-        let frac = step.pair::<MOVES>(&at, &mut out, n - 1, n - 1, &mut checks);
-        (frac.lane(0), from + n - 1)
+        let k = n - 1;
+        let mut out = KinematicsMut {
+            pos: &mut out.pos[k..],
+            orient: &mut out.orient[k..],
+            vel: &mut out.vel[k..],
+            omega: &mut out.omega[k..],
+        };
+        let frac = step.pair::<MOVES>(&at.from(k), &mut out, 0, 0, &mut checks);
+        (frac.lane(0), from + k)
     });
+    let mut turned_finite = true;
+    if checks.2.bitmask() != 3 {
+        let (q0, w, orient) = (at.q0, &*out.omega, &mut *out.orient);
+        turned_finite = step.turn.redo_out_of_range(q0, w, orient);
+        if n % 2 == 1 {
+            let k = n - 1;
+            orient[k] = Space2::rotate(&q0[k], w[k] * job.dt);
+            turned_finite &= Space2::orientation_is_finite(&orient[k]);
+        }
+    }
     let ([s0, s1], [t0, t1]) = (checks.0.to_array(), checks.1.to_array());
     let largest_move = MOVES.then(|| {
         let (frac, at) = worst.merged();
@@ -538,7 +759,7 @@ fn correct_some<const MOVES: bool>(
     });
     Corrected {
         forces_finite: s0 == 0.0 && s1 == 0.0,
-        finite: t0 == 0.0 && t1 == 0.0,
+        finite: t0 == 0.0 && t1 == 0.0 && turned_finite,
         largest_move,
     }
 }
@@ -555,6 +776,58 @@ struct Particles<'a> {
     inv_rot_drag: &'a [f64],
     anisotropy: &'a [f64],
     size: &'a [f64],
+}
+
+impl<'a> Particles<'a> {
+    /// The particles from `k` on.
+    fn from(&self, k: usize) -> Particles<'a> {
+        Particles {
+            r0: &self.r0[k..],
+            q0: &self.q0[k..],
+            v0: &self.v0[k..],
+            w0: &self.w0[k..],
+            force: &self.force[k..],
+            torque: &self.torque[k..],
+            inv_drag: &self.inv_drag[k..],
+            inv_rot_drag: &self.inv_rot_drag[k..],
+            anisotropy: &self.anisotropy[k..],
+            size: &self.size[k..],
+        }
+    }
+
+    /// Views of two particles each (the last of an odd count left out).
+    fn pairs(&self) -> impl Iterator<Item = Particles<'a>> {
+        let start = (self.r0.chunks_exact(2).zip(self.q0.chunks_exact(2)))
+            .zip(self.v0.chunks_exact(2).zip(self.w0.chunks_exact(2)));
+        let sums = self.force.chunks_exact(2).zip(self.torque.chunks_exact(2));
+        let drag = (self
+            .inv_drag
+            .chunks_exact(2)
+            .zip(self.inv_rot_drag.chunks_exact(2)))
+        .zip(self.anisotropy.chunks_exact(2));
+        start
+            .zip(sums)
+            .zip(drag.zip(self.size.chunks_exact(2)))
+            .map(
+                |(
+                    (((r0, q0), (v0, w0)), (force, torque)),
+                    (((inv_drag, inv_rot_drag), anisotropy), size),
+                )| {
+                    Particles {
+                        r0,
+                        q0,
+                        v0,
+                        w0,
+                        force,
+                        torque,
+                        inv_drag,
+                        inv_rot_drag,
+                        anisotropy,
+                        size,
+                    }
+                },
+            )
+    }
 }
 
 /// The constants of the fused corrector's loop, and its body.
@@ -580,7 +853,7 @@ impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
         out: &mut KinematicsMut<'_, Space2>,
         a: usize,
         b: usize,
-        checks: &mut (F2, F2),
+        checks: &mut (F2, F2, F2),
     ) -> F2 {
         let lanes = |x: &[f64]| F2::new(x[a], x[b]);
         // The drag's velocities at the end of the step, as `MeanFieldDrag::velocities`.
@@ -604,13 +877,18 @@ impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
         let w = (lanes(at.w0) + w1) * half;
         let (x0, y0) = split(at.r0[a], at.r0[b]);
         let (x, y) = self.lattice.min_image(x0 + vx * self.dt, y0 + vy * self.dt);
-        let (qa, qb) = self.turn.pair(&at.q0[a], &at.q0[b], w);
+        // Turns beyond the series' range are redone after the loop, and checked there.
+        let (qa, qb) = self.turn.series_pair(&at.q0[a], &at.q0[b], w);
+        let inside = self.turn.in_range(w);
+        let both = F2::unpack_lo(inside, inside) & F2::unpack_hi(inside, inside);
+        checks.2 = checks.2 & inside;
         let (theta, ax, ay) = (
             F2::new(qa.theta, qb.theta),
             F2::new(qa.axis.x, qb.axis.x),
             F2::new(qa.axis.y, qb.axis.y),
         );
-        checks.1 = checks.1 + (naught(x) + naught(y)) + (naught(theta) + naught(ax)) + naught(ay);
+        let turned = (naught(theta) + naught(ax) + naught(ay)) & both;
+        checks.1 = checks.1 + (naught(x) + naught(y)) + turned;
         let (vx, vy, w) = (vx.to_array(), vy.to_array(), w.to_array());
         let (px, py) = (x.to_array(), y.to_array());
         out.vel[a] = DVec2::new(vx[0], vy[0]);

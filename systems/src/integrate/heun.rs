@@ -46,6 +46,39 @@ pub trait HeunSweeps<S: Space>: Sync {
     /// velocities averaged over the start and the end of the step, the move by them wrapped
     /// into the box), and reports what the checks of the step need.
     fn correct(&self, job: &Corrector<'_, S>, out: KinematicsMut<'_, S>) -> Corrected;
+    /// The predictor: `pos` and `orient` of the predicted configuration (as the general
+    /// path's `predict`) and, if `job.measure` asks, the motion the neighbor list checks
+    /// ([`Space::max_displacement_squared`] of `pos`, bitwise), taken on the way.
+    fn predict(
+        &self,
+        job: &Predictor<'_, S>,
+        pos: &mut [S::Vector],
+        orient: &mut [S::Orientation],
+    ) -> Option<f64>;
+}
+
+/// What the fused predictor reads.
+pub struct Predictor<'a, S: Space> {
+    /// The state at the start of the step, with its velocities.
+    pub start: &'a Kinematics<S>,
+    /// The time step.
+    pub dt: f64,
+    /// The motion to measure, if any.
+    pub measure: Option<Measure<'a, S>>,
+}
+
+/// The motion the neighbor list checks: from its reference
+/// ([`NeighborList::displacement_reference`]) to the predicted positions.
+///
+/// [`NeighborList::displacement_reference`]: crate::broadphase::NeighborList::displacement_reference
+#[derive(Clone, Copy)]
+pub struct Measure<'a, S: Space> {
+    /// The box at the end of the step.
+    pub geometry: &'a Geometry<S>,
+    /// The reference positions.
+    pub reference: &'a [S::Vector],
+    /// The strain they were taken at.
+    pub strain: f64,
 }
 
 /// What the fused corrector reads beside the predicted configuration.
@@ -154,7 +187,25 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let p = &mut self.predicted;
         resize(p, n);
         let kin = &state.bodies.kin;
-        if shared_out(n) {
+        let sweeps = self.mobility.heun_sweeps();
+        let mut moved_squared = None;
+        if let Some(sweeps) = sweeps {
+            // The neighbor list's check of the predicted configuration, measured on the way.
+            let measure = state
+                .neighbors
+                .displacement_reference(n)
+                .map(|(reference, strain)| Measure {
+                    geometry: &end_geom,
+                    reference,
+                    strain,
+                });
+            let job = Predictor {
+                start: kin,
+                dt,
+                measure,
+            };
+            moved_squared = sweeps.predict(&job, &mut p.pos, &mut p.orient);
+        } else if shared_out(n) {
             let c = PARTICLE_CHUNK;
             p.pos
                 .par_chunks_mut(c)
@@ -178,7 +229,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         // The neighbor lists must hold every pair in contact there too.
         state
             .neighbors
-            .ensure(&p.pos, &state.bodies.reach, &end_geom);
+            .ensure_measured(&p.pos, &state.bodies.reach, &end_geom, moved_squared);
         // The predicted configuration moves with the velocities of the start of the step: lend
         // them rather than copy them (a configuration's force laws may read velocities; its
         // static part, the bodies, has no kinematics that are read).
@@ -190,7 +241,6 @@ impl<S: Space> Integrator<S> for Heun<S> {
             geometry: &end_geom,
         };
         // The fused corrector checks the sums itself, in the pass that reads them.
-        let sweeps = self.mobility.heun_sweeps();
         let evaluated = self
             .pipeline
             .evaluate_for(
@@ -397,10 +447,11 @@ mod tests {
         a.to_bits() == b.to_bits()
     }
 
-    /// The general corrector (the drag's velocities at the end of the step, `correct`, the
-    /// checks and `Space::largest_move`) and the fused one, on the same random step.
+    /// The general predictor (`predict` and the neighbor list's measure of the motion) and
+    /// corrector (the drag's velocities at the end of the step, `correct`, the checks and
+    /// `Space::largest_move`), and the fused ones, on the same random step.
     #[test]
-    fn fused_drag_corrector_is_bitwise_the_general_one() {
+    fn fused_drag_sweeps_are_bitwise_the_general_ones() {
         let mut x: u64 = 0x2545_f491_4f6c_dd1d;
         let mut unif = move || {
             x ^= x << 13;
@@ -436,9 +487,40 @@ mod tests {
                     start.omega[k] = if k % 5 == 3 { 2.0 } else { 0.1 } * (unif() - 0.5);
                 }
                 let mut predicted = start.clone();
-                for k in 0..n {
-                    predicted.pos[k] = start.pos[k] + start.vel[k] * dt;
-                    predicted.orient[k] = Space2::rotate(&start.orient[k], start.omega[k] * dt);
+                let (r, v, q, w) = (&start.pos, &start.vel, &start.orient, &start.omega);
+                let (pos, orient) = (&mut predicted.pos, &mut predicted.orient);
+                predict::<Space2>(r, v, q, w, dt, pos, orient);
+                // The fused predictor, with and without the neighbor list's measure.
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let moved = Space2::max_displacement_squared(&geom, pos, &reference, from);
+                let measure = Measure {
+                    geometry: &geom,
+                    reference: &reference,
+                    strain: from,
+                };
+                for measure in [None, Some(measure)] {
+                    let mut fused = start.clone();
+                    let job = Predictor {
+                        start: &start,
+                        dt,
+                        measure,
+                    };
+                    let (pos, orient) = (&mut fused.pos, &mut fused.orient);
+                    let got = drag.heun_sweeps().unwrap().predict(&job, pos, orient);
+                    assert_eq!(got.map(f64::to_bits), measure.map(|_| moved.to_bits()));
+                    for k in 0..n {
+                        let (g, f) = (&predicted, &fused);
+                        assert!(
+                            same(g.pos[k].x, f.pos[k].x)
+                                && same(g.pos[k].y, f.pos[k].y)
+                                && same(g.orient[k].theta, f.orient[k].theta)
+                                && same(g.orient[k].axis.x, f.orient[k].axis.x)
+                                && same(g.orient[k].axis.y, f.orient[k].axis.y),
+                            "{deformation:?} {n}: predicted particle {k}"
+                        );
+                    }
                 }
                 let mut end = Accumulators::<Space2>::default();
                 end.reset(n);
