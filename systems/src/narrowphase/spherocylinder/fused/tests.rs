@@ -332,7 +332,9 @@ fn four_lanes_are_bitwise_two_lanes() {
     }
     let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
     let many = |k: usize| 0.8 + 0.01 * k as f64;
-    let cases: [(f64, &dyn Fn(usize) -> f64, bool); 5] = [
+    // Asphericity, diameter of particle k, and whether the narrowphase takes the disk path.
+    type Case<'a> = (f64, &'a dyn Fn(usize) -> f64, bool);
+    let cases: [Case; 5] = [
         (0.0, &bidisperse, true),
         (0.001, &bidisperse, false),
         (0.7, &bidisperse, false),
