@@ -67,9 +67,12 @@ fn start(
         .output
         .clone()
         .unwrap_or_else(|| resolved.output_dir());
-    // An earlier run's folder is refused before the start is built, not minutes later.
-    if let Err(e) = tumble::run::refuse_earlier_run(&dir, options.overwrite) {
-        return Ok(Err(e.into()));
+    // An earlier run's folder is refused before the start is built, not minutes later. A
+    // folder a live run holds is left to the run's own lock, which says whose it is.
+    if tumble::lock::held_by(&dir).is_none() {
+        if let Err(e) = tumble::run::refuse_earlier_run(&dir, options.overwrite) {
+            return Ok(Err(e.into()));
+        }
     }
     let model = build_with(&resolved, args.quiet).map_err(scene_failure)?;
     Ok(model.run(&resolved, &options).map(|s| (s, dir)))
