@@ -72,6 +72,7 @@ impl Turn {
         let (ux, uy) = split(a.axis, b.axis);
         let rx = c * ux - s * uy;
         let ry = s * ux + c * uy;
+        // One Newton step back onto the unit circle, as `Space2::rotate`.
         let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
         let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
         let theta = (F2::new(a.theta, b.theta) + x).to_array();
@@ -112,24 +113,7 @@ impl Turn {
     fn pair(self, a: &Angle2, b: &Angle2, w: F2) -> (Angle2, Angle2) {
         let x = w * self.dt2;
         if (x & self.abs_mask).lt(self.small_angle).bitmask() == 3 {
-            let (s, c) = series(x);
-            let (ux, uy) = split(a.axis, b.axis);
-            let rx = c * ux - s * uy;
-            let ry = s * ux + c * uy;
-            // One Newton step back onto the unit circle, as `Space2::rotate`.
-            let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
-            let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
-            let theta = (F2::new(a.theta, b.theta) + x).to_array();
-            (
-                Angle2 {
-                    theta: theta[0],
-                    axis: DVec2::new(ax[0], ay[0]),
-                },
-                Angle2 {
-                    theta: theta[1],
-                    axis: DVec2::new(ax[1], ay[1]),
-                },
-            )
+            self.series_pair(a, b, w)
         } else {
             let [wa, wb] = w.to_array();
             (
