@@ -66,7 +66,8 @@ impl SpineContacts {
                 "the pair index does not belong to the candidate pairs".into(),
             ));
         }
-        shares.clear();
+        // Every pair writes its own slot, out of contact too (zeros): the buffer is not
+        // cleared first, only sized.
         shares.resize(pairs.len(), [0.0; 4]);
         let chunks: Vec<Swept> = pairs
             .par_chunks(PAIR_CHUNK)
