@@ -46,16 +46,43 @@ fn scene(dir: &Path, name: &str) -> PathBuf {
     p
 }
 
+/// A run in the background, killed when dropped: a failed assertion does not leave it
+/// running.
+struct Background(Child);
+
+impl std::ops::Deref for Background {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Background {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Background {
+    fn drop(&mut self) {
+        // Already ended (killed by the test): both calls fail harmlessly.
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Starts a long run of `scene` into `out` in the background.
-fn start(scene: &Path, out: &Path) -> Child {
-    tumble()
-        .args(["run", "-q", "-j", "1", "-o"])
-        .arg(out)
-        .arg(scene)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("tumble starts")
+fn start(scene: &Path, out: &Path) -> Background {
+    Background(
+        tumble()
+            .args(["run", "-q", "-j", "1", "-o"])
+            .arg(out)
+            .arg(scene)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("tumble starts"),
+    )
 }
 
 /// Waits until `ready` holds, the child still running.
