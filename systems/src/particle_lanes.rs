@@ -915,19 +915,24 @@ fn series(x: F2) -> (F2, F2) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::sim_box::{Deformation, SimBox};
 
-    #[test]
-    fn turning_many_is_bitwise_turning_each() {
-        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
-        let mut unif = || {
+    /// Uniform numbers in [0, 1) from a xorshift generator seeded with `x`: the same
+    /// sequence on every machine, for the tests' random particles.
+    pub(crate) fn uniform(mut x: u64) -> impl FnMut() -> f64 {
+        move || {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
             (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn turning_many_is_bitwise_turning_each() {
+        let mut unif = uniform(0x2545_f491_4f6c_dd1d);
         let n = 1001;
         let q: Vec<Angle2> = (0..n).map(|_| Angle2::new(40.0 * unif() - 20.0)).collect();
         // Rates from rest to past the series' range, tiny ones included.
@@ -981,13 +986,7 @@ mod tests {
 
     #[test]
     fn largest_move_on_lanes_is_bitwise_the_scalar_rule() {
-        let mut x: u64 = 0x5851_f42d_4c95_7f2d;
-        let mut unif = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unif = uniform(0x5851_f42d_4c95_7f2d);
         for deformation in [
             Deformation::Still,
             Deformation::SimpleShear { strain_rate: 0.3 },
@@ -1042,13 +1041,7 @@ mod tests {
 
     #[test]
     fn sweeps_agree_with_the_scalar_rules() {
-        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
-        let mut unif = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unif = uniform(0x9e37_79b9_7f4a_7c15);
         for deformation in [
             Deformation::Still,
             Deformation::SimpleShear { strain_rate: 0.3 },

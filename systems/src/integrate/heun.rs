@@ -452,13 +452,7 @@ mod tests {
     /// `Space::largest_move`), and the fused ones, on the same random step.
     #[test]
     fn fused_drag_sweeps_are_bitwise_the_general_ones() {
-        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
-        let mut unif = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unif = crate::particle_lanes::tests::uniform(0x2545_f491_4f6c_dd1d);
         for deformation in [
             Deformation::Still,
             Deformation::SimpleShear { strain_rate: 0.3 },
