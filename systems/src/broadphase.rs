@@ -55,11 +55,27 @@ pub struct Candidates<'a> {
     pub pairs: &'a [(u32, u32)],
     /// Where each particle's pairs are in `pairs`.
     pub index: Option<&'a PairIndex>,
+    /// A count every index of `pairs` is known to be below, if the list vouches for one:
+    /// kernels that index particles unchecked then need not check the pairs again. Only
+    /// this crate sets it, for lists whose indices it checked when they were made (see
+    /// [`NeighborList::near`]); unsafe code relies on it.
+    pub(crate) below: Option<usize>,
+}
+
+impl<'a> Candidates<'a> {
+    /// [`below`](Self::below)'s count, if the list vouches for one.
+    pub fn below(&self) -> Option<usize> {
+        self.below
+    }
 }
 
 impl<'a> From<&'a [(u32, u32)]> for Candidates<'a> {
     fn from(pairs: &'a [(u32, u32)]) -> Self {
-        Candidates { pairs, index: None }
+        Candidates {
+            pairs,
+            index: None,
+            below: None,
+        }
     }
 }
 
@@ -114,6 +130,9 @@ struct Near<S: Space> {
     index: PairIndex,
     reference: Vec<S::Vector>,
     reference_strain: f64,
+    /// The number of particles at the refresh: every index of `pairs` is below it (the
+    /// refresh reads both particles of every pair it keeps, with bounds checks).
+    count: usize,
     /// Largest non-affine displacement since the Verlet build, at the near build.
     carried: f64,
     built: bool,
@@ -165,6 +184,7 @@ impl<S: Space> NeighborList<S> {
                 index: PairIndex::default(),
                 reference: Vec::new(),
                 reference_strain: 0.0,
+                count: 0,
                 carried: 0.0,
                 built: false,
             },
@@ -177,13 +197,17 @@ impl<S: Space> NeighborList<S> {
         self.near().pairs
     }
 
-    /// [`near_pairs`](Self::near_pairs) with their index, if they have one.
+    /// [`near_pairs`](Self::near_pairs) with their index, if they have one. The near list
+    /// vouches for its indices ([`Candidates::below`]): its pairs are private, made only by
+    /// a refresh that read both particles of each. The Verlet list's pairs are public, so it
+    /// does not.
     pub fn near(&self) -> Candidates<'_> {
         if self.near.built {
             let indexed = self.near.pairs.len() >= INDEXED_FROM;
             Candidates {
                 pairs: &self.near.pairs,
                 index: indexed.then_some(&self.near.index),
+                below: Some(self.near.count),
             }
         } else {
             (&self.pairs[..]).into()
@@ -306,6 +330,7 @@ impl<S: Space> NeighborList<S> {
         near.reference.clear();
         near.reference.extend_from_slice(at.pos);
         near.reference_strain = geom.strain;
+        near.count = at.pos.len();
         near.pairs.clear();
         let (pos, reach) = (at.pos, at.reach);
         near.pairs

@@ -326,6 +326,14 @@ pub(crate) trait Lanes:
     fn is_set(self, l: usize) -> bool {
         self.bitmask() & (1 << l) != 0
     }
+    /// The two numbers `[x, y]` side by side at `at(l)`, for each lane `l`, as the lanes of
+    /// every `x` and of every `y`: one load of both per lane and a transpose, where setting
+    /// the lanes one number at a time takes a load and an insert each. Only loads and
+    /// shuffles: the lanes hold the numbers' exact bits.
+    ///
+    /// # Safety
+    /// Every `at(l)` must point to two readable `f64`.
+    unsafe fn load_pairs(at: impl FnMut(usize) -> *const f64) -> (Self, Self);
 }
 
 impl Lanes for F2 {
@@ -370,6 +378,16 @@ impl Lanes for F2 {
     #[inline(always)]
     fn bitmask(self) -> u32 {
         F2::bitmask(self)
+    }
+    #[inline(always)]
+    unsafe fn load_pairs(mut at: impl FnMut(usize) -> *const f64) -> (F2, F2) {
+        let (p, q) = (at(0), at(1));
+        // SAFETY: the caller's promise.
+        #[cfg(target_arch = "x86_64")]
+        let (a, b) = unsafe { (F2(_mm_loadu_pd(p)), F2(_mm_loadu_pd(q))) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let (a, b) = unsafe { (F2([*p, *p.add(1)]), F2([*q, *q.add(1)])) };
+        (F2::unpack_lo(a, b), F2::unpack_hi(a, b))
     }
 }
 
@@ -497,6 +515,17 @@ impl Lanes for F4 {
     fn bitmask(self) -> u32 {
         unsafe { _mm256_movemask_pd(self.0) as u32 }
     }
+    #[inline(always)]
+    unsafe fn load_pairs(mut at: impl FnMut(usize) -> *const f64) -> (F4, F4) {
+        let (p0, p1, p2, p3) = (at(0), at(1), at(2), at(3));
+        // SAFETY: the caller's promise. `[x0, y0 | x2, y2]` and `[x1, y1 | x3, y3]`, whose
+        // unpacks within each half are `[x0, x1 | x2, x3]` and `[y0, y1 | y2, y3]`.
+        unsafe {
+            let a = _mm256_loadu2_m128d(p2, p0);
+            let b = _mm256_loadu2_m128d(p3, p1);
+            (F4(_mm256_unpacklo_pd(a, b)), F4(_mm256_unpackhi_pd(a, b)))
+        }
+    }
 }
 
 #[cfg(test)]
@@ -606,6 +635,20 @@ mod tests {
                 );
                 assert_eq!(F4::splat(a).lane(3).to_bits(), a.to_bits());
             }
+        }
+        // Pairs loaded side by side: lane l holds the x and the y of pair l (a pair out of
+        // place, swapped or shifted by a lane would show), at both widths.
+        let pairs: Vec<[f64; 2]> = (0..6).map(|k| [xs[k], -(k as f64) - 0.5]).collect();
+        let order = [4usize, 0, 5, 2];
+        let (x, y) = unsafe { F4::load_pairs(|l| pairs[order[l]].as_ptr()) };
+        let (x2, y2) = unsafe { F2::load_pairs(|l| pairs[order[l + 2]].as_ptr()) };
+        for l in 0..4 {
+            assert_eq!(x.lane(l).to_bits(), pairs[order[l]][0].to_bits());
+            assert_eq!(y.lane(l).to_bits(), pairs[order[l]][1].to_bits());
+        }
+        for l in 0..2 {
+            assert_eq!(x2.lane(l).to_bits(), pairs[order[l + 2]][0].to_bits());
+            assert_eq!(y2.lane(l).to_bits(), pairs[order[l + 2]][1].to_bits());
         }
     }
 }

@@ -16,7 +16,6 @@ use crate::forces::{
 use crate::par::{shared_out, PARTICLE_CHUNK};
 use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
-use crate::sim_box::Geometry;
 use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
@@ -42,12 +41,13 @@ pub struct SpineContacts {
     class: Vec<u32>,
     /// The distinct diameters.
     sizes: Vec<f64>,
-    /// Constants of every pair of size classes, row-major (empty if there are too many).
+    /// Constants of every pair of size classes, row-major (empty if there are too many), for
+    /// the scalar routine (the lane kernel forms them from the two diameters, one packed
+    /// division for all lanes, which takes fewer instructions than gathering them).
     table: Vec<PairConstants>,
-    /// The same table by columns, for the lane kernel's gathers.
-    columns: Columns,
     /// Whether every spine has zero length (disks).
     disks: bool,
+    /// What the kernels read of each particle beside its position and axis, side by side.
     packed: Vec<Packed>,
     /// Scratch of the parallel fused pass: each pair's force and torques.
     shares: Vec<[f64; 4]>,
@@ -60,14 +60,16 @@ fn table_index(ci: u32, cj: u32) -> usize {
     (ci as usize) * MAX_TABLE_SIZES + cj as usize
 }
 
-/// What the kernel reads of one particle, side by side: one load site and one bounds check
-/// per particle of a pair instead of four.
+/// What the lane kernel reads of one particle beside its position and axis, side by side:
+/// one load of both numbers per particle. It does not change from one configuration to the
+/// next, so it is packed once ([`Narrowphase::init`]); positions and axes are read where the
+/// configuration holds them (packing them for every evaluation cost about 28 instructions
+/// per particle-step, as much as the one load each saved).
 #[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
 struct Packed {
-    pos: DVec2,
-    axis: DVec2,
+    diameter: f64,
     half_length: f64,
-    class: u32,
 }
 
 /// What a pair's contact needs of the two diameters, computed once per pair of sizes.
@@ -83,16 +85,6 @@ struct PairConstants {
     ratio_i: f64,
     /// Spine distance below which the normal is undefined.
     crossing: f64,
-}
-
-/// [`PairConstants`] of every pair of size classes, one array per field.
-#[derive(Clone, Debug, Default)]
-struct Columns {
-    dij: Vec<f64>,
-    dij2: Vec<f64>,
-    inv_dij: Vec<f64>,
-    ratio_i: Vec<f64>,
-    crossing: Vec<f64>,
 }
 
 impl PairConstants {
@@ -140,71 +132,36 @@ impl SpineContacts {
         Self::default()
     }
 
-    /// Gathers what the kernels read of the configuration.
+    /// Checks that configuration `cfg` holds the particles this narrowphase was initialised
+    /// for, as the kernels' unchecked reads of positions, axes and [`Packed`] assume.
     fn pack(&mut self, cfg: &Configuration<Space2>) {
         self.pack_zeroing(cfg, None)
     }
 
-    /// [`pack`](Self::pack), zeroing the force and torque sums `sums` of every particle in the
-    /// same sweep when given.
+    /// [`pack`](Self::pack), zeroing the force and torque sums `sums` of every particle when
+    /// given.
     fn pack_zeroing(
         &mut self,
         cfg: &Configuration<Space2>,
         sums: Option<(&mut [DVec2], &mut [f64])>,
     ) {
         let n = cfg.kin.pos.len();
-        self.packed.resize(n, Packed::default());
-        let (half, class) = (&self.half_length, &self.class);
-        let fill = |from: usize, out: &mut [Packed], sums: Option<(&mut [DVec2], &mut [f64])>| {
-            let to = from + out.len();
-            let particles = out
-                .iter_mut()
-                .zip(&cfg.kin.pos[from..to])
-                .zip(&cfg.kin.orient[from..to])
-                .zip(&half[from..to])
-                .zip(&class[from..to]);
-            let packed = |pos: &DVec2, q: &Angle2, h: &f64, c: &u32| Packed {
-                pos: *pos,
-                axis: q.axis,
-                half_length: *h,
-                class: *c,
-            };
-            match sums {
-                Some((force, torque)) => {
-                    for (((((p, pos), q), h), c), (f, t)) in
-                        particles.zip(force.iter_mut().zip(torque.iter_mut()))
-                    {
-                        *p = packed(pos, q, h, c);
-                        *f = DVec2::ZERO;
-                        *t = 0.0;
-                    }
-                }
-                None => {
-                    for ((((p, pos), q), h), c) in particles {
-                        *p = packed(pos, q, h, c);
-                    }
-                }
-            }
+        assert!(
+            self.packed.len() == n && cfg.kin.orient.len() == n,
+            "a configuration of {n} particles for a narrowphase of {}",
+            self.packed.len()
+        );
+        let fill = |force: &mut [DVec2], torque: &mut [f64]| {
+            force.fill(DVec2::ZERO);
+            torque.fill(0.0);
         };
         match sums {
-            Some((force, torque)) if shared_out(n) => self
-                .packed
+            Some((force, torque)) if shared_out(n) => force[..n]
                 .par_chunks_mut(PARTICLE_CHUNK)
-                .zip(force[..n].par_chunks_mut(PARTICLE_CHUNK))
                 .zip(torque[..n].par_chunks_mut(PARTICLE_CHUNK))
-                .enumerate()
-                .for_each(|(k, ((out, f), t))| fill(k * PARTICLE_CHUNK, out, Some((f, t)))),
-            Some((force, torque)) => fill(
-                0,
-                &mut self.packed,
-                Some((&mut force[..n], &mut torque[..n])),
-            ),
-            None if shared_out(n) => self
-                .packed
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .enumerate()
-                .for_each(|(k, out)| fill(k * PARTICLE_CHUNK, out, None)),
-            None => fill(0, &mut self.packed, None),
+                .for_each(|(f, t)| fill(f, t)),
+            Some((force, torque)) => fill(&mut force[..n], &mut torque[..n]),
+            None => {}
         }
     }
 
@@ -220,10 +177,15 @@ impl SpineContacts {
     /// The contact geometry of pair `(i, j)` (`DISKS`: both spines are known to be empty,
     /// which gives the same numbers without the segment search).
     #[inline(always)]
-    fn pair<const DISKS: bool>(&self, geom: &Geometry<Space2>, i: u32, j: u32) -> PairGeometry {
-        let (a, b) = (self.packed[i as usize], self.packed[j as usize]);
-        let (d, shift) = geom.min_image(a.pos - b.pos);
-        let pc = self.constants(a.class, b.class);
+    fn pair<const DISKS: bool>(&self, cfg: &Configuration<Space2>, i: u32, j: u32) -> PairGeometry {
+        let (iu, ju) = (i as usize, j as usize);
+        let (pos, orient) = (&cfg.kin.pos, &cfg.kin.orient);
+        let (a, b) = (
+            Particle::of(self, pos, orient, iu),
+            Particle::of(self, pos, orient, ju),
+        );
+        let (d, shift) = cfg.geometry.min_image(a.pos - b.pos);
+        let pc = self.constants(self.class[iu], self.class[ju]);
         // Work relative to the center of i: j's image sits at -d. With empty spines the
         // closest points are the centers (the segment search returns exactly `d`, up to the
         // sign of zero components, which no later operation turns into a different value).
@@ -269,7 +231,7 @@ impl SpineContacts {
         let mut found = 0usize;
         let mut crossed = None;
         for &(i, j) in pairs {
-            let p = self.pair::<DISKS>(cfg.geometry, i, j);
+            let p = self.pair::<DISKS>(cfg, i, j);
             if p.crossed {
                 crossed.get_or_insert((i as usize, j as usize));
             }
@@ -280,6 +242,24 @@ impl SpineContacts {
         }
         let failure = crossed.map(|pair| SimError::SpinesCrossed { step: 0, pair });
         (found, failure)
+    }
+}
+
+/// One particle as the scalar pair routine reads it.
+struct Particle {
+    pos: DVec2,
+    axis: DVec2,
+    half_length: f64,
+}
+
+impl Particle {
+    #[inline(always)]
+    fn of(sc: &SpineContacts, pos: &[DVec2], orient: &[Angle2], k: usize) -> Particle {
+        Particle {
+            pos: pos[k],
+            axis: orient[k].axis,
+            half_length: sc.packed[k].half_length,
+        }
     }
 }
 
@@ -328,6 +308,15 @@ impl Narrowphase<Space2> for SpineContacts {
         self.half_length = shapes.iter().map(|s| 0.5 * s.spine_length).collect();
         self.diameter = shapes.iter().map(|s| s.diameter).collect();
         self.disks = self.half_length.iter().all(|&h| h == 0.0);
+        self.packed = self
+            .diameter
+            .iter()
+            .zip(&self.half_length)
+            .map(|(&diameter, &half_length)| Packed {
+                diameter,
+                half_length,
+            })
+            .collect();
         self.sizes.clear();
         self.class = self
             .diameter
@@ -353,14 +342,6 @@ impl Narrowphase<Space2> for SpineContacts {
                 }
             }
         }
-        let column = |f: fn(&PairConstants) -> f64| self.table.iter().map(f).collect();
-        self.columns = Columns {
-            dij: column(|c| c.dij),
-            dij2: column(|c| c.dij2),
-            inv_dij: column(|c| c.inv_dij),
-            ratio_i: column(|c| c.ratio_i),
-            crossing: column(|c| c.crossing),
-        };
         Ok(())
     }
 

@@ -213,7 +213,8 @@ impl Accumulate for Sink<'_> {
 }
 
 impl SpineContacts {
-    /// The fused pass (see [`Narrowphase::contacts_with_harmonic`]); `self.packed` is current.
+    /// The fused pass (see [`Narrowphase::contacts_with_harmonic`]); `cfg` holds this
+    /// narrowphase's particles (checked by `pack_zeroing`).
     ///
     /// [`Narrowphase::contacts_with_harmonic`]: crate::forces::Narrowphase::contacts_with_harmonic
     pub(super) fn fused(
@@ -228,11 +229,19 @@ impl SpineContacts {
         let pairs = candidates.pairs;
         let n = self.packed.len();
         assert!(acc.force.len() == n && acc.torque.len() == n);
-        // The largest index first, without a branch per pair (a search tests and branches at
-        // every pair: measured twice the instructions): the culprit is only looked for when
-        // there is one.
-        let largest = pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j));
-        if !pairs.is_empty() && largest as usize >= n {
+        assert!(cfg.kin.pos.len() == n && cfg.kin.orient.len() == n);
+        // A list that vouches for its indices (the neighbor list's near list, built for a
+        // known number of particles) is not checked again at every evaluation: that was 25
+        // to 31 instructions per particle-step. Any other is checked here: the largest index
+        // first, without a branch per pair (a search tests and branches at every pair:
+        // measured twice the instructions); the culprit is only looked for when there is one.
+        let vouched = candidates.below().is_some_and(|below| below <= n);
+        let largest = if vouched {
+            0
+        } else {
+            pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j))
+        };
+        if !vouched && !pairs.is_empty() && largest as usize >= n {
             let &(i, j) = pairs
                 .iter()
                 .find(|&&(i, j)| i.max(j) as usize >= n)
@@ -263,8 +272,9 @@ impl SpineContacts {
                     slots,
                     swept: Swept::new(DMat2::ZERO),
                 };
-                // SAFETY: every index of `pairs` was checked against `n` above, and in
-                // observed mode there is a slot for every pair.
+                // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
+                // by the list), `cfg` holds `n` particles, and in observed mode there is a
+                // slot for every pair.
                 unsafe {
                     if observed {
                         self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
@@ -293,14 +303,15 @@ impl SpineContacts {
         Ok(())
     }
 
-    /// The sweep for this narrowphase's shapes and size table, at the widest lanes the CPU
+    /// The sweep for this narrowphase's shapes, at the widest lanes the CPU
     /// runs: four pairs at a time with AVX, two (SSE2) otherwise. This is the one place the
     /// width is chosen (the one-thread and the parallel pass both come here); both widths
     /// give every pair bitwise the same share and the sink the same shares in the same order,
     /// so the results do not depend on the machine.
     ///
     /// # Safety
-    /// As [`Accumulate::add`], for every pair.
+    /// As [`Accumulate::add`], for every pair; every index below `self.packed.len()`, and
+    /// `cfg` holds that many particles.
     pub(super) unsafe fn dispatch<A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
@@ -334,10 +345,10 @@ impl SpineContacts {
         unsafe { self.dispatch_at::<F4, A, OBSERVED>(cfg, pairs, stiffness, sink) }
     }
 
-    /// The sweep on lanes `L`, for this narrowphase's shapes and size table.
+    /// The sweep on lanes `L`, for this narrowphase's shapes.
     ///
     /// # Safety
-    /// As [`Accumulate::add`], for every pair (and `L` must run on this CPU).
+    /// As [`Self::dispatch`] (and `L` must run on this CPU).
     #[inline(always)]
     pub(super) unsafe fn dispatch_at<L: Lanes, A: Accumulate, const OBSERVED: bool>(
         &self,
@@ -346,43 +357,26 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
-        let table = !self.table.is_empty();
         unsafe {
-            match (self.disks, table) {
-                (true, true) => {
-                    self.sweep::<L, A, true, true, OBSERVED>(cfg, pairs, stiffness, sink)
-                }
-                (true, false) => {
-                    self.sweep::<L, A, true, false, OBSERVED>(cfg, pairs, stiffness, sink)
-                }
-                (false, true) => {
-                    self.sweep::<L, A, false, true, OBSERVED>(cfg, pairs, stiffness, sink)
-                }
-                (false, false) => {
-                    self.sweep::<L, A, false, false, OBSERVED>(cfg, pairs, stiffness, sink)
-                }
+            if self.disks {
+                self.sweep::<L, A, true, OBSERVED>(cfg, pairs, stiffness, sink)
+            } else {
+                self.sweep::<L, A, false, OBSERVED>(cfg, pairs, stiffness, sink)
             }
         }
     }
 
     /// # Safety
-    /// As [`Accumulate::add`], for every pair.
+    /// As [`Self::dispatch`].
     #[inline(always)]
-    unsafe fn sweep<
-        L: Lanes,
-        A: Accumulate,
-        const DISKS: bool,
-        const TABLE: bool,
-        const OBSERVED: bool,
-    >(
+    unsafe fn sweep<L: Lanes, A: Accumulate, const DISKS: bool, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         stiffness: f64,
         sink: &mut A,
     ) {
-        let geom = cfg.geometry;
-        let lanes = BoxLanes::<L>::new(geom);
+        let lanes = BoxLanes::<L>::new(cfg.geometry);
         let batches = pairs.chunks_exact(L::N);
         let rest = batches.remainder();
         // Crossings are collected as a mask and located afterwards: they end the run, so the
@@ -396,7 +390,7 @@ impl SpineContacts {
         let mut deepest_at = L::zero();
         let mut at = L::iota();
         for batch in batches {
-            let p = unsafe { self.pair_lanes::<L, DISKS, TABLE>(&lanes, batch) };
+            let p = unsafe { self.pair_lanes::<L, DISKS>(cfg.kin, &lanes, batch) };
             crossed = crossed | p.crossed;
             let s = p.harmonic(stiffness);
             let deeper = s.overlap.ge(deepest);
@@ -433,7 +427,7 @@ impl SpineContacts {
         // what a lane would.
         let mut any_crossed = crossed.bitmask() != 0;
         for (k, &(i, j)) in rest.iter().enumerate() {
-            let p = self.pair::<DISKS>(geom, i, j);
+            let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;
             let share = p.harmonic(stiffness);
             if share.overlap >= best.0 {
@@ -445,7 +439,7 @@ impl SpineContacts {
         if any_crossed {
             sink.swept().crossed = pairs
                 .iter()
-                .find(|&&(i, j)| self.pair::<DISKS>(geom, i, j).crossed)
+                .find(|&&(i, j)| self.pair::<DISKS>(cfg, i, j).crossed)
                 .map(|&(i, j)| (i as usize, j as usize));
         }
     }

@@ -2,11 +2,13 @@
 //! AVX): the same operations in the same order, so each lane holds bitwise what the scalar
 //! routine gives for its pair, whatever the width.
 
-use super::{table_index, PairConstants, SpineContacts};
+use super::SpineContacts;
+use crate::bodies::Kinematics;
 use crate::lanes::Lanes;
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
 use crate::space::Space2;
+use glam::DVec2;
 
 /// The box as the lane kernel reads it, every number spread over the lanes once per sweep.
 #[derive(Clone, Copy, Debug)]
@@ -36,6 +38,13 @@ impl<L: Lanes> BoxLanes<L> {
 pub(super) struct V2<L> {
     pub x: L,
     pub y: L,
+}
+
+impl<L> From<(L, L)> for V2<L> {
+    #[inline(always)]
+    fn from((x, y): (L, L)) -> Self {
+        V2 { x, y }
+    }
 }
 
 impl<L: Lanes> V2<L> {
@@ -104,25 +113,36 @@ fn nearest_integer<L: Lanes>(x: L) -> L {
 }
 
 impl SpineContacts {
-    /// The contact geometry of pairs `batch[l]`, lane `l` for `l < L::N`.
+    /// The contact geometry of pairs `batch[l]` of configuration `kin`, lane `l` for
+    /// `l < L::N`.
     ///
     /// # Safety
-    /// `batch` must hold `L::N` pairs, every index below `self.packed.len()`.
+    /// `batch` must hold `L::N` pairs, every index below `self.packed.len()`, and `kin` must
+    /// hold at least as many particles.
     #[inline(always)]
-    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool, const TABLE: bool>(
+    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool>(
         &self,
+        kin: &Kinematics<Space2>,
         geom: &BoxLanes<L>,
         batch: &[(u32, u32)],
     ) -> PairLanes<L> {
         debug_assert_eq!(batch.len(), L::N);
-        // SAFETY: the caller's promise.
-        let a = |l: usize| unsafe { self.packed.get_unchecked(batch.get_unchecked(l).0 as usize) };
-        let b = |l: usize| unsafe { self.packed.get_unchecked(batch.get_unchecked(l).1 as usize) };
-        // Minimum image of the center separation, as `Geometry::min_image`.
-        let raw = V2 {
-            x: L::from_fn(|l| a(l).pos.x) - L::from_fn(|l| b(l).pos.x),
-            y: L::from_fn(|l| a(l).pos.y) - L::from_fn(|l| b(l).pos.y),
+        // SAFETY (every closure): the caller's promise. Each points to two numbers side by
+        // side (`DVec2` and `Packed` are `repr(C)`).
+        let i = |l: usize| unsafe { batch.get_unchecked(l).0 as usize };
+        let j = |l: usize| unsafe { batch.get_unchecked(l).1 as usize };
+        let at = |v: &DVec2| v as *const DVec2 as *const f64;
+        let pos = |k: usize| at(unsafe { kin.pos.get_unchecked(k) });
+        let axis = |k: usize| at(unsafe { &kin.orient.get_unchecked(k).axis });
+        let packed = |k: usize| unsafe { self.packed.get_unchecked(k) as *const _ as *const f64 };
+        let (pos_i, pos_j) = unsafe {
+            (
+                V2::from(L::load_pairs(|l| pos(i(l)))),
+                V2::from(L::load_pairs(|l| pos(j(l)))),
+            )
         };
+        // Minimum image of the center separation, as `Geometry::min_image`.
+        let raw = pos_i.sub(pos_j);
         let ny = nearest_integer(raw.y * geom.inv_y);
         let dy = raw.y - ny * geom.sides_y;
         let x = raw.x - ny * geom.offset;
@@ -133,48 +153,27 @@ impl SpineContacts {
         };
         let shift = d.sub(raw);
 
-        let (dij, dij2, inv_dij, ratio_i, crossing) = if TABLE {
-            let k = |l: usize| table_index(a(l).class, b(l).class);
-            // SAFETY: classes index `sizes`, and the columns hold every pair of them.
-            let col = |c: &Vec<f64>| L::from_fn(|l| unsafe { *c.get_unchecked(k(l)) });
-            let c = &self.columns;
+        // Diameters and half lengths, and the pair constants as `PairConstants::new` forms
+        // them (the same operations, so the same bits as the scalar routine's table).
+        let ((di, hi), (dj, hj)) = unsafe {
             (
-                col(&c.dij),
-                col(&c.dij2),
-                col(&c.inv_dij),
-                col(&c.ratio_i),
-                col(&c.crossing),
-            )
-        } else {
-            let consts = |l: usize| {
-                PairConstants::new(
-                    self.sizes[a(l).class as usize],
-                    self.sizes[b(l).class as usize],
-                )
-            };
-            let pc = |f: fn(&PairConstants) -> f64| L::from_fn(|l| f(&consts(l)));
-            (
-                pc(|c| c.dij),
-                pc(|c| c.dij2),
-                pc(|c| c.inv_dij),
-                pc(|c| c.ratio_i),
-                pc(|c| c.crossing),
+                L::load_pairs(|l| packed(i(l))),
+                L::load_pairs(|l| packed(j(l))),
             )
         };
+        let sum = di + dj;
+        let inv_sum = L::splat(1.0) / sum;
+        let dij = L::splat(0.5) * sum;
+        let dij2 = dij * dij;
+        let inv_dij = L::splat(2.0) * inv_sum;
+        let ratio_i = di * inv_sum;
+        let crossing = L::splat(super::CROSSING) * dij;
 
-        let ui = V2 {
-            x: L::from_fn(|l| a(l).axis.x),
-            y: L::from_fn(|l| a(l).axis.y),
-        };
+        let ui = V2::from(unsafe { L::load_pairs(|l| axis(i(l))) });
         let (closest, dist2, si) = if DISKS {
             (d, d.dot(d), L::zero())
         } else {
-            let uj = V2 {
-                x: L::from_fn(|l| b(l).axis.x),
-                y: L::from_fn(|l| b(l).axis.y),
-            };
-            let hi = L::from_fn(|l| a(l).half_length);
-            let hj = L::from_fn(|l| b(l).half_length);
+            let uj = V2::from(unsafe { L::load_pairs(|l| axis(j(l))) });
             closest_points(d, ui, hi, uj, hj)
         };
         let touching = dist2.lt(dij2);

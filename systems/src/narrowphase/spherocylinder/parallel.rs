@@ -163,6 +163,7 @@ mod tests {
                     Candidates {
                         pairs,
                         index: Some(&index),
+                        below: None,
                     },
                 );
                 for k in 0..bodies.len() {
