@@ -133,8 +133,45 @@ impl MeanFieldDrag {
         }
     }
 
-    /// The velocities of particles `from..from + vel.len()`.
+    /// The velocities of particles `from..from + vel.len()`, compiled for AVX where the
+    /// CPU runs it (as `particle_lanes::correct_flow`: the same operations, so the same bits,
+    /// in fewer instructions).
     fn some(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        from: usize,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx() {
+            // SAFETY: the CPU runs AVX.
+            return unsafe { self.some_avx(cfg, acc, from, vel, omega) };
+        }
+        self.some_at(cfg, acc, from, vel, omega)
+    }
+
+    /// [`Self::some`] compiled for AVX.
+    ///
+    /// # Safety
+    /// The CPU runs AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn some_avx(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        from: usize,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) {
+        self.some_at(cfg, acc, from, vel, omega)
+    }
+
+    /// The body of [`Self::some`].
+    #[inline(always)]
+    fn some_at(
         &self,
         cfg: &Configuration<Space2>,
         acc: &Accumulators<Space2>,

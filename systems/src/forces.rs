@@ -68,14 +68,16 @@ pub trait Narrowphase<S: Space>: Send + Persist<State = Option<WarmStartState>> 
     }
 }
 
-/// What a force evaluation must produce beside each particle's total force and torque (and
-/// the deepest contact, always found).
+/// What a force evaluation must produce beside each particle's total force and torque.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Outputs {
     /// The contact list (observers and health checks read it).
     pub contacts: bool,
     /// Energy and virial.
     pub totals: bool,
+    /// The deepest contact (the health checks read it at every step). Without it a pass
+    /// may leave it `None`.
+    pub deepest: bool,
 }
 
 impl Outputs {
@@ -83,11 +85,20 @@ impl Outputs {
     pub const ALL: Outputs = Outputs {
         contacts: true,
         totals: true,
+        deepest: true,
     };
-    /// Forces and torques only (an intermediate stage of an integrator).
+    /// Forces and torques, and the deepest contact (a state the health checks see).
     pub const FORCES: Outputs = Outputs {
         contacts: false,
         totals: false,
+        deepest: true,
+    };
+    /// Forces and torques only: an intermediate stage of an integrator, whose totals
+    /// nothing reads.
+    pub const SUMS: Outputs = Outputs {
+        contacts: false,
+        totals: false,
+        deepest: false,
     };
 }
 

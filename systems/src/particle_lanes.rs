@@ -429,8 +429,40 @@ pub(crate) fn heun_predict(
     predict_flow(job, 0, pos, orient)
 }
 
-/// [`heun_predict`] of particles `from..from + pos.len()`.
+/// [`heun_predict`] of particles `from..from + pos.len()`, compiled for AVX where the CPU
+/// runs it (see [`correct_flow`]).
 fn predict_flow(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { predict_flow_avx(job, from, pos, orient) };
+    }
+    predict_flow_at(job, from, pos, orient)
+}
+
+/// [`predict_flow`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn predict_flow_avx(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    predict_flow_at(job, from, pos, orient)
+}
+
+/// The body of [`predict_flow`].
+#[inline(always)]
+fn predict_flow_at(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -592,7 +624,43 @@ pub(crate) fn heun_drag_correct(
 
 /// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of flow
 /// and of check, so that the loop body has no branch.
+///
+/// Compiled for AVX where the CPU runs it: the same two-lane operations, in the VEX
+/// encoding, whose three operands spare the register copies that SSE2's two-operand forms
+/// need (54 `movapd` in 233 instructions per two particles of this loop). The lanes' IEEE
+/// operations are the same, so are the bits.
 fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { correct_flow_avx(drag, job, from, out) };
+    }
+    correct_flow_at(drag, job, from, out)
+}
+
+/// [`correct_flow`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn correct_flow_avx(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    correct_flow_at(drag, job, from, out)
+}
+
+/// The body of [`correct_flow`].
+#[inline(always)]
+fn correct_flow_at(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,

@@ -248,7 +248,9 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 state.neighbors.near(),
                 &mut self.end_contacts,
                 &mut self.end,
-                Outputs::FORCES,
+                // Nothing reads the predicted configuration's totals, its deepest contact
+                // included.
+                Outputs::SUMS,
             )
             .map_err(|e| e.at_step(step));
         let evaluated = match sweeps {

@@ -151,9 +151,14 @@ impl SpineContacts {
             "a configuration of {n} particles for a narrowphase of {}",
             self.packed.len()
         );
+        // Zero as a value the compiler cannot see: a known zero makes the loops `memset`,
+        // whose `rep stosb` callgrind counts byte by byte (48 of its instructions per
+        // particle-step for what takes a fraction of one), which would drown the profile;
+        // the plain vector stores are about as fast.
+        let zero = std::hint::black_box(0.0);
         let fill = |force: &mut [DVec2], torque: &mut [f64]| {
-            force.fill(DVec2::ZERO);
-            torque.fill(0.0);
+            force.fill(DVec2::splat(zero));
+            torque.fill(zero);
         };
         match sums {
             Some((force, torque)) if shared_out(n) => force[..n]

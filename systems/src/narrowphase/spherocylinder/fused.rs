@@ -278,8 +278,10 @@ impl SpineContacts {
                 unsafe {
                     if observed {
                         self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
-                    } else {
+                    } else if outputs.deepest {
                         self.dispatch::<_, false>(cfg, pairs, stiffness, &mut sink)
+                    } else {
+                        self.dispatch_sums(cfg, pairs, stiffness, &mut sink)
                     }
                 }
                 sink.swept
@@ -319,19 +321,56 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
+        // SAFETY: the caller's promise.
+        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+    }
+
+    /// [`Self::dispatch`] unobserved and without the deepest overlap (`sink`'s is left
+    /// as it was): the sums alone.
+    ///
+    /// # Safety
+    /// As [`Self::dispatch`].
+    unsafe fn dispatch_sums<A: Accumulate>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe { self.dispatch_with::<A, false, false>(cfg, pairs, stiffness, sink) }
+    }
+
+    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed).
+    ///
+    /// # Safety
+    /// As [`Self::dispatch`].
+    #[inline(always)]
+    unsafe fn dispatch_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
-            return unsafe { self.dispatch_avx::<A, OBSERVED>(cfg, pairs, stiffness, sink) };
+            return unsafe {
+                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
+            };
         }
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_at::<F2, A, OBSERVED>(cfg, pairs, stiffness, sink) }
+        unsafe { self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
     }
 
     /// [`Self::dispatch`] on four lanes, compiled for AVX (so that its intrinsics inline).
     ///
     /// # Safety
     /// The CPU runs AVX, and as [`Accumulate::add`] for every pair.
+    // The one-thread and the parallel pass go through `dispatch_with`; the tests pick a
+    // width here.
+    #[cfg(test)]
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     pub(super) unsafe fn dispatch_avx<A: Accumulate, const OBSERVED: bool>(
@@ -345,10 +384,30 @@ impl SpineContacts {
         unsafe { self.dispatch_at::<F4, A, OBSERVED>(cfg, pairs, stiffness, sink) }
     }
 
+    /// [`Self::dispatch_avx`], finding the deepest overlap if `DEEPEST`.
+    ///
+    /// # Safety
+    /// As [`Self::dispatch_avx`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn dispatch_avx_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe { self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
+    }
+
     /// The sweep on lanes `L`, for this narrowphase's shapes.
     ///
     /// # Safety
     /// As [`Self::dispatch`] (and `L` must run on this CPU).
+    // The one-thread and the parallel pass go through `dispatch_with`; the tests pick a
+    // width here.
+    #[cfg(test)]
     #[inline(always)]
     pub(super) unsafe fn dispatch_at<L: Lanes, A: Accumulate, const OBSERVED: bool>(
         &self,
@@ -357,11 +416,31 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
+        unsafe { self.dispatch_at_with::<L, A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+    }
+
+    /// [`Self::dispatch_at`], finding the deepest overlap if `DEEPEST`.
+    ///
+    /// # Safety
+    /// As [`Self::dispatch_at`].
+    #[inline(always)]
+    unsafe fn dispatch_at_with<
+        L: Lanes,
+        A: Accumulate,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        stiffness: f64,
+        sink: &mut A,
+    ) {
         unsafe {
             if self.disks {
-                self.sweep::<L, A, true, OBSERVED>(cfg, pairs, stiffness, sink)
+                self.sweep::<L, A, true, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
             } else {
-                self.sweep::<L, A, false, OBSERVED>(cfg, pairs, stiffness, sink)
+                self.sweep::<L, A, false, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
             }
         }
     }
@@ -369,7 +448,13 @@ impl SpineContacts {
     /// # Safety
     /// As [`Self::dispatch`].
     #[inline(always)]
-    unsafe fn sweep<L: Lanes, A: Accumulate, const DISKS: bool, const OBSERVED: bool>(
+    unsafe fn sweep<
+        L: Lanes,
+        A: Accumulate,
+        const DISKS: bool,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -393,10 +478,12 @@ impl SpineContacts {
             let p = unsafe { self.pair_lanes::<L, DISKS>(cfg.kin, &lanes, batch) };
             crossed = crossed | p.crossed;
             let s = p.harmonic(stiffness);
-            let deeper = s.overlap.ge(deepest);
-            deepest = L::select(deeper, s.overlap, deepest);
-            deepest_at = L::select(deeper, at, deepest_at);
-            at = at + L::splat(L::N as f64);
+            if DEEPEST || OBSERVED {
+                let deeper = s.overlap.ge(deepest);
+                deepest = L::select(deeper, s.overlap, deepest);
+                deepest_at = L::select(deeper, at, deepest_at);
+                at = at + L::splat(L::N as f64);
+            }
             each_lane!(L::N, l, {
                 // SAFETY: a batch holds `L::N` pairs.
                 let (i, j) = unsafe { *batch.get_unchecked(l) };
@@ -430,7 +517,7 @@ impl SpineContacts {
             let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;
             let share = p.harmonic(stiffness);
-            if share.overlap >= best.0 {
+            if (DEEPEST || OBSERVED) && share.overlap >= best.0 {
                 best = (share.overlap, pairs.len() - rest.len() + k);
             }
             unsafe { sink.add::<OBSERVED>(i, j, &p, &share) };
