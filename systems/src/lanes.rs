@@ -317,7 +317,8 @@ pub(crate) trait Lanes:
     fn min(self, rhs: Self) -> Self;
     /// `if self > rhs { self } else { rhs }` in each lane.
     fn max(self, rhs: Self) -> Self;
-    /// Where `mask` is set, `if_set`, elsewhere `otherwise`.
+    /// Where `mask` is set, `if_set`, elsewhere `otherwise`; each lane of `mask` is all ones
+    /// or all zeros (a comparison's result).
     fn select(mask: Self, if_set: Self, otherwise: Self) -> Self;
     /// Which lanes of a mask are set: bit `l` for lane `l`.
     fn bitmask(self) -> u32;
@@ -503,13 +504,9 @@ impl Lanes for F4 {
     }
     #[inline(always)]
     fn select(mask: F4, if_set: F4, otherwise: F4) -> F4 {
-        // Bitwise, as F2's: the same lanes whatever the mask's bits.
-        F4(unsafe {
-            _mm256_or_pd(
-                _mm256_and_pd(mask.0, if_set.0),
-                _mm256_andnot_pd(mask.0, otherwise.0),
-            )
-        })
+        // One blend where F2 takes and, and-not and or: the same lanes for a mask of all ones
+        // or all zeros in each lane, which is what comparisons (and their `&`, `|`) make.
+        F4(unsafe { _mm256_blendv_pd(otherwise.0, if_set.0, mask.0) })
     }
     #[inline(always)]
     fn bitmask(self) -> u32 {

@@ -240,8 +240,30 @@ impl Worst {
     }
 }
 
-/// The largest `|v[k]|^2` (0 for none).
+/// The largest `|v[k]|^2` (0 for none). Compiled for AVX where the CPU runs it (see
+/// [`correct_flow`]).
 pub(crate) fn max_length_squared(v: &[DVec2]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { max_length_squared_avx(v) };
+    }
+    max_length_squared_at(v)
+}
+
+/// [`max_length_squared`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn max_length_squared_avx(v: &[DVec2]) -> f64 {
+    max_length_squared_at(v)
+}
+
+/// The body of [`max_length_squared`].
+#[inline(always)]
+fn max_length_squared_at(v: &[DVec2]) -> f64 {
     let mut m = F2::zero();
     let pairs = v.chunks_exact(2);
     let last = pairs
@@ -290,6 +312,42 @@ pub(crate) fn max_displacement_squared(
             .map(|(pos, reference)| max_displacement_squared(geom, pos, reference, from))
             .reduce(|| 0.0, f64::max);
     }
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { displacement_avx(geom, pos, reference, from, shear) };
+    }
+    displacement_at(geom, pos, reference, from, shear)
+}
+
+/// The one-thread loop of [`max_displacement_squared`] compiled for AVX (see
+/// [`correct_flow`]).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn displacement_avx(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    reference: &[DVec2],
+    from: f64,
+    shear: f64,
+) -> f64 {
+    displacement_at(geom, pos, reference, from, shear)
+}
+
+/// The one-thread loop of [`max_displacement_squared`] over `pos` and `reference` (of the
+/// same length), for a box without pure shear, `shear` the strain since the reference's.
+#[inline(always)]
+fn displacement_at(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    reference: &[DVec2],
+    from: f64,
+    shear: f64,
+) -> f64 {
+    let n = pos.len();
     let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
     let mut m = F2::zero();
     for (r, r0) in pos.chunks_exact(2).zip(reference.chunks_exact(2)) {
@@ -321,9 +379,31 @@ fn naught(x: F2) -> F2 {
 
 /// Whether every force and torque is finite, two particles at a time: `x - x` is `+0` for a
 /// finite `x` and NaN otherwise, and a sum of such terms is `0` exactly when all are finite.
+/// Compiled for AVX where the CPU runs it (see [`correct_flow`]).
+pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { all_finite_avx(force, torque) };
+    }
+    all_finite_at(force, torque)
+}
+
+/// [`all_finite`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn all_finite_avx(force: &[DVec2], torque: &[f64]) -> bool {
+    all_finite_at(force, torque)
+}
+
+/// The body of [`all_finite`].
 // `x - x` is the point: it is `+0` only for a finite `x`.
 #[allow(clippy::eq_op)]
-pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
+#[inline(always)]
+fn all_finite_at(force: &[DVec2], torque: &[f64]) -> bool {
     let n = force.len().min(torque.len());
     let (force, torque) = (&force[..n], &torque[..n]);
     let mut sum = F2::zero();

@@ -10,7 +10,7 @@
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
-use super::pair_lanes::{BoxLanes, PairLanes, V2};
+use super::pair_lanes::{BoxLanes, PairLanes, Sources, V2};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
@@ -59,6 +59,12 @@ pub(super) struct Share {
     pub energy: f64,
     /// `1 - xi` in contact, minus infinity out of it.
     pub overlap: f64,
+    /// `-force` and `-torque_j`: what particle j adds. `a - b` is `a + (-b)` bit for bit
+    /// (IEEE subtraction is the addition of the negation), and an addition takes its
+    /// operand from memory where a subtraction from memory would need a load first; the
+    /// lanes negate four pairs' shares in one instruction.
+    pub neg_force: DVec2,
+    pub neg_torque_j: f64,
 }
 
 impl PairGeometry {
@@ -73,12 +79,16 @@ impl PairGeometry {
         let torque_i = Space2::cross(self.arm_i, force);
         let torque_j = Space2::cross(self.arm_j, force);
         let keep = self.touching;
+        let force = if keep { force } else { DVec2::ZERO };
+        let torque_j = if keep { torque_j } else { 0.0 };
         Share {
-            force: if keep { force } else { DVec2::ZERO },
+            force,
             torque_i: if keep { torque_i } else { 0.0 },
-            torque_j: if keep { torque_j } else { 0.0 },
+            torque_j,
             energy: if keep { energy } else { 0.0 },
             overlap: if keep { overlap } else { f64::NEG_INFINITY },
+            neg_force: -force,
+            neg_torque_j: -torque_j,
         }
     }
 }
@@ -93,16 +103,23 @@ struct Shares<L> {
 }
 
 impl<L: Lanes> PairLanes<L> {
-    /// [`PairGeometry::harmonic`] on lanes.
+    /// [`PairGeometry::harmonic`] on lanes. Unless `OBSERVED`, the force is not added to
+    /// zero first (which turns a `-0` into `+0`): only the sums read it then, and they are
+    /// the same either way (they start at `+0`, and a sum is `-0` only when both terms
+    /// are), as are the torques it gives wherever they are not masked to zero.
     #[inline(always)]
-    fn harmonic(&self, stiffness: f64) -> Shares<L> {
+    fn harmonic<const OBSERVED: bool>(&self, stiffness: f64) -> Shares<L> {
         let k = L::splat(stiffness);
         let overlap = L::splat(1.0) - self.xi;
         let magnitude = k * overlap;
-        let zero = L::zero();
-        let force = V2 {
-            x: zero + self.grad.x * magnitude,
-            y: zero + self.grad.y * magnitude,
+        let force = if OBSERVED {
+            let zero = L::zero();
+            V2 {
+                x: zero + self.grad.x * magnitude,
+                y: zero + self.grad.y * magnitude,
+            }
+        } else {
+            self.grad.scale(magnitude)
         };
         let energy = L::splat(0.5 * stiffness) * overlap * overlap;
         let torque_i = (self.arm_i.x * force.y) - (self.arm_i.y * force.x);
@@ -189,9 +206,9 @@ impl Accumulate for Sink<'_> {
         let (iu, ju) = (i as usize, j as usize);
         unsafe {
             *self.force.get_unchecked_mut(iu) += s.force;
-            *self.force.get_unchecked_mut(ju) -= s.force;
+            *self.force.get_unchecked_mut(ju) += s.neg_force;
             *self.torque.get_unchecked_mut(iu) += s.torque_i;
-            *self.torque.get_unchecked_mut(ju) -= s.torque_j;
+            *self.torque.get_unchecked_mut(ju) += s.neg_torque_j;
         }
         if OBSERVED {
             self.swept.energy += s.energy;
@@ -462,11 +479,12 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         let lanes = BoxLanes::<L>::new(cfg.geometry);
+        let src = Sources::new(self, cfg.kin);
         let batches = pairs.chunks_exact(L::N);
         let rest = batches.remainder();
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes.
-        let mut crossed = L::zero();
+        let mut crossed = 0u32;
         // The deepest overlap of each lane so far and the index of its pair (a later pair
         // wins a tie, as in the general pipeline); the lanes are merged at the end, the
         // largest overlap and of equals the latest pair, so the outcome is the same at any
@@ -475,15 +493,16 @@ impl SpineContacts {
         let mut deepest_at = L::zero();
         let mut at = L::iota();
         for batch in batches {
-            let p = unsafe { self.pair_lanes::<L, DISKS>(cfg.kin, &lanes, batch) };
-            crossed = crossed | p.crossed;
-            let s = p.harmonic(stiffness);
+            let p = unsafe { self.pair_lanes::<L, DISKS>(src, &lanes, batch) };
+            crossed |= p.crossed.bitmask();
+            let s = p.harmonic::<OBSERVED>(stiffness);
             if DEEPEST || OBSERVED {
                 let deeper = s.overlap.ge(deepest);
                 deepest = L::select(deeper, s.overlap, deepest);
                 deepest_at = L::select(deeper, at, deepest_at);
                 at = at + L::splat(L::N as f64);
             }
+            let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
             each_lane!(L::N, l, {
                 // SAFETY: a batch holds `L::N` pairs.
                 let (i, j) = unsafe { *batch.get_unchecked(l) };
@@ -493,6 +512,8 @@ impl SpineContacts {
                     torque_j: s.torque_j.lane(l),
                     energy: s.energy.lane(l),
                     overlap: s.overlap.lane(l),
+                    neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
+                    neg_torque_j: neg_tj.lane(l),
                 };
                 // Only what the sums read is taken out of the lanes unless observed.
                 let geometry = if OBSERVED {
@@ -512,7 +533,7 @@ impl SpineContacts {
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
-        let mut any_crossed = crossed.bitmask() != 0;
+        let mut any_crossed = crossed != 0;
         for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;

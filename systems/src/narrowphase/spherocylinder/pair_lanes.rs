@@ -2,13 +2,35 @@
 //! AVX): the same operations in the same order, so each lane holds bitwise what the scalar
 //! routine gives for its pair, whatever the width.
 
-use super::SpineContacts;
+use super::{Packed, SpineContacts};
 use crate::bodies::Kinematics;
 use crate::lanes::Lanes;
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
-use crate::space::Space2;
+use crate::space::{Angle2, Space2};
 use glam::DVec2;
+
+/// What the lane kernel reads of the particles, taken out of the configuration and the
+/// narrowphase once per sweep: held in locals, the arrays' addresses stay put while the
+/// sweep writes the sums (read through the configuration, they are read again after every
+/// store, which might have changed them as far as the compiler knows).
+#[derive(Clone, Copy)]
+pub(super) struct Sources<'a> {
+    pos: &'a [DVec2],
+    orient: &'a [Angle2],
+    packed: &'a [Packed],
+}
+
+impl<'a> Sources<'a> {
+    #[inline(always)]
+    pub fn new(sc: &'a SpineContacts, kin: &'a Kinematics<Space2>) -> Self {
+        Sources {
+            pos: &kin.pos,
+            orient: &kin.orient,
+            packed: &sc.packed,
+        }
+    }
+}
 
 /// The box as the lane kernel reads it, every number spread over the lanes once per sweep.
 #[derive(Clone, Copy, Debug)]
@@ -63,7 +85,7 @@ impl<L: Lanes> V2<L> {
         }
     }
     #[inline(always)]
-    fn scale(self, s: L) -> Self {
+    pub fn scale(self, s: L) -> Self {
         V2 {
             x: self.x * s,
             y: self.y * s,
@@ -113,28 +135,32 @@ fn nearest_integer<L: Lanes>(x: L) -> L {
 }
 
 impl SpineContacts {
-    /// The contact geometry of pairs `batch[l]` of configuration `kin`, lane `l` for
+    /// The contact geometry of pairs `batch[l]` of the particles `src`, lane `l` for
     /// `l < L::N`.
     ///
     /// # Safety
-    /// `batch` must hold `L::N` pairs, every index below `self.packed.len()`, and `kin` must
-    /// hold at least as many particles.
+    /// `batch` must hold `L::N` pairs, every index below the length of each array of `src`.
     #[inline(always)]
     pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool>(
         &self,
-        kin: &Kinematics<Space2>,
+        src: Sources<'_>,
         geom: &BoxLanes<L>,
         batch: &[(u32, u32)],
     ) -> PairLanes<L> {
+        let Sources {
+            pos: positions,
+            orient,
+            packed: particles,
+        } = src;
         debug_assert_eq!(batch.len(), L::N);
         // SAFETY (every closure): the caller's promise. Each points to two numbers side by
         // side (`DVec2` and `Packed` are `repr(C)`).
         let i = |l: usize| unsafe { batch.get_unchecked(l).0 as usize };
         let j = |l: usize| unsafe { batch.get_unchecked(l).1 as usize };
         let at = |v: &DVec2| v as *const DVec2 as *const f64;
-        let pos = |k: usize| at(unsafe { kin.pos.get_unchecked(k) });
-        let axis = |k: usize| at(unsafe { &kin.orient.get_unchecked(k).axis });
-        let packed = |k: usize| unsafe { self.packed.get_unchecked(k) as *const _ as *const f64 };
+        let pos = |k: usize| at(unsafe { positions.get_unchecked(k) });
+        let axis = |k: usize| at(unsafe { &orient.get_unchecked(k).axis });
+        let packed = |k: usize| unsafe { particles.get_unchecked(k) as *const _ as *const f64 };
         let (pos_i, pos_j) = unsafe {
             (
                 V2::from(L::load_pairs(|l| pos(i(l)))),
