@@ -383,3 +383,50 @@ fn four_lanes_are_bitwise_two_lanes() {
         }
     }
 }
+
+/// The fused pass checks the particle indices of a list that does not vouch for them (plain
+/// pairs, or a count it vouches for that is not this configuration's): a pair past the
+/// particles is an error, not an unchecked read. The near list vouches for exactly its
+/// particles and gives what its plain pairs give; and the sums alone (`Outputs::SUMS`) are
+/// bitwise those of `Outputs::FORCES`, without the deepest contact.
+#[test]
+fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
+    use crate::broadphase::Candidates;
+    let (world, bodies, geom, mut list) = packing(0.5, 64, 0.8, 7);
+    let cfg = Configuration {
+        kin: &bodies.kin,
+        bodies: &bodies,
+        geometry: &geom,
+    };
+    let mut p = pipeline(&world);
+    let (mut contacts, mut acc) = (ContactList::new(), Accumulators::default());
+    let n = bodies.len();
+    let bad = vec![(0u32, 1u32), (2, n as u32)];
+    for below in [None, Some(n + 1)] {
+        let candidates = Candidates {
+            pairs: &bad,
+            index: None,
+            below,
+        };
+        let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
+        assert!(matches!(got, Err(SimError::Config(_))), "{below:?}: {got:?}");
+    }
+    assert_eq!(Candidates::from(&bad[..]).below(), None);
+    list.update(&bodies, &geom, 0.0);
+    let near = list.near();
+    assert_eq!(near.below(), Some(n));
+    assert!(!near.pairs.is_empty());
+    assert!(near.pairs.iter().all(|&(i, j)| i < j && (j as usize) < n));
+    let mut sums = |candidates: Candidates, outputs: Outputs| {
+        p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
+            .unwrap();
+        let b: Vec<u64> = acc.force.iter().flat_map(|&f| bits(f)).collect();
+        (b, acc.torque.iter().map(|t| t.to_bits()).collect::<Vec<_>>(), acc.totals.deepest)
+    };
+    let vouched = sums(near, Outputs::FORCES);
+    let plain = sums(near.pairs.into(), Outputs::FORCES);
+    assert!(vouched.2.is_some());
+    assert_eq!(vouched, plain);
+    let alone = sums(near, Outputs::SUMS);
+    assert_eq!((&alone.0, &alone.1, alone.2), (&vouched.0, &vouched.1, None));
+}
