@@ -409,7 +409,10 @@ fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
             below,
         };
         let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
-        assert!(matches!(got, Err(SimError::Config(_))), "{below:?}: {got:?}");
+        assert!(
+            matches!(got, Err(SimError::Config(_))),
+            "{below:?}: {got:?}"
+        );
     }
     assert_eq!(Candidates::from(&bad[..]).below(), None);
     list.update(&bodies, &geom, 0.0);
@@ -421,12 +424,19 @@ fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
         p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
             .unwrap();
         let b: Vec<u64> = acc.force.iter().flat_map(|&f| bits(f)).collect();
-        (b, acc.torque.iter().map(|t| t.to_bits()).collect::<Vec<_>>(), acc.totals.deepest)
+        (
+            b,
+            acc.torque.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+            acc.totals.deepest,
+        )
     };
     let vouched = sums(near, Outputs::FORCES);
     let plain = sums(near.pairs.into(), Outputs::FORCES);
     assert!(vouched.2.is_some());
     assert_eq!(vouched, plain);
     let alone = sums(near, Outputs::SUMS);
-    assert_eq!((&alone.0, &alone.1, alone.2), (&vouched.0, &vouched.1, None));
+    assert_eq!(
+        (&alone.0, &alone.1, alone.2),
+        (&vouched.0, &vouched.1, None)
+    );
 }
