@@ -22,6 +22,7 @@ pub(super) struct Sources<'a> {
 }
 
 impl<'a> Sources<'a> {
+    /// The arrays of configuration `kin` and of narrowphase `sc`.
     #[inline(always)]
     pub fn new(sc: &'a SpineContacts, kin: &'a Kinematics<Space2>) -> Self {
         Sources {
