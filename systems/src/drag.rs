@@ -13,14 +13,13 @@ use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
 use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor};
-use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::par::{each, members, range, shared_out, split_mut};
 use crate::particle_lanes::DragCoefficients;
 use crate::shapes::{shapes_in_order, Shape};
 use crate::sim_box::Flow;
 use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
-use rayon::prelude::*;
 
 /// Mean-field drag with coefficient `k_d` per unit area.
 #[derive(Clone, Debug)]
@@ -77,12 +76,14 @@ impl Mobility<Space2> for MeanFieldDrag {
     ) {
         let n = vel.len().min(omega.len());
         if shared_out(n) {
-            let c = PARTICLE_CHUNK;
-            vel[..n]
-                .par_chunks_mut(c)
-                .zip(omega[..n].par_chunks_mut(c))
-                .enumerate()
-                .for_each(|(k, (vel, omega))| self.some(cfg, acc, k * c, vel, omega));
+            let m = members();
+            let parts = split_mut(&mut vel[..n], m)
+                .into_iter()
+                .zip(split_mut(&mut omega[..n], m))
+                .collect();
+            each(parts, |t, (vel, omega)| {
+                self.some(cfg, acc, range(n, t, m).start, vel, omega)
+            });
         } else {
             self.some(cfg, acc, 0, &mut vel[..n], &mut omega[..n]);
         }

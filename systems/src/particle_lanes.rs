@@ -282,14 +282,30 @@ pub(crate) fn max_displacement_squared(
         }
     };
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks(c)
-            .zip(reference.par_chunks(c))
-            .map(|(pos, reference)| max_displacement_squared(geom, pos, reference, from))
-            .reduce(|| 0.0, f64::max);
+        let m = crate::par::members();
+        let parts = crate::par::split(pos, m)
+            .into_iter()
+            .zip(crate::par::split(reference, m))
+            .collect();
+        return crate::par::each(parts, |_, (pos, reference)| {
+            displacement_on_lanes(geom, pos, reference, from, shear)
+        })
+        .into_iter()
+        .fold(0.0, f64::max);
     }
+    displacement_on_lanes(geom, pos, reference, from, shear)
+}
+
+/// [`max_displacement_squared`] on one thread, `shear` the strain since `from` (the box has
+/// no pure shear).
+fn displacement_on_lanes(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    reference: &[DVec2],
+    from: f64,
+    shear: f64,
+) -> f64 {
+    let n = pos.len();
     let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
     let mut m = F2::zero();
     for (r, r0) in pos.chunks_exact(2).zip(reference.chunks_exact(2)) {
@@ -359,18 +375,36 @@ pub(crate) fn largest_move(
         Flow::Pure(_) => return scalar_largest_move(geom, pos, before, from, size, 0),
     };
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks(c)
-            .zip(before.par_chunks(c).zip(size.par_chunks(c)))
-            .enumerate()
-            .map(|(k, (pos, (before, size)))| {
-                let (frac, at) = largest_move(geom, pos, before, from, size);
-                (frac, at + k * c)
-            })
-            .reduce(|| (0.0, 0), later_move);
+        let m = crate::par::members();
+        let parts = crate::par::split(pos, m)
+            .into_iter()
+            .zip(
+                crate::par::split(before, m)
+                    .into_iter()
+                    .zip(crate::par::split(size, m)),
+            )
+            .collect();
+        return crate::par::each(parts, |t, (pos, (before, size))| {
+            let (frac, at) = move_on_lanes(geom, pos, before, from, size, shear);
+            (frac, at + crate::par::range(n, t, m).start)
+        })
+        .into_iter()
+        .fold((0.0, 0), later_move);
     }
+    move_on_lanes(geom, pos, before, from, size, shear)
+}
+
+/// [`largest_move`] on one thread, `shear` the strain since `from` (the box has no pure
+/// shear).
+fn move_on_lanes(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    before: &[DVec2],
+    from: f64,
+    size: &[f64],
+    shear: f64,
+) -> (f64, usize) {
+    let n = pos.len();
     let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
     let mut worst = Worst::new();
     for ((r, r0), s) in pos
@@ -414,17 +448,18 @@ pub(crate) fn heun_predict(
     let n = pos.len().min(orient.len()).min(job.start.pos.len());
     let (pos, orient) = (&mut pos[..n], &mut orient[..n]);
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks_mut(c)
-            .zip(orient.par_chunks_mut(c))
-            .enumerate()
-            .map(|(k, (pos, orient))| predict_flow(job, k * c, pos, orient))
-            .reduce(
-                || job.measure.map(|_| 0.0),
-                |a, b| a.zip(b).map(|(a, b)| a.max(b)),
-            );
+        let m = crate::par::members();
+        let parts = crate::par::split_mut(pos, m)
+            .into_iter()
+            .zip(crate::par::split_mut(orient, m))
+            .collect();
+        return crate::par::each(parts, |t, (pos, orient)| {
+            predict_flow(job, crate::par::range(n, t, m).start, pos, orient)
+        })
+        .into_iter()
+        .fold(job.measure.map(|_| 0.0), |a, b| {
+            a.zip(b).map(|(a, b)| a.max(b))
+        });
     }
     predict_flow(job, 0, pos, orient)
 }
@@ -549,43 +584,49 @@ pub(crate) fn heun_drag_correct(
 ) -> Corrected {
     let n = out.pos.len();
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
+        let m = crate::par::members();
         let KinematicsMut {
             pos,
             orient,
             vel,
             omega,
         } = out;
-        return pos
-            .par_chunks_mut(c)
-            .zip(orient.par_chunks_mut(c))
-            .zip(vel.par_chunks_mut(c).zip(omega.par_chunks_mut(c)))
-            .enumerate()
-            .map(|(k, ((pos, orient), (vel, omega)))| {
-                let out = KinematicsMut {
-                    pos,
-                    orient,
-                    vel,
-                    omega,
-                };
-                correct_flow(drag, job, k * c, out)
-            })
-            .reduce(
-                || Corrected {
-                    forces_finite: true,
-                    finite: true,
-                    largest_move: job.moves.map(|_| (0.0, 0)),
-                },
-                |a, b| Corrected {
-                    forces_finite: a.forces_finite && b.forces_finite,
-                    finite: a.finite && b.finite,
-                    largest_move: a
-                        .largest_move
-                        .zip(b.largest_move)
-                        .map(|(a, b)| later_move(a, b)),
-                },
-            );
+        let (pos, orient) = (&mut pos[..n], &mut orient[..n]);
+        let (vel, omega) = (&mut vel[..n], &mut omega[..n]);
+        let parts = crate::par::split_mut(pos, m)
+            .into_iter()
+            .zip(crate::par::split_mut(orient, m))
+            .zip(
+                crate::par::split_mut(vel, m)
+                    .into_iter()
+                    .zip(crate::par::split_mut(omega, m)),
+            )
+            .collect();
+        return crate::par::each(parts, |t, ((pos, orient), (vel, omega))| {
+            let out = KinematicsMut {
+                pos,
+                orient,
+                vel,
+                omega,
+            };
+            correct_flow(drag, job, crate::par::range(n, t, m).start, out)
+        })
+        .into_iter()
+        .fold(
+            Corrected {
+                forces_finite: true,
+                finite: true,
+                largest_move: job.moves.map(|_| (0.0, 0)),
+            },
+            |a, b| Corrected {
+                forces_finite: a.forces_finite && b.forces_finite,
+                finite: a.finite && b.finite,
+                largest_move: a
+                    .largest_move
+                    .zip(b.largest_move)
+                    .map(|(a, b)| later_move(a, b)),
+            },
+        );
     }
     correct_flow(drag, job, 0, out)
 }

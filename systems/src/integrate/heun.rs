@@ -7,13 +7,12 @@ use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::check_finite;
 use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs};
-use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::par::{each, members, range, shared_out, split_mut};
 use crate::persist::{Persist, RestoreError};
 use crate::sim_box::Geometry;
 use crate::space::{Space, Vector};
 use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
-use rayon::prelude::*;
 
 /// Heun integrator with its force pipeline and mobility.
 pub struct Heun<S: Space> {
@@ -206,15 +205,23 @@ impl<S: Space> Integrator<S> for Heun<S> {
             };
             moved_squared = sweeps.predict(&job, &mut p.pos, &mut p.orient);
         } else if shared_out(n) {
-            let c = PARTICLE_CHUNK;
-            p.pos
-                .par_chunks_mut(c)
-                .zip(p.orient.par_chunks_mut(c))
-                .zip(kin.pos.par_chunks(c).zip(kin.vel.par_chunks(c)))
-                .zip(kin.orient.par_chunks(c).zip(kin.omega.par_chunks(c)))
-                .for_each(|(((pos, orient), (r, v)), (q, w))| {
-                    predict::<S>(r, v, q, w, dt, pos, orient)
-                });
+            let m = members();
+            let parts = split_mut(&mut p.pos, m)
+                .into_iter()
+                .zip(split_mut(&mut p.orient, m))
+                .collect();
+            each(parts, |t, (pos, orient)| {
+                let r = range(n, t, m);
+                predict::<S>(
+                    &kin.pos[r.clone()],
+                    &kin.vel[r.clone()],
+                    &kin.orient[r.clone()],
+                    &kin.omega[r],
+                    dt,
+                    pos,
+                    orient,
+                )
+            });
         } else {
             predict::<S>(
                 &kin.pos,
@@ -288,25 +295,29 @@ impl<S: Space> Integrator<S> for Heun<S> {
         } else {
             let (v1, w1) = (&self.end_vel, &self.end_omega);
             if shared_out(n) {
-                let c = PARTICLE_CHUNK;
-                p.pos
-                    .par_chunks_mut(c)
-                    .zip(p.orient.par_chunks_mut(c))
-                    .zip(p.vel.par_chunks_mut(c).zip(p.omega.par_chunks_mut(c)))
-                    .enumerate()
-                    .for_each(|(k, ((pos, orient), (vel, omega)))| {
-                        let r = k * c..(k * c + pos.len());
-                        let out = Kinematics::<S>::slices(pos, orient, vel, omega);
-                        correct::<S>(
-                            kin,
-                            &v1[r.clone()],
-                            &w1[r.clone()],
-                            r.start,
-                            dt,
-                            &end_geom,
-                            out,
-                        );
-                    });
+                let m = members();
+                let parts = split_mut(&mut p.pos, m)
+                    .into_iter()
+                    .zip(split_mut(&mut p.orient, m))
+                    .zip(
+                        split_mut(&mut p.vel, m)
+                            .into_iter()
+                            .zip(split_mut(&mut p.omega, m)),
+                    )
+                    .collect();
+                each(parts, |t, ((pos, orient), (vel, omega))| {
+                    let r = range(n, t, m);
+                    let out = Kinematics::<S>::slices(pos, orient, vel, omega);
+                    correct::<S>(
+                        kin,
+                        &v1[r.clone()],
+                        &w1[r.clone()],
+                        r.start,
+                        dt,
+                        &end_geom,
+                        out,
+                    );
+                });
             } else {
                 let out =
                     Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);

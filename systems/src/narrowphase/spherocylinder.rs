@@ -13,14 +13,13 @@ use crate::error::SimError;
 use crate::forces::{
     restore_no_warm_starts, Accumulators, Configuration, Narrowphase, Outputs, WarmStartState,
 };
-use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::par::{each, members, range, shared_out, split_mut};
 use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
 use crate::sim_box::Geometry;
 use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
-use rayon::prelude::*;
 
 mod fused;
 mod pair_lanes;
@@ -49,8 +48,8 @@ pub struct SpineContacts {
     /// Whether every spine has zero length (disks).
     disks: bool,
     packed: Vec<Packed>,
-    /// Scratch of the parallel fused pass: each pair's force and torques.
-    shares: Vec<[f64; 4]>,
+    /// Scratch of the parallel fused pass: each member's pairs and the cross pairs' shares.
+    shares: parallel::Scratch,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -186,24 +185,31 @@ impl SpineContacts {
                 }
             }
         };
+        let m = members();
         match sums {
-            Some((force, torque)) if shared_out(n) => self
-                .packed
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .zip(force[..n].par_chunks_mut(PARTICLE_CHUNK))
-                .zip(torque[..n].par_chunks_mut(PARTICLE_CHUNK))
-                .enumerate()
-                .for_each(|(k, ((out, f), t))| fill(k * PARTICLE_CHUNK, out, Some((f, t)))),
+            Some((force, torque)) if shared_out(n) => {
+                let parts = split_mut(&mut self.packed, m)
+                    .into_iter()
+                    .zip(
+                        split_mut(&mut force[..n], m)
+                            .into_iter()
+                            .zip(split_mut(&mut torque[..n], m)),
+                    )
+                    .collect();
+                each(parts, |t, (out, sums)| {
+                    fill(range(n, t, m).start, out, Some(sums))
+                });
+            }
             Some((force, torque)) => fill(
                 0,
                 &mut self.packed,
                 Some((&mut force[..n], &mut torque[..n])),
             ),
-            None if shared_out(n) => self
-                .packed
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .enumerate()
-                .for_each(|(k, out)| fill(k * PARTICLE_CHUNK, out, None)),
+            None if shared_out(n) => {
+                each(split_mut(&mut self.packed, m), |t, out| {
+                    fill(range(n, t, m).start, out, None)
+                });
+            }
             None => fill(0, &mut self.packed, None),
         }
     }

@@ -1,41 +1,119 @@
 //! The fused pass on several threads, bitwise the one-thread pass.
 //!
-//! One pass adds each pair's share to both particles at once, which threads cannot share. So
-//! the work is split in two: fixed chunks of pairs write their shares into a buffer, one slot
-//! per pair (the pair kernel, in parallel), then every particle sums its own shares from the
-//! buffer (in parallel over particles), found through the list's [`PairIndex`]: first the
-//! pairs where it comes second, in pair order, then those where it comes first. Sorted pairs
-//! with `i < j` put every pair where a particle comes second before every pair where it comes
-//! first, so that is exactly the sequence of additions of the one-thread pass: the same sums,
-//! bit for bit, whatever the number of threads.
+//! One pass adds each pair's share to both particles at once, which threads cannot share
+//! as such. The members of the [team](crate::par) own fixed particle ranges
+//! ([`crate::par::range`]) and with them the pairs whose first particle is theirs (a
+//! contiguous block of the sorted list). Of its block, a member keeps apart the *cross*
+//! pairs, whose second particle belongs to a later member, from the *inner* ones, both
+//! particles its own (the plan, [`Part`], made again only when the list changes).
+//!
+//! The one-thread pass adds to particle `k`, in pair order, first the pairs where it comes
+//! second, then those where it comes first (sorted pairs with `i < j`), so its sequence of
+//! additions is: the cross pairs of earlier members where `k` is second, then its member's
+//! inner pairs that name it, in pair order, then its member's cross pairs where it is first.
+//! Hence two rounds: every member works out the shares of its cross pairs into a buffer (one
+//! slot per pair); then every member, for each of its particles, subtracts the earlier
+//! members' cross shares (found through the list's [`PairIndex`]), sweeps its inner pairs
+//! adding to both particles at once as the one-thread pass does, and adds its own cross
+//! shares. The same additions in the same order: the same sums, bit for bit, whatever the
+//! number of threads. Only the cross pairs (about half on two threads, as particles are not
+//! stored in space order) go through the buffer; every pair is worked out once.
 
 use super::fused::{Accumulate, Share, Swept};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::PairIndex;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration};
+use crate::par::{each, members, range};
 use crate::space::Space2;
 use glam::{DMat2, DVec2};
-use rayon::prelude::*;
 
-/// Pairs per task of the pair kernel (a multiple of every lane width, so that each task but
-/// the last runs whole batches).
+/// Pairs the tests' packings hold at least twice over, so that every member of a team of
+/// up to three has inner and cross pairs of its own.
+#[cfg(test)]
 const PAIR_CHUNK: usize = 2048;
-/// Particles per task of the sums.
-const PARTICLE_CHUNK: usize = 1024;
 
-/// Writes each pair's force and torques into its slot: `[f_x, f_y, tau_i, tau_j]`.
-struct Record<'a> {
-    shares: &'a mut [[f64; 4]],
+/// A member's pairs: the block of the sorted list whose first particle is its own, and that
+/// block split into inner and cross pairs (each in pair order, with their places in the list).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Part {
+    /// The block as it was when the split was made (the split holds while it is the same).
+    block: Vec<(u32, u32)>,
+    /// Where the block starts in the list.
+    from: usize,
+    /// The particles there were.
+    n: usize,
+    /// Both particles the member's own.
+    inner: Vec<(u32, u32)>,
+    inner_at: Vec<u32>,
+    /// The second particle a later member's.
+    cross: Vec<(u32, u32)>,
+    cross_at: Vec<u32>,
+}
+
+/// Scratch of the parallel pass: the plan of each member and the cross pairs' shares.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Scratch {
+    parts: Vec<Part>,
+    /// `[f_x, f_y, tau_i, tau_j]` of each cross pair, at its place in the list.
+    shares: Vec<[f64; 4]>,
+}
+
+impl Part {
+    /// Makes the split of `block` (pairs `from..` of the list) for the member owning particles
+    /// `own` of `n`; every pair must name particles of the sums, its first one the member's.
+    fn split(
+        &mut self,
+        block: &[(u32, u32)],
+        from: usize,
+        own: std::ops::Range<usize>,
+        n: usize,
+    ) -> Result<(), SimError> {
+        self.block.clear();
+        self.inner.clear();
+        self.inner_at.clear();
+        self.cross.clear();
+        self.cross_at.clear();
+        self.n = n;
+        self.from = from;
+        for (k, &(i, j)) in block.iter().enumerate() {
+            if !own.contains(&(i as usize)) || j as usize >= n || j <= i {
+                return Err(SimError::Config(format!(
+                    "candidate pair ({i}, {j}) names a particle beyond the {n} there are, or is not in order"
+                )));
+            }
+            let at = (from + k) as u32;
+            if (j as usize) < own.end {
+                self.inner.push((i, j));
+                self.inner_at.push(at);
+            } else {
+                self.cross.push((i, j));
+                self.cross_at.push(at);
+            }
+        }
+        self.block.extend_from_slice(block);
+        Ok(())
+    }
+}
+
+/// Writes each cross pair's share into its slot of the buffer.
+struct Record {
+    shares: *mut [f64; 4],
+    at: *const u32,
     next: usize,
     swept: Swept,
 }
 
-impl Accumulate for Record<'_> {
+impl Accumulate for Record {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, _i: u32, _j: u32, _p: &PairGeometry, s: &Share) {
         debug_assert!(!OBSERVED, "observed sums stay on one thread");
-        self.shares[self.next] = [s.force.x, s.force.y, s.torque_i, s.torque_j];
+        // SAFETY: `at` has a place for every pair of the sweep, each a slot of `shares` that
+        // no other member writes.
+        unsafe {
+            let at = *self.at.add(self.next) as usize;
+            *self.shares.add(at) = [s.force.x, s.force.y, s.torque_i, s.torque_j];
+        }
         self.next += 1;
     }
 
@@ -44,9 +122,77 @@ impl Accumulate for Record<'_> {
     }
 }
 
+/// Adds each inner pair's share to both particles at once, as the one-thread pass does.
+struct Direct {
+    force: *mut DVec2,
+    torque: *mut f64,
+    swept: Swept,
+}
+
+impl Accumulate for Direct {
+    #[inline(always)]
+    unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, _p: &PairGeometry, s: &Share) {
+        debug_assert!(!OBSERVED, "observed sums stay on one thread");
+        let (iu, ju) = (i as usize, j as usize);
+        // SAFETY: both particles are the member's own, which no other member touches.
+        unsafe {
+            *self.force.add(iu) += s.force;
+            *self.force.add(ju) -= s.force;
+            *self.torque.add(iu) += s.torque_i;
+            *self.torque.add(ju) -= s.torque_j;
+        }
+    }
+
+    fn swept(&mut self) -> &mut Swept {
+        &mut self.swept
+    }
+}
+
+/// A pointer that members may share: each writes only what it owns.
+#[derive(Clone, Copy)]
+struct Shared<T>(*mut T);
+// SAFETY: the members write disjoint elements (see each use).
+unsafe impl<T> Send for Shared<T> {}
+unsafe impl<T> Sync for Shared<T> {}
+
+impl<T> Shared<T> {
+    /// The pointer (a method, so that closures capture the whole `Shared`).
+    fn get(self) -> *mut T {
+        self.0
+    }
+}
+
+/// The deepest overlap and crossed pair of a sweep over `at`'s pairs, as places in the list.
+fn in_list(swept: Swept, at: &[u32]) -> Swept {
+    let (overlap, k) = swept.deepest;
+    Swept {
+        deepest: (overlap, at.get(k).map_or(0, |&a| a as usize)),
+        ..swept
+    }
+}
+
+/// Merges the sweeps of parts of the list as one sweep over it would have found them: the
+/// first crossed pair in pair order (the smallest, pairs being sorted) and the deepest
+/// overlap, of equals the latest pair.
+fn merge(sweeps: impl IntoIterator<Item = Swept>) -> Swept {
+    let mut all = Swept::new(DMat2::ZERO);
+    for s in sweeps {
+        all.crossed = match (all.crossed, s.crossed) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        let (overlap, at) = s.deepest;
+        let best = all.deepest;
+        if overlap > best.0 || (overlap == best.0 && at > best.1) {
+            all.deepest = (overlap, at);
+        }
+    }
+    all
+}
+
 impl SpineContacts {
-    /// The unobserved fused pass over `pairs` on the current thread pool; `index` is theirs,
-    /// and every pair names particles of `self.packed`.
+    /// The unobserved fused pass over `pairs` on the current team; `index` is theirs, and
+    /// every pair names particles of `self.packed`.
     pub(super) fn fused_in_parallel(
         &self,
         cfg: &Configuration<Space2>,
@@ -54,72 +200,107 @@ impl SpineContacts {
         index: &PairIndex,
         stiffness: f64,
         acc: &mut Accumulators<Space2>,
-        shares: &mut Vec<[f64; 4]>,
+        scratch: &mut Scratch,
     ) -> Result<Swept, SimError> {
         let n = self.packed.len();
         let consistent = index.first.len() == n + 1
             && index.second_start.len() == n + 1
             && index.second.len() == pairs.len()
-            && index.first[n] as usize == pairs.len();
+            && index.first[n] as usize == pairs.len()
+            && acc.force.len() == n
+            && acc.torque.len() == n;
         if !consistent {
             return Err(SimError::Config(
                 "the pair index does not belong to the candidate pairs".into(),
             ));
         }
-        // Every pair writes its own slot, out of contact too (zeros): the buffer is not
-        // cleared first, only sized.
-        shares.resize(pairs.len(), [0.0; 4]);
-        let chunks: Vec<Swept> = pairs
-            .par_chunks(PAIR_CHUNK)
-            .zip(shares.par_chunks_mut(PAIR_CHUNK))
-            .map(|(pairs, shares)| {
-                let mut record = Record {
-                    shares,
-                    next: 0,
-                    swept: Swept::new(DMat2::ZERO),
-                };
-                // SAFETY: the caller checked every pair's particles; unobserved, no slots.
-                unsafe { self.dispatch::<_, false>(cfg, pairs, stiffness, &mut record) };
-                record.swept
-            })
-            .collect();
-        let mut swept = Swept::new(DMat2::ZERO);
-        for (c, chunk) in chunks.into_iter().enumerate() {
-            if swept.crossed.is_none() {
-                swept.crossed = chunk.crossed;
+        let m = members();
+        scratch.parts.resize_with(m, Part::default);
+        // Only cross pairs' slots are written, and only those are read.
+        scratch.shares.resize(pairs.len(), [0.0; 4]);
+        let shares = Shared(scratch.shares.as_mut_ptr());
+        let block = |t: usize| {
+            let own = range(n, t, m);
+            let (from, to) = (
+                index.first[own.start] as usize,
+                index.first[own.end] as usize,
+            );
+            (own, from..to)
+        };
+        // Round one: the plan where the list changed, and the cross pairs' shares.
+        let crossing = each(scratch.parts.iter_mut().collect(), |t, part: &mut Part| {
+            let (own, at) = block(t);
+            let current = &pairs[at.clone()];
+            if part.n != n || part.from != at.start || part.block[..] != current[..] {
+                part.split(current, at.start, own, n)?;
             }
-            let (overlap, at) = chunk.deepest;
-            let at = at + c * PAIR_CHUNK;
-            let best = swept.deepest;
-            if overlap > best.0 || (overlap == best.0 && at > best.1) {
-                swept.deepest = (overlap, at);
-            }
-        }
-        let shares = &shares[..];
-        acc.force
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(acc.torque.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .for_each(|(c, (force, torque))| {
-                for (at, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                    let k = c * PARTICLE_CHUNK + at;
-                    let (mut sum, mut turn) = (*f, *t);
-                    let seconds =
-                        index.second_start[k] as usize..index.second_start[k + 1] as usize;
-                    for &p in &index.second[seconds] {
-                        let s = shares[p as usize];
-                        sum -= DVec2::new(s[0], s[1]);
-                        turn -= s[3];
+            let mut record = Record {
+                shares: shares.get(),
+                at: part.cross_at.as_ptr(),
+                next: 0,
+                swept: Swept::new(DMat2::ZERO),
+            };
+            // SAFETY: the split checked every pair's particles; unobserved, no slots; every
+            // cross pair has its place, a slot of the buffer in this member's block.
+            unsafe { self.dispatch::<_, false>(cfg, &part.cross, stiffness, &mut record) };
+            Ok(in_list(record.swept, &part.cross_at))
+        });
+        let crossing = crossing.into_iter().collect::<Result<Vec<_>, SimError>>()?;
+        // Round two: every member's own sums, in the one-thread order.
+        let (force, torque) = (
+            Shared(acc.force.as_mut_ptr()),
+            Shared(acc.torque.as_mut_ptr()),
+        );
+        let shares = &scratch.shares[..];
+        let inner = each(scratch.parts.iter().collect(), |t, part: &Part| {
+            let (own, at) = block(t);
+            let (fp, qp) = (force, torque);
+            // SAFETY: particles `own` are this member's alone in this round.
+            let (fo, to) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
+                )
+            };
+            // The earlier members' cross pairs where the particle comes second: the leading
+            // ones of its pairs as second (those before this member's block).
+            for (k, (f, q)) in own.clone().zip(fo.iter_mut().zip(to.iter_mut())) {
+                let (mut sum, mut turn) = (*f, *q);
+                let seconds = index.second_start[k] as usize..index.second_start[k + 1] as usize;
+                for &p in &index.second[seconds] {
+                    if p as usize >= at.start {
+                        break;
                     }
-                    for s in &shares[index.first[k] as usize..index.first[k + 1] as usize] {
-                        sum += DVec2::new(s[0], s[1]);
-                        turn += s[2];
-                    }
-                    *f = sum;
-                    *t = turn;
+                    let s = shares[p as usize];
+                    sum -= DVec2::new(s[0], s[1]);
+                    turn -= s[3];
                 }
-            });
-        Ok(swept)
+                *f = sum;
+                *q = turn;
+            }
+            let mut direct = Direct {
+                force: fp.get(),
+                torque: qp.get(),
+                swept: Swept::new(DMat2::ZERO),
+            };
+            // SAFETY: the split checked every pair's particles, both this member's own.
+            unsafe { self.dispatch::<_, false>(cfg, &part.inner, stiffness, &mut direct) };
+            // Its own cross pairs, where the particle comes first, last (in pair order).
+            let (fo, to) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
+                )
+            };
+            for (&(i, _), &p) in part.cross.iter().zip(&part.cross_at) {
+                let s = shares[p as usize];
+                let k = i as usize - own.start;
+                fo[k] += DVec2::new(s[0], s[1]);
+                to[k] += s[2];
+            }
+            in_list(direct.swept, &part.inner_at)
+        });
+        Ok(merge(crossing.into_iter().chain(inner)))
     }
 }
 
