@@ -45,9 +45,11 @@ pub fn range(n: usize, t: usize, members: usize) -> Range<usize> {
 }
 
 /// How long a worker without work spins before it parks, and how long the caller spins on
-/// the workers before it yields its core: about the gaps between the loops of one step, so
-/// that a running simulation never parks and an idle team soon stops spinning.
-const SPIN: Duration = Duration::from_micros(200);
+/// the workers before it parks: longer than the gaps between the loops of a step on an idle
+/// machine, so that a running simulation does not park, and short enough that on a loaded
+/// one, where a member may lose its core for milliseconds, the others soon give theirs up
+/// rather than spin against it (spinning there made two threads several times slower).
+const SPIN: Duration = Duration::from_micros(50);
 
 /// The job of the moment: a borrowed closure, called with the member's number.
 type Job = dyn Fn(usize) + Sync;
@@ -64,8 +66,11 @@ struct Shared {
     panic: Mutex<Option<Box<dyn Any + Send>>>,
     /// Workers parked (or about to park) on `wake`.
     parked: AtomicUsize,
+    /// Whether the caller is parked (or about to park) on `done`.
+    waiting: AtomicBool,
     lock: Mutex<()>,
     wake: Condvar,
+    done: Condvar,
 }
 
 // SAFETY: `job` is written only by the caller holding the team (`busy`), while no worker
@@ -93,8 +98,10 @@ impl Team {
             remaining: AtomicUsize::new(0),
             panic: Mutex::new(None),
             parked: AtomicUsize::new(0),
+            waiting: AtomicBool::new(false),
             lock: Mutex::new(()),
             wake: Condvar::new(),
+            done: Condvar::new(),
         });
         for t in 1..members {
             let shared = Arc::clone(&shared);
@@ -164,12 +171,20 @@ impl Team {
         let mut spins = 0u32;
         while s.remaining.load(Ordering::Acquire) != 0 {
             spins = spins.wrapping_add(1);
-            if spins % 64 == 0 && began.elapsed() > SPIN {
-                // A worker may have lost its core (a loaded machine): let it have ours.
-                std::thread::yield_now();
-            } else {
+            if spins % 64 != 0 || began.elapsed() < SPIN {
                 std::hint::spin_loop();
+                continue;
             }
+            // A worker has lost its core (a loaded machine): park until the last one is done.
+            // As for the workers' parking: the flag is raised before `remaining` is read again,
+            // and the last worker lowers `remaining` before it reads the flag.
+            let mut guard = s.lock.lock().unwrap_or_else(|e| e.into_inner());
+            s.waiting.store(true, Ordering::SeqCst);
+            while s.remaining.load(Ordering::SeqCst) != 0 {
+                guard = s.done.wait(guard).unwrap_or_else(|e| e.into_inner());
+            }
+            s.waiting.store(false, Ordering::SeqCst);
+            drop(guard);
         }
         unsafe { *s.job.get() = None };
         let theirs = s.panic.lock().unwrap_or_else(|e| e.into_inner()).take();
@@ -221,7 +236,10 @@ fn work(s: &Shared, t: usize) {
             let mut first = s.panic.lock().unwrap_or_else(|e| e.into_inner());
             first.get_or_insert(p);
         }
-        s.remaining.fetch_sub(1, Ordering::Release);
+        if s.remaining.fetch_sub(1, Ordering::SeqCst) == 1 && s.waiting.load(Ordering::SeqCst) {
+            let _guard = s.lock.lock().unwrap_or_else(|e| e.into_inner());
+            s.done.notify_all();
+        }
     }
 }
 

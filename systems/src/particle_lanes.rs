@@ -242,6 +242,17 @@ impl Worst {
 
 /// The largest `|v[k]|^2` (0 for none).
 pub(crate) fn max_length_squared(v: &[DVec2]) -> f64 {
+    if crate::par::shared_out(v.len()) {
+        let m = crate::par::members();
+        return crate::par::each(crate::par::split(v, m), |_, v| longest_on_lanes(v))
+            .into_iter()
+            .fold(0.0, f64::max);
+    }
+    longest_on_lanes(v)
+}
+
+/// [`max_length_squared`] on one thread.
+fn longest_on_lanes(v: &[DVec2]) -> f64 {
     let mut m = F2::zero();
     let pairs = v.chunks_exact(2);
     let last = pairs
@@ -342,6 +353,25 @@ fn naught(x: F2) -> F2 {
 pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
     let n = force.len().min(torque.len());
     let (force, torque) = (&force[..n], &torque[..n]);
+    if crate::par::shared_out(n) {
+        // Each member reads the sums it wrote: they stay in its cache.
+        let m = crate::par::members();
+        let parts = crate::par::split(force, m)
+            .into_iter()
+            .zip(crate::par::split(torque, m))
+            .collect();
+        return crate::par::each(parts, |_, (f, t)| finite_on_lanes(f, t))
+            .into_iter()
+            .all(|finite| finite);
+    }
+    finite_on_lanes(force, torque)
+}
+
+/// [`all_finite`] on one thread, of sums of equal lengths.
+// `x - x` is the point: it is `+0` only for a finite `x`.
+#[allow(clippy::eq_op)]
+fn finite_on_lanes(force: &[DVec2], torque: &[f64]) -> bool {
+    let n = force.len();
     let mut sum = F2::zero();
     for (f, t) in force.chunks_exact(2).zip(torque.chunks_exact(2)) {
         let (a, b) = (F2::new(f[0].x, f[0].y), F2::new(f[1].x, f[1].y));

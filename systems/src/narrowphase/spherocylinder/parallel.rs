@@ -41,8 +41,9 @@ pub(super) struct Part {
     block: Vec<(u32, u32)>,
     /// Where the block starts in the list.
     from: usize,
-    /// The particles there were.
+    /// The particles there were, and the member's own.
     n: usize,
+    own: std::ops::Range<usize>,
     /// Both particles the member's own.
     inner: Vec<(u32, u32)>,
     inner_at: Vec<u32>,
@@ -55,6 +56,11 @@ pub(super) struct Part {
 #[derive(Clone, Debug, Default)]
 pub(super) struct Scratch {
     parts: Vec<Part>,
+    /// The cross pairs of every part, in pair order, and their places in the list.
+    cross: Vec<(u32, u32)>,
+    cross_at: Vec<u32>,
+    /// Whether `cross` must be gathered again though no part changed (a new team size).
+    parts_changed: bool,
     /// `[f_x, f_y, tau_i, tau_j]` of each cross pair, at its place in the list.
     shares: Vec<[f64; 4]>,
 }
@@ -75,6 +81,7 @@ impl Part {
         self.cross.clear();
         self.cross_at.clear();
         self.n = n;
+        self.own = own.clone();
         self.from = from;
         for (k, &(i, j)) in block.iter().enumerate() {
             if !own.contains(&(i as usize)) || j as usize >= n || j <= i {
@@ -215,7 +222,10 @@ impl SpineContacts {
             ));
         }
         let m = members();
-        scratch.parts.resize_with(m, Part::default);
+        if scratch.parts.len() != m {
+            scratch.parts.resize_with(m, Part::default);
+            scratch.parts_changed = true;
+        }
         // Only cross pairs' slots are written, and only those are read.
         scratch.shares.resize(pairs.len(), [0.0; 4]);
         let shares = Shared(scratch.shares.as_mut_ptr());
@@ -227,25 +237,48 @@ impl SpineContacts {
             );
             (own, from..to)
         };
-        // Round one: the plan where the list changed, and the cross pairs' shares.
-        let crossing = each(scratch.parts.iter_mut().collect(), |t, part: &mut Part| {
+        // The plan, made again where the list changed.
+        let changed = each(scratch.parts.iter_mut().collect(), |t, part: &mut Part| {
             let (own, at) = block(t);
             let current = &pairs[at.clone()];
-            if part.n != n || part.from != at.start || part.block[..] != current[..] {
+            let same = part.n == n
+                && part.own == own
+                && part.from == at.start
+                && part.block[..] == current[..];
+            if !same {
                 part.split(current, at.start, own, n)?;
             }
+            Ok(!same)
+        });
+        // A part made again (even if another failed) must reach the gathered list.
+        scratch.parts_changed |= changed.iter().any(|c| matches!(c, Ok(true) | Err(_)));
+        changed.into_iter().collect::<Result<Vec<_>, SimError>>()?;
+        if scratch.parts_changed {
+            scratch.cross.clear();
+            scratch.cross_at.clear();
+            for part in &scratch.parts {
+                scratch.cross.extend_from_slice(&part.cross);
+                scratch.cross_at.extend_from_slice(&part.cross_at);
+            }
+            scratch.parts_changed = false;
+        }
+        // Round one: the cross pairs' shares, all members taking equal shares of them (the
+        // last member has none of its own: by owners this round would be unbalanced).
+        let (cross, cross_at) = (&scratch.cross[..], &scratch.cross_at[..]);
+        let crossing = each(vec![(); m], |t, ()| {
+            let r = range(cross.len(), t, m);
             let mut record = Record {
                 shares: shares.get(),
-                at: part.cross_at.as_ptr(),
+                at: cross_at[r.clone()].as_ptr(),
                 next: 0,
                 swept: Swept::new(DMat2::ZERO),
             };
             // SAFETY: the split checked every pair's particles; unobserved, no slots; every
-            // cross pair has its place, a slot of the buffer in this member's block.
-            unsafe { self.dispatch::<_, false>(cfg, &part.cross, stiffness, &mut record) };
-            Ok(in_list(record.swept, &part.cross_at))
+            // cross pair has its place in the list, a slot of the buffer that no other pair
+            // has.
+            unsafe { self.dispatch::<_, false>(cfg, &cross[r.clone()], stiffness, &mut record) };
+            in_list(record.swept, &cross_at[r])
         });
-        let crossing = crossing.into_iter().collect::<Result<Vec<_>, SimError>>()?;
         // Round two: every member's own sums, in the one-thread order.
         let (force, torque) = (
             Shared(acc.force.as_mut_ptr()),
