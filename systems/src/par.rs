@@ -68,6 +68,8 @@ struct Shared {
     parked: AtomicUsize,
     /// Whether the caller is parked (or about to park) on `done`.
     waiting: AtomicBool,
+    /// Set when the team is dropped: the workers end at the next epoch.
+    exit: AtomicBool,
     lock: Mutex<()>,
     wake: Condvar,
     done: Condvar,
@@ -99,6 +101,7 @@ impl Team {
             panic: Mutex::new(None),
             parked: AtomicUsize::new(0),
             waiting: AtomicBool::new(false),
+            exit: AtomicBool::new(false),
             lock: Mutex::new(()),
             wake: Condvar::new(),
             done: Condvar::new(),
@@ -198,6 +201,17 @@ impl Team {
     }
 }
 
+impl Drop for Team {
+    /// Ends the workers (the global teams live for the process; others, in tests, do not).
+    fn drop(&mut self) {
+        let s = &*self.shared;
+        s.exit.store(true, Ordering::Release);
+        s.epoch.fetch_add(1, Ordering::SeqCst);
+        let _guard = s.lock.lock().unwrap_or_else(|e| e.into_inner());
+        s.wake.notify_all();
+    }
+}
+
 /// The loop of worker `t`: waits for a new epoch (spinning for [`SPIN`], then parked), runs
 /// the job for member `t`, and tells the caller.
 fn work(s: &Shared, t: usize) {
@@ -228,6 +242,9 @@ fn work(s: &Shared, t: usize) {
             drop(guard);
         };
         seen = epoch;
+        if s.exit.load(Ordering::Acquire) {
+            return;
+        }
         // SAFETY: set before the epoch was bumped, and valid until `remaining` reaches zero,
         // which waits for this worker.
         let job = unsafe { (*s.job.get()).expect("a job is set for every epoch") };
@@ -304,6 +321,61 @@ mod tests {
             .unwrap()
     }
 
+    /// The per-particle reductions shared out over the team give the one-thread bits on 2
+    /// and 3 threads (and with a NaN anywhere, the same verdicts).
+    #[test]
+    fn reductions_on_the_team_are_bitwise_one_thread() {
+        use crate::particle_lanes::{
+            all_finite, largest_move, max_displacement_squared, max_length_squared, tests::uniform,
+        };
+        use crate::sim_box::{Deformation, SimBox};
+        use crate::space::Space2;
+        use glam::DVec2;
+        let mut unif = uniform(0x2545_f491_4f6c_dd1d);
+        let n = 20001;
+        let v = |unif: &mut dyn FnMut() -> f64| DVec2::new(unif() - 0.5, unif() - 0.5);
+        let before: Vec<DVec2> = (0..n).map(|_| v(&mut unif) * 12.0).collect();
+        let pos: Vec<DVec2> = before.iter().map(|r| *r + v(&mut unif) * 0.1).collect();
+        let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+        let torque: Vec<f64> = (0..n).map(|_| unif() - 0.5).collect();
+        let sim_box = SimBox::<Space2> {
+            sides: DVec2::new(12.0, 9.0),
+            deformation: Deformation::SimpleShear { strain_rate: 0.3 },
+        };
+        let geom = sim_box.geometry(0.71);
+        let mut broken = pos.clone();
+        broken[n - 5].x = f64::NAN;
+        let all = |pos: &[DVec2]| {
+            (
+                max_length_squared(pos).to_bits(),
+                all_finite(pos, &torque),
+                max_displacement_squared(&geom, pos, &before, 0.7).to_bits(),
+                largest_move(&geom, pos, &before, 0.7, &size),
+            )
+        };
+        let one = pool(1).install(|| (all(&pos), all(&broken)));
+        assert!(one.0 .1 && !one.1 .1, "the NaN is seen");
+        for threads in [2, 3] {
+            let many = pool(threads).install(|| (all(&pos), all(&broken)));
+            assert_eq!(one.0 .0, many.0 .0, "{threads} threads");
+            assert_eq!(one.0 .1, many.0 .1, "{threads} threads");
+            assert_eq!(one.0 .2, many.0 .2, "{threads} threads");
+            let (a, b) = (one.0 .3, many.0 .3);
+            assert_eq!(
+                (a.0.to_bits(), a.1),
+                (b.0.to_bits(), b.1),
+                "{threads} threads"
+            );
+            assert_eq!(one.1 .1, many.1 .1, "{threads} threads, NaN");
+            let (a, b) = (one.1 .3, many.1 .3);
+            assert_eq!(
+                (a.0.to_bits(), a.1),
+                (b.0.to_bits(), b.1),
+                "{threads} threads, NaN"
+            );
+        }
+    }
+
     #[test]
     fn ranges_cover_the_particles_in_order() {
         for n in [0, 1, 7, 8, 9, 100, 8191, 16384, 16385] {
@@ -324,17 +396,35 @@ mod tests {
     fn every_member_runs_its_part_on_its_own_thread() {
         for threads in [2, 3] {
             pool(threads).install(|| {
-                for _ in 0..1000 {
-                    let parts: Vec<usize> = (0..threads).map(|t| 10 * t).collect();
-                    let got = each(parts, |t, p| (t, p, std::thread::current().id()));
-                    for (t, (tt, p, _)) in got.iter().enumerate() {
-                        assert_eq!((*tt, *p), (t, 10 * t));
-                    }
-                    let mut ids: Vec<_> = got.iter().map(|g| g.2).collect();
-                    ids.dedup();
-                    assert_eq!(ids.len(), threads, "each member on a thread of its own");
+                for k in 0..1000 {
+                    let parts: Vec<usize> = (0..threads).map(|t| 10 * t + k).collect();
+                    let got = each(parts, |t, p| (t, p));
+                    let want: Vec<_> = (0..threads).map(|t| (t, 10 * t + k)).collect();
+                    assert_eq!(got, want);
                 }
             });
+            // A team of its own (the global one is shared with the other tests, and a loop
+            // that finds it busy runs inline).
+            let team = Team::start(threads);
+            for _ in 0..100 {
+                let ids = Mutex::new(Vec::new());
+                team.run(&|t| ids.lock().unwrap().push((t, std::thread::current().id())));
+                let mut ids = ids.into_inner().unwrap();
+                ids.sort_unstable_by_key(|&(t, _)| t);
+                assert_eq!(
+                    ids.iter().map(|&(t, _)| t).collect::<Vec<_>>(),
+                    (0..threads).collect::<Vec<_>>()
+                );
+                assert_eq!(
+                    ids[0].1,
+                    std::thread::current().id(),
+                    "member 0 is the caller"
+                );
+                let mut apart: Vec<_> = ids.iter().map(|&(_, id)| format!("{id:?}")).collect();
+                apart.sort();
+                apart.dedup();
+                assert_eq!(apart.len(), threads, "each member on a thread of its own");
+            }
         }
     }
 

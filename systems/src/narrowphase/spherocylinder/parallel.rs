@@ -11,13 +11,15 @@
 //! second, then those where it comes first (sorted pairs with `i < j`), so its sequence of
 //! additions is: the cross pairs of earlier members where `k` is second, then its member's
 //! inner pairs that name it, in pair order, then its member's cross pairs where it is first.
-//! Hence two rounds: every member works out the shares of its cross pairs into a buffer (one
-//! slot per pair); then every member, for each of its particles, subtracts the earlier
-//! members' cross shares (found through the list's [`PairIndex`]), sweeps its inner pairs
-//! adding to both particles at once as the one-thread pass does, and adds its own cross
-//! shares. The same additions in the same order: the same sums, bit for bit, whatever the
-//! number of threads. Only the cross pairs (about half on two threads, as particles are not
-//! stored in space order) go through the buffer; every pair is worked out once.
+//! Hence two rounds: the members work out the shares of all cross pairs (in equal shares of
+//! them: the last member has no cross pair of its own) into two buffers, one in the order
+//! the first particles' owners read them, one in the order the second particles' owners do;
+//! then every member, for each of its particles, subtracts the earlier members' cross
+//! shares, sweeps its inner pairs adding to both particles at once as the one-thread pass
+//! does, and adds its own cross shares. The same additions in the same order: the same sums,
+//! bit for bit, whatever the number of threads. Only the cross pairs (about half on two
+//! threads, as particles are not stored in space order) go through the buffers; every pair
+//! is worked out once.
 
 use super::fused::{Accumulate, Share, Swept};
 use super::{PairGeometry, SpineContacts};
@@ -61,8 +63,44 @@ pub(super) struct Scratch {
     cross_at: Vec<u32>,
     /// Whether `cross` must be gathered again though no part changed (a new team size).
     parts_changed: bool,
-    /// `[f_x, f_y, tau_i, tau_j]` of each cross pair, at its place in the list.
-    shares: Vec<[f64; 4]>,
+    /// Where each particle's cross pairs as second begin in `seconds`, in particle order
+    /// (`n + 1` bounds), and where each cross pair's share goes there: the members read
+    /// their particles' shares one after the other.
+    second_start: Vec<u32>,
+    second_slot: Vec<u32>,
+    /// `[f_x, f_y, tau_i]` of each cross pair, in the order of `cross`.
+    firsts: Vec<[f64; 3]>,
+    /// `[f_x, f_y, tau_j]` of each cross pair, by second particle then pair order.
+    seconds: Vec<[f64; 3]>,
+}
+
+impl Scratch {
+    /// Gathers the parts' cross pairs and places their shares for the second particles.
+    fn gather(&mut self, n: usize) {
+        self.cross.clear();
+        self.cross_at.clear();
+        for part in &self.parts {
+            self.cross.extend_from_slice(&part.cross);
+            self.cross_at.extend_from_slice(&part.cross_at);
+        }
+        self.second_start.clear();
+        self.second_start.resize(n + 1, 0);
+        for &(_, j) in &self.cross {
+            self.second_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.second_start[k + 1] += self.second_start[k];
+        }
+        let mut fill = self.second_start.clone();
+        self.second_slot.clear();
+        self.second_slot.extend(self.cross.iter().map(|&(_, j)| {
+            let slot = fill[j as usize];
+            fill[j as usize] += 1;
+            slot
+        }));
+        self.firsts.resize(self.cross.len(), [0.0; 3]);
+        self.seconds.resize(self.cross.len(), [0.0; 3]);
+    }
 }
 
 impl Part {
@@ -103,10 +141,12 @@ impl Part {
     }
 }
 
-/// Writes each cross pair's share into its slot of the buffer.
+/// Writes each cross pair's share twice: for its first particle at its place in the cross
+/// pairs, for its second one at its slot.
 struct Record {
-    shares: *mut [f64; 4],
-    at: *const u32,
+    firsts: *mut [f64; 3],
+    seconds: *mut [f64; 3],
+    slot: *const u32,
     next: usize,
     swept: Swept,
 }
@@ -115,11 +155,12 @@ impl Accumulate for Record {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, _i: u32, _j: u32, _p: &PairGeometry, s: &Share) {
         debug_assert!(!OBSERVED, "observed sums stay on one thread");
-        // SAFETY: `at` has a place for every pair of the sweep, each a slot of `shares` that
-        // no other member writes.
+        // SAFETY: `firsts` and `slot` have a place for every pair of the sweep, and each
+        // slot is a place of `seconds` that no other pair has.
         unsafe {
-            let at = *self.at.add(self.next) as usize;
-            *self.shares.add(at) = [s.force.x, s.force.y, s.torque_i, s.torque_j];
+            let slot = *self.slot.add(self.next) as usize;
+            *self.firsts.add(self.next) = [s.force.x, s.force.y, s.torque_i];
+            *self.seconds.add(slot) = [s.force.x, s.force.y, s.torque_j];
         }
         self.next += 1;
     }
@@ -226,9 +267,6 @@ impl SpineContacts {
             scratch.parts.resize_with(m, Part::default);
             scratch.parts_changed = true;
         }
-        // Only cross pairs' slots are written, and only those are read.
-        scratch.shares.resize(pairs.len(), [0.0; 4]);
-        let shares = Shared(scratch.shares.as_mut_ptr());
         let block = |t: usize| {
             let own = range(n, t, m);
             let (from, to) = (
@@ -254,28 +292,32 @@ impl SpineContacts {
         scratch.parts_changed |= changed.iter().any(|c| matches!(c, Ok(true) | Err(_)));
         changed.into_iter().collect::<Result<Vec<_>, SimError>>()?;
         if scratch.parts_changed {
-            scratch.cross.clear();
-            scratch.cross_at.clear();
-            for part in &scratch.parts {
-                scratch.cross.extend_from_slice(&part.cross);
-                scratch.cross_at.extend_from_slice(&part.cross_at);
-            }
+            scratch.gather(n);
             scratch.parts_changed = false;
         }
         // Round one: the cross pairs' shares, all members taking equal shares of them (the
         // last member has none of its own: by owners this round would be unbalanced).
-        let (cross, cross_at) = (&scratch.cross[..], &scratch.cross_at[..]);
+        let (firsts, seconds) = (
+            Shared(scratch.firsts.as_mut_ptr()),
+            Shared(scratch.seconds.as_mut_ptr()),
+        );
+        let (cross, cross_at, slots) = (
+            &scratch.cross[..],
+            &scratch.cross_at[..],
+            &scratch.second_slot[..],
+        );
         let crossing = each(vec![(); m], |t, ()| {
             let r = range(cross.len(), t, m);
             let mut record = Record {
-                shares: shares.get(),
-                at: cross_at[r.clone()].as_ptr(),
+                // SAFETY: `firsts` has a place for every cross pair.
+                firsts: unsafe { firsts.get().add(r.start) },
+                seconds: seconds.get(),
+                slot: slots[r.clone()].as_ptr(),
                 next: 0,
                 swept: Swept::new(DMat2::ZERO),
             };
-            // SAFETY: the split checked every pair's particles; unobserved, no slots; every
-            // cross pair has its place in the list, a slot of the buffer that no other pair
-            // has.
+            // SAFETY: the split checked every pair's particles; unobserved, no slots; the
+            // members write disjoint places of both buffers.
             unsafe { self.dispatch::<_, false>(cfg, &cross[r.clone()], stiffness, &mut record) };
             in_list(record.swept, &cross_at[r])
         });
@@ -284,9 +326,17 @@ impl SpineContacts {
             Shared(acc.force.as_mut_ptr()),
             Shared(acc.torque.as_mut_ptr()),
         );
-        let shares = &scratch.shares[..];
+        let (firsts, seconds) = (&scratch.firsts[..], &scratch.seconds[..]);
+        let second_start = &scratch.second_start[..];
+        // Where each member's cross pairs begin among all of them.
+        let mut cross_from = Vec::with_capacity(m);
+        let mut total = 0;
+        for part in &scratch.parts {
+            cross_from.push(total);
+            total += part.cross.len();
+        }
         let inner = each(scratch.parts.iter().collect(), |t, part: &Part| {
-            let (own, at) = block(t);
+            let own = range(n, t, m);
             let (fp, qp) = (force, torque);
             // SAFETY: particles `own` are this member's alone in this round.
             let (fo, to) = unsafe {
@@ -295,19 +345,16 @@ impl SpineContacts {
                     std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
                 )
             };
-            // The earlier members' cross pairs where the particle comes second: the leading
-            // ones of its pairs as second (those before this member's block).
+            // The earlier members' cross pairs where the particle comes second, first.
+            let mut at = second_start[own.start] as usize;
             for (k, (f, q)) in own.clone().zip(fo.iter_mut().zip(to.iter_mut())) {
                 let (mut sum, mut turn) = (*f, *q);
-                let seconds = index.second_start[k] as usize..index.second_start[k + 1] as usize;
-                for &p in &index.second[seconds] {
-                    if p as usize >= at.start {
-                        break;
-                    }
-                    let s = shares[p as usize];
+                let end = second_start[k + 1] as usize;
+                for s in &seconds[at..end] {
                     sum -= DVec2::new(s[0], s[1]);
-                    turn -= s[3];
+                    turn -= s[2];
                 }
+                at = end;
                 *f = sum;
                 *q = turn;
             }
@@ -325,8 +372,8 @@ impl SpineContacts {
                     std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
                 )
             };
-            for (&(i, _), &p) in part.cross.iter().zip(&part.cross_at) {
-                let s = shares[p as usize];
+            let mine = &firsts[cross_from[t]..cross_from[t] + part.cross.len()];
+            for (&(i, _), s) in part.cross.iter().zip(mine) {
                 let k = i as usize - own.start;
                 fo[k] += DVec2::new(s[0], s[1]);
                 to[k] += s[2];
@@ -343,6 +390,43 @@ mod tests {
     use crate::contact::ContactList;
     use crate::forces::{Accumulators, Configuration, Outputs};
     use crate::narrowphase::spherocylinder::fused::tests::{packing, pipeline};
+
+    /// A pair naming a particle that does not exist is an error on the team as on one
+    /// thread (no hang, no write out of bounds), and the team works on afterwards.
+    #[test]
+    fn a_bad_pair_on_the_team_is_an_error() {
+        let (world, bodies, geom, list) = packing(0.7, 3000, 0.83, 11);
+        let mut pairs = list.pairs.clone();
+        let mut index = PairIndex::default();
+        index.rebuild(&pairs, bodies.len());
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut p = pipeline(&world);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let mut evaluate = |pairs: &[(u32, u32)]| {
+            let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+            let candidates = Candidates {
+                pairs,
+                index: Some(&index),
+            };
+            pool.install(|| {
+                p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
+            })
+        };
+        assert!(evaluate(&pairs).is_ok());
+        let last = pairs.len() - 1;
+        let good = pairs[last];
+        pairs[last].1 = bodies.len() as u32 + 5;
+        assert!(evaluate(&pairs).is_err(), "the bad pair went through");
+        pairs[last] = good;
+        assert!(evaluate(&pairs).is_ok(), "the team is stuck after an error");
+    }
 
     #[test]
     fn threads_sum_bitwise_as_one_pass() {
