@@ -30,9 +30,19 @@ pub fn shared_out(n: usize) -> bool {
     n >= 2 * PARTICLE_CHUNK && members() > 1
 }
 
-/// How many members a team of the current pool has (its threads, the caller included).
+/// How many members a team of the current pool has (its threads, the caller included): one
+/// per thread of the pool, but no more than the machine has cores. Members beyond the cores
+/// would take turns on them, and every loop would wait for the last one to get a core
+/// (measured with `--threads 3` on two cores: 7.5e6 particle-steps/s against 1.5e7 for two
+/// members); since the results do not depend on how the particles are shared out, fewer
+/// members give the same bits.
 pub fn members() -> usize {
-    rayon::current_num_threads().max(1)
+    #[cfg(test)]
+    if let Some(m) = tests::FORCED.with(|f| f.get()) {
+        return m;
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    rayon::current_num_threads().clamp(1, cores)
 }
 
 /// Member `t`'s particles of `n` when `members` share them: contiguous ranges in member
@@ -50,6 +60,19 @@ pub fn range(n: usize, t: usize, members: usize) -> Range<usize> {
 /// one, where a member may lose its core for milliseconds, the others soon give theirs up
 /// rather than spin against it (spinning there made two threads several times slower).
 const SPIN: Duration = Duration::from_micros(50);
+
+/// How long the members of a team of `members` spin: [`SPIN`], or not at all when the team
+/// has more members than the machine has cores (`--threads 3` on two): a spinning member
+/// would then hold the core that the member it waits for needs (measured: half the
+/// two-thread rate with spinning, where parking at once keeps rayon's rate).
+fn spin_for(members: usize) -> Duration {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if members > cores {
+        Duration::ZERO
+    } else {
+        SPIN
+    }
+}
 
 /// The job of the moment: a borrowed closure, called with the member's number.
 type Job = dyn Fn(usize) + Sync;
@@ -70,6 +93,8 @@ struct Shared {
     waiting: AtomicBool,
     /// Set when the team is dropped: the workers end at the next epoch.
     exit: AtomicBool,
+    /// How long a member spins before it parks ([`spin_for`]).
+    spin: Duration,
     lock: Mutex<()>,
     wake: Condvar,
     done: Condvar,
@@ -102,6 +127,7 @@ impl Team {
             parked: AtomicUsize::new(0),
             waiting: AtomicBool::new(false),
             exit: AtomicBool::new(false),
+            spin: spin_for(members),
             lock: Mutex::new(()),
             wake: Condvar::new(),
             done: Condvar::new(),
@@ -174,7 +200,7 @@ impl Team {
         let mut spins = 0u32;
         while s.remaining.load(Ordering::Acquire) != 0 {
             spins = spins.wrapping_add(1);
-            if spins % 64 != 0 || began.elapsed() < SPIN {
+            if spins % 64 != 0 || began.elapsed() < s.spin {
                 std::hint::spin_loop();
                 continue;
             }
@@ -225,7 +251,7 @@ fn work(s: &Shared, t: usize) {
                 break e;
             }
             spins = spins.wrapping_add(1);
-            if spins % 64 != 0 || began.elapsed() < SPIN {
+            if spins % 64 != 0 || began.elapsed() < s.spin {
                 std::hint::spin_loop();
                 continue;
             }
@@ -311,8 +337,23 @@ pub fn split<T>(slice: &[T], members: usize) -> Vec<&[T]> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Members forced on this thread's loops, past the machine's cores (tests only).
+        pub(crate) static FORCED: Cell<Option<usize>> = const { Cell::new(None) };
+    }
+
+    /// Runs `f` with teams of `m` members whatever the cores (to test splits of more
+    /// members than this machine has cores).
+    pub(crate) fn with_members<R>(m: usize, f: impl FnOnce() -> R) -> R {
+        FORCED.with(|c| c.set(Some(m)));
+        let r = f();
+        FORCED.with(|c| c.set(None));
+        r
+    }
 
     fn pool(threads: usize) -> rayon::ThreadPool {
         rayon::ThreadPoolBuilder::new()
@@ -356,7 +397,8 @@ mod tests {
         let one = pool(1).install(|| (all(&pos), all(&broken)));
         assert!(one.0 .1 && !one.1 .1, "the NaN is seen");
         for threads in [2, 3] {
-            let many = pool(threads).install(|| (all(&pos), all(&broken)));
+            let many =
+                pool(threads).install(|| with_members(threads, || (all(&pos), all(&broken))));
             assert_eq!(one.0 .0, many.0 .0, "{threads} threads");
             assert_eq!(one.0 .1, many.0 .1, "{threads} threads");
             assert_eq!(one.0 .2, many.0 .2, "{threads} threads");

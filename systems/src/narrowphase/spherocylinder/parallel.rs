@@ -428,6 +428,55 @@ mod tests {
         assert!(evaluate(&pairs).is_ok(), "the team is stuck after an error");
     }
 
+    /// As `threads_sum_bitwise_as_one_pass`, with teams of 2, 3 and 4 members whatever the
+    /// machine's cores (which cap the members of a run).
+    #[test]
+    fn teams_of_any_size_sum_bitwise_as_one_pass() {
+        for alpha in [0.0, 0.7] {
+            let (world, bodies, geom, list) = packing(alpha, 3000, 0.83, 11);
+            let pairs = &list.pairs[..];
+            let mut index = PairIndex::default();
+            index.rebuild(pairs, bodies.len());
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies: &bodies,
+                geometry: &geom,
+            };
+            let mut p = pipeline(&world);
+            let mut evaluate = |members: usize, candidates: Candidates| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(members)
+                    .build()
+                    .unwrap();
+                let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+                pool.install(|| {
+                    crate::par::tests::with_members(members, || {
+                        p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
+                    })
+                })
+                .unwrap();
+                acc
+            };
+            let one = evaluate(1, pairs.into());
+            for members in [2, 3, 4] {
+                let candidates = Candidates {
+                    pairs,
+                    index: Some(&index),
+                };
+                // Twice: the second evaluation reuses the plan.
+                for _ in 0..2 {
+                    let many = evaluate(members, candidates);
+                    for k in 0..bodies.len() {
+                        assert_eq!(one.force[k].x.to_bits(), many.force[k].x.to_bits(), "{k}");
+                        assert_eq!(one.force[k].y.to_bits(), many.force[k].y.to_bits(), "{k}");
+                        assert_eq!(one.torque[k].to_bits(), many.torque[k].to_bits(), "{k}");
+                    }
+                    assert_eq!(one.totals.deepest, many.totals.deepest);
+                }
+            }
+        }
+    }
+
     #[test]
     fn threads_sum_bitwise_as_one_pass() {
         for alpha in [0.0, 0.7] {
