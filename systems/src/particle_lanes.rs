@@ -243,6 +243,17 @@ impl Worst {
 /// The largest `|v[k]|^2` (0 for none). Compiled for AVX where the CPU runs it (see
 /// [`correct_flow`]).
 pub(crate) fn max_length_squared(v: &[DVec2]) -> f64 {
+    if crate::par::shared_out(v.len()) {
+        let m = crate::par::members();
+        return crate::par::each(crate::par::split(v, m), |_, v| longest_on_lanes(v))
+            .into_iter()
+            .fold(0.0, f64::max);
+    }
+    longest_on_lanes(v)
+}
+
+/// [`max_length_squared`] on one thread.
+fn longest_on_lanes(v: &[DVec2]) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
         // SAFETY: the CPU runs AVX.
@@ -251,7 +262,7 @@ pub(crate) fn max_length_squared(v: &[DVec2]) -> f64 {
     max_length_squared_at(v)
 }
 
-/// [`max_length_squared`] compiled for AVX.
+/// [`max_length_squared`] on one thread compiled for AVX.
 ///
 /// # Safety
 /// The CPU runs AVX.
@@ -261,7 +272,7 @@ unsafe fn max_length_squared_avx(v: &[DVec2]) -> f64 {
     max_length_squared_at(v)
 }
 
-/// The body of [`max_length_squared`].
+/// The body of [`max_length_squared`] on one thread.
 #[inline(always)]
 fn max_length_squared_at(v: &[DVec2]) -> f64 {
     let mut m = F2::zero();
@@ -304,14 +315,29 @@ pub(crate) fn max_displacement_squared(
         }
     };
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks(c)
-            .zip(reference.par_chunks(c))
-            .map(|(pos, reference)| max_displacement_squared(geom, pos, reference, from))
-            .reduce(|| 0.0, f64::max);
+        let m = crate::par::members();
+        let parts = crate::par::split(pos, m)
+            .into_iter()
+            .zip(crate::par::split(reference, m))
+            .collect();
+        return crate::par::each(parts, |_, (pos, reference)| {
+            displacement_on_lanes(geom, pos, reference, from, shear)
+        })
+        .into_iter()
+        .fold(0.0, f64::max);
     }
+    displacement_on_lanes(geom, pos, reference, from, shear)
+}
+
+/// [`max_displacement_squared`] on one thread, `shear` the strain since `from` (the box has
+/// no pure shear).
+fn displacement_on_lanes(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    reference: &[DVec2],
+    from: f64,
+    shear: f64,
+) -> f64 {
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
         // SAFETY: the CPU runs AVX.
@@ -320,8 +346,7 @@ pub(crate) fn max_displacement_squared(
     displacement_at(geom, pos, reference, from, shear)
 }
 
-/// The one-thread loop of [`max_displacement_squared`] compiled for AVX (see
-/// [`correct_flow`]).
+/// [`displacement_on_lanes`] compiled for AVX (see [`correct_flow`]).
 ///
 /// # Safety
 /// The CPU runs AVX.
@@ -337,8 +362,7 @@ unsafe fn displacement_avx(
     displacement_at(geom, pos, reference, from, shear)
 }
 
-/// The one-thread loop of [`max_displacement_squared`] over `pos` and `reference` (of the
-/// same length), for a box without pure shear, `shear` the strain since the reference's.
+/// The body of [`displacement_on_lanes`], over `pos` and `reference` of the same length.
 #[inline(always)]
 fn displacement_at(
     geom: &Geometry<Space2>,
@@ -379,33 +403,50 @@ fn naught(x: F2) -> F2 {
 
 /// Whether every force and torque is finite, two particles at a time: `x - x` is `+0` for a
 /// finite `x` and NaN otherwise, and a sum of such terms is `0` exactly when all are finite.
-/// Compiled for AVX where the CPU runs it (see [`correct_flow`]).
 pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
+    let n = force.len().min(torque.len());
+    let (force, torque) = (&force[..n], &torque[..n]);
+    if crate::par::shared_out(n) {
+        // Each member reads the sums it wrote: they stay in its cache.
+        let m = crate::par::members();
+        let parts = crate::par::split(force, m)
+            .into_iter()
+            .zip(crate::par::split(torque, m))
+            .collect();
+        return crate::par::each(parts, |_, (f, t)| finite_on_lanes(f, t))
+            .into_iter()
+            .all(|finite| finite);
+    }
+    finite_on_lanes(force, torque)
+}
+
+/// [`all_finite`] on one thread, of sums of equal lengths; compiled for AVX where the CPU
+/// runs it (see [`correct_flow`]).
+fn finite_on_lanes(force: &[DVec2], torque: &[f64]) -> bool {
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
         // SAFETY: the CPU runs AVX.
-        return unsafe { all_finite_avx(force, torque) };
+        return unsafe { finite_avx(force, torque) };
     }
-    all_finite_at(force, torque)
+    finite_at(force, torque)
 }
 
-/// [`all_finite`] compiled for AVX.
+/// [`finite_on_lanes`] compiled for AVX.
 ///
 /// # Safety
 /// The CPU runs AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn all_finite_avx(force: &[DVec2], torque: &[f64]) -> bool {
-    all_finite_at(force, torque)
+unsafe fn finite_avx(force: &[DVec2], torque: &[f64]) -> bool {
+    finite_at(force, torque)
 }
 
-/// The body of [`all_finite`].
+/// The body of [`finite_on_lanes`].
 // `x - x` is the point: it is `+0` only for a finite `x`.
 #[allow(clippy::eq_op)]
 #[inline(always)]
-fn all_finite_at(force: &[DVec2], torque: &[f64]) -> bool {
-    let n = force.len().min(torque.len());
-    let (force, torque) = (&force[..n], &torque[..n]);
+fn finite_at(force: &[DVec2], torque: &[f64]) -> bool {
+    let n = force.len();
     let mut sum = F2::zero();
     for (f, t) in force.chunks_exact(2).zip(torque.chunks_exact(2)) {
         let (a, b) = (F2::new(f[0].x, f[0].y), F2::new(f[1].x, f[1].y));
@@ -439,18 +480,36 @@ pub(crate) fn largest_move(
         Flow::Pure(_) => return scalar_largest_move(geom, pos, before, from, size, 0),
     };
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks(c)
-            .zip(before.par_chunks(c).zip(size.par_chunks(c)))
-            .enumerate()
-            .map(|(k, (pos, (before, size)))| {
-                let (frac, at) = largest_move(geom, pos, before, from, size);
-                (frac, at + k * c)
-            })
-            .reduce(|| (0.0, 0), later_move);
+        let m = crate::par::members();
+        let parts = crate::par::split(pos, m)
+            .into_iter()
+            .zip(
+                crate::par::split(before, m)
+                    .into_iter()
+                    .zip(crate::par::split(size, m)),
+            )
+            .collect();
+        return crate::par::each(parts, |t, (pos, (before, size))| {
+            let (frac, at) = move_on_lanes(geom, pos, before, from, size, shear);
+            (frac, at + crate::par::range(n, t, m).start)
+        })
+        .into_iter()
+        .fold((0.0, 0), later_move);
     }
+    move_on_lanes(geom, pos, before, from, size, shear)
+}
+
+/// [`largest_move`] on one thread, `shear` the strain since `from` (the box has no pure
+/// shear).
+fn move_on_lanes(
+    geom: &Geometry<Space2>,
+    pos: &[DVec2],
+    before: &[DVec2],
+    from: f64,
+    size: &[f64],
+    shear: f64,
+) -> (f64, usize) {
+    let n = pos.len();
     let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
     let mut worst = Worst::new();
     for ((r, r0), s) in pos
@@ -494,17 +553,18 @@ pub(crate) fn heun_predict(
     let n = pos.len().min(orient.len()).min(job.start.pos.len());
     let (pos, orient) = (&mut pos[..n], &mut orient[..n]);
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
-        return pos
-            .par_chunks_mut(c)
-            .zip(orient.par_chunks_mut(c))
-            .enumerate()
-            .map(|(k, (pos, orient))| predict_flow(job, k * c, pos, orient))
-            .reduce(
-                || job.measure.map(|_| 0.0),
-                |a, b| a.zip(b).map(|(a, b)| a.max(b)),
-            );
+        let m = crate::par::members();
+        let parts = crate::par::split_mut(pos, m)
+            .into_iter()
+            .zip(crate::par::split_mut(orient, m))
+            .collect();
+        return crate::par::each(parts, |t, (pos, orient)| {
+            predict_flow(job, crate::par::range(n, t, m).start, pos, orient)
+        })
+        .into_iter()
+        .fold(job.measure.map(|_| 0.0), |a, b| {
+            a.zip(b).map(|(a, b)| a.max(b))
+        });
     }
     predict_flow(job, 0, pos, orient)
 }
@@ -661,43 +721,49 @@ pub(crate) fn heun_drag_correct(
 ) -> Corrected {
     let n = out.pos.len();
     if crate::par::shared_out(n) {
-        use rayon::prelude::*;
-        let c = crate::par::PARTICLE_CHUNK;
+        let m = crate::par::members();
         let KinematicsMut {
             pos,
             orient,
             vel,
             omega,
         } = out;
-        return pos
-            .par_chunks_mut(c)
-            .zip(orient.par_chunks_mut(c))
-            .zip(vel.par_chunks_mut(c).zip(omega.par_chunks_mut(c)))
-            .enumerate()
-            .map(|(k, ((pos, orient), (vel, omega)))| {
-                let out = KinematicsMut {
-                    pos,
-                    orient,
-                    vel,
-                    omega,
-                };
-                correct_flow(drag, job, k * c, out)
-            })
-            .reduce(
-                || Corrected {
-                    forces_finite: true,
-                    finite: true,
-                    largest_move: job.moves.map(|_| (0.0, 0)),
-                },
-                |a, b| Corrected {
-                    forces_finite: a.forces_finite && b.forces_finite,
-                    finite: a.finite && b.finite,
-                    largest_move: a
-                        .largest_move
-                        .zip(b.largest_move)
-                        .map(|(a, b)| later_move(a, b)),
-                },
-            );
+        let (pos, orient) = (&mut pos[..n], &mut orient[..n]);
+        let (vel, omega) = (&mut vel[..n], &mut omega[..n]);
+        let parts = crate::par::split_mut(pos, m)
+            .into_iter()
+            .zip(crate::par::split_mut(orient, m))
+            .zip(
+                crate::par::split_mut(vel, m)
+                    .into_iter()
+                    .zip(crate::par::split_mut(omega, m)),
+            )
+            .collect();
+        return crate::par::each(parts, |t, ((pos, orient), (vel, omega))| {
+            let out = KinematicsMut {
+                pos,
+                orient,
+                vel,
+                omega,
+            };
+            correct_flow(drag, job, crate::par::range(n, t, m).start, out)
+        })
+        .into_iter()
+        .fold(
+            Corrected {
+                forces_finite: true,
+                finite: true,
+                largest_move: job.moves.map(|_| (0.0, 0)),
+            },
+            |a, b| Corrected {
+                forces_finite: a.forces_finite && b.forces_finite,
+                finite: a.finite && b.finite,
+                largest_move: a
+                    .largest_move
+                    .zip(b.largest_move)
+                    .map(|(a, b)| later_move(a, b)),
+            },
+        );
     }
     correct_flow(drag, job, 0, out)
 }

@@ -13,13 +13,12 @@ use crate::error::SimError;
 use crate::forces::{
     restore_no_warm_starts, Accumulators, Configuration, Narrowphase, Outputs, WarmStartState,
 };
-use crate::par::{shared_out, PARTICLE_CHUNK};
+use crate::par::{each, members, shared_out, split_mut};
 use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
 use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
-use rayon::prelude::*;
 
 mod fused;
 mod pair_lanes;
@@ -49,8 +48,8 @@ pub struct SpineContacts {
     disks: bool,
     /// What the kernels read of each particle beside its position and axis, side by side.
     packed: Vec<Packed>,
-    /// Scratch of the parallel fused pass: each pair's force and torques.
-    shares: Vec<[f64; 4]>,
+    /// Scratch of the parallel fused pass: each member's pairs and the cross pairs' shares.
+    shares: parallel::Scratch,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -160,11 +159,15 @@ impl SpineContacts {
             force.fill(DVec2::splat(zero));
             torque.fill(zero);
         };
+        let m = members();
         match sums {
-            Some((force, torque)) if shared_out(n) => force[..n]
-                .par_chunks_mut(PARTICLE_CHUNK)
-                .zip(torque[..n].par_chunks_mut(PARTICLE_CHUNK))
-                .for_each(|(f, t)| fill(f, t)),
+            Some((force, torque)) if shared_out(n) => {
+                let parts = split_mut(&mut force[..n], m)
+                    .into_iter()
+                    .zip(split_mut(&mut torque[..n], m))
+                    .collect();
+                each(parts, |_, (f, t)| fill(f, t));
+            }
             Some((force, torque)) => fill(&mut force[..n], &mut torque[..n]),
             None => {}
         }
