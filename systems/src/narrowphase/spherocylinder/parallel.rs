@@ -414,6 +414,7 @@ mod tests {
             let candidates = Candidates {
                 pairs,
                 index: Some(&index),
+                below: None,
             };
             pool.install(|| {
                 p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
@@ -462,6 +463,7 @@ mod tests {
                 let candidates = Candidates {
                     pairs,
                     index: Some(&index),
+                    below: None,
                 };
                 // Twice: the second evaluation reuses the plan.
                 for _ in 0..2 {
