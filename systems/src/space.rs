@@ -303,6 +303,50 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         w: Self::Angular,
         torque: Self::Angular,
     ) -> Self::Angular;
+
+    /// The turn of velocity Verlet's predictor for every particle `k`: with
+    /// `w_dot = angular_acceleration(I, q, w, tau)`, `q_new = rotate(q, (w + w_dot dt/2) dt)`,
+    /// `l_half = angular_momentum(I, q, w) + tau dt/2` and
+    /// `w_pred = angular_velocity(I, q_new, l_half + tau dt/2)`. A dimension may turn several
+    /// particles at once, bitwise these functions' results.
+    #[allow(clippy::too_many_arguments)]
+    fn verlet_turn(
+        inertia: &[Self::Inertia],
+        q: &[Self::Orientation],
+        w: &[Self::Angular],
+        tau: &[Self::Angular],
+        half_dt: f64,
+        dt: f64,
+        q_new: &mut [Self::Orientation],
+        l_half: &mut [Self::Angular],
+        w_pred: &mut [Self::Angular],
+    ) {
+        for k in 0..q.len() {
+            let (i, w, tau) = (&inertia[k], w[k], tau[k]);
+            let w_dot = Self::angular_acceleration(i, &q[k], w, tau);
+            let qn = Self::rotate(&q[k], (w + w_dot * half_dt) * dt);
+            let lh = Self::angular_momentum(i, &q[k], w) + tau * half_dt;
+            q_new[k] = qn;
+            l_half[k] = lh;
+            w_pred[k] = Self::angular_velocity(i, &qn, lh + tau * half_dt);
+        }
+    }
+
+    /// The angular velocities of velocity Verlet's corrector:
+    /// `w[k] = angular_velocity(I, q, l_half + tau dt/2)` for every particle, bitwise (a
+    /// dimension may compute several at once).
+    fn verlet_spin(
+        inertia: &[Self::Inertia],
+        q: &[Self::Orientation],
+        l_half: &[Self::Angular],
+        tau: &[Self::Angular],
+        half_dt: f64,
+        w: &mut [Self::Angular],
+    ) {
+        for k in 0..q.len() {
+            w[k] = Self::angular_velocity(&inertia[k], &q[k], l_half[k] + tau[k] * half_dt);
+        }
+    }
 }
 
 /// The scalar rule of [`Space::largest_move`] over particles numbered from `first`: the

@@ -38,6 +38,8 @@ use crate::space::{Space, Vector};
 use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
 
+pub(crate) mod lanes;
+
 /// Modified velocity Verlet with its force pipeline and the bodies' masses and inertias.
 pub struct VelocityVerlet<S: Space> {
     /// Forces (elastic and dissipative pair laws).
@@ -204,23 +206,28 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         }
         m.orient.resize(n, Default::default());
         for k in 0..n {
-            let (v, w, q) = (kin.vel[k], kin.omega[k], kin.orient[k]);
-            let (f, tau) = (self.now.force[k], self.now.torque[k]);
-            let inertia = &self.inertia[k];
-            let acc = f * self.inv_mass[k];
+            let v = kin.vel[k];
+            let acc = self.now.force[k] * self.inv_mass[k];
             let (r, shift) = end_geom.wrap(kin.pos[k] + (v + acc * half_dt) * dt);
             // The image across a sheared boundary moves with the flow difference over the shift.
             let jump = end_geom.shift_velocity(shift);
             m.pos[k] = r;
             self.half_vel[k] = v + acc * half_dt + jump;
             m.vel[k] = v + acc * dt + jump;
-            let w_dot = S::angular_acceleration(inertia, &q, w, tau);
-            let q_new = S::rotate(&q, (w + w_dot * half_dt) * dt);
-            let l_half = S::angular_momentum(inertia, &q, w) + tau * half_dt;
-            self.half_momentum[k] = l_half;
-            m.orient[k] = q_new;
-            m.omega[k] = S::angular_velocity(inertia, &q_new, l_half + tau * half_dt);
         }
+        // The turn in one sweep of its own (on lanes in 3D): orientation, half-step angular
+        // momentum and predicted angular velocity of every particle.
+        S::verlet_turn(
+            &self.inertia,
+            &kin.orient,
+            &kin.omega,
+            &self.now.torque,
+            half_dt,
+            dt,
+            &mut m.orient,
+            &mut self.half_momentum,
+            &mut m.omega,
+        );
         // The neighbor lists must hold every pair in contact in the moved configuration.
         state
             .neighbors
@@ -248,24 +255,45 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             .resize(n, <S::Angular as crate::space::Angular>::ZERO);
         // Corrector, into the moved buffers; the state is replaced only if all is finite.
         for k in 0..n {
-            let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
-            let q = &self.moved.orient[k];
-            let l = self.half_momentum[k] + self.next.torque[k] * half_dt;
-            let w = S::angular_velocity(&self.inertia[k], q, l);
-            let r = self.moved.pos[k];
-            if !r.is_finite()
-                || !S::orientation_is_finite(q)
-                || !v.is_finite()
-                || !crate::space::Angular::is_finite(w)
-            {
-                return Err(SimError::NonFinite {
-                    step,
-                    particle: k,
-                    what: "the position, orientation or velocity",
-                });
-            }
-            self.moved.vel[k] = v;
-            self.moved.omega[k] = w;
+            self.moved.vel[k] =
+                self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+        }
+        S::verlet_spin(
+            &self.inertia,
+            &self.moved.orient,
+            &self.half_momentum,
+            &self.next.torque,
+            half_dt,
+            &mut self.moved.omega,
+        );
+        // One branch-free pass tells whether all is finite; only then is the first one sought.
+        let moved = &self.moved;
+        let mut all = true;
+        for (((r, q), v), w) in moved
+            .pos
+            .iter()
+            .zip(&moved.orient)
+            .zip(&moved.vel)
+            .zip(&moved.omega)
+        {
+            all &= r.is_finite()
+                & S::orientation_is_finite(q)
+                & v.is_finite()
+                & crate::space::Angular::is_finite(*w);
+        }
+        if !all {
+            let finite = |k: usize| {
+                moved.pos[k].is_finite()
+                    && S::orientation_is_finite(&moved.orient[k])
+                    && moved.vel[k].is_finite()
+                    && crate::space::Angular::is_finite(moved.omega[k])
+            };
+            let k = (0..n).find(|&k| !finite(k)).unwrap_or(0);
+            return Err(SimError::NonFinite {
+                step,
+                particle: k,
+                what: "the position, orientation or velocity",
+            });
         }
         std::mem::swap(&mut state.bodies.kin, &mut self.moved);
         self.stepped = true;

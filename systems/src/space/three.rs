@@ -89,6 +89,32 @@ impl Space for Space3 {
         let tb = qi * torque;
         *q * ((tb - wb.cross(*inertia * wb)) / *inertia)
     }
+    // On lanes, bitwise the scalar functions (tested in `integrate::verlet::lanes`).
+    fn verlet_turn(
+        inertia: &[DVec3],
+        q: &[DQuat],
+        w: &[DVec3],
+        tau: &[DVec3],
+        half_dt: f64,
+        dt: f64,
+        q_new: &mut [DQuat],
+        l_half: &mut [DVec3],
+        w_pred: &mut [DVec3],
+    ) {
+        crate::integrate::verlet::lanes::turn(
+            inertia, q, w, tau, half_dt, dt, q_new, l_half, w_pred,
+        );
+    }
+    fn verlet_spin(
+        inertia: &[DVec3],
+        q: &[DQuat],
+        l_half: &[DVec3],
+        tau: &[DVec3],
+        half_dt: f64,
+        w: &mut [DVec3],
+    ) {
+        crate::integrate::verlet::lanes::spin(inertia, q, l_half, tau, half_dt, w);
+    }
 }
 
 /// Largest eigenpair of a symmetric 3x3 matrix by cyclic Jacobi rotations (robust, exact
