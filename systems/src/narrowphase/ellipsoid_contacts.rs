@@ -16,12 +16,15 @@
 //! them the last bits of every result, depend only on the previous configuration evaluated,
 //! not on the neighbor list's rebuild schedule or contents.
 
-use super::ellipsoid::lanes::perram_wertheim_pair;
+use super::ellipsoid::lanes::perram_wertheim_lanes;
 use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
 use crate::forces::{Configuration, Narrowphase, WarmStartState, WarmStarts};
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::F4;
+use crate::lanes::{Lanes, F2};
 use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
 use crate::space::Space3;
@@ -182,7 +185,6 @@ impl Narrowphase<Space3> for PerramWertheim {
         // go to `warm_lambda`, every slot of which is written below: a swap, not a copy.
         std::mem::swap(&mut self.start_lambda, &mut self.warm_lambda);
         self.warm_lambda.resize(pairs.len(), f64::NAN);
-        let starts = &self.start_lambda;
         let shapes = &self.inverse_shapes;
         self.survivors.clear();
         for (k, (&(i, j), warm)) in pairs.iter().zip(self.warm_lambda.iter_mut()).enumerate() {
@@ -207,48 +209,99 @@ impl Narrowphase<Space3> for PerramWertheim {
                 shift,
             });
         }
-        // The kernel on the survivors, two at a time (the last one paired with itself if
-        // their number is odd), in pair order; a lane the packed kernel declines is solved by
-        // the scalar kernel, which gives the same bits where both apply.
-        let survivors = &self.survivors;
-        let warm = &mut self.warm_lambda;
-        for at in (0..survivors.len()).step_by(2) {
-            let s = [survivors[at], survivors[(at + 1).min(survivors.len() - 1)]];
-            let ij = [pairs[s[0].slot as usize], pairs[s[1].slot as usize]];
-            let a = [&shapes[ij[0].0 as usize], &shapes[ij[1].0 as usize]];
-            let c = [&shapes[ij[0].1 as usize], &shapes[ij[1].1 as usize]];
-            // Relative to the center of i, so the contact point is the moment arm directly.
-            let lanes = perram_wertheim_pair(
-                a,
-                [-s[0].d, -s[1].d],
-                c,
-                [starts[s[0].slot as usize], starts[s[1].slot as usize]],
-            );
-            let used = if at + 1 < survivors.len() { 2 } else { 1 };
-            for l in 0..used {
-                let (Survivor { slot, d, shift }, (i, j)) = (s[l], ij[l]);
-                let start = starts[slot as usize];
-                let pw = lanes[l]
-                    .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], start));
-                warm[slot as usize] = pw.lambda;
-                if pw.delta >= 1.0 {
-                    continue;
-                }
-                out.push(Contact {
-                    i,
-                    j,
-                    xi: pw.delta,
-                    grad: pw.grad_i,
-                    normal: pw.normal,
-                    arm_i: pw.point,
-                    arm_j: pw.point + d,
-                    shift,
-                    aux: pw.lambda,
-                    force: DVec3::ZERO,
-                });
-            }
-        }
+        solve(
+            pairs,
+            &self.survivors,
+            &self.inverse_shapes,
+            &self.start_lambda,
+            &mut self.warm_lambda,
+            out,
+        );
         Ok(())
+    }
+}
+
+/// The kernel on the survivors, four at a time with AVX and two otherwise (the last one
+/// repeated to fill the lanes), in pair order; a lane the packed kernel declines is solved by
+/// the scalar kernel, which gives the same bits where both apply, so the contacts do not
+/// depend on the width. Writes each survivor's `lambda*` to `warm` and appends its contact.
+fn solve(
+    pairs: &[(u32, u32)],
+    survivors: &[Survivor],
+    shapes: &[DMat3],
+    starts: &[f64],
+    warm: &mut [f64],
+    out: &mut ContactList<Space3>,
+) {
+    if survivors.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { solve_avx(pairs, survivors, shapes, starts, warm, out) };
+    }
+    solve_at::<F2>(pairs, survivors, shapes, starts, warm, out)
+}
+
+/// [`solve_at`] on four lanes, compiled for AVX (so that its intrinsics inline).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn solve_avx(
+    pairs: &[(u32, u32)],
+    survivors: &[Survivor],
+    shapes: &[DMat3],
+    starts: &[f64],
+    warm: &mut [f64],
+    out: &mut ContactList<Space3>,
+) {
+    solve_at::<F4>(pairs, survivors, shapes, starts, warm, out)
+}
+
+/// [`solve`] on lanes `L` (`survivors` not empty).
+#[inline(always)]
+fn solve_at<L: Lanes>(
+    pairs: &[(u32, u32)],
+    survivors: &[Survivor],
+    shapes: &[DMat3],
+    starts: &[f64],
+    warm: &mut [f64],
+    out: &mut ContactList<Space3>,
+) {
+    let n = survivors.len();
+    for at in (0..n).step_by(L::N) {
+        let s: [Survivor; 4] = std::array::from_fn(|l| survivors[(at + l).min(n - 1)]);
+        let ij = s.map(|s| pairs[s.slot as usize]);
+        let a = ij.map(|(i, _)| &shapes[i as usize]);
+        let c = ij.map(|(_, j)| &shapes[j as usize]);
+        let start = s.map(|s| starts[s.slot as usize]);
+        // Relative to the center of i, so the contact point is the moment arm directly.
+        let r = s.map(|s| -s.d);
+        let lanes = perram_wertheim_lanes::<L>(&a, &r, &c, &start);
+        for l in 0..L::N.min(n - at) {
+            let (Survivor { slot, d, shift }, (i, j)) = (s[l], ij[l]);
+            let pw = lanes[l]
+                .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], start[l]));
+            warm[slot as usize] = pw.lambda;
+            if pw.delta >= 1.0 {
+                continue;
+            }
+            out.push(Contact {
+                i,
+                j,
+                xi: pw.delta,
+                grad: pw.grad_i,
+                normal: pw.normal,
+                arm_i: pw.point,
+                arm_j: pw.point + d,
+                shift,
+                aux: pw.lambda,
+                force: DVec3::ZERO,
+            });
+        }
     }
 }
 

@@ -1,4 +1,6 @@
-//! The common case of [`perram_wertheim_from`] for two pairs at once, on [`F2`] lanes.
+//! The common case of [`perram_wertheim_from`] for several pairs at once, on lanes: four
+//! with AVX ([`F4`](crate::lanes::F4), chosen at run time by the caller), two ([`F2`])
+//! elsewhere, with the same bits on both.
 //!
 //! In a simulation nearly every call is warm-started so close to `lambda*` that the first
 //! Newton step is already small enough for the third-order finish: one factorisation, no
@@ -8,27 +10,30 @@
 //! scalar kernel's to the last bit. A lane whose start is unusable, whose separation is
 //! degenerate or whose first step is not accepted for the finish is flagged, and the caller
 //! runs the scalar kernel on that pair instead. What the lanes buy is the packed divisions
-//! and square roots (seven and two per pair) and half the arithmetic instructions.
+//! and square roots (seven and two per pair) and a half or a quarter of the arithmetic
+//! instructions.
 
 use super::{PwContact, MAX_ITER, POLISH_TOL};
+use crate::lanes::Lanes;
+#[cfg(test)]
 use crate::lanes::F2;
 use glam::{DMat3, DVec3};
 
-/// Three components, each two lanes.
+/// Three components, one pair per lane.
 #[derive(Clone, Copy)]
-struct V3 {
-    x: F2,
-    y: F2,
-    z: F2,
+struct V3<L> {
+    x: L,
+    y: L,
+    z: L,
 }
 
-impl V3 {
+impl<L: Lanes> V3<L> {
     #[inline(always)]
-    fn new(a: DVec3, b: DVec3) -> V3 {
+    fn new(v: &[DVec3]) -> Self {
         V3 {
-            x: F2::new(a.x, b.x),
-            y: F2::new(a.y, b.y),
-            z: F2::new(a.z, b.z),
+            x: L::from_fn(|l| v[l].x),
+            y: L::from_fn(|l| v[l].y),
+            z: L::from_fn(|l| v[l].z),
         }
     }
 
@@ -38,7 +43,7 @@ impl V3 {
     }
 
     #[inline(always)]
-    fn add(self, o: V3) -> V3 {
+    fn add(self, o: Self) -> Self {
         V3 {
             x: self.x + o.x,
             y: self.y + o.y,
@@ -47,7 +52,7 @@ impl V3 {
     }
 
     #[inline(always)]
-    fn sub(self, o: V3) -> V3 {
+    fn sub(self, o: Self) -> Self {
         V3 {
             x: self.x - o.x,
             y: self.y - o.y,
@@ -57,7 +62,7 @@ impl V3 {
 
     /// `s * v` (glam's `f64 * DVec3`).
     #[inline(always)]
-    fn scale(self, s: F2) -> V3 {
+    fn scale(self, s: L) -> Self {
         V3 {
             x: s * self.x,
             y: s * self.y,
@@ -67,7 +72,7 @@ impl V3 {
 
     /// Component-wise product.
     #[inline(always)]
-    fn mul(self, o: V3) -> V3 {
+    fn mul(self, o: Self) -> Self {
         V3 {
             x: self.x * o.x,
             y: self.y * o.y,
@@ -77,12 +82,12 @@ impl V3 {
 
     /// glam's order: `(x x' + y y') + z z'`.
     #[inline(always)]
-    fn dot(self, o: V3) -> F2 {
+    fn dot(self, o: Self) -> L {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
     #[inline(always)]
-    fn neg(self) -> V3 {
+    fn neg(self) -> Self {
         V3 {
             x: -self.x,
             y: -self.y,
@@ -91,41 +96,41 @@ impl V3 {
     }
 
     #[inline(always)]
-    fn select(mask: F2, a: V3, b: V3) -> V3 {
+    fn select(mask: L, a: Self, b: Self) -> Self {
         V3 {
-            x: F2::select(mask, a.x, b.x),
-            y: F2::select(mask, a.y, b.y),
-            z: F2::select(mask, a.z, b.z),
+            x: L::select(mask, a.x, b.x),
+            y: L::select(mask, a.y, b.y),
+            z: L::select(mask, a.z, b.z),
         }
     }
 }
 
-/// The upper triangle of two symmetric matrices (the scalar kernel's `Sym3`).
+/// The upper triangles of symmetric matrices, one per lane (the scalar kernel's `Sym3`).
 #[derive(Clone, Copy)]
-struct S3 {
-    xx: F2,
-    xy: F2,
-    xz: F2,
-    yy: F2,
-    yz: F2,
-    zz: F2,
+struct S3<L> {
+    xx: L,
+    xy: L,
+    xz: L,
+    yy: L,
+    yz: L,
+    zz: L,
 }
 
-impl S3 {
+impl<L: Lanes> S3<L> {
     #[inline(always)]
-    fn new(a: &DMat3, b: &DMat3) -> S3 {
+    fn new(m: &[&DMat3]) -> Self {
         S3 {
-            xx: F2::new(a.x_axis.x, b.x_axis.x),
-            xy: F2::new(a.y_axis.x, b.y_axis.x),
-            xz: F2::new(a.z_axis.x, b.z_axis.x),
-            yy: F2::new(a.y_axis.y, b.y_axis.y),
-            yz: F2::new(a.z_axis.y, b.z_axis.y),
-            zz: F2::new(a.z_axis.z, b.z_axis.z),
+            xx: L::from_fn(|l| m[l].x_axis.x),
+            xy: L::from_fn(|l| m[l].y_axis.x),
+            xz: L::from_fn(|l| m[l].z_axis.x),
+            yy: L::from_fn(|l| m[l].y_axis.y),
+            yz: L::from_fn(|l| m[l].z_axis.y),
+            zz: L::from_fn(|l| m[l].z_axis.z),
         }
     }
 
     #[inline(always)]
-    fn mul_vec(&self, v: V3) -> V3 {
+    fn mul_vec(&self, v: V3<L>) -> V3<L> {
         V3 {
             x: self.xx * v.x + self.xy * v.y + self.xz * v.z,
             y: self.xy * v.x + self.yy * v.y + self.yz * v.z,
@@ -134,7 +139,7 @@ impl S3 {
     }
 
     #[inline(always)]
-    fn sub(&self, o: &S3) -> S3 {
+    fn sub(&self, o: &Self) -> Self {
         S3 {
             xx: self.xx - o.xx,
             xy: self.xy - o.xy,
@@ -146,8 +151,8 @@ impl S3 {
     }
 
     #[inline(always)]
-    fn lerp(&self, t: F2, o: &S3) -> S3 {
-        let u = F2::splat(1.0) - t;
+    fn lerp(&self, t: L, o: &Self) -> Self {
+        let u = L::splat(1.0) - t;
         S3 {
             xx: u * self.xx + t * o.xx,
             xy: u * self.xy + t * o.xy,
@@ -159,19 +164,19 @@ impl S3 {
     }
 }
 
-/// The scalar kernel's `Ldlt`, two at a time.
+/// The scalar kernel's `Ldlt`, one per lane.
 #[derive(Clone, Copy)]
-struct Ldlt2 {
-    l21: F2,
-    l31: F2,
-    l32: F2,
-    inv_d: V3,
+struct Ldlt2<L> {
+    l21: L,
+    l31: L,
+    l32: L,
+    inv_d: V3<L>,
 }
 
-impl Ldlt2 {
+impl<L: Lanes> Ldlt2<L> {
     #[inline(always)]
-    fn new(y: &S3) -> Self {
-        let one = F2::splat(1.0);
+    fn new(y: &S3<L>) -> Self {
+        let one = L::splat(1.0);
         let inv_d1 = one / y.xx;
         let l21 = y.xy * inv_d1;
         let l31 = y.xz * inv_d1;
@@ -192,7 +197,7 @@ impl Ldlt2 {
     }
 
     #[inline(always)]
-    fn forward(&self, v: V3) -> V3 {
+    fn forward(&self, v: V3<L>) -> V3<L> {
         let z1 = v.x;
         let z2 = v.y - self.l21 * z1;
         let z3 = v.z - self.l31 * z1 - self.l32 * z2;
@@ -204,7 +209,7 @@ impl Ldlt2 {
     }
 
     #[inline(always)]
-    fn backward(&self, z: V3) -> V3 {
+    fn backward(&self, z: V3<L>) -> V3<L> {
         let w = z.mul(self.inv_d);
         let x3 = w.z;
         let x2 = w.y - self.l32 * x3;
@@ -217,32 +222,45 @@ impl Ldlt2 {
     }
 
     #[inline(always)]
-    fn quad(&self, z: V3) -> F2 {
+    fn quad(&self, z: V3<L>) -> L {
         z.mul(z).dot(self.inv_d)
     }
 }
 
-/// [`perram_wertheim_from`](super::perram_wertheim_from)`(DVec3::ZERO, a[l], r[l], c[l],
-/// lambda0[l])` for lanes `l = 0, 1`, where the scalar kernel would take its common path;
-/// `None` for a lane where it would not (the caller then runs the scalar kernel). Where it
-/// returns a contact, it is the scalar kernel's to the last bit.
-#[inline]
+/// [`perram_wertheim_lanes`] on two lanes.
+#[cfg(test)]
 pub(crate) fn perram_wertheim_pair(
     a: [&DMat3; 2],
     r: [DVec3; 2],
     c: [&DMat3; 2],
     lambda0: [f64; 2],
 ) -> [Option<PwContact>; 2] {
-    let one = F2::splat(1.0);
-    let a = S3::new(a[0], a[1]);
-    let c = S3::new(c[0], c[1]);
+    let out = perram_wertheim_lanes::<F2>(&a, &r, &c, &lambda0);
+    [out[0], out[1]]
+}
+
+/// [`perram_wertheim_from`](super::perram_wertheim_from)`(DVec3::ZERO, a[l], r[l], c[l],
+/// lambda0[l])` for lanes `l < L::N` (each slice holds at least `L::N` entries; the answers
+/// past `L::N` are `None`), where the scalar kernel would take its common path; `None` for a
+/// lane where it would not (the caller then runs the scalar kernel). Where it returns a
+/// contact, it is the scalar kernel's to the last bit, whatever the width.
+#[inline(always)]
+pub(crate) fn perram_wertheim_lanes<L: Lanes>(
+    a: &[&DMat3],
+    r: &[DVec3],
+    c: &[&DMat3],
+    lambda0: &[f64],
+) -> [Option<PwContact>; 4] {
+    let one = L::splat(1.0);
+    let a = S3::<L>::new(a);
+    let c = S3::<L>::new(c);
     // `r = rj - ri` with `ri = 0`: subtracting +0 changes no bit, so `r` is taken as it is.
-    let r = V3::new(r[0], r[1]);
-    let lambda = F2::new(lambda0[0], lambda0[1]);
-    // The scalar kernel's early return (`hi2 <= 0`) and its choice of start: both lanes must
-    // pass, else the scalar kernel decides (a NaN fails every test here, as there).
+    let r = V3::<L>::new(r);
+    let lambda = L::from_fn(|l| lambda0[l]);
+    // The scalar kernel's early return (`hi2 <= 0`) and its choice of start: a lane must pass
+    // both, else the scalar kernel decides (a NaN fails every test here, as there).
     let hi2 = r.dot(a.mul_vec(r));
-    let mut ok = hi2.gt(F2::zero()) & lambda.gt(F2::splat(1e-6)) & lambda.lt(F2::splat(1.0 - 1e-6));
+    let mut ok = hi2.gt(L::zero()) & lambda.gt(L::splat(1e-6)) & lambda.lt(L::splat(1.0 - 1e-6));
 
     let d = c.sub(&a);
     let fac = Ldlt2::new(&a.lerp(lambda, &c));
@@ -258,56 +276,56 @@ pub(crate) fn perram_wertheim_pair(
     let dyd = fac.quad(u);
     let m = one - lambda;
     let l1 = lambda * m;
-    let s = one - F2::splat(2.0) * lambda;
+    let s = one - L::splat(2.0) * lambda;
     let f1 = m * m * xax - lambda * lambda * xcx;
-    let f2 = F2::splat(-2.0) * g - F2::splat(2.0) * s * xdx + F2::splat(2.0) * l1 * dyd;
+    let f2 = L::splat(-2.0) * g - L::splat(2.0) * s * xdx + L::splat(2.0) * l1 * dyd;
 
     // The bracket after the first evaluation: `[lambda, 1]` if `F' > 0` there, else `[0, lambda]`.
-    let rising = f1.gt(F2::zero());
-    let lo = F2::select(rising, lambda, F2::zero());
-    let hi = F2::select(rising, one, lambda);
+    let rising = f1.gt(L::zero());
+    let lo = L::select(rising, lambda, L::zero());
+    let hi = L::select(rising, one, lambda);
     let step = -f1 / f2;
     let next = lambda + step;
     // The scalar test `f2 < 0 && lo <= next <= hi`, then `|step| < POLISH_TOL min(lambda, m)`
     // (written as two comparisons: equal to `abs` for every input, NaN included). The scalar
     // kernel's `iter >= MAX_ITER` cannot hold at the first iteration.
     const { assert!(MAX_ITER > 1) };
-    let tol = F2::splat(POLISH_TOL) * lambda.min(m);
-    ok = ok & f2.lt(F2::zero()) & next.ge(lo) & hi.ge(next) & step.lt(tol) & (-step).lt(tol);
+    let tol = L::splat(POLISH_TOL) * lambda.min(m);
+    ok = ok & f2.lt(L::zero()) & next.ge(lo) & hi.ge(next) & step.lt(tol) & (-step).lt(tol);
     if ok.bitmask() == 0 {
-        return [None, None];
+        return [None; 4];
     }
 
     // The third-order finish, as in the scalar kernel.
     let y = fac.backward(u);
     let dy = d.mul_vec(y);
     let y2 = fac.backward(fac.forward(dy));
-    let g3 = F2::splat(-6.0) * y.dot(dy);
-    let f3 = l1 * g3 + F2::splat(6.0) * s * dyd + F2::splat(6.0) * xdx;
-    let raw = step - F2::splat(0.5) * f3 / f2 * step * step;
+    let g3 = L::splat(-6.0) * y.dot(dy);
+    let f3 = l1 * g3 + L::splat(6.0) * s * dyd + L::splat(6.0) * xdx;
+    let raw = step - L::splat(0.5) * f3 / f2 * step * step;
     // `clamp(lo - lambda, hi - lambda)`: Rust's clamp of an ordered range.
     let (min, max) = (lo - lambda, hi - lambda);
-    let step = F2::select(raw.lt(min), min, raw);
-    let step = F2::select(step.gt(max), max, step);
+    let step = L::select(raw.lt(min), min, raw);
+    let step = L::select(step.gt(max), max, step);
     let lambda = lambda + step;
     let x = x.sub(y.scale(step)).add(y2.scale(step * step));
     let f0 = l1 * g;
-    let delta2 = f0 + step * (f1 + step * (F2::splat(0.5) * f2 + step * f3 / F2::splat(6.0)));
+    let delta2 = f0 + step * (f1 + step * (L::splat(0.5) * f2 + step * f3 / L::splat(6.0)));
 
     let delta = delta2.sqrt();
     let from_i = V3 {
-        x: F2::zero(),
-        y: F2::zero(),
-        z: F2::zero(),
+        x: L::zero(),
+        y: L::zero(),
+        z: L::zero(),
     }
     .add(a.mul_vec(x).scale(one - lambda));
     let from_j = r.sub(c.mul_vec(x).scale(lambda));
-    let point = V3::select(F2::splat(0.5).ge(lambda), from_i, from_j);
+    let point = V3::select(L::splat(0.5).ge(lambda), from_i, from_j);
     let normal = x.neg().scale(one / x.dot(x).sqrt());
     let grad_i = x.scale(-(delta / r.dot(x)));
 
-    let mut out = [None, None];
-    for (l, slot) in out.iter_mut().enumerate() {
+    let mut out = [None; 4];
+    for (l, slot) in out.iter_mut().enumerate().take(L::N) {
         if ok.is_set(l) {
             *slot = Some(PwContact {
                 delta: delta.lane(l),
@@ -397,6 +415,79 @@ mod tests {
         }
         // Starts within about 1e-5 of lambda* (five of the eight nudges) are the common case.
         assert!(answered * 2 > total, "{answered} of {total}");
+    }
+
+    /// Four AVX lanes answer exactly as two: the same cases as
+    /// [`lanes_are_the_scalar_kernel_bit_for_bit`], four pairs at a time, each answer bitwise
+    /// the scalar kernel's and answered where two lanes answer.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lanes_are_two_lanes() {
+        if !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        // SAFETY: the CPU runs AVX.
+        unsafe { four_lanes_avx() }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn four_lanes_avx() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut unif = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut answered = 0;
+        for case in 0..2000 {
+            let mut cases = Vec::new();
+            for k in 0..4 {
+                let mut quat = || {
+                    DQuat::from_xyzw(unif() - 0.5, unif() - 0.5, unif() - 0.5, unif() - 0.5)
+                        .normalize()
+                };
+                let (qi, qj) = (quat(), quat());
+                let alpha = [0.0, 0.2, 0.7, 2.0][(case + k) % 4];
+                let bi = crate::components::Ellipsoid::from_alpha(1.0, alpha).semi_axes;
+                let bj = crate::components::Ellipsoid::from_alpha(1.4, alpha).semi_axes;
+                let (ai, aj) = (inverse_shape_matrix(qi, bi), inverse_shape_matrix(qj, bj));
+                let r = DVec3::new(unif() - 0.5, unif() - 0.5, unif() - 0.5) * 2.5;
+                let exact = perram_wertheim_from(DVec3::ZERO, ai, r, aj, f64::NAN).lambda;
+                let nudge = [0.0, 1e-9, -1e-7, 3e-6, -2e-5, 1e-4, -3e-3, 0.3][(case + k) % 8];
+                let start = if (case + k) % 23 == 0 {
+                    f64::NAN
+                } else {
+                    exact + nudge
+                };
+                cases.push((ai, aj, r, start));
+            }
+            let a: Vec<&DMat3> = cases.iter().map(|p| &p.0).collect();
+            let c: Vec<&DMat3> = cases.iter().map(|p| &p.1).collect();
+            let r: Vec<DVec3> = cases.iter().map(|p| p.2).collect();
+            let st: Vec<f64> = cases.iter().map(|p| p.3).collect();
+            let four = perram_wertheim_lanes::<crate::lanes::F4>(&a, &r, &c, &st);
+            for half in 0..2 {
+                let k = 2 * half;
+                let two = perram_wertheim_lanes::<F2>(&a[k..], &r[k..], &c[k..], &st[k..]);
+                for l in 0..2 {
+                    let scalar = perram_wertheim_from(
+                        DVec3::ZERO,
+                        *a[k + l],
+                        r[k + l],
+                        *c[k + l],
+                        st[k + l],
+                    );
+                    assert_eq!(four[k + l].is_some(), two[l].is_some(), "case {case}");
+                    if let Some(got) = &four[k + l] {
+                        answered += 1;
+                        assert_eq!(bits(got), bits(&scalar), "case {case}");
+                    }
+                }
+            }
+        }
+        assert!(answered > 4000, "{answered} of 8000");
     }
 
     /// A degenerate separation and unusable starts are left to the scalar kernel.
