@@ -25,6 +25,10 @@ impl<S: Space> PairLaw<S> for ContactDamping {
         "ContactDamping"
     }
 
+    fn damping_coefficient(&self) -> Option<f64> {
+        Some(self.k_d)
+    }
+
     fn apply(&self, cfg: &Configuration<S>, contacts: &mut [Contact<S>]) -> f64 {
         let vel = &cfg.kin.vel;
         let omega = &cfg.kin.omega;

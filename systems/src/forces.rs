@@ -16,6 +16,8 @@ use crate::system::{Deepest, State, Totals};
 use hecs::World;
 use serde::{Deserialize, Serialize};
 
+pub(crate) mod lanes3;
+
 /// A configuration to evaluate: kinematics (possibly a predicted one), the static particle
 /// data and the box at the configuration's strain.
 #[derive(Clone, Copy)]
@@ -183,6 +185,12 @@ pub trait PairLaw<S: Space>: Send {
     fn harmonic_stiffness(&self) -> Option<f64> {
         None
     }
+    /// The coefficient `k_d` if this law is the contact damping
+    /// [`ContactDamping`](crate::damping::ContactDamping), which a dimension may fuse with a
+    /// harmonic repulsion before it and the sums ([`Space::harmonic_damping_sums`]).
+    fn damping_coefficient(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Closes overdamped dynamics: velocities from the total forces and torques.
@@ -311,6 +319,17 @@ impl<S: Space> ForcePipeline<S> {
         contacts.clear();
         self.narrowphase.contacts(cfg, pairs, contacts)?;
         acc.reset(cfg.bodies.len());
+        // The inertial model's laws, harmonic repulsion then contact damping: a dimension may
+        // apply them and sum in one sweep, bitwise this general path.
+        if let [first, second] = &self.laws[..] {
+            if let (Some(k_e), Some(k_d)) =
+                (first.harmonic_stiffness(), second.damping_coefficient())
+            {
+                if S::harmonic_damping_sums(cfg, k_e, k_d, contacts.as_mut_slice(), acc) {
+                    return Ok(());
+                }
+            }
+        }
         let mut energy = 0.0;
         for law in &self.laws {
             energy += law.apply(cfg, contacts.as_mut_slice());

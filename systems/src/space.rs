@@ -332,6 +332,21 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         }
     }
 
+    /// [`HarmonicRepulsion`](crate::forces::HarmonicRepulsion) of stiffness `k_e`, then
+    /// [`ContactDamping`](crate::damping::ContactDamping) of coefficient `k_d` on `contacts`
+    /// (their forces zero), then the per-particle sums, energy, virial and deepest contact
+    /// into `acc` (zeroed), bitwise the general pipeline, if this dimension has such a sweep;
+    /// `false` (nothing done) otherwise.
+    fn harmonic_damping_sums(
+        _cfg: &crate::forces::Configuration<Self>,
+        _k_e: f64,
+        _k_d: f64,
+        _contacts: &mut [crate::contact::Contact<Self>],
+        _acc: &mut crate::forces::Accumulators<Self>,
+    ) -> bool {
+        false
+    }
+
     /// The angular velocities of velocity Verlet's corrector:
     /// `w[k] = angular_velocity(I, q, l_half + tau dt/2)` for every particle, bitwise (a
     /// dimension may compute several at once).

@@ -105,6 +105,16 @@ impl Space for Space3 {
             inertia, q, w, tau, half_dt, dt, q_new, l_half, w_pred,
         );
     }
+    fn harmonic_damping_sums(
+        cfg: &crate::forces::Configuration<Self>,
+        k_e: f64,
+        k_d: f64,
+        contacts: &mut [crate::contact::Contact<Self>],
+        acc: &mut crate::forces::Accumulators<Self>,
+    ) -> bool {
+        crate::forces::lanes3::harmonic_damping_sums(cfg, k_e, k_d, contacts, acc);
+        true
+    }
     fn verlet_spin(
         inertia: &[DVec3],
         q: &[DQuat],

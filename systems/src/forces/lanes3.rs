@@ -1,0 +1,336 @@
+//! The inertial model's pipeline after the narrowphase, in 3D on lanes: harmonic repulsion,
+//! contact damping, the per-particle sums, energy and virial in one sweep over the contacts.
+//!
+//! Each contact's pair force, its two torques, its energy and its virial dyad depend on that
+//! contact alone, so they are computed several contacts at a time (four AVX lanes, two SSE2
+//! lanes elsewhere), with the same operations in the same order as the general pipeline's
+//! laws and sums (glam's formulas; no fused multiply-add). Only the additions into the
+//! per-particle sums, the energy and the virial depend on the order: they are made one contact
+//! after the other, in contact order, as the general pipeline makes them. So every pair
+//! force, sum, energy and virial is bitwise the general pipeline's.
+
+use super::{deepest, Accumulators, Configuration};
+use crate::contact::Contact;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::F4;
+use crate::lanes::{Lanes, F2};
+use crate::space::Space3;
+use crate::system::Totals;
+use glam::{DMat3, DVec3};
+
+/// Three components, one contact per lane.
+#[derive(Clone, Copy)]
+struct V<L> {
+    x: L,
+    y: L,
+    z: L,
+}
+
+impl<L: Lanes> V<L> {
+    #[inline(always)]
+    fn gather(f: impl Fn(usize) -> DVec3) -> Self {
+        V {
+            x: L::from_fn(|l| f(l).x),
+            y: L::from_fn(|l| f(l).y),
+            z: L::from_fn(|l| f(l).z),
+        }
+    }
+
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        V {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        V {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+
+    /// glam's `DVec3 * f64`.
+    #[inline(always)]
+    fn scale(self, s: L) -> Self {
+        V {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    /// glam's `DVec3::cross`.
+    #[inline(always)]
+    fn cross(self, o: Self) -> Self {
+        V {
+            x: self.y * o.z - o.y * self.z,
+            y: self.z * o.x - o.z * self.x,
+            z: self.x * o.y - o.x * self.y,
+        }
+    }
+
+    /// Each component's lanes.
+    #[inline(always)]
+    fn lanes(self) -> [[f64; 4]; 3] {
+        [split(self.x), split(self.y), split(self.z)]
+    }
+}
+
+/// The lanes of `v` (zero past `L::N`).
+#[inline(always)]
+fn split<L: Lanes>(v: L) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for (l, o) in out.iter_mut().enumerate().take(L::N) {
+        *o = v.lane(l);
+    }
+    out
+}
+
+#[inline(always)]
+fn at(v: &[[f64; 4]; 3], l: usize) -> DVec3 {
+    DVec3::new(v[0][l], v[1][l], v[2][l])
+}
+
+/// [`HarmonicRepulsion`](super::HarmonicRepulsion) of stiffness `k_e`, then
+/// [`ContactDamping`](crate::damping::ContactDamping) of coefficient `k_d`, then the sums of
+/// [`ForcePipeline::evaluate_general`](super::ForcePipeline::evaluate_general) and its deepest
+/// contact: the same numbers to the last bit. Every contact's force must be zero on entry (as
+/// the narrowphase leaves it) and `acc` zeroed (as `Accumulators::reset` leaves it).
+pub(crate) fn harmonic_damping_sums(
+    cfg: &Configuration<Space3>,
+    k_e: f64,
+    k_d: f64,
+    contacts: &mut [Contact<Space3>],
+    acc: &mut Accumulators<Space3>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        unsafe { sums_avx(cfg, k_e, k_d, contacts, acc) };
+        return;
+    }
+    sums_at::<F2>(cfg, k_e, k_d, contacts, acc)
+}
+
+/// [`sums_at`] on four lanes, compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn sums_avx(
+    cfg: &Configuration<Space3>,
+    k_e: f64,
+    k_d: f64,
+    contacts: &mut [Contact<Space3>],
+    acc: &mut Accumulators<Space3>,
+) {
+    sums_at::<F4>(cfg, k_e, k_d, contacts, acc)
+}
+
+/// [`harmonic_damping_sums`] on lanes `L`.
+#[inline(always)]
+fn sums_at<L: Lanes>(
+    cfg: &Configuration<Space3>,
+    k_e: f64,
+    k_d: f64,
+    contacts: &mut [Contact<Space3>],
+    acc: &mut Accumulators<Space3>,
+) {
+    let vel = &cfg.kin.vel;
+    let omega = &cfg.kin.omega;
+    let geom = cfg.geometry;
+    let n = contacts.len();
+    let (one, zero) = (L::splat(1.0), L::zero());
+    let (ke, kd) = (L::splat(k_e), L::splat(k_d));
+    // `0.5 * k_e * overlap * overlap` is `((0.5 k_e) overlap) overlap`.
+    let half_ke = L::splat(0.5 * k_e);
+    let mut harmonic = 0.0;
+    let mut virial = acc.totals.virial;
+    for start in (0..n).step_by(L::N) {
+        let used = L::N.min(n - start);
+        let k: [usize; 4] = std::array::from_fn(|l| start + l.min(used - 1));
+        let c = |l: usize| &contacts[k[l]];
+        let (arm_i, arm_j) = (
+            V::<L>::gather(|l| c(l).arm_i),
+            V::<L>::gather(|l| c(l).arm_j),
+        );
+        // HarmonicRepulsion: `force += grad (k_e (1 - xi))` onto the zero the contact holds.
+        let overlap = one - L::from_fn(|l| c(l).xi);
+        let grad = V::<L>::gather(|l| c(l).grad);
+        let force = V {
+            x: zero,
+            y: zero,
+            z: zero,
+        }
+        .add(grad.scale(ke * overlap));
+        let energy = split(half_ke * overlap * overlap);
+        // ContactDamping: the contact-point velocities, j's image moving with the flow
+        // difference over the shift.
+        let at_i = V::<L>::gather(|l| vel[c(l).i as usize])
+            .add(V::<L>::gather(|l| omega[c(l).i as usize]).cross(arm_i));
+        let at_j = V::<L>::gather(|l| vel[c(l).j as usize])
+            .add(V::<L>::gather(|l| omega[c(l).j as usize]).cross(arm_j))
+            .sub(V::<L>::gather(|l| geom.shift_velocity(c(l).shift)));
+        let force = force.sub(at_i.sub(at_j).scale(kd));
+        // The sums' terms: torques `s x F` and the dyad `(r_i - r_j) F^T` by columns.
+        let torque_i = arm_i.cross(force).lanes();
+        let torque_j = arm_j.cross(force).lanes();
+        let sep = arm_j.sub(arm_i);
+        let dyad = [
+            sep.scale(force.x).lanes(),
+            sep.scale(force.y).lanes(),
+            sep.scale(force.z).lanes(),
+        ];
+        let force = force.lanes();
+        // In contact order, as the general pipeline adds them.
+        for l in 0..used {
+            let c = &mut contacts[start + l];
+            let f = at(&force, l);
+            c.force = f;
+            let (i, j) = (c.i as usize, c.j as usize);
+            acc.force[i] += f;
+            acc.force[j] -= f;
+            acc.torque[i] += at(&torque_i, l);
+            acc.torque[j] -= at(&torque_j, l);
+            virial += DMat3::from_cols(at(&dyad[0], l), at(&dyad[1], l), at(&dyad[2], l));
+            harmonic += energy[l];
+        }
+    }
+    // The general pipeline's energy: each law's added to 0 in order (damping's is 0).
+    let mut energy = 0.0;
+    energy += harmonic;
+    energy += 0.0;
+    acc.totals = Totals {
+        energy,
+        virial,
+        deepest: deepest(contacts),
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bodies::{Bodies, Kinematics};
+    use crate::components::Species;
+    use crate::damping::ContactDamping;
+    use crate::forces::{HarmonicRepulsion, PairLaw};
+    use crate::particle_lanes::tests::uniform;
+    use crate::sim_box::{Deformation, SimBox};
+    use crate::space::Space;
+
+    /// Random contacts among random bodies in a sheared box (some across the sheared boundary,
+    /// some equally deep): the lane sweep is bitwise the two laws applied one after the other
+    /// and the general pipeline's sums, for every count up to a few lane widths.
+    #[test]
+    fn lanes_are_bitwise_the_general_pipeline() {
+        let mut u = uniform(0xfeed);
+        let mut v3 = |s: f64| DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * s;
+        let n = 20;
+        let bodies = Bodies::<Space3> {
+            kin: Kinematics {
+                pos: (0..n).map(|_| v3(8.0)).collect(),
+                orient: vec![Default::default(); n],
+                vel: (0..n).map(|_| v3(0.1)).collect(),
+                omega: (0..n).map(|_| v3(0.3)).collect(),
+            },
+            species: vec![Species::Small; n],
+            reach: vec![0.6; n],
+            measure: vec![1.0; n],
+        };
+        let geom = SimBox::<Space3> {
+            sides: DVec3::splat(8.0),
+            deformation: Deformation::SimpleShear { strain_rate: 0.03 },
+        }
+        .geometry(0.37);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        for count in (0..12).chain([37]) {
+            let mut contacts: Vec<Contact<Space3>> = (0..count)
+                .map(|k| {
+                    let i = (k * 7) % n;
+                    let j = (i + 1 + (k * 3) % (n - 1)) % n;
+                    let arm_i = v3(1.0);
+                    let shift = [
+                        DVec3::ZERO,
+                        DVec3::new(8.0, -8.0, 0.0),
+                        DVec3::new(-3.0, 8.0, 8.0),
+                    ][k % 3];
+                    Contact {
+                        i: i as u32,
+                        j: j as u32,
+                        // Two pairs of equally deep contacts: the deepest is the last of equals.
+                        xi: if k % 5 == 1 {
+                            0.75
+                        } else {
+                            0.7 + 0.3 * v3(1.0).x.abs()
+                        },
+                        grad: v3(2.0),
+                        normal: v3(1.0),
+                        arm_i,
+                        arm_j: arm_i + v3(1.0),
+                        shift,
+                        aux: 0.5,
+                        force: DVec3::ZERO,
+                    }
+                })
+                .collect();
+            // The general pipeline: the laws in turn, then the sums.
+            let mut expect = contacts.clone();
+            let mut energy = 0.0;
+            energy +=
+                PairLaw::<Space3>::apply(&HarmonicRepulsion { stiffness: 1.3 }, &cfg, &mut expect);
+            energy += PairLaw::<Space3>::apply(&ContactDamping { k_d: 0.45 }, &cfg, &mut expect);
+            let mut want = Accumulators::<Space3>::default();
+            want.reset(n);
+            let mut virial = want.totals.virial;
+            for c in &expect {
+                let (i, j) = (c.i as usize, c.j as usize);
+                want.force[i] += c.force;
+                want.force[j] -= c.force;
+                want.torque[i] += Space3::cross(c.arm_i, c.force);
+                want.torque[j] -= Space3::cross(c.arm_j, c.force);
+                virial = Space3::tensor_add(virial, Space3::outer(c.separation(), c.force));
+            }
+            let mut got = Accumulators::<Space3>::default();
+            got.reset(n);
+            harmonic_damping_sums(&cfg, 1.3, 0.45, &mut contacts, &mut got);
+            let bits = |v: &[DVec3]| {
+                v.iter()
+                    .flat_map(|v| v.to_array())
+                    .map(f64::to_bits)
+                    .collect::<Vec<_>>()
+            };
+            let forces = |c: &[Contact<Space3>]| c.iter().map(|c| c.force).collect::<Vec<_>>();
+            assert_eq!(bits(&forces(&contacts)), bits(&forces(&expect)), "{count}");
+            assert_eq!(bits(&got.force), bits(&want.force), "{count}");
+            assert_eq!(bits(&got.torque), bits(&want.torque), "{count}");
+            assert_eq!(got.totals.energy.to_bits(), energy.to_bits(), "{count}");
+            let m = |t: DMat3| t.to_cols_array().map(f64::to_bits);
+            assert_eq!(m(got.totals.virial), m(virial), "{count}");
+            assert_eq!(got.totals.deepest, deepest(&expect), "{count}");
+            // The two-lane sweep gives the same bits as the dispatched one.
+            let mut two = Accumulators::<Space3>::default();
+            two.reset(n);
+            let mut again: Vec<Contact<Space3>> = expect
+                .iter()
+                .map(|c| Contact {
+                    force: DVec3::ZERO,
+                    ..*c
+                })
+                .collect();
+            sums_at::<F2>(&cfg, 1.3, 0.45, &mut again, &mut two);
+            assert_eq!(bits(&two.force), bits(&want.force), "{count}");
+            assert_eq!(bits(&two.torque), bits(&want.torque), "{count}");
+            assert_eq!(m(two.totals.virial), m(virial), "{count}");
+        }
+    }
+}
