@@ -27,6 +27,7 @@ use crate::lanes::F4;
 use crate::lanes::{Lanes, F2};
 use crate::persist::{Persist, RestoreError};
 use crate::shapes::shapes_in_order;
+use crate::sim_box::{Geometry, ROUNDING_MAGIC};
 use crate::space::Space3;
 use glam::{DMat3, DVec3};
 use hecs::World;
@@ -66,7 +67,9 @@ impl PerramWertheim {
     }
 }
 
-/// `v.M.v` for a symmetric `M`, reading only its upper triangle.
+/// `v.M.v` for a symmetric `M`, reading only its upper triangle (the lanes of [`reject_at`]
+/// compute the same expression).
+#[cfg(test)]
 #[inline(always)]
 fn quadratic_form(m: &DMat3, v: DVec3) -> f64 {
     let (xx, xy, xz) = (m.x_axis.x, m.y_axis.x, m.z_axis.x);
@@ -185,30 +188,15 @@ impl Narrowphase<Space3> for PerramWertheim {
         // go to `warm_lambda`, every slot of which is written below: a swap, not a copy.
         std::mem::swap(&mut self.start_lambda, &mut self.warm_lambda);
         self.warm_lambda.resize(pairs.len(), f64::NAN);
-        let shapes = &self.inverse_shapes;
-        self.survivors.clear();
-        for (k, (&(i, j), warm)) in pairs.iter().zip(self.warm_lambda.iter_mut()).enumerate() {
-            let (iu, ju) = (i as usize, j as usize);
-            let (d, shift) = cfg.geometry.min_image(pos[iu] - pos[ju]);
-            let dist2 = d.length_squared();
-            let bound = reach[iu] + reach[ju];
-            if dist2 >= bound * bound {
-                *warm = f64::NAN;
-                continue;
-            }
-            let (ai, aj) = (&shapes[iu], &shapes[ju]);
-            // Test 2 without dividing: |d| >= h_i + h_j with h = sqrt(d.B^-1.d) / |d|.
-            let support = quadratic_form(ai, d).sqrt() + quadratic_form(aj, d).sqrt();
-            if dist2 >= support {
-                *warm = f64::NAN;
-                continue;
-            }
-            self.survivors.push(Survivor {
-                slot: k as u32,
-                d,
-                shift,
-            });
-        }
+        reject(
+            cfg.geometry,
+            pos,
+            reach,
+            &self.inverse_shapes,
+            pairs,
+            &mut self.warm_lambda,
+            &mut self.survivors,
+        );
         solve(
             pairs,
             &self.survivors,
@@ -218,6 +206,186 @@ impl Narrowphase<Space3> for PerramWertheim {
             out,
         );
         Ok(())
+    }
+}
+
+/// The two rejection tests of every candidate pair, several pairs at a time (four AVX lanes,
+/// two SSE2 lanes elsewhere): the survivors, in pair order, go to `survivors`, and each
+/// rejected pair's warm start is forgotten (`warm[k] = NaN`). The minimum image and both
+/// tests are the scalar expressions lane by lane (same operations, same order, no fused
+/// multiply-add), so the survivors and their separations do not depend on the width;
+/// [`reject_scalar`] is the same sweep one pair at a time.
+fn reject(
+    geom: &Geometry<Space3>,
+    pos: &[DVec3],
+    reach: &[f64],
+    shapes: &[DMat3],
+    pairs: &[(u32, u32)],
+    warm: &mut [f64],
+    survivors: &mut Vec<Survivor>,
+) {
+    survivors.clear();
+    if pairs.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { reject_avx(geom, pos, reach, shapes, pairs, warm, survivors) };
+    }
+    reject_at::<F2>(geom, pos, reach, shapes, pairs, warm, survivors)
+}
+
+/// [`reject_at`] on four lanes, compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn reject_avx(
+    geom: &Geometry<Space3>,
+    pos: &[DVec3],
+    reach: &[f64],
+    shapes: &[DMat3],
+    pairs: &[(u32, u32)],
+    warm: &mut [f64],
+    survivors: &mut Vec<Survivor>,
+) {
+    reject_at::<F4>(geom, pos, reach, shapes, pairs, warm, survivors)
+}
+
+/// [`reject`] on lanes `L` (`pairs` not empty).
+#[inline(always)]
+fn reject_at<L: Lanes>(
+    geom: &Geometry<Space3>,
+    pos: &[DVec3],
+    reach: &[f64],
+    shapes: &[DMat3],
+    pairs: &[(u32, u32)],
+    warm: &mut [f64],
+    survivors: &mut Vec<Survivor>,
+) {
+    let n = pairs.len();
+    let magic = L::splat(ROUNDING_MAGIC);
+    let (sides, inv) = (geom.sides, geom.inv_sides);
+    let (sx, sy, sz) = (L::splat(sides.x), L::splat(sides.y), L::splat(sides.z));
+    let (ix, iy, iz) = (L::splat(inv.x), L::splat(inv.y), L::splat(inv.z));
+    let le = L::splat(geom.le_offset);
+    let two = L::splat(2.0);
+    for start in (0..n).step_by(L::N) {
+        let used = L::N.min(n - start);
+        let p: [(usize, usize); 4] = std::array::from_fn(|l| {
+            let (i, j) = pairs[start + l.min(used - 1)];
+            (i as usize, j as usize)
+        });
+        // `pos[i] - pos[j]`, then `Geometry::min_image`: y first, its image moving x by the
+        // Lees-Edwards offset.
+        let dx = L::from_fn(|l| pos[p[l].0].x - pos[p[l].1].x);
+        let dy = L::from_fn(|l| pos[p[l].0].y - pos[p[l].1].y);
+        let dz = L::from_fn(|l| pos[p[l].0].z - pos[p[l].1].z);
+        let ny = nearest_integer(dy * iy, magic);
+        let oy = dy - ny * sy;
+        let x = dx - ny * le;
+        let nx = nearest_integer(x * ix, magic);
+        let ox = x - nx * sx;
+        let nz = nearest_integer(dz * iz, magic);
+        let oz = dz - nz * sz;
+        let (hx, hy, hz) = (ox - dx, oy - dy, oz - dz);
+        let dist2 = ox * ox + oy * oy + oz * oz;
+        let bound = L::from_fn(|l| reach[p[l].0] + reach[p[l].1]);
+        let mi = Upper::<L>::gather(shapes, |l| p[l].0);
+        let mj = Upper::<L>::gather(shapes, |l| p[l].1);
+        let support = mi.form(ox, oy, oz, two).sqrt() + mj.form(ox, oy, oz, two).sqrt();
+        // A pair is rejected by either test (a NaN passes both, as in the scalar loop).
+        let rejected = (dist2.ge(bound * bound) | dist2.ge(support)).bitmask();
+        for l in 0..used {
+            let k = start + l;
+            if rejected & (1 << l) != 0 {
+                warm[k] = f64::NAN;
+            } else {
+                survivors.push(Survivor {
+                    slot: k as u32,
+                    d: DVec3::new(ox.lane(l), oy.lane(l), oz.lane(l)),
+                    shift: DVec3::new(hx.lane(l), hy.lane(l), hz.lane(l)),
+                });
+            }
+        }
+    }
+}
+
+/// `Geometry`'s rounding to the nearest integer (`magic` holds `ROUNDING_MAGIC`), on lanes.
+#[inline(always)]
+fn nearest_integer<L: Lanes>(x: L, magic: L) -> L {
+    (x + magic) - magic
+}
+
+/// The upper triangles of symmetric matrices, one per lane.
+struct Upper<L> {
+    xx: L,
+    xy: L,
+    xz: L,
+    yy: L,
+    yz: L,
+    zz: L,
+}
+
+impl<L: Lanes> Upper<L> {
+    /// `m[at(l)]` in lane `l`.
+    #[inline(always)]
+    fn gather(m: &[DMat3], at: impl Fn(usize) -> usize) -> Self {
+        Upper {
+            xx: L::from_fn(|l| m[at(l)].x_axis.x),
+            xy: L::from_fn(|l| m[at(l)].y_axis.x),
+            xz: L::from_fn(|l| m[at(l)].z_axis.x),
+            yy: L::from_fn(|l| m[at(l)].y_axis.y),
+            yz: L::from_fn(|l| m[at(l)].z_axis.y),
+            zz: L::from_fn(|l| m[at(l)].z_axis.z),
+        }
+    }
+
+    /// `quadratic_form` of `(x, y, z)` (`two` holds 2).
+    #[inline(always)]
+    fn form(&self, x: L, y: L, z: L, two: L) -> L {
+        x * (self.xx * x + two * (self.xy * y + self.xz * z))
+            + y * (self.yy * y + two * self.yz * z)
+            + self.zz * z * z
+    }
+}
+
+/// [`reject`] one pair at a time, with the geometry's own minimum image (the loop the lanes
+/// replaced, kept as their oracle).
+#[cfg(test)]
+fn reject_scalar(
+    geom: &Geometry<Space3>,
+    pos: &[DVec3],
+    reach: &[f64],
+    shapes: &[DMat3],
+    pairs: &[(u32, u32)],
+    warm: &mut [f64],
+    survivors: &mut Vec<Survivor>,
+) {
+    survivors.clear();
+    for (k, (&(i, j), warm)) in pairs.iter().zip(warm.iter_mut()).enumerate() {
+        let (iu, ju) = (i as usize, j as usize);
+        let (d, shift) = geom.min_image(pos[iu] - pos[ju]);
+        let dist2 = d.length_squared();
+        let bound = reach[iu] + reach[ju];
+        if dist2 >= bound * bound {
+            *warm = f64::NAN;
+            continue;
+        }
+        let (ai, aj) = (&shapes[iu], &shapes[ju]);
+        // Test 2 without dividing: |d| >= h_i + h_j with h = sqrt(d.B^-1.d) / |d|.
+        let support = quadratic_form(ai, d).sqrt() + quadratic_form(aj, d).sqrt();
+        if dist2 >= support {
+            *warm = f64::NAN;
+            continue;
+        }
+        survivors.push(Survivor {
+            slot: k as u32,
+            d,
+            shift,
+        });
     }
 }
 
@@ -344,6 +512,93 @@ mod tests {
         let mut out = ContactList::new();
         np.contacts(&cfg, &[(0, 1)], &mut out).unwrap();
         out.as_slice().to_vec()
+    }
+
+    /// The rejection tests on lanes, at every width this CPU runs, keep exactly the pairs
+    /// the scalar loop keeps, with the same separations and shifts to the bit, and forget the
+    /// same warm starts: random pairs in a sheared box (many across its boundaries), at
+    /// distances around both bounds, and a NaN position (which passes both tests).
+    #[test]
+    fn rejection_lanes_are_the_scalar_tests() {
+        let mut u = crate::particle_lanes::tests::uniform(0xabcd);
+        let n = 40;
+        let geom = SimBox::<Space3> {
+            sides: DVec3::new(4.0, 4.5, 5.0),
+            deformation: Deformation::SimpleShear { strain_rate: 1e-3 },
+        }
+        .geometry(0.31);
+        let mut pos: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(u() * 4.0, u() * 4.5, u() * 5.0) - DVec3::new(2.0, 2.25, 2.5))
+            .collect();
+        pos[7].y = f64::NAN;
+        let alpha = 0.5;
+        let shapes: Vec<DMat3> = (0..n)
+            .map(|k| {
+                let q = DQuat::from_xyzw(u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5).normalize();
+                let e = Ellipsoid::from_alpha([1.0, 1.4][k % 2], alpha);
+                inverse_shape_matrix(q, e.semi_axes)
+            })
+            .collect();
+        let reach: Vec<f64> = (0..n)
+            .map(|k| Ellipsoid::from_alpha([1.0, 1.4][k % 2], alpha).reach())
+            .collect();
+        let mut all = Vec::new();
+        for i in 0..n as u32 {
+            for j in i + 1..n as u32 {
+                all.push((i, j));
+            }
+        }
+        for count in (1..10).chain([all.len()]) {
+            let pairs = &all[..count];
+            let mut want_warm = vec![0.5; count];
+            let mut want = Vec::new();
+            reject_scalar(
+                &geom,
+                &pos,
+                &reach,
+                &shapes,
+                pairs,
+                &mut want_warm,
+                &mut want,
+            );
+            let mut widths = vec![false];
+            if cfg!(target_arch = "x86_64") && std::is_x86_feature_detected!("avx") {
+                widths.push(true);
+            }
+            for dispatched in widths {
+                let mut warm = vec![0.5; count];
+                let mut got = Vec::new();
+                if dispatched {
+                    reject(&geom, &pos, &reach, &shapes, pairs, &mut warm, &mut got);
+                } else {
+                    reject_at::<F2>(&geom, &pos, &reach, &shapes, pairs, &mut warm, &mut got);
+                }
+                let key = |s: &Survivor| {
+                    // Every NaN alike: which NaN an operation returns is not specified.
+                    let b = |v: DVec3| {
+                        v.to_array()
+                            .map(|x| if x.is_nan() { 1 } else { x.to_bits() })
+                    };
+                    (s.slot, b(s.d), b(s.shift))
+                };
+                assert_eq!(got.len(), want.len(), "{count}");
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!(key(g), key(w), "{count}");
+                }
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&warm), bits(&want_warm), "{count}");
+            }
+            if count == all.len() {
+                // Both tests reject some pairs and keep some, across the boundaries too.
+                assert!(
+                    want.len() > 20 && want.len() < count / 4,
+                    "{} of {count}",
+                    want.len()
+                );
+                assert!(want.iter().any(|s| s.shift.y != 0.0));
+                assert!(want.iter().any(|s| s.d.x.is_nan()));
+            }
+        }
     }
 
     #[test]
