@@ -214,7 +214,7 @@ impl Narrowphase<Space3> for PerramWertheim {
 /// rejected pair's warm start is forgotten (`warm[k] = NaN`). The minimum image and both
 /// tests are the scalar expressions lane by lane (same operations, same order, no fused
 /// multiply-add), so the survivors and their separations do not depend on the width;
-/// [`reject_scalar`] is the same sweep one pair at a time.
+/// `reject_scalar` (a test oracle) is the same sweep one pair at a time.
 fn reject(
     geom: &Geometry<Space3>,
     pos: &[DVec3],
