@@ -41,8 +41,14 @@ pub fn members() -> usize {
     if let Some(m) = tests::FORCED.with(|f| f.get()) {
         return m;
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    rayon::current_num_threads().clamp(1, cores)
+    rayon::current_num_threads().clamp(1, cores())
+}
+
+/// The machine's cores, asked once: `available_parallelism` reads the cgroup's files, far too
+/// slow for every loop (it took a quarter off the one-thread rate).
+fn cores() -> usize {
+    static CORES: OnceLock<usize> = OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 /// Member `t`'s particles of `n` when `members` share them: contiguous ranges in member
@@ -66,8 +72,7 @@ const SPIN: Duration = Duration::from_micros(50);
 /// would then hold the core that the member it waits for needs (measured: half the
 /// two-thread rate with spinning, where parking at once keeps rayon's rate).
 fn spin_for(members: usize) -> Duration {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if members > cores {
+    if members > cores() {
         Duration::ZERO
     } else {
         SPIN
