@@ -14,6 +14,7 @@
 
 #![allow(unused_unsafe)] // SSE2 intrinsics are safe to call from Rust 1.87 on, unsafe before.
 
+use glam::DVec3;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Sub};
 
 #[cfg(target_arch = "x86_64")]
@@ -521,6 +522,137 @@ impl Lanes for F4 {
             let a = _mm256_loadu2_m128d(p2, p0);
             let b = _mm256_loadu2_m128d(p3, p1);
             (F4(_mm256_unpacklo_pd(a, b)), F4(_mm256_unpackhi_pd(a, b)))
+        }
+    }
+}
+
+/// Three components, one vector per lane (a particle, a pair or a contact), with glam's
+/// `DVec3` operations written out in glam's order, so a lane gets the bits glam would give.
+#[derive(Clone, Copy)]
+pub(crate) struct V3<L> {
+    pub(crate) x: L,
+    pub(crate) y: L,
+    pub(crate) z: L,
+}
+
+impl<L: Lanes> V3<L> {
+    /// The first `L::N` vectors of `v`.
+    #[inline(always)]
+    pub(crate) fn new(v: &[DVec3]) -> Self {
+        Self::gather(|l| v[l])
+    }
+
+    /// Lane `l` holds `f(l)`.
+    #[inline(always)]
+    pub(crate) fn gather(f: impl Fn(usize) -> DVec3) -> Self {
+        V3 {
+            x: L::from_fn(|l| f(l).x),
+            y: L::from_fn(|l| f(l).y),
+            z: L::from_fn(|l| f(l).z),
+        }
+    }
+
+    /// Lane `l` holds `v[at[l]]`.
+    #[inline(always)]
+    pub(crate) fn load(v: &[DVec3], at: &[usize]) -> Self {
+        Self::gather(|l| v[at[l]])
+    }
+
+    /// Lane `l`'s vector.
+    #[inline(always)]
+    pub(crate) fn lane(self, l: usize) -> DVec3 {
+        DVec3::new(self.x.lane(l), self.y.lane(l), self.z.lane(l))
+    }
+
+    /// Writes the first `used` lanes to `out[k..k + used]`.
+    #[inline(always)]
+    pub(crate) fn store(self, out: &mut [DVec3], k: usize, used: usize) {
+        for l in 0..used {
+            out[k + l] = self.lane(l);
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn add(self, o: Self) -> Self {
+        V3 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn sub(self, o: Self) -> Self {
+        V3 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+
+    /// Component-wise product (glam's `DVec3 * DVec3`).
+    #[inline(always)]
+    pub(crate) fn mul(self, o: Self) -> Self {
+        V3 {
+            x: self.x * o.x,
+            y: self.y * o.y,
+            z: self.z * o.z,
+        }
+    }
+
+    /// Component-wise quotient (glam's `DVec3 / DVec3`).
+    #[inline(always)]
+    pub(crate) fn div(self, o: Self) -> Self {
+        V3 {
+            x: self.x / o.x,
+            y: self.y / o.y,
+            z: self.z / o.z,
+        }
+    }
+
+    /// `v * s`, glam's `DVec3 * f64` (and `f64 * DVec3`: a product does not depend on the
+    /// order of its factors, bit for bit).
+    #[inline(always)]
+    pub(crate) fn scale(self, s: L) -> Self {
+        V3 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+
+    /// glam's order: `(x x' + y y') + z z'`.
+    #[inline(always)]
+    pub(crate) fn dot(self, o: Self) -> L {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    /// glam's `DVec3::cross`.
+    #[inline(always)]
+    pub(crate) fn cross(self, o: Self) -> Self {
+        V3 {
+            x: self.y * o.z - o.y * self.z,
+            y: self.z * o.x - o.z * self.x,
+            z: self.x * o.y - o.x * self.y,
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn neg(self) -> Self {
+        V3 {
+            x: -self.x,
+            y: -self.y,
+            z: -self.z,
+        }
+    }
+
+    /// Lane by lane, `a` where `mask` is set, `b` elsewhere.
+    #[inline(always)]
+    pub(crate) fn select(mask: L, a: Self, b: Self) -> Self {
+        V3 {
+            x: L::select(mask, a.x, b.x),
+            y: L::select(mask, a.y, b.y),
+            z: L::select(mask, a.z, b.z),
         }
     }
 }

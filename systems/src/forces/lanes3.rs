@@ -13,72 +13,15 @@ use super::{deepest, Accumulators, Configuration};
 use crate::contact::Contact;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{Lanes, F2};
+use crate::lanes::{Lanes, F2, V3};
 use crate::space::Space3;
 use crate::system::Totals;
 use glam::{DMat3, DVec3};
 
-/// Three components, one contact per lane.
-#[derive(Clone, Copy)]
-struct V<L> {
-    x: L,
-    y: L,
-    z: L,
-}
-
-impl<L: Lanes> V<L> {
-    #[inline(always)]
-    fn gather(f: impl Fn(usize) -> DVec3) -> Self {
-        V {
-            x: L::from_fn(|l| f(l).x),
-            y: L::from_fn(|l| f(l).y),
-            z: L::from_fn(|l| f(l).z),
-        }
-    }
-
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        V {
-            x: self.x + o.x,
-            y: self.y + o.y,
-            z: self.z + o.z,
-        }
-    }
-
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        V {
-            x: self.x - o.x,
-            y: self.y - o.y,
-            z: self.z - o.z,
-        }
-    }
-
-    /// glam's `DVec3 * f64`.
-    #[inline(always)]
-    fn scale(self, s: L) -> Self {
-        V {
-            x: self.x * s,
-            y: self.y * s,
-            z: self.z * s,
-        }
-    }
-
-    /// glam's `DVec3::cross`.
-    #[inline(always)]
-    fn cross(self, o: Self) -> Self {
-        V {
-            x: self.y * o.z - o.y * self.z,
-            y: self.z * o.x - o.z * self.x,
-            z: self.x * o.y - o.x * self.y,
-        }
-    }
-
-    /// Each component's lanes.
-    #[inline(always)]
-    fn lanes(self) -> [[f64; 4]; 3] {
-        [split(self.x), split(self.y), split(self.z)]
-    }
+/// Each component's lanes.
+#[inline(always)]
+fn components<L: Lanes>(v: V3<L>) -> [[f64; 4]; 3] {
+    [split(v.x), split(v.y), split(v.z)]
 }
 
 /// The lanes of `v` (zero past `L::N`).
@@ -157,13 +100,13 @@ fn sums_at<L: Lanes>(
         let k: [usize; 4] = std::array::from_fn(|l| start + l.min(used - 1));
         let c = |l: usize| &contacts[k[l]];
         let (arm_i, arm_j) = (
-            V::<L>::gather(|l| c(l).arm_i),
-            V::<L>::gather(|l| c(l).arm_j),
+            V3::<L>::gather(|l| c(l).arm_i),
+            V3::<L>::gather(|l| c(l).arm_j),
         );
         // HarmonicRepulsion: `force += grad (k_e (1 - xi))` onto the zero the contact holds.
         let overlap = one - L::from_fn(|l| c(l).xi);
-        let grad = V::<L>::gather(|l| c(l).grad);
-        let force = V {
+        let grad = V3::<L>::gather(|l| c(l).grad);
+        let force = V3 {
             x: zero,
             y: zero,
             z: zero,
@@ -172,22 +115,22 @@ fn sums_at<L: Lanes>(
         let energy = split(half_ke * overlap * overlap);
         // ContactDamping: the contact-point velocities, j's image moving with the flow
         // difference over the shift.
-        let at_i = V::<L>::gather(|l| vel[c(l).i as usize])
-            .add(V::<L>::gather(|l| omega[c(l).i as usize]).cross(arm_i));
-        let at_j = V::<L>::gather(|l| vel[c(l).j as usize])
-            .add(V::<L>::gather(|l| omega[c(l).j as usize]).cross(arm_j))
-            .sub(V::<L>::gather(|l| geom.shift_velocity(c(l).shift)));
+        let at_i = V3::<L>::gather(|l| vel[c(l).i as usize])
+            .add(V3::<L>::gather(|l| omega[c(l).i as usize]).cross(arm_i));
+        let at_j = V3::<L>::gather(|l| vel[c(l).j as usize])
+            .add(V3::<L>::gather(|l| omega[c(l).j as usize]).cross(arm_j))
+            .sub(V3::<L>::gather(|l| geom.shift_velocity(c(l).shift)));
         let force = force.sub(at_i.sub(at_j).scale(kd));
         // The sums' terms: torques `s x F` and the dyad `(r_i - r_j) F^T` by columns.
-        let torque_i = arm_i.cross(force).lanes();
-        let torque_j = arm_j.cross(force).lanes();
+        let torque_i = components(arm_i.cross(force));
+        let torque_j = components(arm_j.cross(force));
         let sep = arm_j.sub(arm_i);
         let dyad = [
-            sep.scale(force.x).lanes(),
-            sep.scale(force.y).lanes(),
-            sep.scale(force.z).lanes(),
+            components(sep.scale(force.x)),
+            components(sep.scale(force.y)),
+            components(sep.scale(force.z)),
         ];
-        let force = force.lanes();
+        let force = components(force);
         // In contact order, as the general pipeline adds them.
         for l in 0..used {
             let c = &mut contacts[start + l];

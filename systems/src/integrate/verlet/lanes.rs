@@ -12,16 +12,8 @@
 
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{Lanes, F2};
+use crate::lanes::{Lanes, F2, V3};
 use glam::{DQuat, DVec3};
-
-/// Three components, one particle per lane.
-#[derive(Clone, Copy)]
-struct V<L> {
-    x: L,
-    y: L,
-    z: L,
-}
 
 /// A quaternion `(x, y, z, w)`, one particle per lane.
 #[derive(Clone, Copy)]
@@ -30,88 +22,6 @@ struct Q<L> {
     y: L,
     z: L,
     w: L,
-}
-
-impl<L: Lanes> V<L> {
-    #[inline(always)]
-    fn load(v: &[DVec3], at: &[usize]) -> Self {
-        V {
-            x: L::from_fn(|l| v[at[l]].x),
-            y: L::from_fn(|l| v[at[l]].y),
-            z: L::from_fn(|l| v[at[l]].z),
-        }
-    }
-
-    #[inline(always)]
-    fn store(self, out: &mut [DVec3], k: usize, used: usize) {
-        for l in 0..used {
-            out[k + l] = DVec3::new(self.x.lane(l), self.y.lane(l), self.z.lane(l));
-        }
-    }
-
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        V {
-            x: self.x + o.x,
-            y: self.y + o.y,
-            z: self.z + o.z,
-        }
-    }
-
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        V {
-            x: self.x - o.x,
-            y: self.y - o.y,
-            z: self.z - o.z,
-        }
-    }
-
-    /// Component-wise product (glam's `DVec3 * DVec3`).
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        V {
-            x: self.x * o.x,
-            y: self.y * o.y,
-            z: self.z * o.z,
-        }
-    }
-
-    /// Component-wise quotient (glam's `DVec3 / DVec3`).
-    #[inline(always)]
-    fn div(self, o: Self) -> Self {
-        V {
-            x: self.x / o.x,
-            y: self.y / o.y,
-            z: self.z / o.z,
-        }
-    }
-
-    /// `v * s` (glam's `DVec3 * f64`).
-    #[inline(always)]
-    fn scale(self, s: L) -> Self {
-        V {
-            x: self.x * s,
-            y: self.y * s,
-            z: self.z * s,
-        }
-    }
-
-    /// glam's order: `(x x' + y y') + z z'`.
-    #[inline(always)]
-    fn dot(self, o: Self) -> L {
-        self.x * o.x + self.y * o.y + self.z * o.z
-    }
-
-    /// glam's `DVec3::cross`.
-    #[inline(always)]
-    fn cross(self, o: Self) -> Self {
-        V {
-            x: self.y * o.z - o.y * self.z,
-            y: self.z * o.x - o.z * self.x,
-            z: self.x * o.y - o.x * self.y,
-        }
-    }
 }
 
 impl<L: Lanes> Q<L> {
@@ -150,8 +60,8 @@ impl<L: Lanes> Q<L> {
 
     /// glam's `DQuat::mul_vec3`: `v (w^2 - b.b) + b (2 v.b) + (b x v) 2 w`, `b` the vector part.
     #[inline(always)]
-    fn rotate(self, v: V<L>) -> V<L> {
-        let b = V {
+    fn rotate(self, v: V3<L>) -> V3<L> {
+        let b = V3 {
             x: self.x,
             y: self.y,
             z: self.z,
@@ -192,12 +102,12 @@ impl<L: Lanes> Q<L> {
     /// glam's `DQuat::from_scaled_axis`: the identity for a zero vector, else the turn by
     /// `|v|` about `v / |v|` (sine and cosine of the half angle by `f64::sin_cos`, lane by lane).
     #[inline(always)]
-    fn from_scaled_axis(v: V<L>) -> Self {
+    fn from_scaled_axis(v: V3<L>) -> Self {
         let zero = L::zero();
         let length = v.dot(v).sqrt();
         // `length == 0.0` (false for NaN, as there): both `>=` tests hold only at zero.
         let none = length.ge(zero) & zero.ge(length);
-        let axis = V {
+        let axis = V3 {
             x: v.x / length,
             y: v.y / length,
             z: v.z / length,
@@ -220,7 +130,7 @@ impl<L: Lanes> Q<L> {
 
 /// `Space3::angular_velocity`: `q ((q^-1 l) / I)`.
 #[inline(always)]
-fn angular_velocity<L: Lanes>(inertia: V<L>, q: Q<L>, l: V<L>) -> V<L> {
+fn angular_velocity<L: Lanes>(inertia: V3<L>, q: Q<L>, l: V3<L>) -> V3<L> {
     q.rotate(q.inverse().rotate(l).div(inertia))
 }
 
@@ -256,10 +166,10 @@ fn turn_at<L: Lanes>(
         let (at, used) = chunk::<L>(k, n);
         let at = &at[..L::N];
         let (i, qk, wk, tk) = (
-            V::load(inertia, at),
+            V3::load(inertia, at),
             Q::load(q, at),
-            V::load(w, at),
-            V::load(tau, at),
+            V3::load(w, at),
+            V3::load(tau, at),
         );
         // Euler's equations in the body frame (`Space3::angular_acceleration`).
         let qi = qk.inverse();
@@ -293,8 +203,8 @@ fn spin_at<L: Lanes>(
     for k in (0..n).step_by(L::N) {
         let (at, used) = chunk::<L>(k, n);
         let at = &at[..L::N];
-        let l = V::load(l_half, at).add(V::load(tau, at).scale(half));
-        angular_velocity(V::load(inertia, at), Q::load(q, at), l).store(w, k, used);
+        let l = V3::load(l_half, at).add(V3::load(tau, at).scale(half));
+        angular_velocity(V3::load(inertia, at), Q::load(q, at), l).store(w, k, used);
     }
 }
 

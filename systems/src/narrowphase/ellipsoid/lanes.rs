@@ -14,96 +14,10 @@
 //! instructions.
 
 use super::{PwContact, MAX_ITER, POLISH_TOL};
-use crate::lanes::Lanes;
 #[cfg(test)]
 use crate::lanes::F2;
+use crate::lanes::{Lanes, V3};
 use glam::{DMat3, DVec3};
-
-/// Three components, one pair per lane.
-#[derive(Clone, Copy)]
-struct V3<L> {
-    x: L,
-    y: L,
-    z: L,
-}
-
-impl<L: Lanes> V3<L> {
-    #[inline(always)]
-    fn new(v: &[DVec3]) -> Self {
-        V3 {
-            x: L::from_fn(|l| v[l].x),
-            y: L::from_fn(|l| v[l].y),
-            z: L::from_fn(|l| v[l].z),
-        }
-    }
-
-    #[inline(always)]
-    fn lane(self, l: usize) -> DVec3 {
-        DVec3::new(self.x.lane(l), self.y.lane(l), self.z.lane(l))
-    }
-
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        V3 {
-            x: self.x + o.x,
-            y: self.y + o.y,
-            z: self.z + o.z,
-        }
-    }
-
-    #[inline(always)]
-    fn sub(self, o: Self) -> Self {
-        V3 {
-            x: self.x - o.x,
-            y: self.y - o.y,
-            z: self.z - o.z,
-        }
-    }
-
-    /// `s * v` (glam's `f64 * DVec3`).
-    #[inline(always)]
-    fn scale(self, s: L) -> Self {
-        V3 {
-            x: s * self.x,
-            y: s * self.y,
-            z: s * self.z,
-        }
-    }
-
-    /// Component-wise product.
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        V3 {
-            x: self.x * o.x,
-            y: self.y * o.y,
-            z: self.z * o.z,
-        }
-    }
-
-    /// glam's order: `(x x' + y y') + z z'`.
-    #[inline(always)]
-    fn dot(self, o: Self) -> L {
-        self.x * o.x + self.y * o.y + self.z * o.z
-    }
-
-    #[inline(always)]
-    fn neg(self) -> Self {
-        V3 {
-            x: -self.x,
-            y: -self.y,
-            z: -self.z,
-        }
-    }
-
-    #[inline(always)]
-    fn select(mask: L, a: Self, b: Self) -> Self {
-        V3 {
-            x: L::select(mask, a.x, b.x),
-            y: L::select(mask, a.y, b.y),
-            z: L::select(mask, a.z, b.z),
-        }
-    }
-}
 
 /// The upper triangles of symmetric matrices, one per lane (the scalar kernel's `Sym3`).
 #[derive(Clone, Copy)]
