@@ -526,6 +526,35 @@ impl Lanes for F4 {
     }
 }
 
+/// Defines `fn NAME(args) -> R` that calls `BODY(args)` compiled for AVX where the CPU runs it
+/// (chosen at run time) and as it is elsewhere. `BODY` is `#[inline(always)]` two-lane code:
+/// compiled for AVX it runs the same IEEE operations in the VEX encoding, whose three
+/// operands spare the register copies of SSE2's two-operand forms, so the bits are the same
+/// in fewer instructions.
+macro_rules! compiled_for_avx {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $body:ident;) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            /// `BODY` compiled for AVX.
+            ///
+            /// # Safety
+            /// The CPU runs AVX.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx")]
+            unsafe fn avx($($arg: $ty),*) -> $ret {
+                $body($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if crate::lanes::avx() {
+                // SAFETY: the CPU runs AVX.
+                return unsafe { avx($($arg),*) };
+            }
+            $body($($arg),*)
+        }
+    };
+}
+pub(crate) use compiled_for_avx;
+
 /// Three components, one vector per lane (a particle, a pair or a contact), with glam's
 /// `DVec3` operations written out in glam's order, so a lane gets the bits glam would give.
 #[derive(Clone, Copy)]

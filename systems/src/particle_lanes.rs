@@ -12,6 +12,7 @@
 
 use crate::bodies::KinematicsMut;
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
+use crate::lanes::compiled_for_avx;
 use crate::lanes::F2;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
@@ -252,24 +253,9 @@ pub(crate) fn max_length_squared(v: &[DVec2]) -> f64 {
     longest_on_lanes(v)
 }
 
-/// [`max_length_squared`] on one thread.
-fn longest_on_lanes(v: &[DVec2]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { max_length_squared_avx(v) };
-    }
-    max_length_squared_at(v)
-}
-
-/// [`max_length_squared`] on one thread compiled for AVX.
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn max_length_squared_avx(v: &[DVec2]) -> f64 {
-    max_length_squared_at(v)
+compiled_for_avx! {
+    /// [`max_length_squared`] on one thread.
+    fn longest_on_lanes(v: &[DVec2]) -> f64 = max_length_squared_at;
 }
 
 /// The body of [`max_length_squared`] on one thread.
@@ -329,37 +315,16 @@ pub(crate) fn max_displacement_squared(
     displacement_on_lanes(geom, pos, reference, from, shear)
 }
 
-/// [`max_displacement_squared`] on one thread, `shear` the strain since `from` (the box has
-/// no pure shear).
-fn displacement_on_lanes(
-    geom: &Geometry<Space2>,
-    pos: &[DVec2],
-    reference: &[DVec2],
-    from: f64,
-    shear: f64,
-) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { displacement_avx(geom, pos, reference, from, shear) };
-    }
-    displacement_at(geom, pos, reference, from, shear)
-}
-
-/// [`displacement_on_lanes`] compiled for AVX (see [`correct_flow`]).
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn displacement_avx(
-    geom: &Geometry<Space2>,
-    pos: &[DVec2],
-    reference: &[DVec2],
-    from: f64,
-    shear: f64,
-) -> f64 {
-    displacement_at(geom, pos, reference, from, shear)
+compiled_for_avx! {
+    /// [`max_displacement_squared`] on one thread, `shear` the strain since `from` (the box
+    /// has no pure shear).
+    fn displacement_on_lanes(
+        geom: &Geometry<Space2>,
+        pos: &[DVec2],
+        reference: &[DVec2],
+        from: f64,
+        shear: f64,
+    ) -> f64 = displacement_at;
 }
 
 /// The body of [`displacement_on_lanes`], over `pos` and `reference` of the same length.
@@ -420,25 +385,10 @@ pub(crate) fn all_finite(force: &[DVec2], torque: &[f64]) -> bool {
     finite_on_lanes(force, torque)
 }
 
-/// [`all_finite`] on one thread, of sums of equal lengths; compiled for AVX where the CPU
-/// runs it (see [`correct_flow`]).
-fn finite_on_lanes(force: &[DVec2], torque: &[f64]) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { finite_avx(force, torque) };
-    }
-    finite_at(force, torque)
-}
-
-/// [`finite_on_lanes`] compiled for AVX.
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn finite_avx(force: &[DVec2], torque: &[f64]) -> bool {
-    finite_at(force, torque)
+compiled_for_avx! {
+    /// [`all_finite`] on one thread, of sums of equal lengths; compiled for AVX where the
+    /// CPU runs it.
+    fn finite_on_lanes(force: &[DVec2], torque: &[f64]) -> bool = finite_at;
 }
 
 /// The body of [`finite_on_lanes`].
@@ -569,35 +519,15 @@ pub(crate) fn heun_predict(
     predict_flow(job, 0, pos, orient)
 }
 
-/// [`heun_predict`] of particles `from..from + pos.len()`, compiled for AVX where the CPU
-/// runs it (see [`correct_flow`]).
-fn predict_flow(
-    job: &Predictor<'_, Space2>,
-    from: usize,
-    pos: &mut [DVec2],
-    orient: &mut [Angle2],
-) -> Option<f64> {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { predict_flow_avx(job, from, pos, orient) };
-    }
-    predict_flow_at(job, from, pos, orient)
-}
-
-/// [`predict_flow`] compiled for AVX.
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn predict_flow_avx(
-    job: &Predictor<'_, Space2>,
-    from: usize,
-    pos: &mut [DVec2],
-    orient: &mut [Angle2],
-) -> Option<f64> {
-    predict_flow_at(job, from, pos, orient)
+compiled_for_avx! {
+    /// [`heun_predict`] of particles `from..from + pos.len()`, compiled for AVX where the
+    /// CPU runs it (see [`correct_flow`]).
+    fn predict_flow(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+    ) -> Option<f64> = predict_flow_at;
 }
 
 /// The body of [`predict_flow`].
@@ -768,40 +698,18 @@ pub(crate) fn heun_drag_correct(
     correct_flow(drag, job, 0, out)
 }
 
-/// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of flow
-/// and of check, so that the loop body has no branch.
-///
-/// Compiled for AVX where the CPU runs it: the same two-lane operations, in the VEX
-/// encoding, whose three operands spare the register copies that SSE2's two-operand forms
-/// need (54 `movapd` in 233 instructions per two particles of this loop). The lanes' IEEE
-/// operations are the same, so are the bits.
-fn correct_flow(
-    drag: DragCoefficients<'_>,
-    job: &Corrector<'_, Space2>,
-    from: usize,
-    out: KinematicsMut<'_, Space2>,
-) -> Corrected {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { correct_flow_avx(drag, job, from, out) };
-    }
-    correct_flow_at(drag, job, from, out)
-}
-
-/// [`correct_flow`] compiled for AVX.
-///
-/// # Safety
-/// The CPU runs AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn correct_flow_avx(
-    drag: DragCoefficients<'_>,
-    job: &Corrector<'_, Space2>,
-    from: usize,
-    out: KinematicsMut<'_, Space2>,
-) -> Corrected {
-    correct_flow_at(drag, job, from, out)
+compiled_for_avx! {
+    /// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
+    /// flow and of check, so that the loop body has no branch.
+    ///
+    /// Compiled for AVX where the CPU runs it ([`compiled_for_avx`]): in SSE2's two-operand
+    /// forms this loop spends 54 `movapd` in 233 instructions per two particles.
+    fn correct_flow(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+    ) -> Corrected = correct_flow_at;
 }
 
 /// The body of [`correct_flow`].
