@@ -526,6 +526,115 @@ impl Lanes for F4 {
     }
 }
 
+/// Loads and stores of four consecutive records of `f64` (one, two or three numbers each) as
+/// lanes, lane `l` the record `l`: only moves and shuffles, so the lanes hold the records'
+/// exact bits. For the per-particle sweeps, whose arrays hold one record per particle (a
+/// number, a `DVec2`, an angle with its axis).
+///
+/// The whole-register loads and the shuffles are kept apart by [`opaque`]: left to itself
+/// the compiler recombines them into a load and an insert per number, and the stores into
+/// stores of halves and quarters (measured: 17 instructions to store four angles where these
+/// take 9).
+///
+/// # Safety (every method)
+/// The CPU runs AVX (see [`F4`]), and `p` points to `4 * width` readable (for a load) or
+/// writable (for a store) `f64`, where `width` is the record's count of numbers.
+#[cfg(target_arch = "x86_64")]
+impl F4 {
+    /// Lanes `p[0..4]`.
+    #[inline(always)]
+    pub(crate) unsafe fn load(p: *const f64) -> F4 {
+        F4(unsafe { _mm256_loadu_pd(p) })
+    }
+
+    /// Writes the lanes to `p[0..4]`.
+    #[inline(always)]
+    pub(crate) unsafe fn store(self, p: *mut f64) {
+        unsafe { _mm256_storeu_pd(p, self.0) }
+    }
+
+    /// Of four records `[x, y]` at `p`, the lanes of the `x` and of the `y`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) unsafe fn load2(p: *const f64) -> (F4, F4) {
+        unsafe {
+            let m0 = opaque(_mm256_loadu_pd(p)); // [x0, y0, x1, y1]
+            let m1 = opaque(_mm256_loadu_pd(p.add(4))); // [x2, y2, x3, y3]
+            let a = _mm256_permute2f128_pd::<0x20>(m0, m1); // [x0, y0, x2, y2]
+            let b = _mm256_permute2f128_pd::<0x31>(m0, m1); // [x1, y1, x3, y3]
+            (F4(_mm256_unpacklo_pd(a, b)), F4(_mm256_unpackhi_pd(a, b)))
+        }
+    }
+
+    /// Writes lanes `x` and `y` as four records `[x, y]` at `p` (the inverse of
+    /// [`load2`](Self::load2)).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) unsafe fn store2(x: F4, y: F4, p: *mut f64) {
+        unsafe {
+            let a = _mm256_unpacklo_pd(x.0, y.0); // [x0, y0, x2, y2]
+            let b = _mm256_unpackhi_pd(x.0, y.0); // [x1, y1, x3, y3]
+            _mm256_storeu_pd(p, opaque(_mm256_permute2f128_pd::<0x20>(a, b)));
+            _mm256_storeu_pd(p.add(4), opaque(_mm256_permute2f128_pd::<0x31>(a, b)));
+        }
+    }
+
+    /// Of four records `[t, x, y]` at `p`, the lanes of the `t`, of the `x` and of the `y`.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) unsafe fn load3(p: *const f64) -> (F4, F4, F4) {
+        unsafe {
+            let m0 = opaque(_mm256_loadu_pd(p)); // [t0, x0, y0, t1]
+            let m1 = opaque(_mm256_loadu_pd(p.add(4))); // [x1, y1, t2, x2]
+            let m2 = opaque(_mm256_loadu_pd(p.add(8))); // [y2, t3, x3, y3]
+            let a = _mm256_blend_pd::<0b1100>(m0, m1); // [t0, x0, t2, x2]
+            let b = _mm256_permute2f128_pd::<0x21>(m0, m2); // [y0, t1, y2, t3]
+            let c = _mm256_blend_pd::<0b1100>(m1, m2); // [x1, y1, x3, y3]
+            (
+                F4(_mm256_shuffle_pd::<0b1010>(a, b)),
+                F4(_mm256_shuffle_pd::<0b0101>(a, c)),
+                F4(_mm256_shuffle_pd::<0b1010>(b, c)),
+            )
+        }
+    }
+
+    /// Writes lanes `t`, `x` and `y` as four records `[t, x, y]` at `p` (the inverse of
+    /// [`load3`](Self::load3)).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) unsafe fn store3(t: F4, x: F4, y: F4, p: *mut f64) {
+        unsafe {
+            let a = _mm256_shuffle_pd::<0b0000>(t.0, x.0); // [t0, x0, t2, x2]
+            let b = _mm256_shuffle_pd::<0b1010>(y.0, t.0); // [y0, t1, y2, t3]
+            let c = _mm256_shuffle_pd::<0b1111>(x.0, y.0); // [x1, y1, x3, y3]
+            _mm256_storeu_pd(p, opaque(_mm256_permute2f128_pd::<0x20>(a, b)));
+            _mm256_storeu_pd(p.add(4), opaque(_mm256_blend_pd::<0b1100>(c, a)));
+            _mm256_storeu_pd(p.add(8), opaque(_mm256_permute2f128_pd::<0x31>(b, c)));
+        }
+    }
+
+    /// Mask of the lanes that are NaN.
+    #[inline(always)]
+    pub(crate) fn is_nan(self) -> F4 {
+        // SAFETY: AVX is enabled where F4 is used (see the type).
+        F4(unsafe { _mm256_cmp_pd::<_CMP_UNORD_Q>(self.0, self.0) })
+    }
+}
+
+/// `x` itself, through an empty `asm!` block: the compiler cannot see where the register
+/// came from or what it becomes, so it keeps a whole-register load or store and the shuffles
+/// beside it as written (no instruction is emitted).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn opaque(mut x: __m256d) -> __m256d {
+    // SAFETY: an empty block that reads and writes only the register.
+    unsafe {
+        std::arch::asm!("/* {0} */", inout(ymm_reg) x, options(pure, nomem, nostack, preserves_flags));
+    }
+    x
+}
+
 /// Defines `fn NAME(args) -> R` that calls `BODY(args)` compiled for AVX where the CPU runs it
 /// (chosen at run time) and as it is elsewhere. `BODY` is `#[inline(always)]` two-lane code:
 /// compiled for AVX it runs the same IEEE operations in the VEX encoding, whose three

@@ -13,7 +13,9 @@
 use crate::bodies::KinematicsMut;
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
 use crate::lanes::compiled_for_avx;
-use crate::lanes::F2;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::F4;
+use crate::lanes::{Lanes, F2};
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
 use glam::DVec2;
@@ -22,7 +24,7 @@ use glam::DVec2;
 pub(crate) fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
     let n = q.len().min(w.len()).min(out.len());
     let (q, w, out) = (&q[..n], &w[..n], &mut out[..n]);
-    let turn = Turn::by(dt);
+    let turn = Turn::<F2>::by(dt);
     for ((q, w), out) in q
         .chunks_exact(2)
         .zip(w.chunks_exact(2))
@@ -35,48 +37,59 @@ pub(crate) fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
     }
 }
 
-/// [`Space2::rotate`] by `w dt` of two orientations at a time, bitwise.
+/// [`Space2::rotate`] by `w dt` of a lane's orientation, bitwise: two orientations at a time
+/// on [`F2`], four on [`F4`].
 ///
 /// [`Space2::rotate`]: crate::space::Space::rotate
 #[derive(Clone, Copy)]
-struct Turn {
+struct Turn<L = F2> {
     dt: f64,
-    dt2: F2,
-    abs_mask: F2,
-    small_angle: F2,
+    dt2: L,
+    abs_mask: L,
+    small_angle: L,
 }
 
-impl Turn {
+impl<L: Lanes> Turn<L> {
     #[inline(always)]
     fn by(dt: f64) -> Self {
         Turn {
             dt,
-            dt2: F2::splat(dt),
-            abs_mask: F2::splat(f64::from_bits(!(1u64 << 63))),
-            small_angle: F2::splat(SMALL_ANGLE),
+            dt2: L::splat(dt),
+            abs_mask: L::splat(f64::from_bits(!(1u64 << 63))),
+            small_angle: L::splat(SMALL_ANGLE),
         }
     }
 
     /// Whether the angle `w dt` of each lane is within the series' range (a mask).
     #[inline(always)]
-    fn in_range(self, w: F2) -> F2 {
+    fn in_range(self, w: L) -> L {
         ((w * self.dt2) & self.abs_mask).lt(self.small_angle)
     }
 
+    /// The orientations `(theta, ux, uy)` of the lanes turned at the rates of the lanes of
+    /// `w` by the series, as `(theta, axis x, axis y)`: right where
+    /// [`in_range`](Self::in_range), to be redone elsewhere.
+    #[inline(always)]
+    fn series_lanes(self, theta: L, ux: L, uy: L, w: L) -> (L, L, L) {
+        let x = w * self.dt2;
+        let (s, c) = series(x);
+        let rx = c * ux - s * uy;
+        let ry = s * ux + c * uy;
+        // One Newton step back onto the unit circle, as `Space2::rotate`.
+        let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
+        (theta + x, rx * scale, ry * scale)
+    }
+}
+
+impl Turn<F2> {
     /// `a` and `b` turned at the rates of the lanes of `w` by the series, right when
     /// [`in_range`](Self::in_range) (otherwise to be replaced by [`pair`](Self::pair)'s):
     /// a loop without a call in its body keeps its numbers in registers.
     #[inline(always)]
     fn series_pair(self, a: &Angle2, b: &Angle2, w: F2) -> (Angle2, Angle2) {
-        let x = w * self.dt2;
-        let (s, c) = series(x);
         let (ux, uy) = split(a.axis, b.axis);
-        let rx = c * ux - s * uy;
-        let ry = s * ux + c * uy;
-        // One Newton step back onto the unit circle, as `Space2::rotate`.
-        let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
-        let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
-        let theta = (F2::new(a.theta, b.theta) + x).to_array();
+        let (theta, ax, ay) = self.series_lanes(F2::new(a.theta, b.theta), ux, uy, w);
+        let (theta, ax, ay) = (theta.to_array(), ax.to_array(), ay.to_array());
         (
             Angle2 {
                 theta: theta[0],
@@ -125,6 +138,25 @@ impl Turn {
     }
 }
 
+/// Redoes by [`Space2::rotate`] (bitwise the series within its range, the full sine and
+/// cosine beyond) the turns of `q` at rates `w` into `out` of every particle not within
+/// the series' range, four at a time (as the four-lane sweeps turn them); returns whether
+/// those are finite. Scalar code: it runs only where some angle was out of range.
+///
+/// [`Space2::rotate`]: crate::space::Space::rotate
+fn redo_out_of_range4(dt: f64, q: &[Angle2], w: &[f64], out: &mut [Angle2]) -> bool {
+    let mut finite = true;
+    for ((q, w), out) in q.iter().zip(w).zip(out.iter_mut()) {
+        // The test of `Turn::in_range`, of one lane.
+        if (w * dt).abs() < SMALL_ANGLE {
+            continue;
+        }
+        *out = Space2::rotate(q, w * dt);
+        finite &= Space2::orientation_is_finite(out);
+    }
+    finite
+}
+
 /// `x` and `y` of two vectors, as lanes.
 #[inline(always)]
 fn split(a: DVec2, b: DVec2) -> (F2, F2) {
@@ -133,33 +165,39 @@ fn split(a: DVec2, b: DVec2) -> (F2, F2) {
 
 /// Lane-wise maximum that ignores NaN in `x`, as `f64::max` does.
 #[inline(always)]
-fn max(m: F2, x: F2) -> F2 {
-    F2::select(x.gt(m), x, m)
+fn max<L: Lanes>(m: L, x: L) -> L {
+    L::select(x.gt(m), x, m)
 }
 
-/// The larger lane, ignoring NaN as `f64::max` does.
-fn reduce(m: F2) -> f64 {
-    let [a, b] = m.to_array();
-    a.max(b)
+/// The largest lane, ignoring NaN as `f64::max` does.
+#[inline(always)]
+fn reduce<L: Lanes>(m: L) -> f64 {
+    (1..L::N).fold(m.lane(0), |a, l| a.max(m.lane(l)))
+}
+
+/// Whether every lane is `+0` or `-0` (the sums of [`naught`]s of finite numbers).
+#[inline(always)]
+fn all_zero<L: Lanes>(x: L) -> bool {
+    (0..L::N).all(|l| x.lane(l) == 0.0)
 }
 
 /// `Geometry::min_image` on lanes, for a box whose lattice is `(L_x, 0)`, `(offset, L_y)`
 /// (still or simple shear): the same operations in the same order, so the same numbers.
 #[derive(Clone, Copy)]
-struct Lattice {
-    magic: F2,
-    offset: F2,
-    lx: F2,
-    ly: F2,
-    inv_lx: F2,
-    inv_ly: F2,
+struct Lattice<L = F2> {
+    magic: L,
+    offset: L,
+    lx: L,
+    ly: L,
+    inv_lx: L,
+    inv_ly: L,
 }
 
-impl Lattice {
+impl<L: Lanes> Lattice<L> {
     /// A lattice that is not read (a loop that measures nothing).
     #[inline(always)]
     fn zero() -> Self {
-        let zero = F2::zero();
+        let zero = L::zero();
         Lattice {
             magic: zero,
             offset: zero,
@@ -173,24 +211,24 @@ impl Lattice {
     #[inline(always)]
     fn of(geom: &Geometry<Space2>) -> Self {
         Lattice {
-            magic: F2::splat(ROUNDING_MAGIC),
-            offset: F2::splat(geom.le_offset),
-            lx: F2::splat(geom.sides.x),
-            ly: F2::splat(geom.sides.y),
-            inv_lx: F2::splat(geom.inv_sides.x),
-            inv_ly: F2::splat(geom.inv_sides.y),
+            magic: L::splat(ROUNDING_MAGIC),
+            offset: L::splat(geom.le_offset),
+            lx: L::splat(geom.sides.x),
+            ly: L::splat(geom.sides.y),
+            inv_lx: L::splat(geom.inv_sides.x),
+            inv_ly: L::splat(geom.inv_sides.y),
         }
     }
 
     /// `nearest_integer` of `sim_box`.
     #[inline(always)]
-    fn round(self, x: F2) -> F2 {
+    fn round(self, x: L) -> L {
         (x + self.magic) - self.magic
     }
 
     /// The minimum image of `(dx, dy)` (also `Geometry::wrap` of a position).
     #[inline(always)]
-    fn min_image(self, dx: F2, dy: F2) -> (F2, F2) {
+    fn min_image(self, dx: L, dy: L) -> (L, L) {
         let ny = self.round(dy * self.inv_ly);
         let dy = dy - ny * self.ly;
         let dx = dx - ny * self.offset;
@@ -199,45 +237,67 @@ impl Lattice {
     }
 }
 
-/// The largest move of each lane (even and odd particles, numbered from 0) and where it is,
-/// as the scalar rule of [`Space::largest_move`] keeps them; the lanes are merged at the end.
-struct Worst {
-    worst: F2,
-    worst_at: F2,
-    at: F2,
+/// The largest move of each lane (particles `l`, `l + N`, `l + 2 N`, ... for lane `l` of
+/// `N`, numbered from 0) and where it is, as the scalar rule of [`Space::largest_move`] keeps
+/// them; the lanes are merged at the end.
+struct Worst<L = F2> {
+    worst: L,
+    worst_at: L,
+    at: L,
 }
 
-impl Worst {
+/// The lanes' mask of NaN.
+trait IsNan {
+    fn nan(self) -> Self;
+}
+
+impl IsNan for F2 {
+    #[inline(always)]
+    fn nan(self) -> F2 {
+        self.is_nan()
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl IsNan for F4 {
+    #[inline(always)]
+    fn nan(self) -> F4 {
+        self.is_nan()
+    }
+}
+
+impl<L: Lanes + IsNan> Worst<L> {
     #[inline(always)]
     fn new() -> Self {
         Worst {
-            worst: F2::zero(),
-            worst_at: F2::new(0.0, 1.0),
-            at: F2::new(0.0, 1.0),
+            worst: L::zero(),
+            worst_at: L::iota(),
+            at: L::iota(),
         }
     }
 
-    /// The moves of the next two particles.
+    /// The moves of the next `N` particles.
     #[inline(always)]
-    fn push(&mut self, frac: F2) {
-        let worse = frac.gt(self.worst) | frac.is_nan();
-        self.worst = F2::select(worse, frac, self.worst);
-        self.worst_at = F2::select(worse, self.at, self.worst_at);
-        self.at = self.at + F2::splat(2.0);
+    fn push(&mut self, frac: L) {
+        let worse = frac.gt(self.worst) | frac.nan();
+        self.worst = L::select(worse, frac, self.worst);
+        self.worst_at = L::select(worse, self.at, self.worst_at);
+        self.at = self.at + L::splat(L::N as f64);
     }
 
     /// The largest move of the particles pushed, by the scalar rule.
+    #[inline(always)]
     fn merged(self) -> (f64, usize) {
-        let (w, a) = (self.worst.to_array(), self.worst_at.to_array());
-        let (even, odd) = ((w[0], a[0] as usize), (w[1], a[1] as usize));
-        // The lanes interleave: of two NaN the later particle wins, of two equal numbers the
-        // earlier; when the odd lane holds its start, (0, 1) loses to anything the even one
-        // has.
-        if even.1 < odd.1 {
-            later_move(even, odd)
-        } else {
-            later_move(odd, even)
+        let mut lanes = [(0.0, 0usize); 4];
+        for (l, lane) in lanes.iter_mut().enumerate().take(L::N) {
+            *lane = (self.worst.lane(l), self.worst_at.lane(l) as usize);
         }
+        let lanes = &mut lanes[..L::N];
+        // The lanes interleave: taken in the order of where their moves are, of two NaN the
+        // later particle wins, of two equal numbers the earlier; a lane that holds its start
+        // `(0, l)` loses to anything an earlier one has.
+        lanes.sort_unstable_by_key(|&(_, at)| at);
+        lanes[1..].iter().fold(lanes[0], |a, &b| later_move(a, b))
     }
 }
 
@@ -337,7 +397,7 @@ fn displacement_at(
     shear: f64,
 ) -> f64 {
     let n = pos.len();
-    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
+    let (lattice, shear) = (Lattice::<F2>::of(geom), F2::splat(shear));
     let mut m = F2::zero();
     for (r, r0) in pos.chunks_exact(2).zip(reference.chunks_exact(2)) {
         let (x, y) = split(r[0], r[1]);
@@ -362,7 +422,7 @@ fn displacement_at(
 // `x - x` is the point.
 #[allow(clippy::eq_op)]
 #[inline(always)]
-fn naught(x: F2) -> F2 {
+fn naught<L: Lanes>(x: L) -> L {
     x - x
 }
 
@@ -460,8 +520,8 @@ fn move_on_lanes(
     shear: f64,
 ) -> (f64, usize) {
     let n = pos.len();
-    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
-    let mut worst = Worst::new();
+    let (lattice, shear) = (Lattice::<F2>::of(geom), F2::splat(shear));
+    let mut worst = Worst::<F2>::new();
     for ((r, r0), s) in pos
         .chunks_exact(2)
         .zip(before.chunks_exact(2))
@@ -519,20 +579,48 @@ pub(crate) fn heun_predict(
     predict_flow(job, 0, pos, orient)
 }
 
-compiled_for_avx! {
-    /// [`heun_predict`] of particles `from..from + pos.len()`, compiled for AVX where the
-    /// CPU runs it (see [`correct_flow`]).
-    fn predict_flow(
-        job: &Predictor<'_, Space2>,
-        from: usize,
-        pos: &mut [DVec2],
-        orient: &mut [Angle2],
-    ) -> Option<f64> = predict_flow_at;
+/// [`heun_predict`] of particles `from..from + pos.len()`: four at a time where the CPU runs
+/// AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+fn predict_flow(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { predict_flow_avx(job, from, pos, orient) };
+    }
+    predict_flow_at::<F2>(job, from, pos, orient)
 }
 
-/// The body of [`predict_flow`].
+/// [`predict_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
+/// (compiled for AVX too).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn predict_flow_avx(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    let n = pos.len().min(orient.len());
+    let bulk = n - n % 4;
+    let (pos, pos_tail) = pos[..n].split_at_mut(bulk);
+    let (orient, orient_tail) = orient[..n].split_at_mut(bulk);
+    let head = predict_flow_at::<F4>(job, from, pos, orient);
+    let tail = predict_flow_at::<F2>(job, from + bulk, pos_tail, orient_tail);
+    // Maxima ignoring NaN: the same number in any grouping.
+    head.zip(tail).map(|(a, b)| a.max(b))
+}
+
+/// The body of [`predict_flow`], on lanes `L`.
 #[inline(always)]
-fn predict_flow_at(
+fn predict_flow_at<L: Sweeps>(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -545,7 +633,7 @@ fn predict_flow_at(
         strain,
     }) = job.measure
     else {
-        predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+        L::predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
         return None;
     };
     let shear = match geom.flow {
@@ -553,20 +641,20 @@ fn predict_flow_at(
         Flow::Simple(_) => geom.strain - strain,
         // Pure shear maps with an exponential: that rare case takes the separate pass.
         Flow::Pure(_) => {
-            predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+            L::predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
             let reference = &reference[from..to];
             return Some(max_displacement_squared(geom, pos, reference, strain));
         }
     };
     let lattice = Lattice::of(geom);
-    Some(predict_some::<true>(job, from, pos, orient, lattice, shear))
+    Some(L::predict_some::<true>(job, from, pos, orient, lattice, shear))
 }
 
-/// The loop of [`predict_flow`]; `MEASURE`: whether it measures the displacement (as
-/// [`max_displacement_squared`] does for a box without pure shear, `shear` its strain since
-/// the reference's).
+/// The loop of [`predict_flow`] on two lanes; `MEASURE`: whether it measures the
+/// displacement (as [`max_displacement_squared`] does for a box without pure shear, `shear`
+/// its strain since the reference's).
 #[inline(always)]
-fn predict_some<const MEASURE: bool>(
+fn predict_some2<const MEASURE: bool>(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -585,7 +673,7 @@ fn predict_some<const MEASURE: bool>(
         _ => r,
     };
     let orient = &mut orient[..n];
-    let (turn, dt, shear) = (Turn::by(job.dt), F2::splat(job.dt), F2::splat(shear));
+    let (turn, dt, shear) = (Turn::<F2>::by(job.dt), F2::splat(job.dt), F2::splat(shear));
     let mut m = F2::zero();
     let starts = (r.chunks_exact(2).zip(v.chunks_exact(2)))
         .zip(q.chunks_exact(2).zip(w.chunks_exact(2)))
@@ -685,36 +773,83 @@ pub(crate) fn heun_drag_correct(
                 finite: true,
                 largest_move: job.moves.map(|_| (0.0, 0)),
             },
-            |a, b| Corrected {
-                forces_finite: a.forces_finite && b.forces_finite,
-                finite: a.finite && b.finite,
-                largest_move: a
-                    .largest_move
-                    .zip(b.largest_move)
-                    .map(|(a, b)| later_move(a, b)),
-            },
+            merge_corrected,
         );
     }
     correct_flow(drag, job, 0, out)
 }
 
-compiled_for_avx! {
-    /// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
-    /// flow and of check, so that the loop body has no branch.
-    ///
-    /// Compiled for AVX where the CPU runs it ([`compiled_for_avx`]): in SSE2's two-operand
-    /// forms this loop spends 54 `movapd` in 233 instructions per two particles.
-    fn correct_flow(
-        drag: DragCoefficients<'_>,
-        job: &Corrector<'_, Space2>,
-        from: usize,
-        out: KinematicsMut<'_, Space2>,
-    ) -> Corrected = correct_flow_at;
+/// What the corrector found of some particles, `a`, and of later ones, `b`, together.
+fn merge_corrected(a: Corrected, b: Corrected) -> Corrected {
+    Corrected {
+        forces_finite: a.forces_finite && b.forces_finite,
+        finite: a.finite && b.finite,
+        largest_move: a
+            .largest_move
+            .zip(b.largest_move)
+            .map(|(a, b)| later_move(a, b)),
+    }
 }
 
-/// The body of [`correct_flow`].
+/// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
+/// flow and of check, so that the loop body has no branch; four at a time where the CPU
+/// runs AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+///
+/// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
+/// spends 54 `movapd` in 233 instructions per two particles.
+fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { correct_flow_avx(drag, job, from, out) };
+    }
+    correct_flow_at::<F2>(drag, job, from, out)
+}
+
+/// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
+/// (compiled for AVX too).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn correct_flow_avx(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    let n = out.pos.len();
+    let bulk = n - n % 4;
+    let (pos, pos_tail) = out.pos.split_at_mut(bulk);
+    let (orient, orient_tail) = out.orient[..n].split_at_mut(bulk);
+    let (vel, vel_tail) = out.vel[..n].split_at_mut(bulk);
+    let (omega, omega_tail) = out.omega[..n].split_at_mut(bulk);
+    let head = KinematicsMut {
+        pos,
+        orient,
+        vel,
+        omega,
+    };
+    let tail = KinematicsMut {
+        pos: pos_tail,
+        orient: orient_tail,
+        vel: vel_tail,
+        omega: omega_tail,
+    };
+    let head = correct_flow_at::<F4>(drag, job, from, head);
+    let tail = correct_flow_at::<F2>(drag, job, from + bulk, tail);
+    merge_corrected(head, tail)
+}
+
+/// The body of [`correct_flow`], on lanes `L`.
 #[inline(always)]
-fn correct_flow_at(
+fn correct_flow_at<L: Sweeps>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -725,31 +860,31 @@ fn correct_flow_at(
     macro_rules! run {
         ($host:expr, $affine:expr) => {
             if job.moves.is_some() {
-                correct_some::<true>(drag, job, from, out, $host, $affine)
+                L::correct_some::<true>(drag, job, from, out, $host, $affine)
             } else {
-                correct_some::<false>(drag, job, from, out, $host, $affine)
+                L::correct_some::<false>(drag, job, from, out, $host, $affine)
             }
         };
     }
     // Each host velocity as `Geometry::flow_velocity` forms it, each map of the flow as
     // `largest_move` does.
     match geom.flow {
-        Flow::None => run!(|_: F2, _: F2| (F2::zero(), F2::zero()), |x0: F2, y0: F2| (
-            x0 + F2::zero() * y0,
+        Flow::None => run!(|_: L, _: L| (L::zero(), L::zero()), |x0: L, y0: L| (
+            x0 + L::zero() * y0,
             y0
         )),
         Flow::Simple(rate) => {
-            let (rate, shear) = (F2::splat(rate), F2::splat(strain));
-            run!(|_: F2, y: F2| (rate * y, F2::zero()), |x0: F2, y0: F2| (
+            let (rate, shear) = (L::splat(rate), L::splat(strain));
+            run!(|_: L, y: L| (rate * y, L::zero()), |x0: L, y0: L| (
                 x0 + shear * y0,
                 y0
             ))
         }
         Flow::Pure(rate) => {
-            let (half, neg_half) = (F2::splat(0.5 * rate), F2::splat(-0.5 * rate));
+            let (half, neg_half) = (L::splat(0.5 * rate), L::splat(-0.5 * rate));
             // `Geometry::affine_map`: the same exponential for every particle.
-            let s = F2::splat((0.5 * strain).exp());
-            run!(|x: F2, y: F2| (half * x, neg_half * y), |x0: F2, y0: F2| (
+            let s = L::splat((0.5 * strain).exp());
+            run!(|x: L, y: L| (half * x, neg_half * y), |x0: L, y0: L| (
                 x0 * s,
                 y0 / s
             ))
@@ -757,9 +892,9 @@ fn correct_flow_at(
     }
 }
 
-/// The loop of [`correct_flow`]; `MOVES`: whether it measures the largest move.
+/// The loop of [`correct_flow`] on two lanes; `MOVES`: whether it measures the largest move.
 #[inline(always)]
-fn correct_some<const MOVES: bool>(
+fn correct_some2<const MOVES: bool>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -802,7 +937,7 @@ fn correct_some<const MOVES: bool>(
     let (vorticity, exx, exy) = geom.plane_rates();
     let step = CorrectorStep {
         lattice: Lattice::of(geom),
-        turn: Turn::by(job.dt),
+        turn: Turn::<F2>::by(job.dt),
         dt: F2::splat(job.dt),
         vorticity: F2::splat(vorticity),
         exx: F2::splat(exx),
@@ -812,7 +947,7 @@ fn correct_some<const MOVES: bool>(
     };
     // The sums' check, the state's and whether every turn was within the series' range.
     let mut checks = (F2::zero(), F2::zero(), F2::zero().ge(F2::zero()));
-    let mut worst = Worst::new();
+    let mut worst = Worst::<F2>::new();
     // Views of two particles each, so that the body indexes within known lengths.
     let outs = (out
         .pos
@@ -1014,6 +1149,316 @@ impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
     }
 }
 
+/// The loops of the fused Heun sweeps at one lane width: [`F2`] (two particles at a time, the
+/// last of an odd count in both lanes) and [`F4`] (four at a time, of whole fours only: the
+/// rest take the two-lane loops). Each lane runs the same IEEE operations in the same order,
+/// so both give every particle the same bits.
+trait Sweeps: Lanes + IsNan {
+    /// The corrector's loop ([`correct_some2`]).
+    fn correct_some<const MOVES: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        host: impl Fn(Self, Self) -> (Self, Self),
+        affine: impl Fn(Self, Self) -> (Self, Self),
+    ) -> Corrected;
+    /// The predictor's loop ([`predict_some2`]).
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<Self>,
+        shear: f64,
+    ) -> f64;
+}
+
+impl Sweeps for F2 {
+    #[inline(always)]
+    fn correct_some<const MOVES: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        host: impl Fn(F2, F2) -> (F2, F2),
+        affine: impl Fn(F2, F2) -> (F2, F2),
+    ) -> Corrected {
+        correct_some2::<MOVES>(drag, job, from, out, host, affine)
+    }
+
+    #[inline(always)]
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<F2>,
+        shear: f64,
+    ) -> f64 {
+        predict_some2::<MEASURE>(job, from, pos, orient, lattice, shear)
+    }
+}
+
+/// Whether a `DVec2` is laid out as `[x, y]` (glam's `repr(C)`), as the four-lane loops load
+/// and store it whole (otherwise they gather lane by lane).
+#[cfg(target_arch = "x86_64")]
+const VECTOR_RECORDS: bool = std::mem::size_of::<DVec2>() == 16
+    && std::mem::offset_of!(DVec2, x) == 0
+    && std::mem::offset_of!(DVec2, y) == 8;
+
+/// Where an `Angle2`'s angle and axis are, in `f64` from its start: Rust does not promise
+/// the order of its fields (this build puts the axis first).
+#[cfg(target_arch = "x86_64")]
+const THETA_AT: usize = std::mem::offset_of!(Angle2, theta) / 8;
+#[cfg(target_arch = "x86_64")]
+const AXIS_AT: usize = std::mem::offset_of!(Angle2, axis) / 8;
+
+/// Whether an `Angle2` is three `f64` in one of the two orders the four-lane loops load and
+/// store whole (otherwise they gather lane by lane).
+#[cfg(target_arch = "x86_64")]
+const ANGLE_RECORDS: bool = VECTOR_RECORDS
+    && std::mem::size_of::<Angle2>() == 24
+    && std::mem::offset_of!(Angle2, theta) % 8 == 0
+    && std::mem::offset_of!(Angle2, axis) % 8 == 0
+    && ((THETA_AT == 0 && AXIS_AT == 1) || (THETA_AT == 2 && AXIS_AT == 0));
+
+/// Lanes of the numbers `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`; the CPU runs AVX (as for every function below).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load(v: &[f64], k: usize) -> F4 {
+    debug_assert!(k + 4 <= v.len());
+    unsafe { F4::load(v.as_ptr().add(k)) }
+}
+
+/// Writes `x` to `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store(x: F4, v: &mut [f64], k: usize) {
+    debug_assert!(k + 4 <= v.len());
+    unsafe { x.store(v.as_mut_ptr().add(k)) }
+}
+
+/// Lanes of the `x` and the `y` of `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_vectors(v: &[DVec2], k: usize) -> (F4, F4) {
+    debug_assert!(k + 4 <= v.len());
+    if VECTOR_RECORDS {
+        unsafe { F4::load2(v.as_ptr().add(k).cast()) }
+    } else {
+        (F4::from_fn(|l| v[k + l].x), F4::from_fn(|l| v[k + l].y))
+    }
+}
+
+/// Writes lanes `x` and `y` to `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_vectors(x: F4, y: F4, v: &mut [DVec2], k: usize) {
+    debug_assert!(k + 4 <= v.len());
+    if VECTOR_RECORDS {
+        unsafe { F4::store2(x, y, v.as_mut_ptr().add(k).cast()) }
+    } else {
+        for l in 0..4 {
+            v[k + l] = DVec2::new(x.lane(l), y.lane(l));
+        }
+    }
+}
+
+/// Lanes of the angle, axis `x` and axis `y` of `q[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= q.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_angles(q: &[Angle2], k: usize) -> (F4, F4, F4) {
+    debug_assert!(k + 4 <= q.len());
+    if ANGLE_RECORDS {
+        let fields = unsafe { F4::load3(q.as_ptr().add(k).cast()) };
+        let fields = [fields.0, fields.1, fields.2];
+        (fields[THETA_AT], fields[AXIS_AT], fields[AXIS_AT + 1])
+    } else {
+        (
+            F4::from_fn(|l| q[k + l].theta),
+            F4::from_fn(|l| q[k + l].axis.x),
+            F4::from_fn(|l| q[k + l].axis.y),
+        )
+    }
+}
+
+/// Writes lanes of angles and axes to `q[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= q.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_angles(theta: F4, ax: F4, ay: F4, q: &mut [Angle2], k: usize) {
+    debug_assert!(k + 4 <= q.len());
+    if ANGLE_RECORDS {
+        let mut fields = [theta; 3];
+        (fields[AXIS_AT], fields[AXIS_AT + 1]) = (ax, ay);
+        unsafe { F4::store3(fields[0], fields[1], fields[2], q.as_mut_ptr().add(k).cast()) }
+    } else {
+        for l in 0..4 {
+            q[k + l] = Angle2 {
+                theta: theta.lane(l),
+                axis: DVec2::new(ax.lane(l), ay.lane(l)),
+            };
+        }
+    }
+}
+
+// SAFETY (both loops): reached only from functions compiled for AVX after `lanes::avx` said
+// yes; every slice holds the `n` particles, `n` a multiple of four, so every `k + 4 <= n`.
+#[cfg(target_arch = "x86_64")]
+impl Sweeps for F4 {
+    #[inline(always)]
+    fn correct_some<const MOVES: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        host: impl Fn(F4, F4) -> (F4, F4),
+        affine: impl Fn(F4, F4) -> (F4, F4),
+    ) -> Corrected {
+        let n = out.pos.len();
+        assert!(n % 4 == 0);
+        let to = from + n;
+        let (geom, start) = (job.geometry, job.start);
+        let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
+        let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
+        let (force, torque) = (&job.end.force[from..to], &job.end.torque[from..to]);
+        let inv_drag = &drag.inv_drag[from..to];
+        let inv_rot_drag = &drag.inv_rot_drag[from..to];
+        let anisotropy = &drag.anisotropy[from..to];
+        let size = match job.moves {
+            Some((_, size)) if MOVES => &size[from..to],
+            // Not read.
+            _ => inv_drag,
+        };
+        let pos = out.pos;
+        let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
+        let (vorticity, exx, exy) = geom.plane_rates();
+        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+        let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
+        let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
+        // The sums' check, the state's and whether every turn was within the series' range.
+        let mut checks = (F4::zero(), F4::zero(), F4::zero().ge(F4::zero()));
+        let mut worst = Worst::<F4>::new();
+        for k in (0..n).step_by(4) {
+            unsafe {
+                // The drag's velocities at the end of the step, as `MeanFieldDrag::velocities`.
+                let (x, y) = load_vectors(pos, k);
+                let (fx, fy) = load_vectors(force, k);
+                let inv = load(inv_drag, k);
+                let (hx, hy) = host(x, y);
+                let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
+                let (_, ux, uy) = load_angles(orient, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                let tau = load(torque, k);
+                let w1 = vorticity
+                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                    + tau * load(inv_rot_drag, k);
+                checks.0 = checks.0 + (naught(fx) + naught(fy)) + naught(tau);
+                // The corrector, as `heun::correct`.
+                let (v0x, v0y) = load_vectors(v0, k);
+                let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
+                let w = (load(w0, k) + w1) * half;
+                let (x0, y0) = load_vectors(r0, k);
+                let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
+                // Turns beyond the series' range are redone after the loop, and checked there.
+                let (theta0, u0x, u0y) = load_angles(q0, k);
+                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+                let inside = turn.in_range(w);
+                checks.2 = checks.2 & inside;
+                let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
+                checks.1 = checks.1 + (naught(x) + naught(y)) + turned;
+                store_vectors(vx, vy, vel, k);
+                store(w, omega, k);
+                store_vectors(x, y, pos, k);
+                store_angles(theta, ax, ay, orient, k);
+                if MOVES {
+                    // The move beyond the host flow, as `largest_move`.
+                    let (mx, my) = affine(x0, y0);
+                    let (dx, dy) = lattice.min_image(x - mx, y - my);
+                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
+                }
+            }
+        }
+        let turned_finite =
+            checks.2.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+        Corrected {
+            forces_finite: all_zero(checks.0),
+            finite: all_zero(checks.1) && turned_finite,
+            largest_move: MOVES.then(|| {
+                let (frac, at) = worst.merged();
+                (frac, from + at)
+            }),
+        }
+    }
+
+    #[inline(always)]
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<F4>,
+        shear: f64,
+    ) -> f64 {
+        let n = pos.len();
+        assert!(n % 4 == 0);
+        let to = from + n;
+        let start = job.start;
+        let (r, v) = (&start.pos[from..to], &start.vel[from..to]);
+        let (q, w) = (&start.orient[from..to], &start.omega[from..to]);
+        let reference = match job.measure {
+            Some(m) if MEASURE => &m.reference[from..to],
+            // Not read.
+            _ => r,
+        };
+        let orient = &mut orient[..n];
+        let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
+        let mut m = F4::zero();
+        let mut in_range = F4::zero().ge(F4::zero());
+        for k in (0..n).step_by(4) {
+            unsafe {
+                let (x, y) = load_vectors(r, k);
+                let (vx, vy) = load_vectors(v, k);
+                let (x, y) = (x + vx * dt, y + vy * dt);
+                store_vectors(x, y, pos, k);
+                let w = load(w, k);
+                let (theta, ux, uy) = load_angles(q, k);
+                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                store_angles(theta, ax, ay, orient, k);
+                in_range = in_range & turn.in_range(w);
+                if MEASURE {
+                    let (x0, y0) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+                    m = max(m, dx * dx + dy * dy);
+                }
+            }
+        }
+        if in_range.bitmask() != 0b1111 {
+            redo_out_of_range4(job.dt, q, w, orient);
+        }
+        reduce(m)
+    }
+}
+
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by
 /// the scalar rule: `b` only if it is larger or NaN, unless `a` is NaN and `b` is not.
 fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
@@ -1026,13 +1471,13 @@ fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
 
 /// The series of `small_sin_cos` in `space`, on lanes.
 #[inline(always)]
-fn series(x: F2) -> (F2, F2) {
-    let one = F2::splat(1.0);
+fn series<L: Lanes>(x: L) -> (L, L) {
+    let one = L::splat(1.0);
     let x2 = x * x;
-    let sixth = x2 / F2::splat(6.0);
-    let s = x * (one - sixth * (one - x2 / F2::splat(20.0) * (one - x2 / F2::splat(42.0))));
-    let twelfth = sixth * F2::splat(0.5);
-    let c = one - x2 * F2::splat(0.5) * (one - twelfth * (one - x2 / F2::splat(30.0)));
+    let sixth = x2 / L::splat(6.0);
+    let s = x * (one - sixth * (one - x2 / L::splat(20.0) * (one - x2 / L::splat(42.0))));
+    let twelfth = sixth * L::splat(0.5);
+    let c = one - x2 * L::splat(0.5) * (one - twelfth * (one - x2 / L::splat(30.0)));
     (s, c)
 }
 
