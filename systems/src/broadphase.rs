@@ -45,6 +45,67 @@ pub struct NeighborList<S: Space> {
     order: Vec<u32>,
     cell_start: Vec<u32>,
     near: Near<S>,
+    // What an integrator measured of the configuration it left, for the next `CellList` check
+    // (see `offer`); forgotten whenever the reference changes or the list is invalidated.
+    measured: Option<Measured<S>>,
+}
+
+/// What an integrator measured of the state it just made, on the way, for the neighbor
+/// list's check at the start of the next step ([`CellList`]), which then need not read
+/// every particle again: the speed bound of its velocities and the displacement of its
+/// positions from the list's [`displacement_reference`](NeighborList::displacement_reference).
+///
+/// The check takes it only for the very state it was measured of: the same step, the same box
+/// (the same geometry, strain included) and the same position and velocity arrays (their
+/// buffers' addresses and lengths), with the list's reference unchanged since (a rebuild, a
+/// refresh of the near list or [`NeighborList::invalidate`], which whoever changes positions
+/// outside the dynamics calls, forgets it). It holds bitwise what the check would measure, so
+/// taking it or not changes no decision.
+#[derive(Clone, Copy, Debug)]
+pub struct Measured<S: Space> {
+    step: u64,
+    geometry: Geometry<S>,
+    pos: (usize, usize),
+    vel: (usize, usize),
+    longest_squared: f64,
+    moved_squared: Option<f64>,
+}
+
+impl<S: Space> Measured<S> {
+    /// The measures of state `kin` at `step` in box `geometry`: `longest_squared`, bitwise
+    /// [`Space::max_length_squared`] of its velocities, and `moved_squared`, bitwise
+    /// [`Space::max_displacement_squared`] of its positions from the list's
+    /// [`displacement_reference`](NeighborList::displacement_reference) as it is now (`None`:
+    /// not measured).
+    pub fn of(
+        kin: &crate::bodies::Kinematics<S>,
+        step: u64,
+        geometry: Geometry<S>,
+        longest_squared: f64,
+        moved_squared: Option<f64>,
+    ) -> Self {
+        Measured {
+            step,
+            geometry,
+            pos: (kin.pos.as_ptr() as usize, kin.pos.len()),
+            vel: (kin.vel.as_ptr() as usize, kin.vel.len()),
+            longest_squared,
+            moved_squared,
+        }
+    }
+
+    /// Whether these are the measures of state `kin` at `step` in box `geometry`.
+    fn are_of(
+        &self,
+        kin: &crate::bodies::Kinematics<S>,
+        step: u64,
+        geometry: &Geometry<S>,
+    ) -> bool {
+        self.step == step
+            && self.geometry == *geometry
+            && self.pos == (kin.pos.as_ptr() as usize, kin.pos.len())
+            && self.vel == (kin.vel.as_ptr() as usize, kin.vel.len())
+    }
 }
 
 /// Candidate pairs for the force kernels, with where each particle's pairs are if the list
@@ -188,6 +249,7 @@ impl<S: Space> NeighborList<S> {
                 carried: 0.0,
                 built: false,
             },
+            measured: None,
         }
     }
 
@@ -219,6 +281,26 @@ impl<S: Space> NeighborList<S> {
     pub fn invalidate(&mut self) {
         self.built = false;
         self.near.built = false;
+        self.measured = None;
+    }
+
+    /// Keeps what an integrator measured of the state it just made for the next
+    /// [`CellList`] check (see [`Measured`]), taken with the list as it is now.
+    pub fn offer(&mut self, measured: Measured<S>) {
+        self.measured = Some(measured);
+    }
+
+    /// The measures [`offer`](Self::offer)ed of state `kin` at `step` in box `geometry`, if
+    /// those are of it; forgets them either way (they serve one check).
+    fn take_measured(
+        &mut self,
+        kin: &crate::bodies::Kinematics<S>,
+        step: u64,
+        geometry: &Geometry<S>,
+    ) -> Option<Measured<S>> {
+        self.measured
+            .take()
+            .filter(|m| m.are_of(kin, step, geometry))
     }
 
     /// Rebuilds the list if it may have gone stale; returns whether it did (the near list is
@@ -325,6 +407,8 @@ impl<S: Space> NeighborList<S> {
 
     /// Rebuilds the near list from the Verlet list (which must be valid).
     fn refresh_near(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        // A new reference: what was measured from the old one no longer applies.
+        self.measured = None;
         let near = &mut self.near;
         near.carried = max_displacement(at, geom, &self.reference, self.reference_strain);
         near.reference.clear();
@@ -354,6 +438,7 @@ impl<S: Space> NeighborList<S> {
 
     fn build_from(&mut self, at: Points<S>, geom: &Geometry<S>) {
         self.near.built = false;
+        self.measured = None;
         let n = at.pos.len();
         self.max_reach = at.reach.iter().cloned().fold(0.0, f64::max);
         self.reference.clear();
@@ -538,10 +623,20 @@ impl<S: Space> System<S> for CellList {
 
     fn run(&mut self, state: &mut State<S>) -> Result<(), SimError> {
         let geom = state.geometry();
+        // What the integrator measured of this very state on the way, if it did: the same
+        // numbers as the passes below.
+        let measured = state
+            .neighbors
+            .take_measured(&state.bodies.kin, state.clock.step, &geom);
         // One step of the current velocities bounds the motion of the coming step.
-        let vmax2 = S::max_length_squared(&state.bodies.kin.vel);
+        let vmax2 = match measured {
+            Some(m) => m.longest_squared,
+            None => S::max_length_squared(&state.bodies.kin.vel),
+        };
         let margin = 2.0 * vmax2.sqrt() * state.clock.dt;
-        state.neighbors.update(&state.bodies, &geom, margin);
+        let moved_squared = measured.and_then(|m| m.moved_squared);
+        let at = Points::of(&state.bodies);
+        state.neighbors.check(at, &geom, margin, moved_squared);
         Ok(())
     }
 }

@@ -647,7 +647,9 @@ fn predict_flow_at<L: Sweeps>(
         }
     };
     let lattice = Lattice::of(geom);
-    Some(L::predict_some::<true>(job, from, pos, orient, lattice, shear))
+    Some(L::predict_some::<true>(
+        job, from, pos, orient, lattice, shear,
+    ))
 }
 
 /// The loop of [`predict_flow`] on two lanes; `MEASURE`: whether it measures the
@@ -772,6 +774,8 @@ pub(crate) fn heun_drag_correct(
                 forces_finite: true,
                 finite: true,
                 largest_move: job.moves.map(|_| (0.0, 0)),
+                longest_squared: 0.0,
+                moved_squared: Some(0.0),
             },
             merge_corrected,
         );
@@ -779,7 +783,8 @@ pub(crate) fn heun_drag_correct(
     correct_flow(drag, job, 0, out)
 }
 
-/// What the corrector found of some particles, `a`, and of later ones, `b`, together.
+/// What the corrector found of some particles, `a`, and of later ones, `b`, together (the
+/// maxima ignore NaN, as `f64::max` does: the same numbers in any grouping).
 fn merge_corrected(a: Corrected, b: Corrected) -> Corrected {
     Corrected {
         forces_finite: a.forces_finite && b.forces_finite,
@@ -788,6 +793,8 @@ fn merge_corrected(a: Corrected, b: Corrected) -> Corrected {
             .largest_move
             .zip(b.largest_move)
             .map(|(a, b)| later_move(a, b)),
+        longest_squared: a.longest_squared.max(b.longest_squared),
+        moved_squared: a.moved_squared.zip(b.moved_squared).map(|(a, b)| a.max(b)),
     }
 }
 
@@ -857,12 +864,36 @@ fn correct_flow_at<L: Sweeps>(
 ) -> Corrected {
     let geom = job.geometry;
     let strain = job.moves.map_or(0.0, |(from, _)| geom.strain - from);
+    // The next check's measure, as `max_displacement_squared` takes it (pure shear maps with
+    // an exponential: that rare case is left to the check's own pass).
+    let next = job.next.and_then(|(reference, strain)| match geom.flow {
+        Flow::None => Some(Next {
+            reference,
+            strain,
+            shear: 0.0,
+        }),
+        Flow::Simple(_) => Some(Next {
+            reference,
+            strain,
+            shear: geom.strain - strain,
+        }),
+        Flow::Pure(_) => None,
+    });
     macro_rules! run {
         ($host:expr, $affine:expr) => {
-            if job.moves.is_some() {
-                L::correct_some::<true>(drag, job, from, out, $host, $affine)
-            } else {
-                L::correct_some::<false>(drag, job, from, out, $host, $affine)
+            match (job.moves.is_some(), next.is_some()) {
+                (true, true) => {
+                    L::correct_some::<true, true>(drag, job, from, out, next, $host, $affine)
+                }
+                (true, false) => {
+                    L::correct_some::<true, false>(drag, job, from, out, next, $host, $affine)
+                }
+                (false, true) => {
+                    L::correct_some::<false, true>(drag, job, from, out, next, $host, $affine)
+                }
+                (false, false) => {
+                    L::correct_some::<false, false>(drag, job, from, out, next, $host, $affine)
+                }
             }
         };
     }
@@ -1002,7 +1033,19 @@ fn correct_some2<const MOVES: bool>(
         forces_finite: s0 == 0.0 && s1 == 0.0,
         finite: t0 == 0.0 && t1 == 0.0 && turned_finite,
         largest_move,
+        longest_squared: 0.0,
+        moved_squared: None,
     }
+}
+
+/// The neighbor list's reference to measure the corrected positions from for the next
+/// step's check (`max_displacement_squared` from `reference`, taken at `strain`), `shear`
+/// the strain of the box at the end of the step since then (the box has no pure shear).
+#[derive(Clone, Copy)]
+struct Next<'a> {
+    reference: &'a [DVec2],
+    strain: f64,
+    shear: f64,
 }
 
 /// What the fused corrector reads of each particle.
@@ -1154,12 +1197,16 @@ impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
 /// rest take the two-lane loops). Each lane runs the same IEEE operations in the same order,
 /// so both give every particle the same bits.
 trait Sweeps: Lanes + IsNan {
-    /// The corrector's loop ([`correct_some2`]).
-    fn correct_some<const MOVES: bool>(
+    /// The corrector's loop ([`correct_some2`]), with the speed bound of the corrected
+    /// velocities ([`max_length_squared`]) and, if `NEXT`, the displacement of the corrected
+    /// positions from `next` ([`max_displacement_squared`]), bitwise those passes'.
+    #[allow(clippy::too_many_arguments)]
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
         out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
         host: impl Fn(Self, Self) -> (Self, Self),
         affine: impl Fn(Self, Self) -> (Self, Self),
     ) -> Corrected;
@@ -1175,16 +1222,43 @@ trait Sweeps: Lanes + IsNan {
 }
 
 impl Sweeps for F2 {
+    /// On two lanes (where the CPU has no AVX, and the last few particles where it does),
+    /// the speed bound and the next displacement are taken by those passes themselves,
+    /// after the loop: the same functions, so the same bits.
     #[inline(always)]
-    fn correct_some<const MOVES: bool>(
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
         out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
         host: impl Fn(F2, F2) -> (F2, F2),
         affine: impl Fn(F2, F2) -> (F2, F2),
     ) -> Corrected {
-        correct_some2::<MOVES>(drag, job, from, out, host, affine)
+        let KinematicsMut {
+            pos,
+            orient,
+            vel,
+            omega,
+        } = out;
+        let n = pos.len();
+        let (vel, to) = (&mut vel[..n], from + n);
+        let out = KinematicsMut {
+            pos: &mut *pos,
+            orient,
+            vel: &mut *vel,
+            omega,
+        };
+        let done = correct_some2::<MOVES>(drag, job, from, out, host, affine);
+        let moved_squared = next.filter(|_| NEXT).map(|next| {
+            let reference = &next.reference[from..to];
+            displacement_at(job.geometry, pos, reference, next.strain, next.shear)
+        });
+        Corrected {
+            longest_squared: max_length_squared_at(vel),
+            moved_squared,
+            ..done
+        }
     }
 
     #[inline(always)]
@@ -1309,7 +1383,14 @@ unsafe fn store_angles(theta: F4, ax: F4, ay: F4, q: &mut [Angle2], k: usize) {
     if ANGLE_RECORDS {
         let mut fields = [theta; 3];
         (fields[AXIS_AT], fields[AXIS_AT + 1]) = (ax, ay);
-        unsafe { F4::store3(fields[0], fields[1], fields[2], q.as_mut_ptr().add(k).cast()) }
+        unsafe {
+            F4::store3(
+                fields[0],
+                fields[1],
+                fields[2],
+                q.as_mut_ptr().add(k).cast(),
+            )
+        }
     } else {
         for l in 0..4 {
             q[k + l] = Angle2 {
@@ -1325,11 +1406,12 @@ unsafe fn store_angles(theta: F4, ax: F4, ay: F4, q: &mut [Angle2], k: usize) {
 #[cfg(target_arch = "x86_64")]
 impl Sweeps for F4 {
     #[inline(always)]
-    fn correct_some<const MOVES: bool>(
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
         out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
         host: impl Fn(F4, F4) -> (F4, F4),
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
@@ -1357,6 +1439,14 @@ impl Sweeps for F4 {
         // The sums' check, the state's and whether every turn was within the series' range.
         let mut checks = (F4::zero(), F4::zero(), F4::zero().ge(F4::zero()));
         let mut worst = Worst::<F4>::new();
+        let (reference, next_shear) = match next {
+            Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
+            // Not read.
+            _ => (r0, F4::zero()),
+        };
+        // The speed bound and the next displacement, as `max_length_squared` and
+        // `max_displacement_squared` take them.
+        let (mut longest, mut moved) = (F4::zero(), F4::zero());
         for k in (0..n).step_by(4) {
             unsafe {
                 // The drag's velocities at the end of the step, as `MeanFieldDrag::velocities`.
@@ -1396,6 +1486,12 @@ impl Sweeps for F4 {
                     let (dx, dy) = lattice.min_image(x - mx, y - my);
                     worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
                 }
+                longest = max(longest, vx * vx + vy * vy);
+                if NEXT {
+                    let (x1, y1) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
+                    moved = max(moved, dx * dx + dy * dy);
+                }
             }
         }
         let turned_finite =
@@ -1407,6 +1503,8 @@ impl Sweeps for F4 {
                 let (frac, at) = worst.merged();
                 (frac, from + at)
             }),
+            longest_squared: reduce(longest),
+            moved_squared: NEXT.then(|| reduce(moved)),
         }
     }
 

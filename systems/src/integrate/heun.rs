@@ -3,6 +3,7 @@
 //! force evaluation uses the box at the strain of the end of the step.
 
 use crate::bodies::{Kinematics, KinematicsMut};
+use crate::broadphase::Measured;
 use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::check_finite;
@@ -93,6 +94,12 @@ pub struct Corrector<'a, S: Space> {
     /// Measures the step's largest move ([`Space::largest_move`]) if given: the strain at
     /// the start of the step and each particle's size.
     pub moves: Option<(f64, &'a [f64])>,
+    /// Measures the motion the neighbor list's next check needs if given: the list's
+    /// [`displacement_reference`] (positions and their strain), to measure the corrected
+    /// positions from in the box at the end of the step.
+    ///
+    /// [`displacement_reference`]: crate::broadphase::NeighborList::displacement_reference
+    pub next: Option<(&'a [S::Vector], f64)>,
 }
 
 /// What the fused corrector found.
@@ -104,6 +111,12 @@ pub struct Corrected {
     pub finite: bool,
     /// [`Space::largest_move`] of the step, if it was asked for (bitwise that rule's).
     pub largest_move: Option<(f64, usize)>,
+    /// [`Space::max_length_squared`] of the corrected velocities (bitwise).
+    pub longest_squared: f64,
+    /// [`Space::max_displacement_squared`] of the corrected positions from
+    /// [`Corrector::next`], if it was asked for and taken (bitwise; a sweep may leave it to
+    /// the check's own pass).
+    pub moved_squared: Option<f64>,
 }
 
 impl<S: Space> Heun<S> {
@@ -275,15 +288,20 @@ impl<S: Space> Integrator<S> for Heun<S> {
         evaluated?;
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.
         let kin = &state.bodies.kin;
+        let mut measured = None;
         if let Some(sweeps) = sweeps {
             let moves =
                 (self.move_sizes.len() == n).then(|| (state.strain_at(step), &self.move_sizes[..]));
+            // What the neighbor list's check at the start of the next step measures of the
+            // corrected state, taken on the way (the list is as that check will find it).
+            let next = state.neighbors.displacement_reference(n);
             let job = Corrector {
                 start: kin,
                 end: &self.end,
                 geometry: &end_geom,
                 dt,
                 moves,
+                next,
             };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
             let done = sweeps.correct(&job, out);
@@ -294,6 +312,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 return Err(non_finite::<S>(p, step));
             }
             self.last_move = done.largest_move;
+            measured = Some(done);
         } else {
             let (v1, w1) = (&self.end_vel, &self.end_omega);
             if shared_out(n) {
@@ -332,6 +351,15 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
         self.stepped = true;
         state.clock.step += 1;
+        if let Some(done) = measured {
+            state.neighbors.offer(Measured::of(
+                &state.bodies.kin,
+                state.clock.step,
+                end_geom,
+                done.longest_squared,
+                done.moved_squared,
+            ));
+        }
         Ok(())
     }
 
@@ -563,6 +591,8 @@ mod tests {
                         geometry: &geom,
                         dt,
                         moves: Some((from, &size[..])),
+                        // The neighbor list's reference, at a strain of its own.
+                        next: Some((&reference[..], 0.66)),
                     };
                     let out = Kinematics::<Space2>::slices(
                         &mut fused.pos,
@@ -593,9 +623,27 @@ mod tests {
                     assert_eq!(done.finite, first_non_finite::<Space2>(&general).is_none());
                     let (frac, at) = done.largest_move.unwrap();
                     assert!(same(frac, moved.0) && at == moved.1, "{what} {n}");
+                    // The next check's measures: the speed bound, and the displacement but
+                    // under pure shear (left to the check's own pass).
+                    let longest = Space2::max_length_squared(&general.vel);
+                    assert!(same(done.longest_squared, longest), "{what} {n}");
+                    let next =
+                        Space2::max_displacement_squared(&geom, &general.pos, &reference, 0.66);
+                    match deformation {
+                        Deformation::PureShear { .. } => assert_eq!(done.moved_squared, None),
+                        _ => assert_eq!(
+                            done.moved_squared.map(f64::to_bits),
+                            Some(next.to_bits()),
+                            "{what} {n}"
+                        ),
+                    }
                     // Without sizes: no move measured, the same state.
                     let mut unmeasured = predicted.clone();
-                    let job = Corrector { moves: None, ..job };
+                    let job = Corrector {
+                        moves: None,
+                        next: None,
+                        ..job
+                    };
                     let out = Kinematics::<Space2>::slices(
                         &mut unmeasured.pos,
                         &mut unmeasured.orient,
@@ -604,6 +652,8 @@ mod tests {
                     );
                     let bare = drag.heun_sweeps().unwrap().correct(&job, out);
                     assert_eq!(bare.largest_move, None);
+                    assert_eq!(bare.moved_squared, None);
+                    assert!(same(bare.longest_squared, longest));
                     let bits = |v: &[DVec2]| -> Vec<[u64; 2]> {
                         v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
                     };
