@@ -14,6 +14,8 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility};
 use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor};
 use crate::par::{each, members, range, shared_out, split_mut};
+#[cfg(target_arch = "x86_64")]
+use crate::particle_lanes::drag_start4;
 use crate::particle_lanes::DragCoefficients;
 use crate::shapes::{shapes_in_order, Shape};
 use crate::sim_box::Flow;
@@ -107,6 +109,30 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
     ) -> Option<f64> {
         crate::particle_lanes::heun_predict(job, pos, orient)
     }
+
+    fn start(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) -> bool {
+        let n = vel.len().min(omega.len());
+        if shared_out(n) {
+            let m = members();
+            let parts = split_mut(&mut vel[..n], m)
+                .into_iter()
+                .zip(split_mut(&mut omega[..n], m))
+                .collect();
+            // Each member checks the sums of its own particles.
+            return each(parts, |t, (vel, omega)| {
+                self.start_some(cfg, acc, range(n, t, m).start, vel, omega)
+            })
+            .into_iter()
+            .all(|finite| finite);
+        }
+        self.start_some(cfg, acc, 0, &mut vel[..n], &mut omega[..n])
+    }
 }
 
 impl MeanFieldDrag {
@@ -132,6 +158,58 @@ impl MeanFieldDrag {
             inv_rot_drag: &self.inv_rot_drag,
             anisotropy: &self.anisotropy,
         }
+    }
+
+    /// [`HeunSweeps::start`] of particles `from..from + vel.len()`: on four lanes where the
+    /// CPU runs AVX (the last few by the drag's own loops), elsewhere the drag's loops and
+    /// the finite check's own pass.
+    fn start_some(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        from: usize,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx() {
+            // SAFETY: the CPU runs AVX.
+            return unsafe { self.start_avx(cfg, acc, from, vel, omega) };
+        }
+        self.some(cfg, acc, from, vel, omega);
+        let to = from + vel.len();
+        crate::particle_lanes::all_finite(&acc.force[from..to], &acc.torque[from..to])
+    }
+
+    /// [`Self::start_some`] on AVX.
+    ///
+    /// # Safety
+    /// The CPU runs AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn start_avx(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &Accumulators<Space2>,
+        from: usize,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+    ) -> bool {
+        let n = vel.len().min(omega.len());
+        let bulk = n - n % 4;
+        let (vel, vel_tail) = vel[..n].split_at_mut(bulk);
+        let (omega, omega_tail) = omega[..n].split_at_mut(bulk);
+        let coefficients = self.coefficients();
+        // SAFETY: AVX, as this function is compiled for.
+        let finite = unsafe { drag_start4(coefficients, cfg, acc, from, vel, omega) };
+        let tail = from + bulk;
+        self.some_at(cfg, acc, tail, vel_tail, omega_tail);
+        let (force, torque) = (&acc.force[tail..from + n], &acc.torque[tail..from + n]);
+        let tail_finite = force
+            .iter()
+            .zip(torque)
+            .all(|(f, t)| f.is_finite() && t.is_finite());
+        finite && tail_finite
     }
 
     /// The velocities of particles `from..from + vel.len()`, compiled for AVX where the

@@ -11,6 +11,7 @@
 //! [`Space2::rotate`]: crate::space::Space::rotate
 
 use crate::bodies::KinematicsMut;
+use crate::forces::{Accumulators, Configuration};
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
 use crate::lanes::compiled_for_avx;
 #[cfg(target_arch = "x86_64")]
@@ -1555,6 +1556,91 @@ impl Sweeps for F4 {
         }
         reduce(m)
     }
+}
+
+/// Mean-field drag's velocities at the start of a step (as `MeanFieldDrag::velocities`) of
+/// particles `from..from + vel.len()`, a whole number of fours, four at a time, with the
+/// check that their forces and torques are finite (as [`all_finite`]) in the same pass,
+/// which reads those sums anyway; returns whether they are. The same operations in the same
+/// order as the drag's own loops, so the same bits.
+///
+/// # Safety
+/// The CPU runs AVX (the caller is compiled for it).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn drag_start4(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &Accumulators<Space2>,
+    from: usize,
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+) -> bool {
+    // Each host velocity as `Geometry::flow_velocity` forms it.
+    match cfg.geometry.flow {
+        Flow::None => drag_start_some(drag, cfg, acc, from, vel, omega, |_, _| {
+            (F4::zero(), F4::zero())
+        }),
+        Flow::Simple(rate) => {
+            let rate = F4::splat(rate);
+            drag_start_some(drag, cfg, acc, from, vel, omega, |_, y| {
+                (rate * y, F4::zero())
+            })
+        }
+        Flow::Pure(rate) => {
+            let (half, neg_half) = (F4::splat(0.5 * rate), F4::splat(-0.5 * rate));
+            drag_start_some(drag, cfg, acc, from, vel, omega, |x, y| {
+                (half * x, neg_half * y)
+            })
+        }
+    }
+}
+
+/// The loop of [`drag_start4`], `host` the host flow's velocity at a position.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn drag_start_some(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &Accumulators<Space2>,
+    from: usize,
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+    host: impl Fn(F4, F4) -> (F4, F4),
+) -> bool {
+    let n = vel.len();
+    assert!(n % 4 == 0);
+    let to = from + n;
+    let omega = &mut omega[..n];
+    let (pos, orient) = (&cfg.kin.pos[from..to], &cfg.kin.orient[from..to]);
+    let (force, torque) = (&acc.force[from..to], &acc.torque[from..to]);
+    let inv_drag = &drag.inv_drag[from..to];
+    let inv_rot_drag = &drag.inv_rot_drag[from..to];
+    let anisotropy = &drag.anisotropy[from..to];
+    let (vorticity, exx, exy) = cfg.geometry.plane_rates();
+    let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+    let two = F4::splat(2.0);
+    let mut sums = F4::zero();
+    for k in (0..n).step_by(4) {
+        // SAFETY: every slice holds the `n` particles, so `k + 4 <= n`; AVX (the caller's).
+        unsafe {
+            let (x, y) = load_vectors(pos, k);
+            let (fx, fy) = load_vectors(force, k);
+            let inv = load(inv_drag, k);
+            let (hx, hy) = host(x, y);
+            store_vectors(hx + fx * inv, hy + fy * inv, vel, k);
+            let (_, ux, uy) = load_angles(orient, k);
+            let cos2 = ux * ux - uy * uy;
+            let sin2 = two * ux * uy;
+            let tau = load(torque, k);
+            let w = vorticity
+                + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                + tau * load(inv_rot_drag, k);
+            store(w, omega, k);
+            sums = sums + (naught(fx) + naught(fy)) + naught(tau);
+        }
+    }
+    all_zero(sums)
 }
 
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by

@@ -55,6 +55,17 @@ pub trait HeunSweeps<S: Space>: Sync {
         pos: &mut [S::Vector],
         orient: &mut [S::Orientation],
     ) -> Option<f64>;
+    /// The mobility's velocities at the start of the step ([`Mobility::velocities`] of
+    /// configuration `cfg` under sums `acc`, bitwise), with the check that every force and
+    /// torque of `acc` is finite ([`Space::all_finite`]) in the same pass; returns whether
+    /// they are (if not, the velocities are not to be used).
+    fn start(
+        &self,
+        cfg: &Configuration<S>,
+        acc: &Accumulators<S>,
+        vel: &mut [S::Vector],
+        omega: &mut [S::Angular],
+    ) -> bool;
 }
 
 /// What the fused predictor reads.
@@ -162,9 +173,31 @@ impl<S: Space> Integrator<S> for Heun<S> {
             Outputs::FORCES
         };
         self.observed = true;
-        self.pipeline
-            .evaluate_current(state, &mut self.start, outputs)?;
+        let sweeps = self.mobility.heun_sweeps();
+        let step = state.clock.step;
         let geom = state.geometry();
+        if sweeps.is_some() {
+            // As `evaluate_current`, but for the check that the sums are finite, which the
+            // fused velocities below take in their pass.
+            let State {
+                bodies,
+                neighbors,
+                contacts,
+                ..
+            } = &mut *state;
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies,
+                geometry: &geom,
+            };
+            let pairs = neighbors.near();
+            self.pipeline
+                .evaluate_for(&cfg, pairs, contacts, &mut self.start, outputs)
+                .map_err(|e| e.at_step(step))?;
+        } else {
+            self.pipeline
+                .evaluate_current(state, &mut self.start, outputs)?;
+        }
         let bodies = &mut state.bodies;
         let cfg = Configuration {
             kin: &bodies.kin,
@@ -175,8 +208,21 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);
         omega.resize(bodies.len(), <S::Angular as crate::space::Angular>::ZERO);
-        self.mobility
-            .velocities(&cfg, &self.start, &mut vel, &mut omega);
+        let finite = match sweeps {
+            Some(sweeps) => sweeps.start(&cfg, &self.start, &mut vel, &mut omega),
+            None => {
+                self.mobility
+                    .velocities(&cfg, &self.start, &mut vel, &mut omega);
+                true
+            }
+        };
+        if !finite {
+            // The error `evaluate_current` reports, before any velocity reaches the state.
+            if let Err(e) = check_finite(&self.start, step) {
+                (self.end_vel, self.end_omega) = (vel, omega);
+                return Err(e);
+            }
+        }
         std::mem::swap(&mut bodies.kin.vel, &mut vel);
         std::mem::swap(&mut bodies.kin.omega, &mut omega);
         self.end_vel = vel;
@@ -574,6 +620,23 @@ mod tests {
                     };
                     let (mut v1, mut w1) = (vec![DVec2::ZERO; n], vec![0.0; n]);
                     drag.velocities(&cfg, end, &mut v1, &mut w1);
+                    // The fused velocities of the start of a step, with the sums' check.
+                    let (mut v2, mut w2) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+                    let finite = drag
+                        .heun_sweeps()
+                        .unwrap()
+                        .start(&cfg, end, &mut v2, &mut w2);
+                    assert_eq!(
+                        finite,
+                        Space2::all_finite(&end.force, &end.torque),
+                        "{what}"
+                    );
+                    for k in 0..n {
+                        assert!(
+                            same(v1[k].x, v2[k].x) && same(v1[k].y, v2[k].y) && same(w1[k], w2[k]),
+                            "{deformation:?} {n} {what}: start velocities of particle {k}"
+                        );
+                    }
                     let mut general = predicted.clone();
                     let out = Kinematics::<Space2>::slices(
                         &mut general.pos,
@@ -668,6 +731,16 @@ mod tests {
                     let mut bad = end.clone();
                     bad.torque[n / 2] = f64::NAN;
                     assert!(!check(&bad, "NaN torque").forces_finite);
+                    // In a whole four and among the last few, in each component.
+                    for (k, c) in [(1, 0), (n - 1, 1), (n - 2, 2), (4, 1)] {
+                        let mut bad = end.clone();
+                        match c {
+                            0 => bad.force[k].x = f64::INFINITY,
+                            1 => bad.force[k].y = f64::NAN,
+                            _ => bad.torque[k] = f64::NEG_INFINITY,
+                        }
+                        assert!(!check(&bad, "infinite sum").forces_finite, "{k} {c}");
+                    }
                     let mut far = end.clone();
                     // (The torque times a rotational mobility above 1 overflows.)
                     far.force[n - 1] = DVec2::new(f64::MAX, 0.0);
