@@ -572,8 +572,8 @@ impl F4 {
     #[inline]
     pub(crate) unsafe fn store2(x: F4, y: F4, p: *mut f64) {
         unsafe {
-            let a = _mm256_unpacklo_pd(x.0, y.0); // [x0, y0, x2, y2]
-            let b = _mm256_unpackhi_pd(x.0, y.0); // [x1, y1, x3, y3]
+            let a = opaque(_mm256_unpacklo_pd(x.0, y.0)); // [x0, y0, x2, y2]
+            let b = opaque(_mm256_unpackhi_pd(x.0, y.0)); // [x1, y1, x3, y3]
             _mm256_storeu_pd(p, opaque(_mm256_permute2f128_pd::<0x20>(a, b)));
             _mm256_storeu_pd(p.add(4), opaque(_mm256_permute2f128_pd::<0x31>(a, b)));
         }
@@ -604,9 +604,9 @@ impl F4 {
     #[inline]
     pub(crate) unsafe fn store3(t: F4, x: F4, y: F4, p: *mut f64) {
         unsafe {
-            let a = _mm256_shuffle_pd::<0b0000>(t.0, x.0); // [t0, x0, t2, x2]
-            let b = _mm256_shuffle_pd::<0b1010>(y.0, t.0); // [y0, t1, y2, t3]
-            let c = _mm256_shuffle_pd::<0b1111>(x.0, y.0); // [x1, y1, x3, y3]
+            let a = opaque(_mm256_shuffle_pd::<0b0000>(t.0, x.0)); // [t0, x0, t2, x2]
+            let b = opaque(_mm256_shuffle_pd::<0b1010>(y.0, t.0)); // [y0, t1, y2, t3]
+            let c = opaque(_mm256_shuffle_pd::<0b1111>(x.0, y.0)); // [x1, y1, x3, y3]
             _mm256_storeu_pd(p, opaque(_mm256_permute2f128_pd::<0x20>(a, b)));
             _mm256_storeu_pd(p.add(4), opaque(_mm256_blend_pd::<0b1100>(c, a)));
             _mm256_storeu_pd(p.add(8), opaque(_mm256_permute2f128_pd::<0x31>(b, c)));

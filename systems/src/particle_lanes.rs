@@ -1437,8 +1437,9 @@ impl Sweeps for F4 {
         let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
         let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
         let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
-        // The sums' check, the state's and whether every turn was within the series' range.
-        let mut checks = (F4::zero(), F4::zero(), F4::zero().ge(F4::zero()));
+        // The check of the sums and of the state in one (which of them failed is sought only
+        // if one did), and whether every turn was within the series' range.
+        let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
         let mut worst = Worst::<F4>::new();
         let (reference, next_shear) = match next {
             Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
@@ -1463,7 +1464,7 @@ impl Sweeps for F4 {
                 let w1 = vorticity
                     + load(anisotropy, k) * (exy * cos2 - exx * sin2)
                     + tau * load(inv_rot_drag, k);
-                checks.0 = checks.0 + (naught(fx) + naught(fy)) + naught(tau);
+                let forces = (naught(fx) + naught(fy)) + naught(tau);
                 // The corrector, as `heun::correct`.
                 let (v0x, v0y) = load_vectors(v0, k);
                 let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
@@ -1474,9 +1475,9 @@ impl Sweeps for F4 {
                 let (theta0, u0x, u0y) = load_angles(q0, k);
                 let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
                 let inside = turn.in_range(w);
-                checks.2 = checks.2 & inside;
+                in_range = in_range & inside;
                 let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
-                checks.1 = checks.1 + (naught(x) + naught(y)) + turned;
+                sums = sums + forces + ((naught(x) + naught(y)) + turned);
                 store_vectors(vx, vy, vel, k);
                 store(w, omega, k);
                 store_vectors(x, y, pos, k);
@@ -1496,10 +1497,23 @@ impl Sweeps for F4 {
             }
         }
         let turned_finite =
-            checks.2.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+            in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+        let (forces_finite, finite) = if all_zero(sums) {
+            (true, turned_finite)
+        } else {
+            // Something is not finite: which, by the checks' scalar rules.
+            let forces = force.iter().zip(torque);
+            let state = pos.iter().zip(orient.iter());
+            (
+                forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
+                state.fold(true, |all, (r, q)| {
+                    all & r.is_finite() & Space2::orientation_is_finite(q)
+                }),
+            )
+        };
         Corrected {
-            forces_finite: all_zero(checks.0),
-            finite: all_zero(checks.1) && turned_finite,
+            forces_finite,
+            finite,
             largest_move: MOVES.then(|| {
                 let (frac, at) = worst.merged();
                 (frac, from + at)
