@@ -656,4 +656,88 @@ mod tests {
             }
         }
     }
+
+    /// What an integrator offers is taken once, and only for the very state it measured:
+    /// not at another step, in another box, of other arrays, nor after the reference changed
+    /// or the list was invalidated.
+    #[test]
+    fn measures_are_taken_only_for_the_state_they_are_of() {
+        use crate::sim_box::{Deformation, SimBox};
+        use crate::space::Space2;
+        use glam::DVec2;
+        let mut bodies = Bodies::<Space2>::default();
+        for k in 0..40 {
+            let k = k as f64;
+            bodies
+                .kin
+                .pos
+                .push(DVec2::new((k * 1.3) % 10.0 - 5.0, (k * 0.7) % 10.0 - 5.0));
+            bodies.kin.vel.push(DVec2::new(0.01 * k, 0.0));
+            bodies.reach.push(0.5);
+        }
+        let sim_box = SimBox::<Space2> {
+            sides: DVec2::new(10.0, 10.0),
+            deformation: Deformation::SimpleShear { strain_rate: 0.1 },
+        };
+        let geom = sim_box.geometry(0.01);
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.update(&bodies, &geom, 0.0);
+        let offer = |list: &mut NeighborList<Space2>| {
+            list.offer(Measured::of(&bodies.kin, 7, geom, 0.25, Some(0.5)));
+        };
+        offer(&mut list);
+        let taken = list.take_measured(&bodies.kin, 7, &geom).unwrap();
+        assert_eq!(
+            (taken.longest_squared, taken.moved_squared),
+            (0.25, Some(0.5))
+        );
+        assert!(list.take_measured(&bodies.kin, 7, &geom).is_none(), "once");
+        offer(&mut list);
+        assert!(
+            list.take_measured(&bodies.kin, 8, &geom).is_none(),
+            "another step"
+        );
+        offer(&mut list);
+        let other = sim_box.geometry(0.02);
+        assert!(
+            list.take_measured(&bodies.kin, 7, &other).is_none(),
+            "another box"
+        );
+        offer(&mut list);
+        let copy = bodies.kin.clone();
+        assert!(
+            list.take_measured(&copy, 7, &geom).is_none(),
+            "other arrays"
+        );
+        offer(&mut list);
+        list.invalidate();
+        assert!(
+            list.take_measured(&bodies.kin, 7, &geom).is_none(),
+            "invalidated"
+        );
+        // A rebuild (the first update after `invalidate`), then a refresh of the near list
+        // (moved past its skin, within the Verlet list's).
+        list.update(&bodies, &geom, 0.0);
+        offer(&mut list);
+        list.update(&bodies, &geom, 0.0);
+        assert!(
+            list.take_measured(&bodies.kin, 7, &geom).is_some(),
+            "nothing changed"
+        );
+        offer(&mut list);
+        let near_builds = list.builds;
+        list.update(&bodies, &geom, 0.02);
+        assert_eq!(list.builds, near_builds, "no rebuild");
+        assert!(
+            list.take_measured(&bodies.kin, 7, &geom).is_none(),
+            "refreshed"
+        );
+        offer(&mut list);
+        list.update(&bodies, &geom, 1.0);
+        assert!(list.builds > near_builds, "rebuilt");
+        assert!(
+            list.take_measured(&bodies.kin, 7, &geom).is_none(),
+            "rebuilt"
+        );
+    }
 }

@@ -918,4 +918,73 @@ mod tests {
             assert_eq!(y2.lane(l).to_bits(), pairs[order[l + 2]][1].to_bits());
         }
     }
+
+    /// Four records of one, two and three numbers load into lanes record by record, field
+    /// by field, and store back to exactly where they came from (and nowhere else).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn records_load_into_their_lanes_and_store_back() {
+        if !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        // SAFETY: the CPU runs AVX.
+        unsafe { records_avx() }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn records_avx() {
+        use super::{Lanes, F4};
+        // Distinct numbers, a NaN and a signed zero among them; one spare at each end.
+        let data: Vec<f64> = (0..14)
+            .map(|k| match k {
+                5 => f64::NAN,
+                8 => -0.0,
+                _ => k as f64 + 0.25,
+            })
+            .collect();
+        let at = |i: usize| data[1 + i].to_bits();
+        let p = data[1..].as_ptr();
+        unsafe {
+            let x = F4::load(p);
+            let (a, b) = F4::load2(p);
+            let (t, u, v) = F4::load3(p);
+            for l in 0..4 {
+                assert_eq!(x.lane(l).to_bits(), at(l));
+                assert_eq!(
+                    (a.lane(l).to_bits(), b.lane(l).to_bits()),
+                    (at(2 * l), at(2 * l + 1))
+                );
+                let lane = (
+                    t.lane(l).to_bits(),
+                    u.lane(l).to_bits(),
+                    v.lane(l).to_bits(),
+                );
+                assert_eq!(lane, (at(3 * l), at(3 * l + 1), at(3 * l + 2)));
+            }
+            for width in 1..=3 {
+                let mut out = vec![7.5f64; 14];
+                let q = out[1..].as_mut_ptr();
+                match width {
+                    1 => x.store(q),
+                    2 => F4::store2(a, b, q),
+                    _ => F4::store3(t, u, v, q),
+                }
+                for (k, o) in out.iter().enumerate() {
+                    let want = if (1..=4 * width).contains(&k) {
+                        data[k].to_bits()
+                    } else {
+                        7.5f64.to_bits()
+                    };
+                    assert_eq!(o.to_bits(), want, "width {width}, at {k}");
+                }
+            }
+            assert_eq!(
+                F4::from_fn(|l| [1.0, f64::NAN, 0.0, f64::NAN][l])
+                    .is_nan()
+                    .bitmask(),
+                0b1010
+            );
+        }
+    }
 }

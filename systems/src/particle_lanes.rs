@@ -1849,4 +1849,140 @@ pub(crate) mod tests {
             }
         }
     }
+
+    /// All of `k` as one view.
+    fn view(k: &mut crate::bodies::Kinematics<Space2>) -> KinematicsMut<'_, Space2> {
+        crate::bodies::Kinematics::<Space2>::slices(
+            &mut k.pos,
+            &mut k.orient,
+            &mut k.vel,
+            &mut k.omega,
+        )
+    }
+
+    /// The four-lane sweeps (taken where the CPU runs AVX) give every particle the bits of
+    /// the two-lane ones, and the same verdicts and measures, for every count (whole fours
+    /// and the last few), flow and choice of measures; with turns beyond the series' range,
+    /// sums that are not finite and a particle thrown out of range among them.
+    #[test]
+    fn four_lane_sweeps_are_bitwise_two_lane() {
+        use crate::bodies::Kinematics;
+        use crate::integrate::heun::Measure;
+        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut unif = uniform(0x6a09_e667_f3bc_c909);
+        let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
+            let mut out = Vec::new();
+            for i in 0..k.pos.len() {
+                let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
+                out.extend([r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]]);
+            }
+            out.into_iter().map(f64::to_bits).collect()
+        };
+        let verdict = |c: Corrected| {
+            (
+                c.forces_finite,
+                c.finite,
+                c.largest_move.map(|(f, at)| (f.to_bits(), at)),
+                c.longest_squared.to_bits(),
+                c.moved_squared.map(f64::to_bits),
+            )
+        };
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (from, dt) = (0.68, 0.1);
+            let geom = sim_box.geometry(0.71);
+            for n in 0..=13usize {
+                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
+                    (0..n).map(|_| a + b * unif()).collect()
+                };
+                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
+                let anisotropy = per(&mut unif, 0.0, 1.0);
+                let drag = DragCoefficients {
+                    inv_drag: &inv_drag,
+                    inv_rot_drag: &inv_rot_drag,
+                    anisotropy: &anisotropy,
+                };
+                let mut start = Kinematics::<Space2>::default();
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    start
+                        .pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
+                    // Every fifth turn beyond the series' range (the scalar route).
+                    let fast = if k % 5 == 3 { 2.0 } else { 0.1 };
+                    start.omega.push(fast * (unif() - 0.5));
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = 0.2 * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                // The predictor, with and without the neighbor list's measure.
+                let measure = Measure {
+                    geometry: &geom,
+                    reference: &reference,
+                    strain: from,
+                };
+                let mut predicted = start.clone();
+                for measure in [None, Some(measure)] {
+                    let job = Predictor {
+                        start: &start,
+                        dt,
+                        measure,
+                    };
+                    let (mut two, mut four) = (start.clone(), start.clone());
+                    let a = predict_flow_at::<F2>(&job, 0, &mut two.pos, &mut two.orient);
+                    let b = predict_flow(&job, 0, &mut four.pos, &mut four.orient);
+                    assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{n}");
+                    assert_eq!(bits(&two), bits(&four), "{deformation:?} {n}: predicted");
+                    predicted = four;
+                }
+                // The corrector, on random sums, then with one that is not finite (in a
+                // whole four or among the last few) and with one that throws a particle
+                // out of range.
+                let mut cases = vec![end.clone()];
+                if n > 0 {
+                    let mut bad = end.clone();
+                    bad.force[n / 2].y = f64::NAN;
+                    cases.push(bad);
+                    let mut far = end.clone();
+                    far.force[n - 1] = DVec2::new(f64::MAX, 0.0);
+                    far.torque[n - 1] = f64::MAX;
+                    cases.push(far);
+                }
+                for end in &cases {
+                    for moves in [None, Some((from, &size[..]))] {
+                        for next in [None, Some((&reference[..], 0.66))] {
+                            let job = Corrector {
+                                start: &start,
+                                end,
+                                geometry: &geom,
+                                dt,
+                                moves,
+                                next,
+                            };
+                            let (mut two, mut four) = (predicted.clone(), predicted.clone());
+                            let a = correct_flow_at::<F2>(drag, &job, 0, view(&mut two));
+                            let b = correct_flow(drag, &job, 0, view(&mut four));
+                            assert_eq!(verdict(a), verdict(b), "{deformation:?} {n}");
+                            assert_eq!(bits(&two), bits(&four), "{deformation:?} {n}");
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
