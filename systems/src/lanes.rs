@@ -963,7 +963,7 @@ mod tests {
                 assert_eq!(lane, (at(3 * l), at(3 * l + 1), at(3 * l + 2)));
             }
             for width in 1..=3 {
-                let mut out = vec![7.5f64; 14];
+                let mut out = [7.5f64; 14];
                 let q = out[1..].as_mut_ptr();
                 match width {
                     1 => x.store(q),

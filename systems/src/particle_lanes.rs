@@ -2,6 +2,13 @@
 //! orientations ([`Space2::rotate`], bitwise the same) and the largest speed and non-affine
 //! displacement the neighbor list needs every step.
 //!
+//! Heun's fused sweeps under mean-field drag (the predictor, the corrector and the drag's
+//! velocities at the start of a step) run four particles at a time on [`F4`] lanes where the
+//! CPU has AVX (chosen at run time; the last few of a count two at a time), two elsewhere:
+//! the same IEEE operations per particle in the same order, so the same bits on any
+//! machine. They load each array's records (a number, a `DVec2`, an `Angle2`) four at a
+//! time with whole-register loads and a transpose, and store them back the same way.
+//!
 //! The short series of `sin` and `cos` that turns an axis by one step's small angle costs
 //! five divisions by constants (a reciprocal would round differently), which on lanes are
 //! packed two to an instruction; `x^2/12` is taken as `(x^2/6)/2`, the same number (halving
@@ -551,11 +558,11 @@ fn move_on_lanes(
     }
 }
 
-/// Heun's predictor in one pass, two particles at a time: `pos = r + v dt` (unwrapped) and
-/// the orientations turned by `w dt` (as `heun::predict`), and, if `job.measure` gives the
-/// box at the end of the step and the neighbor list's reference (positions and their
-/// strain), [`max_displacement_squared`] of the predicted positions from it, taken on the
-/// way: the same numbers as the separate passes.
+/// Heun's predictor in one pass, four or two particles at a time: `pos = r + v dt`
+/// (unwrapped) and the orientations turned by `w dt` (as `heun::predict`), and, if
+/// `job.measure` gives the box at the end of the step and the neighbor list's reference
+/// (positions and their strain), [`max_displacement_squared`] of the predicted positions
+/// from it, taken on the way: the same numbers as the separate passes.
 pub(crate) fn heun_predict(
     job: &Predictor<'_, Space2>,
     pos: &mut [DVec2],
@@ -729,12 +736,15 @@ pub(crate) struct DragCoefficients<'a> {
     pub anisotropy: &'a [f64],
 }
 
-/// Heun's corrector under mean-field drag in one pass, two particles at a time: the drag's
-/// velocities at the predicted end of the step (as `MeanFieldDrag::velocities`), averaged
-/// with those of the start, the move by them wrapped into the box (as `heun::correct`), the
-/// checks that the sums and the result are finite and, if asked, the step's largest move (as
-/// [`largest_move`]): the same operations in the same order for every particle, so the same
-/// bits. `out` holds the predicted positions and orientations on entry.
+/// Heun's corrector under mean-field drag in one pass, four or two particles at a time: the
+/// drag's velocities at the predicted end of the step (as `MeanFieldDrag::velocities`),
+/// averaged with those of the start, the move by them wrapped into the box (as
+/// `heun::correct`), the checks that the sums and the result are finite, the speed bound of
+/// the corrected velocities ([`max_length_squared`]) and, if asked, the step's largest move
+/// (as [`largest_move`]) and the corrected positions' displacement from the neighbor list's
+/// reference (as [`max_displacement_squared`], for the next step's check): the same
+/// operations in the same order for every particle, so the same bits. `out` holds the
+/// predicted positions and orientations on entry.
 pub(crate) fn heun_drag_correct(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
