@@ -152,6 +152,7 @@ impl Turn<F2> {
 /// those are finite. Scalar code: it runs only where some angle was out of range.
 ///
 /// [`Space2::rotate`]: crate::space::Space::rotate
+#[cfg(target_arch = "x86_64")]
 fn redo_out_of_range4(dt: f64, q: &[Angle2], w: &[f64], out: &mut [Angle2]) -> bool {
     let mut finite = true;
     for ((q, w), out) in q.iter().zip(w).zip(out.iter_mut()) {
@@ -184,6 +185,7 @@ fn reduce<L: Lanes>(m: L) -> f64 {
 }
 
 /// Whether every lane is `+0` or `-0` (the sums of [`naught`]s of finite numbers).
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn all_zero<L: Lanes>(x: L) -> bool {
     (0..L::N).all(|l| x.lane(l) == 0.0)
