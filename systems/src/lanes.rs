@@ -630,7 +630,11 @@ impl F4 {
 fn opaque(mut x: __m256d) -> __m256d {
     // SAFETY: an empty block that reads and writes only the register.
     unsafe {
-        std::arch::asm!("/* {0} */", inout(ymm_reg) x, options(pure, nomem, nostack, preserves_flags));
+        std::arch::asm!(
+            "/* {0} */",
+            inout(ymm_reg) x,
+            options(pure, nomem, nostack, preserves_flags)
+        );
     }
     x
 }
