@@ -2,6 +2,13 @@
 //! orientations ([`Space2::rotate`], bitwise the same) and the largest speed and non-affine
 //! displacement the neighbor list needs every step.
 //!
+//! Heun's fused sweeps under mean-field drag (the predictor, the corrector and the drag's
+//! velocities at the start of a step) run four particles at a time on [`F4`] lanes where the
+//! CPU has AVX (chosen at run time; the last few of a count two at a time), two elsewhere:
+//! the same IEEE operations per particle in the same order, so the same bits on any
+//! machine. They load each array's records (a number, a `DVec2`, an `Angle2`) four at a
+//! time with whole-register loads and a transpose, and store them back the same way.
+//!
 //! The short series of `sin` and `cos` that turns an axis by one step's small angle costs
 //! five divisions by constants (a reciprocal would round differently), which on lanes are
 //! packed two to an instruction; `x^2/12` is taken as `(x^2/6)/2`, the same number (halving
@@ -11,9 +18,12 @@
 //! [`Space2::rotate`]: crate::space::Space::rotate
 
 use crate::bodies::KinematicsMut;
+use crate::forces::{Accumulators, Configuration};
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
 use crate::lanes::compiled_for_avx;
-use crate::lanes::F2;
+#[cfg(target_arch = "x86_64")]
+use crate::lanes::F4;
+use crate::lanes::{Lanes, F2};
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
 use glam::DVec2;
@@ -22,7 +32,7 @@ use glam::DVec2;
 pub(crate) fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
     let n = q.len().min(w.len()).min(out.len());
     let (q, w, out) = (&q[..n], &w[..n], &mut out[..n]);
-    let turn = Turn::by(dt);
+    let turn = Turn::<F2>::by(dt);
     for ((q, w), out) in q
         .chunks_exact(2)
         .zip(w.chunks_exact(2))
@@ -35,48 +45,59 @@ pub(crate) fn rotate_all(q: &[Angle2], w: &[f64], dt: f64, out: &mut [Angle2]) {
     }
 }
 
-/// [`Space2::rotate`] by `w dt` of two orientations at a time, bitwise.
+/// [`Space2::rotate`] by `w dt` of a lane's orientation, bitwise: two orientations at a time
+/// on [`F2`], four on [`F4`].
 ///
 /// [`Space2::rotate`]: crate::space::Space::rotate
 #[derive(Clone, Copy)]
-struct Turn {
+struct Turn<L = F2> {
     dt: f64,
-    dt2: F2,
-    abs_mask: F2,
-    small_angle: F2,
+    dt2: L,
+    abs_mask: L,
+    small_angle: L,
 }
 
-impl Turn {
+impl<L: Lanes> Turn<L> {
     #[inline(always)]
     fn by(dt: f64) -> Self {
         Turn {
             dt,
-            dt2: F2::splat(dt),
-            abs_mask: F2::splat(f64::from_bits(!(1u64 << 63))),
-            small_angle: F2::splat(SMALL_ANGLE),
+            dt2: L::splat(dt),
+            abs_mask: L::splat(f64::from_bits(!(1u64 << 63))),
+            small_angle: L::splat(SMALL_ANGLE),
         }
     }
 
     /// Whether the angle `w dt` of each lane is within the series' range (a mask).
     #[inline(always)]
-    fn in_range(self, w: F2) -> F2 {
+    fn in_range(self, w: L) -> L {
         ((w * self.dt2) & self.abs_mask).lt(self.small_angle)
     }
 
+    /// The orientations `(theta, ux, uy)` of the lanes turned at the rates of the lanes of
+    /// `w` by the series, as `(theta, axis x, axis y)`: right where
+    /// [`in_range`](Self::in_range), to be redone elsewhere.
+    #[inline(always)]
+    fn series_lanes(self, theta: L, ux: L, uy: L, w: L) -> (L, L, L) {
+        let x = w * self.dt2;
+        let (s, c) = series(x);
+        let rx = c * ux - s * uy;
+        let ry = s * ux + c * uy;
+        // One Newton step back onto the unit circle, as `Space2::rotate`.
+        let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
+        (theta + x, rx * scale, ry * scale)
+    }
+}
+
+impl Turn<F2> {
     /// `a` and `b` turned at the rates of the lanes of `w` by the series, right when
     /// [`in_range`](Self::in_range) (otherwise to be replaced by [`pair`](Self::pair)'s):
     /// a loop without a call in its body keeps its numbers in registers.
     #[inline(always)]
     fn series_pair(self, a: &Angle2, b: &Angle2, w: F2) -> (Angle2, Angle2) {
-        let x = w * self.dt2;
-        let (s, c) = series(x);
         let (ux, uy) = split(a.axis, b.axis);
-        let rx = c * ux - s * uy;
-        let ry = s * ux + c * uy;
-        // One Newton step back onto the unit circle, as `Space2::rotate`.
-        let scale = F2::splat(1.5) - F2::splat(0.5) * (rx * rx + ry * ry);
-        let (ax, ay) = ((rx * scale).to_array(), (ry * scale).to_array());
-        let theta = (F2::new(a.theta, b.theta) + x).to_array();
+        let (theta, ax, ay) = self.series_lanes(F2::new(a.theta, b.theta), ux, uy, w);
+        let (theta, ax, ay) = (theta.to_array(), ax.to_array(), ay.to_array());
         (
             Angle2 {
                 theta: theta[0],
@@ -125,6 +146,26 @@ impl Turn {
     }
 }
 
+/// Redoes by [`Space2::rotate`] (bitwise the series within its range, the full sine and
+/// cosine beyond) the turns of `q` at rates `w` into `out` of every particle not within
+/// the series' range, four at a time (as the four-lane sweeps turn them); returns whether
+/// those are finite. Scalar code: it runs only where some angle was out of range.
+///
+/// [`Space2::rotate`]: crate::space::Space::rotate
+#[cfg(target_arch = "x86_64")]
+fn redo_out_of_range4(dt: f64, q: &[Angle2], w: &[f64], out: &mut [Angle2]) -> bool {
+    let mut finite = true;
+    for ((q, w), out) in q.iter().zip(w).zip(out.iter_mut()) {
+        // The test of `Turn::in_range`, of one lane.
+        if (w * dt).abs() < SMALL_ANGLE {
+            continue;
+        }
+        *out = Space2::rotate(q, w * dt);
+        finite &= Space2::orientation_is_finite(out);
+    }
+    finite
+}
+
 /// `x` and `y` of two vectors, as lanes.
 #[inline(always)]
 fn split(a: DVec2, b: DVec2) -> (F2, F2) {
@@ -133,33 +174,40 @@ fn split(a: DVec2, b: DVec2) -> (F2, F2) {
 
 /// Lane-wise maximum that ignores NaN in `x`, as `f64::max` does.
 #[inline(always)]
-fn max(m: F2, x: F2) -> F2 {
-    F2::select(x.gt(m), x, m)
+fn max<L: Lanes>(m: L, x: L) -> L {
+    L::select(x.gt(m), x, m)
 }
 
-/// The larger lane, ignoring NaN as `f64::max` does.
-fn reduce(m: F2) -> f64 {
-    let [a, b] = m.to_array();
-    a.max(b)
+/// The largest lane, ignoring NaN as `f64::max` does.
+#[inline(always)]
+fn reduce<L: Lanes>(m: L) -> f64 {
+    (1..L::N).fold(m.lane(0), |a, l| a.max(m.lane(l)))
+}
+
+/// Whether every lane is `+0` or `-0` (the sums of [`naught`]s of finite numbers).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn all_zero<L: Lanes>(x: L) -> bool {
+    (0..L::N).all(|l| x.lane(l) == 0.0)
 }
 
 /// `Geometry::min_image` on lanes, for a box whose lattice is `(L_x, 0)`, `(offset, L_y)`
 /// (still or simple shear): the same operations in the same order, so the same numbers.
 #[derive(Clone, Copy)]
-struct Lattice {
-    magic: F2,
-    offset: F2,
-    lx: F2,
-    ly: F2,
-    inv_lx: F2,
-    inv_ly: F2,
+struct Lattice<L = F2> {
+    magic: L,
+    offset: L,
+    lx: L,
+    ly: L,
+    inv_lx: L,
+    inv_ly: L,
 }
 
-impl Lattice {
+impl<L: Lanes> Lattice<L> {
     /// A lattice that is not read (a loop that measures nothing).
     #[inline(always)]
     fn zero() -> Self {
-        let zero = F2::zero();
+        let zero = L::zero();
         Lattice {
             magic: zero,
             offset: zero,
@@ -173,24 +221,24 @@ impl Lattice {
     #[inline(always)]
     fn of(geom: &Geometry<Space2>) -> Self {
         Lattice {
-            magic: F2::splat(ROUNDING_MAGIC),
-            offset: F2::splat(geom.le_offset),
-            lx: F2::splat(geom.sides.x),
-            ly: F2::splat(geom.sides.y),
-            inv_lx: F2::splat(geom.inv_sides.x),
-            inv_ly: F2::splat(geom.inv_sides.y),
+            magic: L::splat(ROUNDING_MAGIC),
+            offset: L::splat(geom.le_offset),
+            lx: L::splat(geom.sides.x),
+            ly: L::splat(geom.sides.y),
+            inv_lx: L::splat(geom.inv_sides.x),
+            inv_ly: L::splat(geom.inv_sides.y),
         }
     }
 
     /// `nearest_integer` of `sim_box`.
     #[inline(always)]
-    fn round(self, x: F2) -> F2 {
+    fn round(self, x: L) -> L {
         (x + self.magic) - self.magic
     }
 
     /// The minimum image of `(dx, dy)` (also `Geometry::wrap` of a position).
     #[inline(always)]
-    fn min_image(self, dx: F2, dy: F2) -> (F2, F2) {
+    fn min_image(self, dx: L, dy: L) -> (L, L) {
         let ny = self.round(dy * self.inv_ly);
         let dy = dy - ny * self.ly;
         let dx = dx - ny * self.offset;
@@ -199,45 +247,67 @@ impl Lattice {
     }
 }
 
-/// The largest move of each lane (even and odd particles, numbered from 0) and where it is,
-/// as the scalar rule of [`Space::largest_move`] keeps them; the lanes are merged at the end.
-struct Worst {
-    worst: F2,
-    worst_at: F2,
-    at: F2,
+/// The largest move of each lane (particles `l`, `l + N`, `l + 2 N`, ... for lane `l` of
+/// `N`, numbered from 0) and where it is, as the scalar rule of [`Space::largest_move`] keeps
+/// them; the lanes are merged at the end.
+struct Worst<L = F2> {
+    worst: L,
+    worst_at: L,
+    at: L,
 }
 
-impl Worst {
+/// The lanes' mask of NaN.
+trait IsNan {
+    fn nan(self) -> Self;
+}
+
+impl IsNan for F2 {
+    #[inline(always)]
+    fn nan(self) -> F2 {
+        self.is_nan()
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl IsNan for F4 {
+    #[inline(always)]
+    fn nan(self) -> F4 {
+        self.is_nan()
+    }
+}
+
+impl<L: Lanes + IsNan> Worst<L> {
     #[inline(always)]
     fn new() -> Self {
         Worst {
-            worst: F2::zero(),
-            worst_at: F2::new(0.0, 1.0),
-            at: F2::new(0.0, 1.0),
+            worst: L::zero(),
+            worst_at: L::iota(),
+            at: L::iota(),
         }
     }
 
-    /// The moves of the next two particles.
+    /// The moves of the next `N` particles.
     #[inline(always)]
-    fn push(&mut self, frac: F2) {
-        let worse = frac.gt(self.worst) | frac.is_nan();
-        self.worst = F2::select(worse, frac, self.worst);
-        self.worst_at = F2::select(worse, self.at, self.worst_at);
-        self.at = self.at + F2::splat(2.0);
+    fn push(&mut self, frac: L) {
+        let worse = frac.gt(self.worst) | frac.nan();
+        self.worst = L::select(worse, frac, self.worst);
+        self.worst_at = L::select(worse, self.at, self.worst_at);
+        self.at = self.at + L::splat(L::N as f64);
     }
 
     /// The largest move of the particles pushed, by the scalar rule.
+    #[inline(always)]
     fn merged(self) -> (f64, usize) {
-        let (w, a) = (self.worst.to_array(), self.worst_at.to_array());
-        let (even, odd) = ((w[0], a[0] as usize), (w[1], a[1] as usize));
-        // The lanes interleave: of two NaN the later particle wins, of two equal numbers the
-        // earlier; when the odd lane holds its start, (0, 1) loses to anything the even one
-        // has.
-        if even.1 < odd.1 {
-            later_move(even, odd)
-        } else {
-            later_move(odd, even)
+        let mut lanes = [(0.0, 0usize); 4];
+        for (l, lane) in lanes.iter_mut().enumerate().take(L::N) {
+            *lane = (self.worst.lane(l), self.worst_at.lane(l) as usize);
         }
+        let lanes = &mut lanes[..L::N];
+        // The lanes interleave: taken in the order of where their moves are, of two NaN the
+        // later particle wins, of two equal numbers the earlier; a lane that holds its start
+        // `(0, l)` loses to anything an earlier one has.
+        lanes.sort_unstable_by_key(|&(_, at)| at);
+        lanes[1..].iter().fold(lanes[0], |a, &b| later_move(a, b))
     }
 }
 
@@ -337,7 +407,7 @@ fn displacement_at(
     shear: f64,
 ) -> f64 {
     let n = pos.len();
-    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
+    let (lattice, shear) = (Lattice::<F2>::of(geom), F2::splat(shear));
     let mut m = F2::zero();
     for (r, r0) in pos.chunks_exact(2).zip(reference.chunks_exact(2)) {
         let (x, y) = split(r[0], r[1]);
@@ -362,7 +432,7 @@ fn displacement_at(
 // `x - x` is the point.
 #[allow(clippy::eq_op)]
 #[inline(always)]
-fn naught(x: F2) -> F2 {
+fn naught<L: Lanes>(x: L) -> L {
     x - x
 }
 
@@ -460,8 +530,8 @@ fn move_on_lanes(
     shear: f64,
 ) -> (f64, usize) {
     let n = pos.len();
-    let (lattice, shear) = (Lattice::of(geom), F2::splat(shear));
-    let mut worst = Worst::new();
+    let (lattice, shear) = (Lattice::<F2>::of(geom), F2::splat(shear));
+    let mut worst = Worst::<F2>::new();
     for ((r, r0), s) in pos
         .chunks_exact(2)
         .zip(before.chunks_exact(2))
@@ -490,11 +560,11 @@ fn move_on_lanes(
     }
 }
 
-/// Heun's predictor in one pass, two particles at a time: `pos = r + v dt` (unwrapped) and
-/// the orientations turned by `w dt` (as `heun::predict`), and, if `job.measure` gives the
-/// box at the end of the step and the neighbor list's reference (positions and their
-/// strain), [`max_displacement_squared`] of the predicted positions from it, taken on the
-/// way: the same numbers as the separate passes.
+/// Heun's predictor in one pass, four or two particles at a time: `pos = r + v dt`
+/// (unwrapped) and the orientations turned by `w dt` (as `heun::predict`), and, if
+/// `job.measure` gives the box at the end of the step and the neighbor list's reference
+/// (positions and their strain), [`max_displacement_squared`] of the predicted positions
+/// from it, taken on the way: the same numbers as the separate passes.
 pub(crate) fn heun_predict(
     job: &Predictor<'_, Space2>,
     pos: &mut [DVec2],
@@ -519,20 +589,48 @@ pub(crate) fn heun_predict(
     predict_flow(job, 0, pos, orient)
 }
 
-compiled_for_avx! {
-    /// [`heun_predict`] of particles `from..from + pos.len()`, compiled for AVX where the
-    /// CPU runs it (see [`correct_flow`]).
-    fn predict_flow(
-        job: &Predictor<'_, Space2>,
-        from: usize,
-        pos: &mut [DVec2],
-        orient: &mut [Angle2],
-    ) -> Option<f64> = predict_flow_at;
+/// [`heun_predict`] of particles `from..from + pos.len()`: four at a time where the CPU runs
+/// AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+fn predict_flow(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { predict_flow_avx(job, from, pos, orient) };
+    }
+    predict_flow_at::<F2>(job, from, pos, orient)
 }
 
-/// The body of [`predict_flow`].
+/// [`predict_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
+/// (compiled for AVX too).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn predict_flow_avx(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<f64> {
+    let n = pos.len().min(orient.len());
+    let bulk = n - n % 4;
+    let (pos, pos_tail) = pos[..n].split_at_mut(bulk);
+    let (orient, orient_tail) = orient[..n].split_at_mut(bulk);
+    let head = predict_flow_at::<F4>(job, from, pos, orient);
+    let tail = predict_flow_at::<F2>(job, from + bulk, pos_tail, orient_tail);
+    // Maxima ignoring NaN: the same number in any grouping.
+    head.zip(tail).map(|(a, b)| a.max(b))
+}
+
+/// The body of [`predict_flow`], on lanes `L`.
 #[inline(always)]
-fn predict_flow_at(
+fn predict_flow_at<L: Sweeps>(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -545,7 +643,7 @@ fn predict_flow_at(
         strain,
     }) = job.measure
     else {
-        predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+        L::predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
         return None;
     };
     let shear = match geom.flow {
@@ -553,20 +651,22 @@ fn predict_flow_at(
         Flow::Simple(_) => geom.strain - strain,
         // Pure shear maps with an exponential: that rare case takes the separate pass.
         Flow::Pure(_) => {
-            predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
+            L::predict_some::<false>(job, from, pos, orient, Lattice::zero(), 0.0);
             let reference = &reference[from..to];
             return Some(max_displacement_squared(geom, pos, reference, strain));
         }
     };
     let lattice = Lattice::of(geom);
-    Some(predict_some::<true>(job, from, pos, orient, lattice, shear))
+    Some(L::predict_some::<true>(
+        job, from, pos, orient, lattice, shear,
+    ))
 }
 
-/// The loop of [`predict_flow`]; `MEASURE`: whether it measures the displacement (as
-/// [`max_displacement_squared`] does for a box without pure shear, `shear` its strain since
-/// the reference's).
+/// The loop of [`predict_flow`] on two lanes; `MEASURE`: whether it measures the
+/// displacement (as [`max_displacement_squared`] does for a box without pure shear, `shear`
+/// its strain since the reference's).
 #[inline(always)]
-fn predict_some<const MEASURE: bool>(
+fn predict_some2<const MEASURE: bool>(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -585,7 +685,7 @@ fn predict_some<const MEASURE: bool>(
         _ => r,
     };
     let orient = &mut orient[..n];
-    let (turn, dt, shear) = (Turn::by(job.dt), F2::splat(job.dt), F2::splat(shear));
+    let (turn, dt, shear) = (Turn::<F2>::by(job.dt), F2::splat(job.dt), F2::splat(shear));
     let mut m = F2::zero();
     let starts = (r.chunks_exact(2).zip(v.chunks_exact(2)))
         .zip(q.chunks_exact(2).zip(w.chunks_exact(2)))
@@ -638,12 +738,15 @@ pub(crate) struct DragCoefficients<'a> {
     pub anisotropy: &'a [f64],
 }
 
-/// Heun's corrector under mean-field drag in one pass, two particles at a time: the drag's
-/// velocities at the predicted end of the step (as `MeanFieldDrag::velocities`), averaged
-/// with those of the start, the move by them wrapped into the box (as `heun::correct`), the
-/// checks that the sums and the result are finite and, if asked, the step's largest move (as
-/// [`largest_move`]): the same operations in the same order for every particle, so the same
-/// bits. `out` holds the predicted positions and orientations on entry.
+/// Heun's corrector under mean-field drag in one pass, four or two particles at a time: the
+/// drag's velocities at the predicted end of the step (as `MeanFieldDrag::velocities`),
+/// averaged with those of the start, the move by them wrapped into the box (as
+/// `heun::correct`), the checks that the sums and the result are finite, the speed bound of
+/// the corrected velocities ([`max_length_squared`]) and, if asked, the step's largest move
+/// (as [`largest_move`]) and the corrected positions' displacement from the neighbor list's
+/// reference (as [`max_displacement_squared`], for the next step's check): the same
+/// operations in the same order for every particle, so the same bits. `out` holds the
+/// predicted positions and orientations on entry.
 pub(crate) fn heun_drag_correct(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
@@ -684,37 +787,89 @@ pub(crate) fn heun_drag_correct(
                 forces_finite: true,
                 finite: true,
                 largest_move: job.moves.map(|_| (0.0, 0)),
+                longest_squared: 0.0,
+                moved_squared: Some(0.0),
             },
-            |a, b| Corrected {
-                forces_finite: a.forces_finite && b.forces_finite,
-                finite: a.finite && b.finite,
-                largest_move: a
-                    .largest_move
-                    .zip(b.largest_move)
-                    .map(|(a, b)| later_move(a, b)),
-            },
+            merge_corrected,
         );
     }
     correct_flow(drag, job, 0, out)
 }
 
-compiled_for_avx! {
-    /// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
-    /// flow and of check, so that the loop body has no branch.
-    ///
-    /// Compiled for AVX where the CPU runs it ([`compiled_for_avx`]): in SSE2's two-operand
-    /// forms this loop spends 54 `movapd` in 233 instructions per two particles.
-    fn correct_flow(
-        drag: DragCoefficients<'_>,
-        job: &Corrector<'_, Space2>,
-        from: usize,
-        out: KinematicsMut<'_, Space2>,
-    ) -> Corrected = correct_flow_at;
+/// What the corrector found of some particles, `a`, and of later ones, `b`, together (the
+/// maxima ignore NaN, as `f64::max` does: the same numbers in any grouping).
+fn merge_corrected(a: Corrected, b: Corrected) -> Corrected {
+    Corrected {
+        forces_finite: a.forces_finite && b.forces_finite,
+        finite: a.finite && b.finite,
+        largest_move: a
+            .largest_move
+            .zip(b.largest_move)
+            .map(|(a, b)| later_move(a, b)),
+        longest_squared: a.longest_squared.max(b.longest_squared),
+        moved_squared: a.moved_squared.zip(b.moved_squared).map(|(a, b)| a.max(b)),
+    }
 }
 
-/// The body of [`correct_flow`].
+/// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
+/// flow and of check, so that the loop body has no branch; four at a time where the CPU
+/// runs AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+///
+/// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
+/// spends 54 `movapd` in 233 instructions per two particles.
+fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { correct_flow_avx(drag, job, from, out) };
+    }
+    correct_flow_at::<F2>(drag, job, from, out)
+}
+
+/// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
+/// (compiled for AVX too).
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn correct_flow_avx(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    let n = out.pos.len();
+    let bulk = n - n % 4;
+    let (pos, pos_tail) = out.pos.split_at_mut(bulk);
+    let (orient, orient_tail) = out.orient[..n].split_at_mut(bulk);
+    let (vel, vel_tail) = out.vel[..n].split_at_mut(bulk);
+    let (omega, omega_tail) = out.omega[..n].split_at_mut(bulk);
+    let head = KinematicsMut {
+        pos,
+        orient,
+        vel,
+        omega,
+    };
+    let tail = KinematicsMut {
+        pos: pos_tail,
+        orient: orient_tail,
+        vel: vel_tail,
+        omega: omega_tail,
+    };
+    let head = correct_flow_at::<F4>(drag, job, from, head);
+    let tail = correct_flow_at::<F2>(drag, job, from + bulk, tail);
+    merge_corrected(head, tail)
+}
+
+/// The body of [`correct_flow`], on lanes `L`.
 #[inline(always)]
-fn correct_flow_at(
+fn correct_flow_at<L: Sweeps>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -722,34 +877,58 @@ fn correct_flow_at(
 ) -> Corrected {
     let geom = job.geometry;
     let strain = job.moves.map_or(0.0, |(from, _)| geom.strain - from);
+    // The next check's measure, as `max_displacement_squared` takes it (pure shear maps with
+    // an exponential: that rare case is left to the check's own pass).
+    let next = job.next.and_then(|(reference, strain)| match geom.flow {
+        Flow::None => Some(Next {
+            reference,
+            strain,
+            shear: 0.0,
+        }),
+        Flow::Simple(_) => Some(Next {
+            reference,
+            strain,
+            shear: geom.strain - strain,
+        }),
+        Flow::Pure(_) => None,
+    });
     macro_rules! run {
         ($host:expr, $affine:expr) => {
-            if job.moves.is_some() {
-                correct_some::<true>(drag, job, from, out, $host, $affine)
-            } else {
-                correct_some::<false>(drag, job, from, out, $host, $affine)
+            match (job.moves.is_some(), next.is_some()) {
+                (true, true) => {
+                    L::correct_some::<true, true>(drag, job, from, out, next, $host, $affine)
+                }
+                (true, false) => {
+                    L::correct_some::<true, false>(drag, job, from, out, next, $host, $affine)
+                }
+                (false, true) => {
+                    L::correct_some::<false, true>(drag, job, from, out, next, $host, $affine)
+                }
+                (false, false) => {
+                    L::correct_some::<false, false>(drag, job, from, out, next, $host, $affine)
+                }
             }
         };
     }
     // Each host velocity as `Geometry::flow_velocity` forms it, each map of the flow as
     // `largest_move` does.
     match geom.flow {
-        Flow::None => run!(|_: F2, _: F2| (F2::zero(), F2::zero()), |x0: F2, y0: F2| (
-            x0 + F2::zero() * y0,
+        Flow::None => run!(|_: L, _: L| (L::zero(), L::zero()), |x0: L, y0: L| (
+            x0 + L::zero() * y0,
             y0
         )),
         Flow::Simple(rate) => {
-            let (rate, shear) = (F2::splat(rate), F2::splat(strain));
-            run!(|_: F2, y: F2| (rate * y, F2::zero()), |x0: F2, y0: F2| (
+            let (rate, shear) = (L::splat(rate), L::splat(strain));
+            run!(|_: L, y: L| (rate * y, L::zero()), |x0: L, y0: L| (
                 x0 + shear * y0,
                 y0
             ))
         }
         Flow::Pure(rate) => {
-            let (half, neg_half) = (F2::splat(0.5 * rate), F2::splat(-0.5 * rate));
+            let (half, neg_half) = (L::splat(0.5 * rate), L::splat(-0.5 * rate));
             // `Geometry::affine_map`: the same exponential for every particle.
-            let s = F2::splat((0.5 * strain).exp());
-            run!(|x: F2, y: F2| (half * x, neg_half * y), |x0: F2, y0: F2| (
+            let s = L::splat((0.5 * strain).exp());
+            run!(|x: L, y: L| (half * x, neg_half * y), |x0: L, y0: L| (
                 x0 * s,
                 y0 / s
             ))
@@ -757,9 +936,9 @@ fn correct_flow_at(
     }
 }
 
-/// The loop of [`correct_flow`]; `MOVES`: whether it measures the largest move.
+/// The loop of [`correct_flow`] on two lanes; `MOVES`: whether it measures the largest move.
 #[inline(always)]
-fn correct_some<const MOVES: bool>(
+fn correct_some2<const MOVES: bool>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -802,7 +981,7 @@ fn correct_some<const MOVES: bool>(
     let (vorticity, exx, exy) = geom.plane_rates();
     let step = CorrectorStep {
         lattice: Lattice::of(geom),
-        turn: Turn::by(job.dt),
+        turn: Turn::<F2>::by(job.dt),
         dt: F2::splat(job.dt),
         vorticity: F2::splat(vorticity),
         exx: F2::splat(exx),
@@ -812,7 +991,7 @@ fn correct_some<const MOVES: bool>(
     };
     // The sums' check, the state's and whether every turn was within the series' range.
     let mut checks = (F2::zero(), F2::zero(), F2::zero().ge(F2::zero()));
-    let mut worst = Worst::new();
+    let mut worst = Worst::<F2>::new();
     // Views of two particles each, so that the body indexes within known lengths.
     let outs = (out
         .pos
@@ -867,7 +1046,19 @@ fn correct_some<const MOVES: bool>(
         forces_finite: s0 == 0.0 && s1 == 0.0,
         finite: t0 == 0.0 && t1 == 0.0 && turned_finite,
         largest_move,
+        longest_squared: 0.0,
+        moved_squared: None,
     }
+}
+
+/// The neighbor list's reference to measure the corrected positions from for the next
+/// step's check (`max_displacement_squared` from `reference`, taken at `strain`), `shear`
+/// the strain of the box at the end of the step since then (the box has no pure shear).
+#[derive(Clone, Copy)]
+struct Next<'a> {
+    reference: &'a [DVec2],
+    strain: f64,
+    shear: f64,
 }
 
 /// What the fused corrector reads of each particle.
@@ -1014,6 +1205,473 @@ impl<H: Fn(F2, F2) -> (F2, F2), A: Fn(F2, F2) -> (F2, F2)> CorrectorStep<H, A> {
     }
 }
 
+/// The loops of the fused Heun sweeps at one lane width: [`F2`] (two particles at a time, the
+/// last of an odd count in both lanes) and [`F4`] (four at a time, of whole fours only: the
+/// rest take the two-lane loops). Each lane runs the same IEEE operations in the same order,
+/// so both give every particle the same bits.
+trait Sweeps: Lanes + IsNan {
+    /// The corrector's loop ([`correct_some2`]), with the speed bound of the corrected
+    /// velocities ([`max_length_squared`]) and, if `NEXT`, the displacement of the corrected
+    /// positions from `next` ([`max_displacement_squared`]), bitwise those passes'.
+    #[allow(clippy::too_many_arguments)]
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
+        host: impl Fn(Self, Self) -> (Self, Self),
+        affine: impl Fn(Self, Self) -> (Self, Self),
+    ) -> Corrected;
+    /// The predictor's loop ([`predict_some2`]).
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<Self>,
+        shear: f64,
+    ) -> f64;
+}
+
+impl Sweeps for F2 {
+    /// On two lanes (where the CPU has no AVX, and the last few particles where it does),
+    /// the speed bound and the next displacement are taken by those passes themselves,
+    /// after the loop: the same functions, so the same bits.
+    #[inline(always)]
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
+        host: impl Fn(F2, F2) -> (F2, F2),
+        affine: impl Fn(F2, F2) -> (F2, F2),
+    ) -> Corrected {
+        let KinematicsMut {
+            pos,
+            orient,
+            vel,
+            omega,
+        } = out;
+        let n = pos.len();
+        let (vel, to) = (&mut vel[..n], from + n);
+        let out = KinematicsMut {
+            pos: &mut *pos,
+            orient,
+            vel: &mut *vel,
+            omega,
+        };
+        let done = correct_some2::<MOVES>(drag, job, from, out, host, affine);
+        let moved_squared = next.filter(|_| NEXT).map(|next| {
+            let reference = &next.reference[from..to];
+            displacement_at(job.geometry, pos, reference, next.strain, next.shear)
+        });
+        Corrected {
+            longest_squared: max_length_squared_at(vel),
+            moved_squared,
+            ..done
+        }
+    }
+
+    #[inline(always)]
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<F2>,
+        shear: f64,
+    ) -> f64 {
+        predict_some2::<MEASURE>(job, from, pos, orient, lattice, shear)
+    }
+}
+
+/// Whether a `DVec2` is laid out as `[x, y]` (glam's `repr(C)`), as the four-lane loops load
+/// and store it whole (otherwise they gather lane by lane).
+#[cfg(target_arch = "x86_64")]
+const VECTOR_RECORDS: bool = std::mem::size_of::<DVec2>() == 16
+    && std::mem::offset_of!(DVec2, x) == 0
+    && std::mem::offset_of!(DVec2, y) == 8;
+
+/// Where an `Angle2`'s angle and axis are, in `f64` from its start: Rust does not promise
+/// the order of its fields (this build puts the axis first).
+#[cfg(target_arch = "x86_64")]
+const THETA_AT: usize = std::mem::offset_of!(Angle2, theta) / 8;
+#[cfg(target_arch = "x86_64")]
+const AXIS_AT: usize = std::mem::offset_of!(Angle2, axis) / 8;
+
+/// Whether an `Angle2` is three `f64` in one of the two orders the four-lane loops load and
+/// store whole (otherwise they gather lane by lane).
+#[cfg(target_arch = "x86_64")]
+const ANGLE_RECORDS: bool = VECTOR_RECORDS
+    && std::mem::size_of::<Angle2>() == 24
+    && std::mem::offset_of!(Angle2, theta) % 8 == 0
+    && std::mem::offset_of!(Angle2, axis) % 8 == 0
+    && ((THETA_AT == 0 && AXIS_AT == 1) || (THETA_AT == 2 && AXIS_AT == 0));
+
+/// Lanes of the numbers `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`; the CPU runs AVX (as for every function below).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load(v: &[f64], k: usize) -> F4 {
+    debug_assert!(k + 4 <= v.len());
+    unsafe { F4::load(v.as_ptr().add(k)) }
+}
+
+/// Writes `x` to `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store(x: F4, v: &mut [f64], k: usize) {
+    debug_assert!(k + 4 <= v.len());
+    unsafe { x.store(v.as_mut_ptr().add(k)) }
+}
+
+/// Lanes of the `x` and the `y` of `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_vectors(v: &[DVec2], k: usize) -> (F4, F4) {
+    debug_assert!(k + 4 <= v.len());
+    if VECTOR_RECORDS {
+        unsafe { F4::load2(v.as_ptr().add(k).cast()) }
+    } else {
+        (F4::from_fn(|l| v[k + l].x), F4::from_fn(|l| v[k + l].y))
+    }
+}
+
+/// Writes lanes `x` and `y` to `v[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= v.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_vectors(x: F4, y: F4, v: &mut [DVec2], k: usize) {
+    debug_assert!(k + 4 <= v.len());
+    if VECTOR_RECORDS {
+        unsafe { F4::store2(x, y, v.as_mut_ptr().add(k).cast()) }
+    } else {
+        for l in 0..4 {
+            v[k + l] = DVec2::new(x.lane(l), y.lane(l));
+        }
+    }
+}
+
+/// Lanes of the angle, axis `x` and axis `y` of `q[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= q.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_angles(q: &[Angle2], k: usize) -> (F4, F4, F4) {
+    debug_assert!(k + 4 <= q.len());
+    if ANGLE_RECORDS {
+        let fields = unsafe { F4::load3(q.as_ptr().add(k).cast()) };
+        let fields = [fields.0, fields.1, fields.2];
+        (fields[THETA_AT], fields[AXIS_AT], fields[AXIS_AT + 1])
+    } else {
+        (
+            F4::from_fn(|l| q[k + l].theta),
+            F4::from_fn(|l| q[k + l].axis.x),
+            F4::from_fn(|l| q[k + l].axis.y),
+        )
+    }
+}
+
+/// Writes lanes of angles and axes to `q[k..k + 4]`.
+///
+/// # Safety
+/// `k + 4 <= q.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_angles(theta: F4, ax: F4, ay: F4, q: &mut [Angle2], k: usize) {
+    debug_assert!(k + 4 <= q.len());
+    if ANGLE_RECORDS {
+        let mut fields = [theta; 3];
+        (fields[AXIS_AT], fields[AXIS_AT + 1]) = (ax, ay);
+        unsafe {
+            F4::store3(
+                fields[0],
+                fields[1],
+                fields[2],
+                q.as_mut_ptr().add(k).cast(),
+            )
+        }
+    } else {
+        for l in 0..4 {
+            q[k + l] = Angle2 {
+                theta: theta.lane(l),
+                axis: DVec2::new(ax.lane(l), ay.lane(l)),
+            };
+        }
+    }
+}
+
+// SAFETY (both loops): reached only from functions compiled for AVX after `lanes::avx` said
+// yes; every slice holds the `n` particles, `n` a multiple of four, so every `k + 4 <= n`.
+#[cfg(target_arch = "x86_64")]
+impl Sweeps for F4 {
+    #[inline(always)]
+    fn correct_some<const MOVES: bool, const NEXT: bool>(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+        next: Option<Next<'_>>,
+        host: impl Fn(F4, F4) -> (F4, F4),
+        affine: impl Fn(F4, F4) -> (F4, F4),
+    ) -> Corrected {
+        let n = out.pos.len();
+        assert!(n % 4 == 0);
+        let to = from + n;
+        let (geom, start) = (job.geometry, job.start);
+        let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
+        let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
+        let (force, torque) = (&job.end.force[from..to], &job.end.torque[from..to]);
+        let inv_drag = &drag.inv_drag[from..to];
+        let inv_rot_drag = &drag.inv_rot_drag[from..to];
+        let anisotropy = &drag.anisotropy[from..to];
+        let size = match job.moves {
+            Some((_, size)) if MOVES => &size[from..to],
+            // Not read.
+            _ => inv_drag,
+        };
+        let pos = out.pos;
+        let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
+        let (vorticity, exx, exy) = geom.plane_rates();
+        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+        let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
+        let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
+        // The check of the sums and of the state in one (which of them failed is sought only
+        // if one did), and whether every turn was within the series' range.
+        let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
+        let mut worst = Worst::<F4>::new();
+        let (reference, next_shear) = match next {
+            Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
+            // Not read.
+            _ => (r0, F4::zero()),
+        };
+        // The speed bound and the next displacement, as `max_length_squared` and
+        // `max_displacement_squared` take them.
+        let (mut longest, mut moved) = (F4::zero(), F4::zero());
+        for k in (0..n).step_by(4) {
+            unsafe {
+                // The rotation first, the translation after it, so that few numbers are
+                // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
+                // velocity at the end of the step, as `MeanFieldDrag::velocities`.
+                let (_, ux, uy) = load_angles(orient, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                let tau = load(torque, k);
+                let w1 = vorticity
+                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                    + tau * load(inv_rot_drag, k);
+                // The corrector, as `heun::correct`.
+                let w = (load(w0, k) + w1) * half;
+                store(w, omega, k);
+                // Turns beyond the series' range are redone after the loop, and checked there.
+                let (theta0, u0x, u0y) = load_angles(q0, k);
+                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+                let inside = turn.in_range(w);
+                in_range = in_range & inside;
+                let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
+                store_angles(theta, ax, ay, orient, k);
+                // The drag's velocity at the end of the step, and the move.
+                let (x, y) = load_vectors(pos, k);
+                let (fx, fy) = load_vectors(force, k);
+                let inv = load(inv_drag, k);
+                let (hx, hy) = host(x, y);
+                let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
+                let (v0x, v0y) = load_vectors(v0, k);
+                let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
+                store_vectors(vx, vy, vel, k);
+                longest = max(longest, vx * vx + vy * vy);
+                let (x0, y0) = load_vectors(r0, k);
+                let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
+                store_vectors(x, y, pos, k);
+                let forces = (naught(fx) + naught(fy)) + naught(tau);
+                sums = sums + forces + ((naught(x) + naught(y)) + turned);
+                if MOVES {
+                    // The move beyond the host flow, as `largest_move`.
+                    let (mx, my) = affine(x0, y0);
+                    let (dx, dy) = lattice.min_image(x - mx, y - my);
+                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
+                }
+                if NEXT {
+                    let (x1, y1) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
+                    moved = max(moved, dx * dx + dy * dy);
+                }
+            }
+        }
+        let turned_finite =
+            in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+        let (forces_finite, finite) = if all_zero(sums) {
+            (true, turned_finite)
+        } else {
+            // Something is not finite: which, by the checks' scalar rules.
+            let forces = force.iter().zip(torque);
+            let state = pos.iter().zip(orient.iter());
+            (
+                forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
+                state.fold(true, |all, (r, q)| {
+                    all & r.is_finite() & Space2::orientation_is_finite(q)
+                }),
+            )
+        };
+        Corrected {
+            forces_finite,
+            finite,
+            largest_move: MOVES.then(|| {
+                let (frac, at) = worst.merged();
+                (frac, from + at)
+            }),
+            longest_squared: reduce(longest),
+            moved_squared: NEXT.then(|| reduce(moved)),
+        }
+    }
+
+    #[inline(always)]
+    fn predict_some<const MEASURE: bool>(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+        lattice: Lattice<F4>,
+        shear: f64,
+    ) -> f64 {
+        let n = pos.len();
+        assert!(n % 4 == 0);
+        let to = from + n;
+        let start = job.start;
+        let (r, v) = (&start.pos[from..to], &start.vel[from..to]);
+        let (q, w) = (&start.orient[from..to], &start.omega[from..to]);
+        let reference = match job.measure {
+            Some(m) if MEASURE => &m.reference[from..to],
+            // Not read.
+            _ => r,
+        };
+        let orient = &mut orient[..n];
+        let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
+        let mut m = F4::zero();
+        let mut in_range = F4::zero().ge(F4::zero());
+        for k in (0..n).step_by(4) {
+            unsafe {
+                let (x, y) = load_vectors(r, k);
+                let (vx, vy) = load_vectors(v, k);
+                let (x, y) = (x + vx * dt, y + vy * dt);
+                store_vectors(x, y, pos, k);
+                let w = load(w, k);
+                let (theta, ux, uy) = load_angles(q, k);
+                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                store_angles(theta, ax, ay, orient, k);
+                in_range = in_range & turn.in_range(w);
+                if MEASURE {
+                    let (x0, y0) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+                    m = max(m, dx * dx + dy * dy);
+                }
+            }
+        }
+        if in_range.bitmask() != 0b1111 {
+            redo_out_of_range4(job.dt, q, w, orient);
+        }
+        reduce(m)
+    }
+}
+
+/// Mean-field drag's velocities at the start of a step (as `MeanFieldDrag::velocities`) of
+/// particles `from..from + vel.len()`, a whole number of fours, four at a time, with the
+/// check that their forces and torques are finite (as [`all_finite`]) in the same pass,
+/// which reads those sums anyway; returns whether they are. The same operations in the same
+/// order as the drag's own loops, so the same bits.
+///
+/// # Safety
+/// The CPU runs AVX (the caller is compiled for it).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn drag_start4(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &Accumulators<Space2>,
+    from: usize,
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+) -> bool {
+    // Each host velocity as `Geometry::flow_velocity` forms it.
+    match cfg.geometry.flow {
+        Flow::None => drag_start_some(drag, cfg, acc, from, vel, omega, |_, _| {
+            (F4::zero(), F4::zero())
+        }),
+        Flow::Simple(rate) => {
+            let rate = F4::splat(rate);
+            drag_start_some(drag, cfg, acc, from, vel, omega, |_, y| {
+                (rate * y, F4::zero())
+            })
+        }
+        Flow::Pure(rate) => {
+            let (half, neg_half) = (F4::splat(0.5 * rate), F4::splat(-0.5 * rate));
+            drag_start_some(drag, cfg, acc, from, vel, omega, |x, y| {
+                (half * x, neg_half * y)
+            })
+        }
+    }
+}
+
+/// The loop of [`drag_start4`], `host` the host flow's velocity at a position.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn drag_start_some(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &Accumulators<Space2>,
+    from: usize,
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+    host: impl Fn(F4, F4) -> (F4, F4),
+) -> bool {
+    let n = vel.len();
+    assert!(n % 4 == 0);
+    let to = from + n;
+    let omega = &mut omega[..n];
+    let (pos, orient) = (&cfg.kin.pos[from..to], &cfg.kin.orient[from..to]);
+    let (force, torque) = (&acc.force[from..to], &acc.torque[from..to]);
+    let inv_drag = &drag.inv_drag[from..to];
+    let inv_rot_drag = &drag.inv_rot_drag[from..to];
+    let anisotropy = &drag.anisotropy[from..to];
+    let (vorticity, exx, exy) = cfg.geometry.plane_rates();
+    let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+    let two = F4::splat(2.0);
+    let mut sums = F4::zero();
+    for k in (0..n).step_by(4) {
+        // SAFETY: every slice holds the `n` particles, so `k + 4 <= n`; AVX (the caller's).
+        unsafe {
+            let (x, y) = load_vectors(pos, k);
+            let (fx, fy) = load_vectors(force, k);
+            let inv = load(inv_drag, k);
+            let (hx, hy) = host(x, y);
+            store_vectors(hx + fx * inv, hy + fy * inv, vel, k);
+            let (_, ux, uy) = load_angles(orient, k);
+            let cos2 = ux * ux - uy * uy;
+            let sin2 = two * ux * uy;
+            let tau = load(torque, k);
+            let w = vorticity
+                + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                + tau * load(inv_rot_drag, k);
+            store(w, omega, k);
+            sums = sums + (naught(fx) + naught(fy)) + naught(tau);
+        }
+    }
+    all_zero(sums)
+}
+
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by
 /// the scalar rule: `b` only if it is larger or NaN, unless `a` is NaN and `b` is not.
 fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
@@ -1026,13 +1684,13 @@ fn later_move(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
 
 /// The series of `small_sin_cos` in `space`, on lanes.
 #[inline(always)]
-fn series(x: F2) -> (F2, F2) {
-    let one = F2::splat(1.0);
+fn series<L: Lanes>(x: L) -> (L, L) {
+    let one = L::splat(1.0);
     let x2 = x * x;
-    let sixth = x2 / F2::splat(6.0);
-    let s = x * (one - sixth * (one - x2 / F2::splat(20.0) * (one - x2 / F2::splat(42.0))));
-    let twelfth = sixth * F2::splat(0.5);
-    let c = one - x2 * F2::splat(0.5) * (one - twelfth * (one - x2 / F2::splat(30.0)));
+    let sixth = x2 / L::splat(6.0);
+    let s = x * (one - sixth * (one - x2 / L::splat(20.0) * (one - x2 / L::splat(42.0))));
+    let twelfth = sixth * L::splat(0.5);
+    let c = one - x2 * L::splat(0.5) * (one - twelfth * (one - x2 / L::splat(30.0)));
     (s, c)
 }
 
@@ -1203,6 +1861,142 @@ pub(crate) mod tests {
                 );
                 let longest = pos.iter().map(|v| v.length_squared()).fold(0.0, f64::max);
                 assert_eq!(max_length_squared(&pos), longest);
+            }
+        }
+    }
+
+    /// All of `k` as one view.
+    fn view(k: &mut crate::bodies::Kinematics<Space2>) -> KinematicsMut<'_, Space2> {
+        crate::bodies::Kinematics::<Space2>::slices(
+            &mut k.pos,
+            &mut k.orient,
+            &mut k.vel,
+            &mut k.omega,
+        )
+    }
+
+    /// The four-lane sweeps (taken where the CPU runs AVX) give every particle the bits of
+    /// the two-lane ones, and the same verdicts and measures, for every count (whole fours
+    /// and the last few), flow and choice of measures; with turns beyond the series' range,
+    /// sums that are not finite and a particle thrown out of range among them.
+    #[test]
+    fn four_lane_sweeps_are_bitwise_two_lane() {
+        use crate::bodies::Kinematics;
+        use crate::integrate::heun::Measure;
+        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut unif = uniform(0x6a09_e667_f3bc_c909);
+        let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
+            let mut out = Vec::new();
+            for i in 0..k.pos.len() {
+                let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
+                out.extend([r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]]);
+            }
+            out.into_iter().map(f64::to_bits).collect()
+        };
+        let verdict = |c: Corrected| {
+            (
+                c.forces_finite,
+                c.finite,
+                c.largest_move.map(|(f, at)| (f.to_bits(), at)),
+                c.longest_squared.to_bits(),
+                c.moved_squared.map(f64::to_bits),
+            )
+        };
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (from, dt) = (0.68, 0.1);
+            let geom = sim_box.geometry(0.71);
+            for n in 0..=13usize {
+                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
+                    (0..n).map(|_| a + b * unif()).collect()
+                };
+                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
+                let anisotropy = per(&mut unif, 0.0, 1.0);
+                let drag = DragCoefficients {
+                    inv_drag: &inv_drag,
+                    inv_rot_drag: &inv_rot_drag,
+                    anisotropy: &anisotropy,
+                };
+                let mut start = Kinematics::<Space2>::default();
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    start
+                        .pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
+                    // Every fifth turn beyond the series' range (the scalar route).
+                    let fast = if k % 5 == 3 { 2.0 } else { 0.1 };
+                    start.omega.push(fast * (unif() - 0.5));
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = 0.2 * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                // The predictor, with and without the neighbor list's measure.
+                let measure = Measure {
+                    geometry: &geom,
+                    reference: &reference,
+                    strain: from,
+                };
+                let mut predicted = start.clone();
+                for measure in [None, Some(measure)] {
+                    let job = Predictor {
+                        start: &start,
+                        dt,
+                        measure,
+                    };
+                    let (mut two, mut four) = (start.clone(), start.clone());
+                    let a = predict_flow_at::<F2>(&job, 0, &mut two.pos, &mut two.orient);
+                    let b = predict_flow(&job, 0, &mut four.pos, &mut four.orient);
+                    assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{n}");
+                    assert_eq!(bits(&two), bits(&four), "{deformation:?} {n}: predicted");
+                    predicted = four;
+                }
+                // The corrector, on random sums, then with one that is not finite (in a
+                // whole four or among the last few) and with one that throws a particle
+                // out of range.
+                let mut cases = vec![end.clone()];
+                if n > 0 {
+                    let mut bad = end.clone();
+                    bad.force[n / 2].y = f64::NAN;
+                    cases.push(bad);
+                    let mut far = end.clone();
+                    far.force[n - 1] = DVec2::new(f64::MAX, 0.0);
+                    far.torque[n - 1] = f64::MAX;
+                    cases.push(far);
+                }
+                for end in &cases {
+                    for moves in [None, Some((from, &size[..]))] {
+                        for next in [None, Some((&reference[..], 0.66))] {
+                            let job = Corrector {
+                                start: &start,
+                                end,
+                                geometry: &geom,
+                                dt,
+                                moves,
+                                next,
+                            };
+                            let (mut two, mut four) = (predicted.clone(), predicted.clone());
+                            let a = correct_flow_at::<F2>(drag, &job, 0, view(&mut two));
+                            let b = correct_flow(drag, &job, 0, view(&mut four));
+                            assert_eq!(verdict(a), verdict(b), "{deformation:?} {n}");
+                            assert_eq!(bits(&two), bits(&four), "{deformation:?} {n}");
+                        }
+                    }
+                }
             }
         }
     }

@@ -3,6 +3,7 @@
 //! force evaluation uses the box at the strain of the end of the step.
 
 use crate::bodies::{Kinematics, KinematicsMut};
+use crate::broadphase::Measured;
 use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::check_finite;
@@ -54,6 +55,17 @@ pub trait HeunSweeps<S: Space>: Sync {
         pos: &mut [S::Vector],
         orient: &mut [S::Orientation],
     ) -> Option<f64>;
+    /// The mobility's velocities at the start of the step ([`Mobility::velocities`] of
+    /// configuration `cfg` under sums `acc`, bitwise), with the check that every force and
+    /// torque of `acc` is finite ([`Space::all_finite`]) in the same pass; returns whether
+    /// they are (if not, the velocities are not to be used).
+    fn start(
+        &self,
+        cfg: &Configuration<S>,
+        acc: &Accumulators<S>,
+        vel: &mut [S::Vector],
+        omega: &mut [S::Angular],
+    ) -> bool;
 }
 
 /// What the fused predictor reads.
@@ -93,6 +105,12 @@ pub struct Corrector<'a, S: Space> {
     /// Measures the step's largest move ([`Space::largest_move`]) if given: the strain at
     /// the start of the step and each particle's size.
     pub moves: Option<(f64, &'a [f64])>,
+    /// Measures the motion the neighbor list's next check needs if given: the list's
+    /// [`displacement_reference`] (positions and their strain), to measure the corrected
+    /// positions from in the box at the end of the step.
+    ///
+    /// [`displacement_reference`]: crate::broadphase::NeighborList::displacement_reference
+    pub next: Option<(&'a [S::Vector], f64)>,
 }
 
 /// What the fused corrector found.
@@ -104,6 +122,12 @@ pub struct Corrected {
     pub finite: bool,
     /// [`Space::largest_move`] of the step, if it was asked for (bitwise that rule's).
     pub largest_move: Option<(f64, usize)>,
+    /// [`Space::max_length_squared`] of the corrected velocities (bitwise).
+    pub longest_squared: f64,
+    /// [`Space::max_displacement_squared`] of the corrected positions from
+    /// [`Corrector::next`], if it was asked for and taken (bitwise; a sweep may leave it to
+    /// the check's own pass).
+    pub moved_squared: Option<f64>,
 }
 
 impl<S: Space> Heun<S> {
@@ -149,9 +173,31 @@ impl<S: Space> Integrator<S> for Heun<S> {
             Outputs::FORCES
         };
         self.observed = true;
-        self.pipeline
-            .evaluate_current(state, &mut self.start, outputs)?;
+        let sweeps = self.mobility.heun_sweeps();
+        let step = state.clock.step;
         let geom = state.geometry();
+        if sweeps.is_some() {
+            // As `evaluate_current`, but for the check that the sums are finite, which the
+            // fused velocities below take in their pass.
+            let State {
+                bodies,
+                neighbors,
+                contacts,
+                ..
+            } = &mut *state;
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies,
+                geometry: &geom,
+            };
+            let pairs = neighbors.near();
+            self.pipeline
+                .evaluate_for(&cfg, pairs, contacts, &mut self.start, outputs)
+                .map_err(|e| e.at_step(step))?;
+        } else {
+            self.pipeline
+                .evaluate_current(state, &mut self.start, outputs)?;
+        }
         let bodies = &mut state.bodies;
         let cfg = Configuration {
             kin: &bodies.kin,
@@ -162,8 +208,21 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);
         omega.resize(bodies.len(), <S::Angular as crate::space::Angular>::ZERO);
-        self.mobility
-            .velocities(&cfg, &self.start, &mut vel, &mut omega);
+        let finite = match sweeps {
+            Some(sweeps) => sweeps.start(&cfg, &self.start, &mut vel, &mut omega),
+            None => {
+                self.mobility
+                    .velocities(&cfg, &self.start, &mut vel, &mut omega);
+                true
+            }
+        };
+        if !finite {
+            // The error `evaluate_current` reports, before any velocity reaches the state.
+            if let Err(e) = check_finite(&self.start, step) {
+                (self.end_vel, self.end_omega) = (vel, omega);
+                return Err(e);
+            }
+        }
         std::mem::swap(&mut bodies.kin.vel, &mut vel);
         std::mem::swap(&mut bodies.kin.omega, &mut omega);
         self.end_vel = vel;
@@ -275,15 +334,20 @@ impl<S: Space> Integrator<S> for Heun<S> {
         evaluated?;
         // Corrector, written into the predictor's buffers; the state is replaced only if finite.
         let kin = &state.bodies.kin;
+        let mut measured = None;
         if let Some(sweeps) = sweeps {
             let moves =
                 (self.move_sizes.len() == n).then(|| (state.strain_at(step), &self.move_sizes[..]));
+            // What the neighbor list's check at the start of the next step measures of the
+            // corrected state, taken on the way (the list is as that check will find it).
+            let next = state.neighbors.displacement_reference(n);
             let job = Corrector {
                 start: kin,
                 end: &self.end,
                 geometry: &end_geom,
                 dt,
                 moves,
+                next,
             };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
             let done = sweeps.correct(&job, out);
@@ -294,6 +358,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 return Err(non_finite::<S>(p, step));
             }
             self.last_move = done.largest_move;
+            measured = Some(done);
         } else {
             let (v1, w1) = (&self.end_vel, &self.end_omega);
             if shared_out(n) {
@@ -332,6 +397,15 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut state.bodies.kin, &mut self.predicted);
         self.stepped = true;
         state.clock.step += 1;
+        if let Some(done) = measured {
+            state.neighbors.offer(Measured::of(
+                &state.bodies.kin,
+                state.clock.step,
+                end_geom,
+                done.longest_squared,
+                done.moved_squared,
+            ));
+        }
         Ok(())
     }
 
@@ -546,6 +620,23 @@ mod tests {
                     };
                     let (mut v1, mut w1) = (vec![DVec2::ZERO; n], vec![0.0; n]);
                     drag.velocities(&cfg, end, &mut v1, &mut w1);
+                    // The fused velocities of the start of a step, with the sums' check.
+                    let (mut v2, mut w2) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+                    let finite = drag
+                        .heun_sweeps()
+                        .unwrap()
+                        .start(&cfg, end, &mut v2, &mut w2);
+                    assert_eq!(
+                        finite,
+                        Space2::all_finite(&end.force, &end.torque),
+                        "{what}"
+                    );
+                    for k in 0..n {
+                        assert!(
+                            same(v1[k].x, v2[k].x) && same(v1[k].y, v2[k].y) && same(w1[k], w2[k]),
+                            "{deformation:?} {n} {what}: start velocities of particle {k}"
+                        );
+                    }
                     let mut general = predicted.clone();
                     let out = Kinematics::<Space2>::slices(
                         &mut general.pos,
@@ -563,6 +654,8 @@ mod tests {
                         geometry: &geom,
                         dt,
                         moves: Some((from, &size[..])),
+                        // The neighbor list's reference, at a strain of its own.
+                        next: Some((&reference[..], 0.66)),
                     };
                     let out = Kinematics::<Space2>::slices(
                         &mut fused.pos,
@@ -593,9 +686,27 @@ mod tests {
                     assert_eq!(done.finite, first_non_finite::<Space2>(&general).is_none());
                     let (frac, at) = done.largest_move.unwrap();
                     assert!(same(frac, moved.0) && at == moved.1, "{what} {n}");
+                    // The next check's measures: the speed bound, and the displacement but
+                    // under pure shear (left to the check's own pass).
+                    let longest = Space2::max_length_squared(&general.vel);
+                    assert!(same(done.longest_squared, longest), "{what} {n}");
+                    let next =
+                        Space2::max_displacement_squared(&geom, &general.pos, &reference, 0.66);
+                    match deformation {
+                        Deformation::PureShear { .. } => assert_eq!(done.moved_squared, None),
+                        _ => assert_eq!(
+                            done.moved_squared.map(f64::to_bits),
+                            Some(next.to_bits()),
+                            "{what} {n}"
+                        ),
+                    }
                     // Without sizes: no move measured, the same state.
                     let mut unmeasured = predicted.clone();
-                    let job = Corrector { moves: None, ..job };
+                    let job = Corrector {
+                        moves: None,
+                        next: None,
+                        ..job
+                    };
                     let out = Kinematics::<Space2>::slices(
                         &mut unmeasured.pos,
                         &mut unmeasured.orient,
@@ -604,6 +715,8 @@ mod tests {
                     );
                     let bare = drag.heun_sweeps().unwrap().correct(&job, out);
                     assert_eq!(bare.largest_move, None);
+                    assert_eq!(bare.moved_squared, None);
+                    assert!(same(bare.longest_squared, longest));
                     let bits = |v: &[DVec2]| -> Vec<[u64; 2]> {
                         v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
                     };
@@ -618,6 +731,16 @@ mod tests {
                     let mut bad = end.clone();
                     bad.torque[n / 2] = f64::NAN;
                     assert!(!check(&bad, "NaN torque").forces_finite);
+                    // In a whole four and among the last few, in each component.
+                    for (k, c) in [(1, 0), (n - 1, 1), (n - 2, 2), (4, 1)] {
+                        let mut bad = end.clone();
+                        match c {
+                            0 => bad.force[k].x = f64::INFINITY,
+                            1 => bad.force[k].y = f64::NAN,
+                            _ => bad.torque[k] = f64::NEG_INFINITY,
+                        }
+                        assert!(!check(&bad, "infinite sum").forces_finite, "{k} {c}");
+                    }
                     let mut far = end.clone();
                     // (The torque times a rotational mobility above 1 overflows.)
                     far.force[n - 1] = DVec2::new(f64::MAX, 0.0);
