@@ -555,6 +555,134 @@ macro_rules! compiled_for_avx {
 }
 pub(crate) use compiled_for_avx;
 
+/// Lanes that add per-lane rows to memory: three lane values `a`, `b`, `c` as the row
+/// `[a_l, b_l, c_l, 0]` of each lane `l`, added to four `f64` side by side (a per-particle
+/// record of sums). The rows come out of the lanes by a transpose (shuffles only), and each
+/// is added with one packed addition of its four numbers: the same IEEE additions, lane by
+/// lane, as adding each number on its own, in fewer instructions.
+pub(crate) trait AddRows: Lanes {
+    /// For each lane `l` in order: adds `[first[0]_l, first[1]_l, first[2]_l, 0]` to the four
+    /// `f64` at `at_first(l)`, then `[second[0]_l, second[1]_l, second[2]_l, 0]` to those at
+    /// `at_second(l)` (so a record named twice gets its additions in that order).
+    ///
+    /// # Safety
+    /// Every pointer must point to four writable `f64`, aligned to 32 bytes, that nothing
+    /// else reads or writes meanwhile.
+    unsafe fn add_rows(
+        at_first: impl FnMut(usize) -> *mut f64,
+        first: [Self; 3],
+        at_second: impl FnMut(usize) -> *mut f64,
+        second: [Self; 3],
+    );
+}
+
+impl AddRows for F2 {
+    #[inline(always)]
+    unsafe fn add_rows(
+        mut at_first: impl FnMut(usize) -> *mut f64,
+        first: [F2; 3],
+        mut at_second: impl FnMut(usize) -> *mut f64,
+        second: [F2; 3],
+    ) {
+        let (f0, f1) = rows2(first);
+        let (s0, s1) = rows2(second);
+        // SAFETY: the caller's promise.
+        unsafe {
+            add_row2(at_first(0), f0);
+            add_row2(at_second(0), s0);
+            add_row2(at_first(1), f1);
+            add_row2(at_second(1), s1);
+        }
+    }
+}
+
+/// The rows `[a_l, b_l, c_l, 0]` of lanes 0 and 1 of `[a, b, c]`, each as two halves.
+/// (Functions, not closures: a closure is not compiled for the target features of the
+/// function it is written in, so its intrinsics would not inline there.)
+#[inline(always)]
+fn rows2(v: [F2; 3]) -> ((F2, F2), (F2, F2)) {
+    let zero = F2::zero();
+    (
+        (F2::unpack_lo(v[0], v[1]), F2::unpack_lo(v[2], zero)),
+        (F2::unpack_hi(v[0], v[1]), F2::unpack_hi(v[2], zero)),
+    )
+}
+
+/// Adds the row `lo, hi` to the four `f64` at `p` (the row first, as a compiled `+=` takes
+/// its operands).
+///
+/// # Safety
+/// As [`AddRows::add_rows`].
+#[inline(always)]
+unsafe fn add_row2(p: *mut f64, (lo, hi): (F2, F2)) {
+    // SAFETY: the caller's promise.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        _mm_store_pd(p, _mm_add_pd(lo.0, _mm_load_pd(p)));
+        _mm_store_pd(p.add(2), _mm_add_pd(hi.0, _mm_load_pd(p.add(2))));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    unsafe {
+        for (k, x) in lo.0.iter().chain(&hi.0).enumerate() {
+            *p.add(k) = x + *p.add(k);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl AddRows for F4 {
+    #[inline(always)]
+    unsafe fn add_rows(
+        mut at_first: impl FnMut(usize) -> *mut f64,
+        first: [F4; 3],
+        mut at_second: impl FnMut(usize) -> *mut f64,
+        second: [F4; 3],
+    ) {
+        let (f, s) = (rows4(first), rows4(second));
+        // SAFETY: the caller's promise.
+        unsafe {
+            for l in 0..4 {
+                add_row4(at_first(l), f[l]);
+                add_row4(at_second(l), s[l]);
+            }
+        }
+    }
+}
+
+/// The rows `[a_l, b_l, c_l, 0]` of the four lanes of `[a, b, c]`: a 4 x 4 transpose, whose
+/// unpacks pair lanes 0 and 1 (and 2 and 3) within each half and whose permutes take the
+/// halves apart.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn rows4(v: [F4; 3]) -> [__m256d; 4] {
+    // SAFETY: AVX is enabled where F4 is used (see the type).
+    unsafe {
+        let zero = _mm256_setzero_pd();
+        let ab_even = _mm256_unpacklo_pd(v[0].0, v[1].0); // [a0 b0 | a2 b2]
+        let ab_odd = _mm256_unpackhi_pd(v[0].0, v[1].0); // [a1 b1 | a3 b3]
+        let c_even = _mm256_unpacklo_pd(v[2].0, zero); // [c0 0 | c2 0]
+        let c_odd = _mm256_unpackhi_pd(v[2].0, zero); // [c1 0 | c3 0]
+        [
+            _mm256_permute2f128_pd::<0x20>(ab_even, c_even),
+            _mm256_permute2f128_pd::<0x20>(ab_odd, c_odd),
+            _mm256_permute2f128_pd::<0x31>(ab_even, c_even),
+            _mm256_permute2f128_pd::<0x31>(ab_odd, c_odd),
+        ]
+    }
+}
+
+/// Adds `row` to the four `f64` at `p` (the row first, as a compiled `+=` takes its
+/// operands: where both are NaN, x86 keeps the first one's payload).
+///
+/// # Safety
+/// As [`AddRows::add_rows`], and AVX is enabled (see [`F4`]).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn add_row4(p: *mut f64, row: __m256d) {
+    // SAFETY: the caller's promise.
+    unsafe { _mm256_store_pd(p, _mm256_add_pd(row, _mm256_load_pd(p))) }
+}
+
 /// Three components, one vector per lane (a particle, a pair or a contact), with glam's
 /// `DVec3` operations written out in glam's order, so a lane gets the bits glam would give.
 #[derive(Clone, Copy)]

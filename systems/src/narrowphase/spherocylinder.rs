@@ -50,6 +50,10 @@ pub struct SpineContacts {
     packed: Vec<Packed>,
     /// Scratch of the parallel fused pass: each member's pairs and the cross pairs' shares.
     shares: parallel::Scratch,
+    /// The one-thread fused pass's per-particle sums, force and torque side by side; zero
+    /// between sweeps when `records_zero`.
+    records: Vec<fused::SumRecord>,
+    records_zero: bool,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -378,7 +382,8 @@ impl Narrowphase<Space2> for SpineContacts {
         out: &mut ContactList<Space2>,
         outputs: Outputs,
     ) -> Option<Result<(), SimError>> {
-        self.pack_zeroing(cfg, Some((&mut acc.force, &mut acc.torque)));
+        // The sums are zeroed by the pass (`fused`), as its path needs.
+        self.pack(cfg);
         Some(self.fused(cfg, pairs, stiffness, acc, out, outputs))
     }
 }

@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{Lanes, F2};
+use crate::lanes::{compiled_for_avx, AddRows, Lanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -94,12 +94,12 @@ impl PairGeometry {
 }
 
 /// [`Share`] of a pair per lane.
-struct Shares<L> {
-    force: V2<L>,
-    torque_i: L,
-    torque_j: L,
-    energy: L,
-    overlap: L,
+pub(super) struct Shares<L> {
+    pub force: V2<L>,
+    pub torque_i: L,
+    pub torque_j: L,
+    pub energy: L,
+    pub overlap: L,
 }
 
 impl<L: Lanes> PairLanes<L> {
@@ -188,11 +188,86 @@ pub(super) trait Accumulate {
     /// `i` and `j` must be particles of the sums, and when `OBSERVED` there must be a slot
     /// for one more contact.
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share);
+    /// Takes the shares `s` of the pairs of `batch`, lane `l` for pair `batch[l]` (of
+    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order.
+    ///
+    /// # Safety
+    /// As [`add`](Self::add) for every pair of `batch`, which holds `L::N` pairs.
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const OBSERVED: bool>(
+        &mut self,
+        batch: &[(u32, u32)],
+        p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) where
+        Self: Sized,
+    {
+        // SAFETY: the caller's promise.
+        unsafe { add_each::<_, L, OBSERVED>(self, batch, p, s) }
+    }
     /// The sums beside the per-particle ones.
     fn swept(&mut self) -> &mut Swept;
 }
 
-/// Adds each share to the per-particle sums at once.
+/// [`Accumulate::add_batch`] one lane after the other through [`Accumulate::add`].
+///
+/// # Safety
+/// As [`Accumulate::add_batch`].
+#[inline(always)]
+unsafe fn add_each<A: Accumulate, L: Lanes, const OBSERVED: bool>(
+    sink: &mut A,
+    batch: &[(u32, u32)],
+    p: &PairLanes<L>,
+    s: &Shares<L>,
+) {
+    let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
+    each_lane!(L::N, l, {
+        // SAFETY: a batch holds `L::N` pairs.
+        let (i, j) = unsafe { *batch.get_unchecked(l) };
+        let share = Share {
+            force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
+            torque_i: s.torque_i.lane(l),
+            torque_j: s.torque_j.lane(l),
+            energy: s.energy.lane(l),
+            overlap: s.overlap.lane(l),
+            neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
+            neg_torque_j: neg_tj.lane(l),
+        };
+        // Only what the sums read is taken out of the lanes unless observed.
+        let geometry = if OBSERVED {
+            p.lane(l)
+        } else {
+            PairGeometry::UNUSED
+        };
+        unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
+    });
+}
+
+/// What an observed pair adds beside the per-particle sums: energy, virial and its contact
+/// in the next slot (kept if the pair touches).
+#[inline(always)]
+fn observe(
+    swept: &mut Swept,
+    slots: &mut [Contact<Space2>],
+    i: u32,
+    j: u32,
+    p: &PairGeometry,
+    s: &Share,
+) {
+    swept.energy += s.energy;
+    let separation = if p.touching {
+        p.arm_j - p.arm_i
+    } else {
+        DVec2::ZERO
+    };
+    swept.virial = Space2::tensor_add(swept.virial, Space2::outer(separation, s.force));
+    slots[swept.found] = p.contact(i, j, s.force);
+    swept.found += p.touching as usize;
+}
+
+/// Adds each share to the per-particle sums at once, kept as separate force and torque
+/// arrays: how the pass summed before [`Rows`], the tests' oracle for it.
+#[cfg(test)]
 struct Sink<'a> {
     force: &'a mut [DVec2],
     torque: &'a mut [f64],
@@ -200,6 +275,7 @@ struct Sink<'a> {
     swept: Swept,
 }
 
+#[cfg(test)]
 impl Accumulate for Sink<'_> {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
@@ -211,22 +287,101 @@ impl Accumulate for Sink<'_> {
             *self.torque.get_unchecked_mut(ju) += s.neg_torque_j;
         }
         if OBSERVED {
-            self.swept.energy += s.energy;
-            let separation = if p.touching {
-                p.arm_j - p.arm_i
-            } else {
-                DVec2::ZERO
-            };
-            self.swept.virial =
-                Space2::tensor_add(self.swept.virial, Space2::outer(separation, s.force));
-            self.slots[self.swept.found] = p.contact(i, j, s.force);
-            self.swept.found += p.touching as usize;
+            observe(&mut self.swept, self.slots, i, j, p, s);
         }
     }
 
     fn swept(&mut self) -> &mut Swept {
         &mut self.swept
     }
+}
+
+/// A particle's force and torque sums side by side, `[f_x, f_y, tau, 0]`: the one-thread
+/// pass adds a pair's share to each of its particles with one packed addition (four lanes'
+/// shares come out of the lanes as rows by a transpose, [`AddRows`]), where separate sums
+/// take an extract, an addition and a store for each number. Aligned to its size, so a
+/// record never straddles two cache lines. The fourth number only ever adds zeros.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub(super) struct SumRecord([f64; 4]);
+
+/// Adds each share to the per-particle records of the one-thread pass: the same additions
+/// in the same order as [`Sink`], so the same sums.
+struct Rows<'a> {
+    records: &'a mut [SumRecord],
+    slots: &'a mut [Contact<Space2>],
+    swept: Swept,
+}
+
+impl Accumulate for Rows<'_> {
+    #[inline(always)]
+    unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
+        let r = self.records.as_mut_ptr();
+        // SAFETY: the caller's promise (a record per particle); `i != j` is not needed, the
+        // two records are taken one after the other.
+        unsafe {
+            let a = &mut (*r.add(i as usize)).0;
+            a[0] += s.force.x;
+            a[1] += s.force.y;
+            a[2] += s.torque_i;
+            let b = &mut (*r.add(j as usize)).0;
+            b[0] += s.neg_force.x;
+            b[1] += s.neg_force.y;
+            b[2] += s.neg_torque_j;
+        }
+        if OBSERVED {
+            observe(&mut self.swept, self.slots, i, j, p, s);
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const OBSERVED: bool>(
+        &mut self,
+        batch: &[(u32, u32)],
+        p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        if OBSERVED {
+            // SAFETY: the caller's promise.
+            return unsafe { add_each::<_, L, OBSERVED>(self, batch, p, s) };
+        }
+        let r = self.records.as_mut_ptr();
+        // SAFETY: a batch holds `L::N` pairs, each naming particles of the records (the
+        // caller's promise); records are 32-byte aligned, four `f64` each.
+        unsafe {
+            let at = |k: u32| r.add(k as usize) as *mut f64;
+            L::add_rows(
+                |l| at(batch.get_unchecked(l).0),
+                [s.force.x, s.force.y, s.torque_i],
+                |l| at(batch.get_unchecked(l).1),
+                [-s.force.x, -s.force.y, -s.torque_j],
+            );
+        }
+    }
+
+    fn swept(&mut self) -> &mut Swept {
+        &mut self.swept
+    }
+}
+
+/// Moves the records' sums into `force` and `torque` and leaves every record zero, ready
+/// for the next sweep (so they need no zeroing pass of their own).
+#[inline(always)]
+fn take_sums_body(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+    // Zero as a value the compiler cannot see, so that no store becomes a `memset` (see
+    // `pack_zeroing`).
+    let zero = SumRecord([std::hint::black_box(0.0); 4]);
+    for ((r, f), t) in records.iter_mut().zip(force).zip(torque) {
+        let [x, y, tau, _] = r.0;
+        *f = DVec2::new(x, y);
+        *t = tau;
+        *r = zero;
+    }
+}
+
+compiled_for_avx! {
+    /// [`take_sums_body`], compiled for AVX where the CPU runs it.
+    fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) -> () = take_sums_body;
 }
 
 impl SpineContacts {
@@ -259,6 +414,9 @@ impl SpineContacts {
             pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j))
         };
         if !vouched && !pairs.is_empty() && largest as usize >= n {
+            // The sums are left zero, as the general pipeline leaves them on this error.
+            acc.force.fill(DVec2::ZERO);
+            acc.torque.fill(0.0);
             let &(i, j) = pairs
                 .iter()
                 .find(|&&(i, j)| i.max(j) as usize >= n)
@@ -272,6 +430,8 @@ impl SpineContacts {
         let swept = match candidates.index {
             // Sampled steps are rare: their extra sums stay on one thread.
             Some(index) if !observed && rayon::current_num_threads() > 1 => {
+                // The members add into the sums themselves, from zero.
+                self.pack_zeroing(cfg, Some((&mut acc.force, &mut acc.torque)));
                 let mut shares = std::mem::take(&mut self.shares);
                 let swept = self.fused_in_parallel(cfg, pairs, index, stiffness, acc, &mut shares);
                 self.shares = shares;
@@ -283,15 +443,22 @@ impl SpineContacts {
                 } else {
                     &mut []
                 };
-                let mut sink = Sink {
-                    force: &mut acc.force,
-                    torque: &mut acc.torque,
+                // The records are zero between sweeps (`take_sums` leaves them so), unless
+                // there are none yet for these particles or a sweep was cut short.
+                let mut records = std::mem::take(&mut self.records);
+                if records.len() != n || !self.records_zero {
+                    records.clear();
+                    records.resize(n, SumRecord::default());
+                }
+                self.records_zero = false;
+                let mut sink = Rows {
+                    records: &mut records,
                     slots,
                     swept: Swept::new(DMat2::ZERO),
                 };
                 // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
-                // by the list), `cfg` holds `n` particles, and in observed mode there is a
-                // slot for every pair.
+                // by the list), `cfg` holds `n` particles, there is a record for each, and in
+                // observed mode there is a slot for every pair.
                 unsafe {
                     if observed {
                         self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
@@ -301,7 +468,11 @@ impl SpineContacts {
                         self.dispatch_sums(cfg, pairs, stiffness, &mut sink)
                     }
                 }
-                sink.swept
+                let swept = sink.swept;
+                take_sums(&mut records, &mut acc.force, &mut acc.torque);
+                self.records = records;
+                self.records_zero = true;
+                swept
             }
         };
         if let Some(pair) = swept.crossed {
@@ -426,7 +597,7 @@ impl SpineContacts {
     // width here.
     #[cfg(test)]
     #[inline(always)]
-    pub(super) unsafe fn dispatch_at<L: Lanes, A: Accumulate, const OBSERVED: bool>(
+    pub(super) unsafe fn dispatch_at<L: AddRows, A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -442,7 +613,7 @@ impl SpineContacts {
     /// As [`Self::dispatch_at`].
     #[inline(always)]
     unsafe fn dispatch_at_with<
-        L: Lanes,
+        L: AddRows,
         A: Accumulate,
         const OBSERVED: bool,
         const DEEPEST: bool,
@@ -466,7 +637,7 @@ impl SpineContacts {
     /// As [`Self::dispatch`].
     #[inline(always)]
     unsafe fn sweep<
-        L: Lanes,
+        L: AddRows,
         A: Accumulate,
         const DISKS: bool,
         const OBSERVED: bool,
@@ -502,27 +673,8 @@ impl SpineContacts {
                 deepest_at = L::select(deeper, at, deepest_at);
                 at = at + L::splat(L::N as f64);
             }
-            let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
-            each_lane!(L::N, l, {
-                // SAFETY: a batch holds `L::N` pairs.
-                let (i, j) = unsafe { *batch.get_unchecked(l) };
-                let share = Share {
-                    force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
-                    torque_i: s.torque_i.lane(l),
-                    torque_j: s.torque_j.lane(l),
-                    energy: s.energy.lane(l),
-                    overlap: s.overlap.lane(l),
-                    neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
-                    neg_torque_j: neg_tj.lane(l),
-                };
-                // Only what the sums read is taken out of the lanes unless observed.
-                let geometry = if OBSERVED {
-                    p.lane(l)
-                } else {
-                    PairGeometry::UNUSED
-                };
-                unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
-            });
+            // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
+            unsafe { sink.add_batch::<L, OBSERVED>(batch, &p, &s) };
         }
         let mut best = (f64::NEG_INFINITY, 0usize);
         for l in 0..L::N {
