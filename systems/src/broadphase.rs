@@ -60,6 +60,12 @@ pub struct Candidates<'a> {
     /// this crate sets it, for lists whose indices it checked when they were made (see
     /// [`NeighborList::near`]); unsafe code relies on it.
     pub(crate) below: Option<usize>,
+    /// `[8 i, 8 j]` for each pair `(i, j)` of `pairs`, if the list keeps them: the byte
+    /// offsets of both particles' elements in arrays of `f64`, which the fused pair kernel
+    /// addresses its arrays with as they are (saving a shift per index and stride). Only
+    /// this crate sets it, with `below`, for lists that make both with their pairs (see
+    /// [`NeighborList::near`]); unsafe code relies on it.
+    pub(crate) offsets: Option<&'a [[u32; 2]]>,
 }
 
 impl<'a> Candidates<'a> {
@@ -75,6 +81,7 @@ impl<'a> From<&'a [(u32, u32)]> for Candidates<'a> {
             pairs,
             index: None,
             below: None,
+            offsets: None,
         }
     }
 }
@@ -128,6 +135,9 @@ struct Near<S: Space> {
     skin: f64,
     pairs: Vec<(u32, u32)>,
     index: PairIndex,
+    /// `[8 i, 8 j]` of each pair ([`Candidates::offsets`]), made with the pairs (empty if
+    /// `8 count` does not fit a `u32`).
+    offsets: Vec<[u32; 2]>,
     reference: Vec<S::Vector>,
     reference_strain: f64,
     /// The number of particles at the refresh: every index of `pairs` is below it (the
@@ -182,6 +192,7 @@ impl<S: Space> NeighborList<S> {
                 skin: NEAR_FRACTION * skin,
                 pairs: Vec::new(),
                 index: PairIndex::default(),
+                offsets: Vec::new(),
                 reference: Vec::new(),
                 reference_strain: 0.0,
                 count: 0,
@@ -204,10 +215,12 @@ impl<S: Space> NeighborList<S> {
     pub fn near(&self) -> Candidates<'_> {
         if self.near.built {
             let indexed = self.near.pairs.len() >= INDEXED_FROM;
+            let offsets = &self.near.offsets;
             Candidates {
                 pairs: &self.near.pairs,
                 index: indexed.then_some(&self.near.index),
                 below: Some(self.near.count),
+                offsets: (offsets.len() == self.near.pairs.len()).then_some(&offsets[..]),
             }
         } else {
             (&self.pairs[..]).into()
@@ -342,6 +355,13 @@ impl<S: Space> NeighborList<S> {
             }));
         if near.pairs.len() >= INDEXED_FROM {
             near.index.rebuild(&near.pairs, pos.len());
+        }
+        near.offsets.clear();
+        if pos.len() <= (u32::MAX / 8) as usize {
+            // Every index is below `pos.len()` (the filter read both particles), so `8 k`
+            // fits.
+            near.offsets
+                .extend(near.pairs.iter().map(|&(i, j)| [8 * i, 8 * j]));
         }
         near.built = true;
     }

@@ -10,7 +10,7 @@
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
-use super::pair_lanes::{BoxLanes, PairLanes, Sources, V2};
+use super::pair_lanes::{element, Batch, BoxLanes, PairLanes, Sources, V2};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
@@ -194,16 +194,16 @@ pub(super) trait Accumulate {
     /// # Safety
     /// As [`add`](Self::add) for every pair of `batch`, which holds `L::N` pairs.
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const OBSERVED: bool>(
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
         &mut self,
-        batch: &[(u32, u32)],
+        batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
         s: &Shares<L>,
     ) where
         Self: Sized,
     {
         // SAFETY: the caller's promise.
-        unsafe { add_each::<_, L, OBSERVED>(self, batch, p, s) }
+        unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) }
     }
     /// The sums beside the per-particle ones.
     fn swept(&mut self) -> &mut Swept;
@@ -335,25 +335,25 @@ impl Accumulate for Rows<'_> {
     }
 
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const OBSERVED: bool>(
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
         &mut self,
-        batch: &[(u32, u32)],
+        batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
         s: &Shares<L>,
     ) {
         if OBSERVED {
             // SAFETY: the caller's promise.
-            return unsafe { add_each::<_, L, OBSERVED>(self, batch, p, s) };
+            return unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) };
         }
         let r = self.records.as_mut_ptr();
         // SAFETY: a batch holds `L::N` pairs, each naming particles of the records (the
         // caller's promise); records are 32-byte aligned, four `f64` each.
         unsafe {
-            let at = |k: u32| r.add(k as usize) as *mut f64;
+            let at = |k: usize| element(r, k) as *mut f64;
             L::add_rows(
-                |l| at(batch.get_unchecked(l).0),
+                |l| at(batch.first(l)),
                 [s.force.x, s.force.y, s.torque_i],
-                |l| at(batch.get_unchecked(l).1),
+                |l| at(batch.second(l)),
                 [-s.force.x, -s.force.y, -s.torque_j],
             );
         }
@@ -459,13 +459,24 @@ impl SpineContacts {
                 // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
                 // by the list), `cfg` holds `n` particles, there is a record for each, and in
                 // observed mode there is a slot for every pair.
+                // The list's offsets of its pairs, if it keeps them (only a list that vouches
+                // for its indices does, made with its pairs).
+                let offsets = candidates
+                    .offsets
+                    .filter(|o| vouched && o.len() == pairs.len());
                 unsafe {
                     if observed {
-                        self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, true, true>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     } else if outputs.deepest {
-                        self.dispatch::<_, false>(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, false, true>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     } else {
-                        self.dispatch_sums(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, false, false>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     }
                 }
                 let swept = sink.swept;
@@ -510,34 +521,21 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, None, stiffness, sink) }
     }
 
-    /// [`Self::dispatch`] unobserved and without the deepest overlap (`sink`'s is left
-    /// as it was): the sums alone.
+    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed;
+    /// otherwise `sink`'s is left as it was), reading the particles at `offsets` if given
+    /// (see [`Batch`]).
     ///
     /// # Safety
-    /// As [`Self::dispatch`].
-    unsafe fn dispatch_sums<A: Accumulate>(
-        &self,
-        cfg: &Configuration<Space2>,
-        pairs: &[(u32, u32)],
-        stiffness: f64,
-        sink: &mut A,
-    ) {
-        // SAFETY: the caller's promise.
-        unsafe { self.dispatch_with::<A, false, false>(cfg, pairs, stiffness, sink) }
-    }
-
-    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed).
-    ///
-    /// # Safety
-    /// As [`Self::dispatch`].
+    /// As [`Self::dispatch`]; `offsets` holds `[8 i, 8 j]` of each pair `(i, j)` of `pairs`.
     #[inline(always)]
     unsafe fn dispatch_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
@@ -545,11 +543,13 @@ impl SpineContacts {
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
             return unsafe {
-                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
+                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
             };
         }
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
+        unsafe {
+            self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+        }
     }
 
     /// [`Self::dispatch`] on four lanes, compiled for AVX (so that its intrinsics inline).
@@ -582,11 +582,14 @@ impl SpineContacts {
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
+        unsafe {
+            self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+        }
     }
 
     /// The sweep on lanes `L`, for this narrowphase's shapes.
@@ -604,7 +607,7 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
-        unsafe { self.dispatch_at_with::<L, A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+        unsafe { self.dispatch_at_with::<L, A, OBSERVED, true>(cfg, pairs, None, stiffness, sink) }
     }
 
     /// [`Self::dispatch_at`], finding the deepest overlap if `DEEPEST`.
@@ -621,34 +624,53 @@ impl SpineContacts {
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
         unsafe {
-            if self.disks {
-                self.sweep::<L, A, true, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
-            } else {
-                self.sweep::<L, A, false, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
+            match (self.disks, offsets) {
+                (true, Some(o)) => self
+                    .sweep::<L, A, true, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
+                (false, Some(o)) => self
+                    .sweep::<L, A, false, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
+                (true, None) => self.sweep::<L, A, true, false, OBSERVED, DEEPEST>(
+                    cfg,
+                    pairs,
+                    &[],
+                    stiffness,
+                    sink,
+                ),
+                (false, None) => self.sweep::<L, A, false, false, OBSERVED, DEEPEST>(
+                    cfg,
+                    pairs,
+                    &[],
+                    stiffness,
+                    sink,
+                ),
             }
         }
     }
 
     /// # Safety
-    /// As [`Self::dispatch`].
+    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets.
     #[inline(always)]
     unsafe fn sweep<
         L: AddRows,
         A: Accumulate,
         const DISKS: bool,
+        const SCALED: bool,
         const OBSERVED: bool,
         const DEEPEST: bool,
     >(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: &[[u32; 2]],
         stiffness: f64,
         sink: &mut A,
     ) {
+        debug_assert!(!SCALED || offsets.len() == pairs.len());
         let lanes = BoxLanes::<L>::new(cfg.geometry);
         let src = Sources::new(self, cfg.kin);
         let batches = pairs.chunks_exact(L::N);
@@ -663,8 +685,17 @@ impl SpineContacts {
         let mut deepest = L::splat(f64::NEG_INFINITY);
         let mut deepest_at = L::zero();
         let mut at = L::iota();
-        for batch in batches {
-            let p = unsafe { self.pair_lanes::<L, DISKS>(src, &lanes, batch) };
+        for (b, batch) in batches.enumerate() {
+            let batch = Batch::<SCALED> {
+                pairs: batch,
+                // SAFETY: when `SCALED`, there is an offset for every pair.
+                offsets: if SCALED {
+                    unsafe { offsets.get_unchecked(b * L::N..(b + 1) * L::N) }
+                } else {
+                    &[]
+                },
+            };
+            let p = unsafe { self.pair_lanes::<L, DISKS, SCALED>(src, &lanes, batch) };
             crossed |= p.crossed.bitmask();
             let s = p.harmonic::<OBSERVED>(stiffness);
             if DEEPEST || OBSERVED {
@@ -674,7 +705,7 @@ impl SpineContacts {
                 at = at + L::splat(L::N as f64);
             }
             // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
-            unsafe { sink.add_batch::<L, OBSERVED>(batch, &p, &s) };
+            unsafe { sink.add_batch::<L, SCALED, OBSERVED>(batch, &p, &s) };
         }
         let mut best = (f64::NEG_INFINITY, 0usize);
         for l in 0..L::N {

@@ -33,6 +33,65 @@ impl<'a> Sources<'a> {
     }
 }
 
+/// A batch of pairs as the lane kernel reads it: their indices, and for each lane its two
+/// particles as eight times their indices, `8 k` (the byte offset of element `k` of an
+/// `f64` array): every array the kernel reads or writes has a stride of 8, 16, 24 or 32
+/// bytes, one, two, three or four times that, which x86 addressing takes as it is (scale
+/// 1, 2, 4 or 8, or one `lea` for 24), where an index must be shifted for each stride.
+/// `SCALED`: the offsets come from the list ([`Candidates::offsets`]), so no shift at all;
+/// otherwise they are formed from the indices here.
+///
+/// [`Candidates::offsets`]: crate::broadphase::Candidates::offsets
+#[derive(Clone, Copy)]
+pub(super) struct Batch<'a, const SCALED: bool> {
+    pub pairs: &'a [(u32, u32)],
+    /// `[8 i, 8 j]` of each pair of `pairs` when `SCALED` (empty otherwise).
+    pub offsets: &'a [[u32; 2]],
+}
+
+impl<const SCALED: bool> Batch<'_, SCALED> {
+    /// `8 i` of the pair of lane `l`.
+    ///
+    /// # Safety
+    /// The batch has a pair `l` (and its offsets when `SCALED`).
+    #[inline(always)]
+    pub unsafe fn first(self, l: usize) -> usize {
+        unsafe {
+            if SCALED {
+                self.offsets.get_unchecked(l)[0] as usize
+            } else {
+                8 * self.pairs.get_unchecked(l).0 as usize
+            }
+        }
+    }
+
+    /// `8 j` of the pair of lane `l`.
+    ///
+    /// # Safety
+    /// As [`first`](Self::first).
+    #[inline(always)]
+    pub unsafe fn second(self, l: usize) -> usize {
+        unsafe {
+            if SCALED {
+                self.offsets.get_unchecked(l)[1] as usize
+            } else {
+                8 * self.pairs.get_unchecked(l).1 as usize
+            }
+        }
+    }
+}
+
+/// Element `k` of `v`, from `at = 8 k` (see [`Batch`]), as a pointer to its first `f64`.
+///
+/// # Safety
+/// `k` must be an index of `v`, and `T` a whole number of `f64` (its size `8 m`).
+#[inline(always)]
+pub(super) unsafe fn element<T>(v: *const T, at: usize) -> *const f64 {
+    debug_assert_eq!(std::mem::size_of::<T>() % 8, 0);
+    // SAFETY: the caller's promise: `at / 8 * size_of::<T>()` is the offset of element `k`.
+    unsafe { (v as *const u8).add(at * (std::mem::size_of::<T>() / 8)) as *const f64 }
+}
+
 /// The box as the lane kernel reads it, every number spread over the lanes once per sweep.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct BoxLanes<L> {
@@ -140,28 +199,30 @@ impl SpineContacts {
     /// `l < L::N`.
     ///
     /// # Safety
-    /// `batch` must hold `L::N` pairs, every index below the length of each array of `src`.
+    /// `batch` must hold `L::N` pairs (and their offsets when `SCALED`), every index below
+    /// the length of each array of `src`.
     #[inline(always)]
-    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool>(
+    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool, const SCALED: bool>(
         &self,
         src: Sources<'_>,
         geom: &BoxLanes<L>,
-        batch: &[(u32, u32)],
+        batch: Batch<'_, SCALED>,
     ) -> PairLanes<L> {
         let Sources {
             pos: positions,
             orient,
             packed: particles,
         } = src;
-        debug_assert_eq!(batch.len(), L::N);
+        debug_assert!(batch.pairs.len() == L::N && (!SCALED || batch.offsets.len() == L::N));
         // SAFETY (every closure): the caller's promise. Each points to two numbers side by
-        // side (`DVec2` and `Packed` are `repr(C)`).
-        let i = |l: usize| unsafe { batch.get_unchecked(l).0 as usize };
-        let j = |l: usize| unsafe { batch.get_unchecked(l).1 as usize };
-        let at = |v: &DVec2| v as *const DVec2 as *const f64;
-        let pos = |k: usize| at(unsafe { positions.get_unchecked(k) });
-        let axis = |k: usize| at(unsafe { &orient.get_unchecked(k).axis });
-        let packed = |k: usize| unsafe { particles.get_unchecked(k) as *const _ as *const f64 };
+        // side (`DVec2` and `Packed` are `repr(C)`, `axis` a `DVec2` within an `Angle2`).
+        let i = |l: usize| unsafe { batch.first(l) };
+        let j = |l: usize| unsafe { batch.second(l) };
+        let pos = |at: usize| unsafe { element(positions.as_ptr(), at) };
+        let axis = |at: usize| unsafe {
+            element(orient.as_ptr(), at).byte_add(std::mem::offset_of!(Angle2, axis))
+        };
+        let packed = |at: usize| unsafe { element(particles.as_ptr(), at) };
         let (pos_i, pos_j) = unsafe {
             (
                 V2::from(L::load_pairs(|l| pos(i(l)))),

@@ -415,6 +415,7 @@ mod tests {
                 pairs,
                 index: Some(&index),
                 below: None,
+                offsets: None,
             };
             pool.install(|| {
                 p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
@@ -464,6 +465,7 @@ mod tests {
                     pairs,
                     index: Some(&index),
                     below: None,
+                    offsets: None,
                 };
                 // Twice: the second evaluation reuses the plan.
                 for _ in 0..2 {
@@ -513,6 +515,7 @@ mod tests {
                         pairs,
                         index: Some(&index),
                         below: None,
+                        offsets: None,
                     },
                 );
                 for k in 0..bodies.len() {

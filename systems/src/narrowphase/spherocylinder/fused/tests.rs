@@ -407,6 +407,7 @@ fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
             pairs: &bad,
             index: None,
             below,
+            offsets: None,
         };
         let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
         assert!(
