@@ -555,14 +555,16 @@ macro_rules! compiled_for_avx {
 }
 pub(crate) use compiled_for_avx;
 
-/// Lanes that add per-lane rows to memory: three lane values `a`, `b`, `c` as the row
-/// `[a_l, b_l, c_l, 0]` of each lane `l`, added to four `f64` side by side (a per-particle
-/// record of sums). The rows come out of the lanes by a transpose (shuffles only), and each
-/// is added with one packed addition of its four numbers: the same IEEE additions, lane by
-/// lane, as adding each number on its own, in fewer instructions.
+/// Lanes that add per-lane rows to memory: four lane values `a`, `b`, `c`, `d` as the row
+/// `[a_l, b_l, c_l, d_l]` of each lane `l`, added to four `f64` side by side (a per-particle
+/// record of sums), and its opposite `[-a_l, -b_l, -d_l, -c_l]` (negated, the last two
+/// swapped) to four others. The rows come out of the lanes by one transpose (shuffles only),
+/// the opposite from the row by a swap and a sign flip, and each is added with one packed
+/// addition: the same IEEE additions, lane by lane, as adding each number on its own (and
+/// negation is a sign flip there too), in fewer instructions.
 pub(crate) trait AddRows: Lanes {
-    /// For each lane `l` in order: adds `[first[0]_l, first[1]_l, first[2]_l, 0]` to the four
-    /// `f64` at `at_first(l)`, then `[second[0]_l, second[1]_l, second[2]_l, 0]` to those at
+    /// For each lane `l` in order: adds `[a_l, b_l, c_l, d_l]` (`v = [a, b, c, d]`) to the
+    /// four `f64` at `at_first(l)`, then `[-a_l, -b_l, -d_l, -c_l]` to those at
     /// `at_second(l)` (so a record named twice gets its additions in that order).
     ///
     /// # Safety
@@ -570,9 +572,8 @@ pub(crate) trait AddRows: Lanes {
     /// else reads or writes meanwhile.
     unsafe fn add_rows(
         at_first: impl FnMut(usize) -> *mut f64,
-        first: [Self; 3],
+        v: [Self; 4],
         at_second: impl FnMut(usize) -> *mut f64,
-        second: [Self; 3],
     );
 }
 
@@ -580,36 +581,28 @@ impl AddRows for F2 {
     #[inline(always)]
     unsafe fn add_rows(
         mut at_first: impl FnMut(usize) -> *mut f64,
-        first: [F2; 3],
+        v: [F2; 4],
         mut at_second: impl FnMut(usize) -> *mut f64,
-        second: [F2; 3],
     ) {
-        let (f0, f1) = rows2(first);
-        let (s0, s1) = rows2(second);
-        // SAFETY: the caller's promise.
-        unsafe {
-            add_row2(at_first(0), f0);
-            add_row2(at_second(0), s0);
-            add_row2(at_first(1), f1);
-            add_row2(at_second(1), s1);
+        // Rows of lanes 0 and 1, each as two halves `[a, b]` and `[c, d]`.
+        let rows = [
+            (F2::unpack_lo(v[0], v[1]), F2::unpack_lo(v[2], v[3])),
+            (F2::unpack_hi(v[0], v[1]), F2::unpack_hi(v[2], v[3])),
+        ];
+        for (l, (ab, cd)) in rows.into_iter().enumerate() {
+            // SAFETY: the caller's promise.
+            unsafe {
+                add_row2(at_first(l), (ab, cd));
+                // `[d, c]`: the high lane of `cd`, then its low one.
+                let dc = F2::unpack_lo(F2::unpack_hi(cd, cd), cd);
+                add_row2(at_second(l), (-ab, -dc));
+            }
         }
     }
 }
 
-/// The rows `[a_l, b_l, c_l, 0]` of lanes 0 and 1 of `[a, b, c]`, each as two halves.
-/// (Functions, not closures: a closure is not compiled for the target features of the
-/// function it is written in, so its intrinsics would not inline there.)
-#[inline(always)]
-fn rows2(v: [F2; 3]) -> ((F2, F2), (F2, F2)) {
-    let zero = F2::zero();
-    (
-        (F2::unpack_lo(v[0], v[1]), F2::unpack_lo(v[2], zero)),
-        (F2::unpack_hi(v[0], v[1]), F2::unpack_hi(v[2], zero)),
-    )
-}
-
 /// Adds the row `lo, hi` to the four `f64` at `p` (the row first, as a compiled `+=` takes
-/// its operands).
+/// its operands: where both are NaN, x86 keeps the first one's payload).
 ///
 /// # Safety
 /// As [`AddRows::add_rows`].
@@ -634,41 +627,50 @@ impl AddRows for F4 {
     #[inline(always)]
     unsafe fn add_rows(
         mut at_first: impl FnMut(usize) -> *mut f64,
-        first: [F4; 3],
+        v: [F4; 4],
         mut at_second: impl FnMut(usize) -> *mut f64,
-        second: [F4; 3],
     ) {
-        let (f, s) = (rows4(first), rows4(second));
-        // SAFETY: the caller's promise.
+        let rows = rows4(v);
+        // SAFETY: the caller's promise; AVX is enabled where F4 is used.
         unsafe {
-            for l in 0..4 {
-                add_row4(at_first(l), f[l]);
-                add_row4(at_second(l), s[l]);
+            for (l, row) in rows.into_iter().enumerate() {
+                add_row4(at_first(l), row);
+                add_row4(at_second(l), opposite4(row));
             }
         }
     }
 }
 
-/// The rows `[a_l, b_l, c_l, 0]` of the four lanes of `[a, b, c]`: a 4 x 4 transpose, whose
-/// unpacks pair lanes 0 and 1 (and 2 and 3) within each half and whose permutes take the
-/// halves apart.
+/// The rows `[a_l, b_l, c_l, d_l]` of the four lanes of `[a, b, c, d]`: a 4 x 4 transpose,
+/// whose unpacks pair lanes 0 and 1 (and 2 and 3) within each half and whose permutes take
+/// the halves apart. (Functions, not closures: a closure is not compiled for the target
+/// features of the function it is written in, so its intrinsics would not inline there.)
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn rows4(v: [F4; 3]) -> [__m256d; 4] {
+fn rows4(v: [F4; 4]) -> [__m256d; 4] {
     // SAFETY: AVX is enabled where F4 is used (see the type).
     unsafe {
-        let zero = _mm256_setzero_pd();
         let ab_even = _mm256_unpacklo_pd(v[0].0, v[1].0); // [a0 b0 | a2 b2]
         let ab_odd = _mm256_unpackhi_pd(v[0].0, v[1].0); // [a1 b1 | a3 b3]
-        let c_even = _mm256_unpacklo_pd(v[2].0, zero); // [c0 0 | c2 0]
-        let c_odd = _mm256_unpackhi_pd(v[2].0, zero); // [c1 0 | c3 0]
+        let cd_even = _mm256_unpacklo_pd(v[2].0, v[3].0); // [c0 d0 | c2 d2]
+        let cd_odd = _mm256_unpackhi_pd(v[2].0, v[3].0); // [c1 d1 | c3 d3]
         [
-            _mm256_permute2f128_pd::<0x20>(ab_even, c_even),
-            _mm256_permute2f128_pd::<0x20>(ab_odd, c_odd),
-            _mm256_permute2f128_pd::<0x31>(ab_even, c_even),
-            _mm256_permute2f128_pd::<0x31>(ab_odd, c_odd),
+            _mm256_permute2f128_pd::<0x20>(ab_even, cd_even),
+            _mm256_permute2f128_pd::<0x20>(ab_odd, cd_odd),
+            _mm256_permute2f128_pd::<0x31>(ab_even, cd_even),
+            _mm256_permute2f128_pd::<0x31>(ab_odd, cd_odd),
         ]
     }
+}
+
+/// `[-a, -b, -d, -c]` of the row `[a, b, c, d]`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn opposite4(row: __m256d) -> __m256d {
+    // SAFETY: AVX is enabled where F4 is used (see the type). Within each half, element 0
+    // takes element `imm` bit 0 (or 2), element 1 takes bit 1 (or 3): `0b0110` keeps the low
+    // half and swaps the high one.
+    unsafe { _mm256_xor_pd(_mm256_permute_pd::<0b0110>(row), _mm256_set1_pd(-0.0)) }
 }
 
 /// Adds `row` to the four `f64` at `p` (the row first, as a compiled `+=` takes its

@@ -300,7 +300,8 @@ impl Accumulate for Sink<'_> {
 /// pass adds a pair's share to each of its particles with one packed addition (four lanes'
 /// shares come out of the lanes as rows by a transpose, [`AddRows`]), where separate sums
 /// take an extract, an addition and a store for each number. Aligned to its size, so a
-/// record never straddles two cache lines. The fourth number only ever adds zeros.
+/// record never straddles two cache lines. The fourth number is scratch (the four-lane
+/// sweep adds the other particle's torques there, which saves a shuffle): never read.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 pub(super) struct SumRecord([f64; 4]);
@@ -350,11 +351,12 @@ impl Accumulate for Rows<'_> {
         // caller's promise); records are 32-byte aligned, four `f64` each.
         unsafe {
             let at = |k: usize| element(r, k) as *mut f64;
+            // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
+            // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
             L::add_rows(
                 |l| at(batch.first(l)),
-                [s.force.x, s.force.y, s.torque_i],
+                [s.force.x, s.force.y, s.torque_i, s.torque_j],
                 |l| at(batch.second(l)),
-                [-s.force.x, -s.force.y, -s.torque_j],
             );
         }
     }
