@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{compiled_for_avx, AddRows, Lanes, F2};
+use crate::lanes::{AddRows, Lanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -368,12 +368,28 @@ impl Accumulate for Rows<'_> {
 
 /// Moves the records' sums into `force` and `torque` and leaves every record zero, ready
 /// for the next sweep (so they need no zeroing pass of their own).
-#[inline(always)]
-fn take_sums_body(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+    let n = records.len();
+    assert!(force.len() == n && torque.len() == n);
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX; the three have `n` elements.
+        done = unsafe { take_sums_avx(records, force, torque) };
+    }
+    take_sums_from(done, records, force, torque);
+}
+
+/// [`take_sums`] from record `from` on, one at a time.
+fn take_sums_from(from: usize, records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
     // Zero as a value the compiler cannot see, so that no store becomes a `memset` (see
     // `pack_zeroing`).
     let zero = SumRecord([std::hint::black_box(0.0); 4]);
-    for ((r, f), t) in records.iter_mut().zip(force).zip(torque) {
+    for ((r, f), t) in records[from..]
+        .iter_mut()
+        .zip(&mut force[from..])
+        .zip(&mut torque[from..])
+    {
         let [x, y, tau, _] = r.0;
         *f = DVec2::new(x, y);
         *t = tau;
@@ -381,9 +397,51 @@ fn take_sums_body(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [
     }
 }
 
-compiled_for_avx! {
-    /// [`take_sums_body`], compiled for AVX where the CPU runs it.
-    fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) -> () = take_sums_body;
+/// [`take_sums`] four records at a time, as far as they go (returns how far): two forces
+/// per 32-byte store and four torques per store, the torques gathered two by two. About 4.75
+/// instructions per particle where one at a time takes 7.
+///
+/// # Safety
+/// The CPU runs AVX, and the three slices have the same length.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn take_sums_avx(
+    records: &mut [SumRecord],
+    force: &mut [DVec2],
+    torque: &mut [f64],
+) -> usize {
+    use std::arch::x86_64::*;
+    let n = records.len() / 4 * 4;
+    let (r, f, t) = (
+        records.as_mut_ptr() as *mut f64,
+        force.as_mut_ptr() as *mut f64,
+        torque.as_mut_ptr(),
+    );
+    // SAFETY: records `k..k + 4` are within the three slices (`DVec2` is two `f64`); the
+    // records are 32-byte aligned.
+    unsafe {
+        let zero = _mm256_setzero_pd();
+        for k in (0..n).step_by(4) {
+            let at = |m: usize| r.add(4 * (k + m));
+            for pair in [0, 2] {
+                let xy = _mm256_insertf128_pd::<1>(
+                    _mm256_castpd128_pd256(_mm_load_pd(at(pair))),
+                    _mm_load_pd(at(pair + 1)),
+                );
+                _mm256_storeu_pd(f.add(2 * (k + pair)), xy);
+            }
+            let t01 = _mm_unpacklo_pd(_mm_load_pd(at(0).add(2)), _mm_load_pd(at(1).add(2)));
+            let t23 = _mm_unpacklo_pd(_mm_load_pd(at(2).add(2)), _mm_load_pd(at(3).add(2)));
+            _mm256_storeu_pd(
+                t.add(k),
+                _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(t01), t23),
+            );
+            for m in 0..4 {
+                _mm256_store_pd(at(m), zero);
+            }
+        }
+    }
+    n
 }
 
 impl SpineContacts {
