@@ -441,3 +441,199 @@ fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
         (&vouched.0, &vouched.1, None)
     );
 }
+
+/// One sweep over `pairs` into the per-particle records ([`super::Rows`]), copied out as the
+/// pass does (`take_sums`), on four lanes (AVX) or two, reading the particles at `offsets`
+/// if given; as [`sweep_at`] gives them. The records are left zero, which is checked.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+unsafe fn sweep_rows(
+    sc: &SpineContacts,
+    cfg: &Configuration<Space2>,
+    pairs: &[(u32, u32)],
+    offsets: Option<&[[u32; 2]]>,
+    four: bool,
+    observed: bool,
+) -> Vec<u64> {
+    use super::{take_sums, Rows, SumRecord, Swept};
+    let n = sc.packed.len();
+    let mut records = vec![SumRecord::default(); n];
+    let mut contacts = ContactList::new();
+    let slots = if observed {
+        contacts.slots(pairs.len())
+    } else {
+        &mut []
+    };
+    let mut sink = Rows {
+        records: &mut records,
+        slots,
+        swept: Swept::new(glam::DMat2::ZERO),
+    };
+    let k = 1.3;
+    // SAFETY: every pair names particles of `sc.packed` (and `offsets` are theirs), with a
+    // slot for each when observed; AVX is the caller's promise.
+    unsafe {
+        match (four, observed) {
+            (true, true) => {
+                sc.dispatch_avx_with::<_, true, true>(cfg, pairs, offsets, k, &mut sink)
+            }
+            (true, false) => {
+                sc.dispatch_avx_with::<_, false, true>(cfg, pairs, offsets, k, &mut sink)
+            }
+            (false, true) => sc.dispatch_at_with::<crate::lanes::F2, _, true, true>(
+                cfg, pairs, offsets, k, &mut sink,
+            ),
+            (false, false) => sc.dispatch_at_with::<crate::lanes::F2, _, false, true>(
+                cfg, pairs, offsets, k, &mut sink,
+            ),
+        }
+    }
+    let swept = sink.swept;
+    contacts.commit(swept.found);
+    let (mut force, mut torque) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+    take_sums(&mut records, &mut force, &mut torque);
+    assert!(records
+        .iter()
+        .all(|r| r.0.iter().all(|&x| x.to_bits() == 0)));
+    swept_bits((force, torque), &contacts, &swept)
+}
+
+/// The records of the one-thread pass, on four lanes and on two, with the list's offsets and
+/// without, give bitwise the sweep of separate force and torque sums ([`super::Sink`], how
+/// the pass summed before): forces, torques, contacts, energy, virial and deepest overlap,
+/// for disks and spherocylinders, on a particle count that is not a multiple of four (the
+/// records are copied out four at a time) and on pair counts of every remainder by four.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn records_and_offsets_sum_bitwise_as_separate_sums() {
+    if !std::is_x86_feature_detected!("avx") {
+        eprintln!("no AVX on this CPU: only the two-lane path runs");
+        return;
+    }
+    let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
+    let many = |k: usize| 0.8 + 0.01 * k as f64;
+    type Case<'a> = (f64, &'a dyn Fn(usize) -> f64);
+    let cases: [Case; 4] = [
+        (0.0, &bidisperse),
+        (0.001, &bidisperse),
+        (0.7, &bidisperse),
+        (0.5, &many),
+    ];
+    for (seed, &(alpha, diameter)) in cases.iter().enumerate() {
+        let geom = SimBox::<Space2> {
+            sides: DVec2::splat(18.0),
+            deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+        }
+        .geometry(0.37);
+        let world = world(301, alpha, &geom, 40 + seed as u64, diameter);
+        let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.update(&bodies, &geom, 0.0);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut sc = SpineContacts::new();
+        sc.init(&world).unwrap();
+        sc.pack(&cfg);
+        let near = list.near();
+        let (all, offsets) = (near.pairs, near.offsets.unwrap());
+        assert!(all.len() > 100, "{} pairs", all.len());
+        for cut in 0..4 {
+            let (pairs, at) = (&all[..all.len() - cut], &offsets[..all.len() - cut]);
+            for observed in [false, true] {
+                // SAFETY: AVX was detected above.
+                let oracle = unsafe { sweep_at(&sc, &cfg, pairs, false, observed) };
+                for four in [false, true] {
+                    for offsets in [None, Some(at)] {
+                        let rows = unsafe { sweep_rows(&sc, &cfg, pairs, offsets, four, observed) };
+                        assert!(
+                            rows == oracle,
+                            "alpha {alpha}, {} pairs, four lanes {four}, offsets {}, observed {observed}",
+                            pairs.len(),
+                            offsets.is_some()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The near list keeps `[8 i, 8 j]` of each of its pairs, made again with them at every
+/// refresh and rebuild; other lists keep none. A list that does not vouch for its indices
+/// has its offsets ignored (its indices are checked, and a bad one is an error), as are
+/// offsets that are not as many as the pairs; a pass after an error sums afresh.
+#[test]
+fn near_list_offsets_are_its_pairs_and_checked_lists_ignore_them() {
+    use crate::broadphase::Candidates;
+    let (world, bodies, geom, mut list) = packing(0.5, 64, 0.8, 7);
+    assert!(list.near().offsets.is_none(), "the Verlet list keeps none");
+    let n = bodies.len();
+    let check = |list: &NeighborList<Space2>| {
+        let near = list.near();
+        let offsets = near.offsets.expect("the near list keeps offsets");
+        assert_eq!(offsets.len(), near.pairs.len());
+        for (&(i, j), &[a, b]) in near.pairs.iter().zip(offsets) {
+            assert_eq!((a, b), (8 * i, 8 * j));
+        }
+        assert!(!near.pairs.is_empty());
+    };
+    list.update(&bodies, &geom, 0.0);
+    check(&list);
+    assert!(Candidates::from(list.near().pairs).offsets.is_none());
+    // A rebuild for other particles: other pairs, their offsets; and back.
+    let (_, other, other_geom, _) = packing(0.5, 64, 0.8, 8);
+    for (bodies, geom) in [(&other, &other_geom), (&bodies, &geom)] {
+        let before = list.near().pairs.to_vec();
+        list.invalidate();
+        list.update(bodies, geom, 0.0);
+        assert_ne!(list.near().pairs, &before[..]);
+        check(&list);
+    }
+
+    let cfg = Configuration {
+        kin: &bodies.kin,
+        bodies: &bodies,
+        geometry: &geom,
+    };
+    let mut p = pipeline(&world);
+    let (mut contacts, mut acc) = (ContactList::new(), Accumulators::default());
+    let bad = vec![(0u32, 1u32), (2, n as u32)];
+    let bad_offsets: Vec<[u32; 2]> = bad.iter().map(|&(i, j)| [8 * i, 8 * j]).collect();
+    for below in [None, Some(n + 1)] {
+        let candidates = Candidates {
+            pairs: &bad,
+            index: None,
+            below,
+            offsets: Some(&bad_offsets),
+        };
+        let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
+        assert!(
+            matches!(got, Err(SimError::Config(_))),
+            "{below:?}: {got:?}"
+        );
+    }
+    let mut sums = |candidates: Candidates| {
+        p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
+            .unwrap();
+        let b: Vec<u64> = acc.force.iter().flat_map(|&f| bits(f)).collect();
+        (
+            b,
+            acc.torque.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+        )
+    };
+    let near = list.near();
+    let with = sums(near);
+    let short = &near.offsets.unwrap()[1..];
+    let mismatched = sums(Candidates {
+        offsets: Some(short),
+        ..near
+    });
+    let plain = sums(near.pairs.into());
+    assert_eq!(with, plain);
+    assert_eq!(mismatched, plain);
+}
