@@ -297,6 +297,8 @@ pub(crate) trait Lanes:
         Self::splat(0.0)
     }
     /// Lane `l` holds `l`.
+    // Used by the tests alone since the fused sweep stopped counting pairs in lanes.
+    #[allow(dead_code)]
     #[inline(always)]
     fn iota() -> Self {
         Self::from_fn(|l| l as f64)

@@ -738,13 +738,15 @@ impl SpineContacts {
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes.
         let mut crossed = 0u32;
-        // The deepest overlap of each lane so far and the index of its pair (a later pair
-        // wins a tie, as in the general pipeline); the lanes are merged at the end, the
-        // largest overlap and of equals the latest pair, so the outcome is the same at any
-        // width.
-        let mut deepest = L::splat(f64::NEG_INFINITY);
-        let mut deepest_at = L::zero();
-        let mut at = L::iota();
+        // The deepest overlap so far and the index of its pair (a later pair wins a tie, as
+        // in the general pipeline), taken pair by pair in pair order as the scalar routine
+        // does, so the outcome is the same at any width. A batch is looked into only if one
+        // of its overlaps is at least the deepest so far, which once a contact is found is
+        // rare (a packing has few record overlaps): one comparison per batch and one
+        // register, where tracking each lane's deepest pair took four registers, which the
+        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4).
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        let mut best_lanes = L::splat(f64::NEG_INFINITY);
         for (b, batch) in batches.enumerate() {
             let batch = Batch::<SCALED> {
                 pairs: batch,
@@ -758,21 +760,17 @@ impl SpineContacts {
             let p = unsafe { self.pair_lanes::<L, DISKS, SCALED>(src, &lanes, batch) };
             crossed |= p.crossed.bitmask();
             let s = p.harmonic::<OBSERVED>(stiffness);
-            if DEEPEST || OBSERVED {
-                let deeper = s.overlap.ge(deepest);
-                deepest = L::select(deeper, s.overlap, deepest);
-                deepest_at = L::select(deeper, at, deepest_at);
-                at = at + L::splat(L::N as f64);
+            if (DEEPEST || OBSERVED) && s.overlap.ge(best_lanes).bitmask() != 0 {
+                for l in 0..L::N {
+                    let overlap = s.overlap.lane(l);
+                    if overlap >= best.0 {
+                        best = (overlap, b * L::N + l);
+                    }
+                }
+                best_lanes = L::splat(best.0);
             }
             // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
             unsafe { sink.add_batch::<L, SCALED, OBSERVED>(batch, &p, &s) };
-        }
-        let mut best = (f64::NEG_INFINITY, 0usize);
-        for l in 0..L::N {
-            let candidate = (deepest.lane(l), deepest_at.lane(l) as usize);
-            if candidate.0 > best.0 || (candidate.0 == best.0 && candidate.1 > best.1) {
-                best = candidate;
-            }
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
