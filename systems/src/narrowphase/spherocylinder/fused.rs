@@ -296,7 +296,7 @@ impl Accumulate for Sink<'_> {
     }
 }
 
-/// A particle's force and torque sums side by side, `[f_x, f_y, tau, 0]`: the one-thread
+/// A particle's force and torque sums side by side, `[f_x, f_y, tau, scratch]`: the one-thread
 /// pass adds a pair's share to each of its particles with one packed addition (four lanes'
 /// shares come out of the lanes as rows by a transpose, [`AddRows`]), where separate sums
 /// take an extract, an addition and a store for each number. Aligned to its size, so a
@@ -371,12 +371,15 @@ impl Accumulate for Rows<'_> {
 fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
     let n = records.len();
     assert!(force.len() == n && torque.len() == n);
-    let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
+    let done = if crate::lanes::avx() {
         // SAFETY: the CPU runs AVX; the three have `n` elements.
-        done = unsafe { take_sums_avx(records, force, torque) };
-    }
+        unsafe { take_sums_avx(records, force, torque) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
     take_sums_from(done, records, force, torque);
 }
 
@@ -398,8 +401,8 @@ fn take_sums_from(from: usize, records: &mut [SumRecord], force: &mut [DVec2], t
 }
 
 /// [`take_sums`] four records at a time, as far as they go (returns how far): two forces
-/// per 32-byte store and four torques per store, the torques gathered two by two. About 4.75
-/// instructions per particle where one at a time takes 7.
+/// per 32-byte store and four torques per store, the torques gathered two by two (measured:
+/// 5.25 instructions per particle, where one at a time took 7).
 ///
 /// # Safety
 /// The CPU runs AVX, and the three slices have the same length.
@@ -516,14 +519,14 @@ impl SpineContacts {
                     slots,
                     swept: Swept::new(DMat2::ZERO),
                 };
-                // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
-                // by the list), `cfg` holds `n` particles, there is a record for each, and in
-                // observed mode there is a slot for every pair.
                 // The list's offsets of its pairs, if it keeps them (only a list that vouches
                 // for its indices does, made with its pairs).
                 let offsets = candidates
                     .offsets
                     .filter(|o| vouched && o.len() == pairs.len());
+                // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
+                // by the list, whose offsets are its pairs'), `cfg` holds `n` particles,
+                // there is a record for each, and in observed mode a slot for every pair.
                 unsafe {
                     if observed {
                         self.dispatch_with::<_, true, true>(

@@ -56,6 +56,10 @@ impl<const SCALED: bool> Batch<'_, SCALED> {
     /// The batch has a pair `l` (and its offsets when `SCALED`).
     #[inline(always)]
     pub unsafe fn first(self, l: usize) -> usize {
+        debug_assert!(
+            !SCALED || self.offsets[l][0] as usize == 8 * self.pairs[l].0 as usize,
+            "offsets that are not the pairs'"
+        );
         unsafe {
             if SCALED {
                 self.offsets.get_unchecked(l)[0] as usize
@@ -71,6 +75,10 @@ impl<const SCALED: bool> Batch<'_, SCALED> {
     /// As [`first`](Self::first).
     #[inline(always)]
     pub unsafe fn second(self, l: usize) -> usize {
+        debug_assert!(
+            !SCALED || self.offsets[l][1] as usize == 8 * self.pairs[l].1 as usize,
+            "offsets that are not the pairs'"
+        );
         unsafe {
             if SCALED {
                 self.offsets.get_unchecked(l)[1] as usize
