@@ -10,7 +10,7 @@
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
-use super::pair_lanes::{BoxLanes, PairLanes, Sources, V2};
+use super::pair_lanes::{element, Batch, BoxLanes, PairLanes, Sources, V2};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{Lanes, F2};
+use crate::lanes::{AddRows, Lanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -94,12 +94,12 @@ impl PairGeometry {
 }
 
 /// [`Share`] of a pair per lane.
-struct Shares<L> {
-    force: V2<L>,
-    torque_i: L,
-    torque_j: L,
-    energy: L,
-    overlap: L,
+pub(super) struct Shares<L> {
+    pub force: V2<L>,
+    pub torque_i: L,
+    pub torque_j: L,
+    pub energy: L,
+    pub overlap: L,
 }
 
 impl<L: Lanes> PairLanes<L> {
@@ -188,11 +188,86 @@ pub(super) trait Accumulate {
     /// `i` and `j` must be particles of the sums, and when `OBSERVED` there must be a slot
     /// for one more contact.
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share);
+    /// Takes the shares `s` of the pairs of `batch`, lane `l` for pair `batch[l]` (of
+    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order.
+    ///
+    /// # Safety
+    /// As [`add`](Self::add) for every pair of `batch`, which holds `L::N` pairs.
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        batch: Batch<'_, SCALED>,
+        p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) where
+        Self: Sized,
+    {
+        // SAFETY: the caller's promise.
+        unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) }
+    }
     /// The sums beside the per-particle ones.
     fn swept(&mut self) -> &mut Swept;
 }
 
-/// Adds each share to the per-particle sums at once.
+/// [`Accumulate::add_batch`] one lane after the other through [`Accumulate::add`].
+///
+/// # Safety
+/// As [`Accumulate::add_batch`].
+#[inline(always)]
+unsafe fn add_each<A: Accumulate, L: Lanes, const OBSERVED: bool>(
+    sink: &mut A,
+    batch: &[(u32, u32)],
+    p: &PairLanes<L>,
+    s: &Shares<L>,
+) {
+    let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
+    each_lane!(L::N, l, {
+        // SAFETY: a batch holds `L::N` pairs.
+        let (i, j) = unsafe { *batch.get_unchecked(l) };
+        let share = Share {
+            force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
+            torque_i: s.torque_i.lane(l),
+            torque_j: s.torque_j.lane(l),
+            energy: s.energy.lane(l),
+            overlap: s.overlap.lane(l),
+            neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
+            neg_torque_j: neg_tj.lane(l),
+        };
+        // Only what the sums read is taken out of the lanes unless observed.
+        let geometry = if OBSERVED {
+            p.lane(l)
+        } else {
+            PairGeometry::UNUSED
+        };
+        unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
+    });
+}
+
+/// What an observed pair adds beside the per-particle sums: energy, virial and its contact
+/// in the next slot (kept if the pair touches).
+#[inline(always)]
+fn observe(
+    swept: &mut Swept,
+    slots: &mut [Contact<Space2>],
+    i: u32,
+    j: u32,
+    p: &PairGeometry,
+    s: &Share,
+) {
+    swept.energy += s.energy;
+    let separation = if p.touching {
+        p.arm_j - p.arm_i
+    } else {
+        DVec2::ZERO
+    };
+    swept.virial = Space2::tensor_add(swept.virial, Space2::outer(separation, s.force));
+    slots[swept.found] = p.contact(i, j, s.force);
+    swept.found += p.touching as usize;
+}
+
+/// Adds each share to the per-particle sums at once, kept as separate force and torque
+/// arrays: how the pass summed before [`Rows`], the tests' oracle for it.
+#[cfg(test)]
 struct Sink<'a> {
     force: &'a mut [DVec2],
     torque: &'a mut [f64],
@@ -200,6 +275,7 @@ struct Sink<'a> {
     swept: Swept,
 }
 
+#[cfg(test)]
 impl Accumulate for Sink<'_> {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
@@ -211,22 +287,164 @@ impl Accumulate for Sink<'_> {
             *self.torque.get_unchecked_mut(ju) += s.neg_torque_j;
         }
         if OBSERVED {
-            self.swept.energy += s.energy;
-            let separation = if p.touching {
-                p.arm_j - p.arm_i
-            } else {
-                DVec2::ZERO
-            };
-            self.swept.virial =
-                Space2::tensor_add(self.swept.virial, Space2::outer(separation, s.force));
-            self.slots[self.swept.found] = p.contact(i, j, s.force);
-            self.swept.found += p.touching as usize;
+            observe(&mut self.swept, self.slots, i, j, p, s);
         }
     }
 
     fn swept(&mut self) -> &mut Swept {
         &mut self.swept
     }
+}
+
+/// A particle's force and torque sums side by side, `[f_x, f_y, tau, scratch]`: the one-thread
+/// pass adds a pair's share to each of its particles with one packed addition (four lanes'
+/// shares come out of the lanes as rows by a transpose, [`AddRows`]), where separate sums
+/// take an extract, an addition and a store for each number. Aligned to its size, so a
+/// record never straddles two cache lines. The fourth number is scratch (the four-lane
+/// sweep adds the other particle's torques there, which saves a shuffle): never read.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub(super) struct SumRecord([f64; 4]);
+
+/// Adds each share to the per-particle records of the one-thread pass: the same additions
+/// in the same order as [`Sink`], so the same sums.
+struct Rows<'a> {
+    records: &'a mut [SumRecord],
+    slots: &'a mut [Contact<Space2>],
+    swept: Swept,
+}
+
+impl Accumulate for Rows<'_> {
+    #[inline(always)]
+    unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
+        let r = self.records.as_mut_ptr();
+        // SAFETY: the caller's promise (a record per particle); `i != j` is not needed, the
+        // two records are taken one after the other.
+        unsafe {
+            let a = &mut (*r.add(i as usize)).0;
+            a[0] += s.force.x;
+            a[1] += s.force.y;
+            a[2] += s.torque_i;
+            let b = &mut (*r.add(j as usize)).0;
+            b[0] += s.neg_force.x;
+            b[1] += s.neg_force.y;
+            b[2] += s.neg_torque_j;
+        }
+        if OBSERVED {
+            observe(&mut self.swept, self.slots, i, j, p, s);
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        batch: Batch<'_, SCALED>,
+        p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        if OBSERVED {
+            // SAFETY: the caller's promise.
+            return unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) };
+        }
+        let r = self.records.as_mut_ptr();
+        // SAFETY: a batch holds `L::N` pairs, each naming particles of the records (the
+        // caller's promise); records are 32-byte aligned, four `f64` each.
+        unsafe {
+            let at = |k: usize| element(r, k) as *mut f64;
+            // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
+            // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
+            L::add_rows(
+                |l| at(batch.first(l)),
+                [s.force.x, s.force.y, s.torque_i, s.torque_j],
+                |l| at(batch.second(l)),
+            );
+        }
+    }
+
+    fn swept(&mut self) -> &mut Swept {
+        &mut self.swept
+    }
+}
+
+/// Moves the records' sums into `force` and `torque` and leaves every record zero, ready
+/// for the next sweep (so they need no zeroing pass of their own).
+fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+    let n = records.len();
+    assert!(force.len() == n && torque.len() == n);
+    #[cfg(target_arch = "x86_64")]
+    let done = if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX; the three have `n` elements.
+        unsafe { take_sums_avx(records, force, torque) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    take_sums_from(done, records, force, torque);
+}
+
+/// [`take_sums`] from record `from` on, one at a time.
+fn take_sums_from(from: usize, records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+    // Zero as a value the compiler cannot see, so that no store becomes a `memset` (see
+    // `pack_zeroing`).
+    let zero = SumRecord([std::hint::black_box(0.0); 4]);
+    for ((r, f), t) in records[from..]
+        .iter_mut()
+        .zip(&mut force[from..])
+        .zip(&mut torque[from..])
+    {
+        let [x, y, tau, _] = r.0;
+        *f = DVec2::new(x, y);
+        *t = tau;
+        *r = zero;
+    }
+}
+
+/// [`take_sums`] four records at a time, as far as they go (returns how far): two forces
+/// per 32-byte store and four torques per store, the torques gathered two by two (measured:
+/// 5.25 instructions per particle, where one at a time took 7).
+///
+/// # Safety
+/// The CPU runs AVX, and the three slices have the same length.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn take_sums_avx(
+    records: &mut [SumRecord],
+    force: &mut [DVec2],
+    torque: &mut [f64],
+) -> usize {
+    use std::arch::x86_64::*;
+    let n = records.len() / 4 * 4;
+    let (r, f, t) = (
+        records.as_mut_ptr() as *mut f64,
+        force.as_mut_ptr() as *mut f64,
+        torque.as_mut_ptr(),
+    );
+    // SAFETY: records `k..k + 4` are within the three slices (`DVec2` is two `f64`); the
+    // records are 32-byte aligned.
+    unsafe {
+        let zero = _mm256_setzero_pd();
+        for k in (0..n).step_by(4) {
+            let at = |m: usize| r.add(4 * (k + m));
+            for pair in [0, 2] {
+                let xy = _mm256_insertf128_pd::<1>(
+                    _mm256_castpd128_pd256(_mm_load_pd(at(pair))),
+                    _mm_load_pd(at(pair + 1)),
+                );
+                _mm256_storeu_pd(f.add(2 * (k + pair)), xy);
+            }
+            let t01 = _mm_unpacklo_pd(_mm_load_pd(at(0).add(2)), _mm_load_pd(at(1).add(2)));
+            let t23 = _mm_unpacklo_pd(_mm_load_pd(at(2).add(2)), _mm_load_pd(at(3).add(2)));
+            _mm256_storeu_pd(
+                t.add(k),
+                _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(t01), t23),
+            );
+            for m in 0..4 {
+                _mm256_store_pd(at(m), zero);
+            }
+        }
+    }
+    n
 }
 
 impl SpineContacts {
@@ -259,6 +477,9 @@ impl SpineContacts {
             pairs.iter().fold(0, |m, &(i, j)| m.max(i).max(j))
         };
         if !vouched && !pairs.is_empty() && largest as usize >= n {
+            // The sums are left zero, as the general pipeline leaves them on this error.
+            acc.force.fill(DVec2::ZERO);
+            acc.torque.fill(0.0);
             let &(i, j) = pairs
                 .iter()
                 .find(|&&(i, j)| i.max(j) as usize >= n)
@@ -272,6 +493,8 @@ impl SpineContacts {
         let swept = match candidates.index {
             // Sampled steps are rare: their extra sums stay on one thread.
             Some(index) if !observed && rayon::current_num_threads() > 1 => {
+                // The members add into the sums themselves, from zero.
+                self.pack_zeroing(cfg, Some((&mut acc.force, &mut acc.torque)));
                 let mut shares = std::mem::take(&mut self.shares);
                 let swept = self.fused_in_parallel(cfg, pairs, index, stiffness, acc, &mut shares);
                 self.shares = shares;
@@ -283,25 +506,47 @@ impl SpineContacts {
                 } else {
                     &mut []
                 };
-                let mut sink = Sink {
-                    force: &mut acc.force,
-                    torque: &mut acc.torque,
+                // The records are zero between sweeps (`take_sums` leaves them so), unless
+                // there are none yet for these particles or a sweep was cut short.
+                let mut records = std::mem::take(&mut self.records);
+                if records.len() != n || !self.records_zero {
+                    records.clear();
+                    records.resize(n, SumRecord::default());
+                }
+                self.records_zero = false;
+                let mut sink = Rows {
+                    records: &mut records,
                     slots,
                     swept: Swept::new(DMat2::ZERO),
                 };
+                // The list's offsets of its pairs, if it keeps them (only a list that vouches
+                // for its indices does, made with its pairs).
+                let offsets = candidates
+                    .offsets
+                    .filter(|o| vouched && o.len() == pairs.len());
                 // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
-                // by the list), `cfg` holds `n` particles, and in observed mode there is a
-                // slot for every pair.
+                // by the list, whose offsets are its pairs'), `cfg` holds `n` particles,
+                // there is a record for each, and in observed mode a slot for every pair.
                 unsafe {
                     if observed {
-                        self.dispatch::<_, true>(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, true, true>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     } else if outputs.deepest {
-                        self.dispatch::<_, false>(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, false, true>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     } else {
-                        self.dispatch_sums(cfg, pairs, stiffness, &mut sink)
+                        self.dispatch_with::<_, false, false>(
+                            cfg, pairs, offsets, stiffness, &mut sink,
+                        )
                     }
                 }
-                sink.swept
+                let swept = sink.swept;
+                take_sums(&mut records, &mut acc.force, &mut acc.torque);
+                self.records = records;
+                self.records_zero = true;
+                swept
             }
         };
         if let Some(pair) = swept.crossed {
@@ -339,34 +584,21 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, None, stiffness, sink) }
     }
 
-    /// [`Self::dispatch`] unobserved and without the deepest overlap (`sink`'s is left
-    /// as it was): the sums alone.
+    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed;
+    /// otherwise `sink`'s is left as it was), reading the particles at `offsets` if given
+    /// (see [`Batch`]).
     ///
     /// # Safety
-    /// As [`Self::dispatch`].
-    unsafe fn dispatch_sums<A: Accumulate>(
-        &self,
-        cfg: &Configuration<Space2>,
-        pairs: &[(u32, u32)],
-        stiffness: f64,
-        sink: &mut A,
-    ) {
-        // SAFETY: the caller's promise.
-        unsafe { self.dispatch_with::<A, false, false>(cfg, pairs, stiffness, sink) }
-    }
-
-    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed).
-    ///
-    /// # Safety
-    /// As [`Self::dispatch`].
+    /// As [`Self::dispatch`]; `offsets` holds `[8 i, 8 j]` of each pair `(i, j)` of `pairs`.
     #[inline(always)]
     unsafe fn dispatch_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
@@ -374,11 +606,13 @@ impl SpineContacts {
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
             return unsafe {
-                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
+                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
             };
         }
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
+        unsafe {
+            self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+        }
     }
 
     /// [`Self::dispatch`] on four lanes, compiled for AVX (so that its intrinsics inline).
@@ -411,11 +645,14 @@ impl SpineContacts {
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
         // SAFETY: the caller's promise.
-        unsafe { self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink) }
+        unsafe {
+            self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+        }
     }
 
     /// The sweep on lanes `L`, for this narrowphase's shapes.
@@ -426,14 +663,14 @@ impl SpineContacts {
     // width here.
     #[cfg(test)]
     #[inline(always)]
-    pub(super) unsafe fn dispatch_at<L: Lanes, A: Accumulate, const OBSERVED: bool>(
+    pub(super) unsafe fn dispatch_at<L: AddRows, A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         stiffness: f64,
         sink: &mut A,
     ) {
-        unsafe { self.dispatch_at_with::<L, A, OBSERVED, true>(cfg, pairs, stiffness, sink) }
+        unsafe { self.dispatch_at_with::<L, A, OBSERVED, true>(cfg, pairs, None, stiffness, sink) }
     }
 
     /// [`Self::dispatch_at`], finding the deepest overlap if `DEEPEST`.
@@ -442,7 +679,7 @@ impl SpineContacts {
     /// As [`Self::dispatch_at`].
     #[inline(always)]
     unsafe fn dispatch_at_with<
-        L: Lanes,
+        L: AddRows,
         A: Accumulate,
         const OBSERVED: bool,
         const DEEPEST: bool,
@@ -450,34 +687,53 @@ impl SpineContacts {
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
         stiffness: f64,
         sink: &mut A,
     ) {
         unsafe {
-            if self.disks {
-                self.sweep::<L, A, true, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
-            } else {
-                self.sweep::<L, A, false, OBSERVED, DEEPEST>(cfg, pairs, stiffness, sink)
+            match (self.disks, offsets) {
+                (true, Some(o)) => self
+                    .sweep::<L, A, true, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
+                (false, Some(o)) => self
+                    .sweep::<L, A, false, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
+                (true, None) => self.sweep::<L, A, true, false, OBSERVED, DEEPEST>(
+                    cfg,
+                    pairs,
+                    &[],
+                    stiffness,
+                    sink,
+                ),
+                (false, None) => self.sweep::<L, A, false, false, OBSERVED, DEEPEST>(
+                    cfg,
+                    pairs,
+                    &[],
+                    stiffness,
+                    sink,
+                ),
             }
         }
     }
 
     /// # Safety
-    /// As [`Self::dispatch`].
+    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets.
     #[inline(always)]
     unsafe fn sweep<
-        L: Lanes,
+        L: AddRows,
         A: Accumulate,
         const DISKS: bool,
+        const SCALED: bool,
         const OBSERVED: bool,
         const DEEPEST: bool,
     >(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
+        offsets: &[[u32; 2]],
         stiffness: f64,
         sink: &mut A,
     ) {
+        debug_assert!(!SCALED || offsets.len() == pairs.len());
         let lanes = BoxLanes::<L>::new(cfg.geometry);
         let src = Sources::new(self, cfg.kin);
         let batches = pairs.chunks_exact(L::N);
@@ -485,51 +741,39 @@ impl SpineContacts {
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes.
         let mut crossed = 0u32;
-        // The deepest overlap of each lane so far and the index of its pair (a later pair
-        // wins a tie, as in the general pipeline); the lanes are merged at the end, the
-        // largest overlap and of equals the latest pair, so the outcome is the same at any
-        // width.
-        let mut deepest = L::splat(f64::NEG_INFINITY);
-        let mut deepest_at = L::zero();
-        let mut at = L::iota();
-        for batch in batches {
-            let p = unsafe { self.pair_lanes::<L, DISKS>(src, &lanes, batch) };
+        // The deepest overlap so far and the index of its pair (a later pair wins a tie, as
+        // in the general pipeline), taken pair by pair in pair order as the scalar routine
+        // does, so the outcome is the same at any width. A batch is looked into only if one
+        // of its overlaps is at least the deepest so far, which once a contact is found is
+        // rare (a packing has few record overlaps): one comparison per batch and one
+        // register, where tracking each lane's deepest pair took four registers, which the
+        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4).
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        let mut best_lanes = L::splat(f64::NEG_INFINITY);
+        for (b, batch) in batches.enumerate() {
+            let batch = Batch::<SCALED> {
+                pairs: batch,
+                // SAFETY: when `SCALED`, there is an offset for every pair.
+                offsets: if SCALED {
+                    unsafe { offsets.get_unchecked(b * L::N..(b + 1) * L::N) }
+                } else {
+                    &[]
+                },
+            };
+            let p = unsafe { self.pair_lanes::<L, DISKS, SCALED>(src, &lanes, batch) };
             crossed |= p.crossed.bitmask();
             let s = p.harmonic::<OBSERVED>(stiffness);
-            if DEEPEST || OBSERVED {
-                let deeper = s.overlap.ge(deepest);
-                deepest = L::select(deeper, s.overlap, deepest);
-                deepest_at = L::select(deeper, at, deepest_at);
-                at = at + L::splat(L::N as f64);
+            if (DEEPEST || OBSERVED) && s.overlap.ge(best_lanes).bitmask() != 0 {
+                for l in 0..L::N {
+                    let overlap = s.overlap.lane(l);
+                    if overlap >= best.0 {
+                        best = (overlap, b * L::N + l);
+                    }
+                }
+                best_lanes = L::splat(best.0);
             }
-            let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
-            each_lane!(L::N, l, {
-                // SAFETY: a batch holds `L::N` pairs.
-                let (i, j) = unsafe { *batch.get_unchecked(l) };
-                let share = Share {
-                    force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
-                    torque_i: s.torque_i.lane(l),
-                    torque_j: s.torque_j.lane(l),
-                    energy: s.energy.lane(l),
-                    overlap: s.overlap.lane(l),
-                    neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
-                    neg_torque_j: neg_tj.lane(l),
-                };
-                // Only what the sums read is taken out of the lanes unless observed.
-                let geometry = if OBSERVED {
-                    p.lane(l)
-                } else {
-                    PairGeometry::UNUSED
-                };
-                unsafe { sink.add::<OBSERVED>(i, j, &geometry, &share) };
-            });
-        }
-        let mut best = (f64::NEG_INFINITY, 0usize);
-        for l in 0..L::N {
-            let candidate = (deepest.lane(l), deepest_at.lane(l) as usize);
-            if candidate.0 > best.0 || (candidate.0 == best.0 && candidate.1 > best.1) {
-                best = candidate;
-            }
+            // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
+            unsafe { sink.add_batch::<L, SCALED, OBSERVED>(batch, &p, &s) };
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
