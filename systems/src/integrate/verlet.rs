@@ -31,9 +31,9 @@ use crate::bodies::Kinematics;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Outputs};
+use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, Outputs};
 use crate::persist::{Persist, RestoreError};
-use crate::sim_box::SimBox;
+use crate::sim_box::{Flow, SimBox};
 use crate::space::{Space, Vector};
 use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
@@ -46,12 +46,20 @@ pub struct VelocityVerlet<S: Space> {
     pub pipeline: ForcePipeline<S>,
     inv_mass: Vec<f64>,
     inertia: Vec<S::Inertia>,
+    // The evaluation of `prepare` (its sums are then handed to the state, which holds the
+    // forces and torques of the evaluated configuration from then on) and of `advance`.
     now: Accumulators<S>,
     next: Accumulators<S>,
     next_contacts: ContactList<S>,
     moved: Kinematics<S>,
+    // The half-step velocities, which the corrector turns into the new ones in place.
     half_vel: Vec<S::Vector>,
     half_momentum: Vec<S::Angular>,
+    // The corrector's angular velocities (swapped into the state on success).
+    spun: Vec<S::Angular>,
+    // The sizes of `Integrator::measure_moves` (empty: none given) and the last step's move.
+    move_sizes: Vec<f64>,
+    last_move: Option<(f64, usize)>,
     // The state `now` belongs to: its kinematics, step and box.
     evaluated: Option<(Kinematics<S>, u64, SimBox<S>)>,
     // The predicted velocities `now` was evaluated at (after `advance`): a checkpoint saves
@@ -77,6 +85,9 @@ impl<S: Space> VelocityVerlet<S> {
             moved: Kinematics::default(),
             half_vel: Vec::new(),
             half_momentum: Vec::new(),
+            spun: Vec::new(),
+            move_sizes: Vec::new(),
+            last_move: None,
             evaluated: None,
             eval_vel: Vec::new(),
             eval_omega: Vec::new(),
@@ -181,9 +192,11 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 }
             }
             self.evaluated = Some((state.bodies.kin.clone(), step, state.sim_box));
+            // From here on the state holds the sums of the configuration evaluated (`advance`
+            // reads them there and hands it the next ones): a swap, not a copy.
+            std::mem::swap(&mut state.force, &mut self.now.force);
+            std::mem::swap(&mut state.torque, &mut self.now.torque);
         }
-        state.force.clone_from(&self.now.force);
-        state.torque.clone_from(&self.now.torque);
         state.totals = self.now.totals;
         Ok(())
     }
@@ -192,28 +205,63 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         let step = state.clock.step;
         let dt = state.clock.dt;
         let half_dt = 0.5 * dt;
+        let from = state.strain_at(step);
         let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
         self.stepped = false;
+        self.last_move = None;
         let kin = &state.bodies.kin;
+        let (force, torque) = (&state.force, &state.torque);
         let n = kin.pos.len();
         let m = &mut self.moved;
-        // Sized only: the loop below overwrites every entry.
+        // Sized only: the loops below overwrite every entry.
         for buf in [&mut m.pos, &mut m.vel, &mut self.half_vel] {
             buf.resize(n, S::Vector::ZERO);
         }
-        for buf in [&mut m.omega, &mut self.half_momentum] {
+        for buf in [&mut m.omega, &mut self.half_momentum, &mut self.spun] {
             buf.resize(n, <S::Angular as crate::space::Angular>::ZERO);
         }
         m.orient.resize(n, Default::default());
+        // Two measures of the moved positions taken on the way, bitwise the passes they
+        // replace: the neighbor list's displacement check (`Space::max_displacement_squared`
+        // in the form of a box without pure shear; 3D only, where that is the dimension's
+        // rule) and the health check's largest move (`Space::largest_move`, if asked for).
+        let displacement = state
+            .neighbors
+            .displacement_reference(n)
+            .filter(|_| S::DIM == 3 && !matches!(end_geom.flow, Flow::Pure(_)))
+            .map(|(reference, strain)| {
+                let shear = match end_geom.flow {
+                    Flow::Simple(_) => end_geom.strain - strain,
+                    _ => 0.0,
+                };
+                (reference, shear)
+            });
+        let sizes = (self.move_sizes.len() == n).then_some(&self.move_sizes[..]);
+        let mut max2: f64 = 0.0;
+        let mut worst = (0.0f64, 0usize);
         for k in 0..n {
             let v = kin.vel[k];
-            let acc = self.now.force[k] * self.inv_mass[k];
+            let acc = force[k] * self.inv_mass[k];
             let (r, shift) = end_geom.wrap(kin.pos[k] + (v + acc * half_dt) * dt);
             // The image across a sheared boundary moves with the flow difference over the shift.
             let jump = end_geom.shift_velocity(shift);
             m.pos[k] = r;
             self.half_vel[k] = v + acc * half_dt + jump;
             m.vel[k] = v + acc * dt + jump;
+            if let Some((reference, shear)) = displacement {
+                let r0 = reference[k];
+                let mut mapped = r0;
+                mapped.set(0, r0.get(0) + shear * r0.get(1));
+                let d2 = end_geom.min_image(r - mapped).0.length_squared();
+                max2 = if d2 > max2 { d2 } else { max2 };
+            }
+            if let Some(size) = sizes {
+                let (d, _) = end_geom.min_image(r - end_geom.affine_map(kin.pos[k], from));
+                let frac = d.length_squared().sqrt() / size[k];
+                if frac > worst.0 || frac.is_nan() {
+                    worst = (frac, k);
+                }
+            }
         }
         // The turn in one sweep of its own (on lanes in 3D): orientation, half-step angular
         // momentum and predicted angular velocity of every particle.
@@ -221,7 +269,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             &self.inertia,
             &kin.orient,
             &kin.omega,
-            &self.now.torque,
+            torque,
             half_dt,
             dt,
             &mut m.orient,
@@ -229,34 +277,32 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             &mut m.omega,
         );
         // The neighbor lists must hold every pair in contact in the moved configuration.
-        state
-            .neighbors
-            .ensure(&self.moved.pos, &state.bodies.reach, &end_geom);
+        let moved_squared = displacement.map(|_| max2);
+        state.neighbors.ensure_measured(
+            &self.moved.pos,
+            &state.bodies.reach,
+            &end_geom,
+            moved_squared,
+        );
         let cfg = Configuration {
             kin: &self.moved,
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        self.pipeline.evaluate_at_step(
-            &cfg,
-            state.neighbors.near(),
-            &mut self.next_contacts,
-            &mut self.next,
-            step,
-            Outputs::ALL,
-        )?;
-        // The predicted velocities are kept for a checkpoint by swapping them out (every entry
-        // of the buffers swapped in is overwritten by the corrector below, once sized).
-        std::mem::swap(&mut self.eval_vel, &mut self.moved.vel);
-        std::mem::swap(&mut self.eval_omega, &mut self.moved.omega);
-        self.moved.vel.resize(n, S::Vector::ZERO);
-        self.moved
-            .omega
-            .resize(n, <S::Angular as crate::space::Angular>::ZERO);
-        // Corrector, into the moved buffers; the state is replaced only if all is finite.
+        // The sums are checked below, in the pass that checks the new state.
+        self.pipeline
+            .evaluate_for(
+                &cfg,
+                state.neighbors.near(),
+                &mut self.next_contacts,
+                &mut self.next,
+                Outputs::ALL,
+            )
+            .map_err(|e| e.at_step(step))?;
+        // Corrector, into buffers of its own; the state is replaced only if all is finite,
+        // and the moved buffers keep the predicted velocities for a checkpoint.
         for k in 0..n {
-            self.moved.vel[k] =
-                self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            self.half_vel[k] = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
         }
         S::verlet_spin(
             &self.inertia,
@@ -264,29 +310,48 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             &self.half_momentum,
             &self.next.torque,
             half_dt,
-            &mut self.moved.omega,
+            &mut self.spun,
         );
-        // One branch-free pass tells whether all is finite; only then is the first one sought.
-        let moved = &self.moved;
+        // One branch-free pass tells whether the sums and the new state are all finite, and
+        // writes the copy of the new state that `prepare` compares the state with; only on
+        // failure are the errors sought, the sums' first, as `ForcePipeline::evaluate_at_step`
+        // reports them.
+        let (pos, orient) = (&self.moved.pos[..n], &self.moved.orient[..n]);
+        let (vel, omega) = (&self.half_vel[..n], &self.spun[..n]);
+        let (f, t) = (&self.next.force[..n], &self.next.torque[..n]);
+        let copy = &mut self
+            .evaluated
+            .get_or_insert_with(|| (Kinematics::default(), step, state.sim_box))
+            .0;
+        copy.pos.resize(n, S::Vector::ZERO);
+        copy.vel.resize(n, S::Vector::ZERO);
+        copy.orient.resize(n, Default::default());
+        copy.omega
+            .resize(n, <S::Angular as crate::space::Angular>::ZERO);
+        let (cp, cq) = (&mut copy.pos[..n], &mut copy.orient[..n]);
+        let (cv, cw) = (&mut copy.vel[..n], &mut copy.omega[..n]);
         let mut all = true;
-        for (((r, q), v), w) in moved
-            .pos
-            .iter()
-            .zip(&moved.orient)
-            .zip(&moved.vel)
-            .zip(&moved.omega)
-        {
-            all &= r.is_finite()
-                & S::orientation_is_finite(q)
-                & v.is_finite()
-                & crate::space::Angular::is_finite(*w);
+        for k in 0..n {
+            all &= pos[k].is_finite()
+                & S::orientation_is_finite(&orient[k])
+                & vel[k].is_finite()
+                & crate::space::Angular::is_finite(omega[k])
+                & f[k].is_finite()
+                & crate::space::Angular::is_finite(t[k]);
+            cp[k] = pos[k];
+            cq[k] = orient[k];
+            cv[k] = vel[k];
+            cw[k] = omega[k];
         }
         if !all {
+            // The copy belongs to the state, which stays as it was.
+            copy.clone_from(&state.bodies.kin);
+            check_finite(&self.next, step)?;
             let finite = |k: usize| {
-                moved.pos[k].is_finite()
-                    && S::orientation_is_finite(&moved.orient[k])
-                    && moved.vel[k].is_finite()
-                    && crate::space::Angular::is_finite(moved.omega[k])
+                pos[k].is_finite()
+                    && S::orientation_is_finite(&orient[k])
+                    && vel[k].is_finite()
+                    && crate::space::Angular::is_finite(omega[k])
             };
             let k = (0..n).find(|&k| !finite(k)).unwrap_or(0);
             return Err(SimError::NonFinite {
@@ -295,25 +360,35 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 what: "the position, orientation or velocity",
             });
         }
+        // The predicted velocities go to `eval_vel` (kept for a checkpoint), the corrected
+        // ones into the moved state: swaps, not copies.
+        std::mem::swap(&mut self.eval_vel, &mut self.moved.vel);
+        std::mem::swap(&mut self.moved.vel, &mut self.half_vel);
+        std::mem::swap(&mut self.eval_omega, &mut self.moved.omega);
+        std::mem::swap(&mut self.moved.omega, &mut self.spun);
         std::mem::swap(&mut state.bodies.kin, &mut self.moved);
         self.stepped = true;
-        std::mem::swap(&mut self.now, &mut self.next);
+        self.last_move = sizes.map(|_| worst);
+        std::mem::swap(&mut state.force, &mut self.next.force);
+        std::mem::swap(&mut state.torque, &mut self.next.torque);
+        self.now.totals = self.next.totals;
         std::mem::swap(&mut state.contacts, &mut self.next_contacts);
         state.clock.step += 1;
-        state.force.clone_from(&self.now.force);
-        state.torque.clone_from(&self.now.torque);
         state.totals = self.now.totals;
-        match &mut self.evaluated {
-            Some((kin, s, b)) => {
-                kin.clone_from(&state.bodies.kin);
-                *s = state.clock.step;
-                *b = state.sim_box;
-            }
-            None => {
-                self.evaluated = Some((state.bodies.kin.clone(), state.clock.step, state.sim_box))
-            }
+        if let Some((_, s, b)) = &mut self.evaluated {
+            *s = state.clock.step;
+            *b = state.sim_box;
         }
         Ok(())
+    }
+
+    fn measure_moves(&mut self, size: &[f64]) {
+        self.move_sizes.clear();
+        self.move_sizes.extend_from_slice(size);
+    }
+
+    fn largest_move(&self) -> Option<(f64, usize)> {
+        self.stepped.then_some(self.last_move).flatten()
     }
 
     fn previous(&self) -> Option<&Kinematics<S>> {
