@@ -131,11 +131,34 @@ impl<S: Space> VelocityVerlet<S> {
     fn is_current(&self, state: &State<S>) -> bool {
         match &self.evaluated {
             Some((kin, step, sim_box)) => {
-                *step == state.clock.step && *sim_box == state.sim_box && *kin == state.bodies.kin
+                *step == state.clock.step
+                    && *sim_box == state.sim_box
+                    && same_bits(kin, &state.bodies.kin)
             }
             None => false,
         }
     }
+}
+
+/// Whether two kinematics hold the same bits: the copy of the evaluated state is made from
+/// the very values the state holds, so any change made to the state since shows in its
+/// bits. Compared as bytes (one `memcmp` per array, a few instructions per particle, where
+/// the float comparison element by element cost about 60).
+fn same_bits<S: Space>(a: &Kinematics<S>, b: &Kinematics<S>) -> bool {
+    bytes(&a.pos) == bytes(&b.pos)
+        && bytes(&a.orient) == bytes(&b.orient)
+        && bytes(&a.vel) == bytes(&b.vel)
+        && bytes(&a.omega) == bytes(&b.omega)
+}
+
+/// The bytes of a slice of kinematic values (vectors, orientations, angular velocities).
+fn bytes<T: Copy>(v: &[T]) -> &[u8] {
+    // Every kinematic type of a dimension is made of `f64` fields only (glam's vectors and
+    // quaternions, `Angle2`, `f64`), so it has no padding: a whole number of `f64`s.
+    const { assert!(std::mem::size_of::<T>() % 8 == 0 && std::mem::align_of::<T>() == 8) };
+    // SAFETY: `v` is `size_of_val(v)` initialised bytes with no padding (above), valid for
+    // the lifetime of `v`, and `u8` has no alignment requirement.
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
 impl<S: Space> Integrator<S> for VelocityVerlet<S> {

@@ -75,6 +75,84 @@ fn scaled_rotation_outer(q: DQuat, w: DVec3) -> DMat3 {
     )
 }
 
+/// [`inverse_shape_matrix`]`(orient[k], semi_axes[k])` of every particle into `out` (cleared
+/// first), several particles at a time (four AVX lanes, two SSE2 lanes elsewhere): glam's
+/// `DMat3::from_quat` and the written-out entries of `scaled_rotation_outer`, the same
+/// operations in the same order lane by lane (no fused multiply-add), so the same bits.
+pub(crate) fn inverse_shape_matrices(orient: &[DQuat], semi_axes: &[DVec3], out: &mut Vec<DMat3>) {
+    assert_eq!(orient.len(), semi_axes.len());
+    out.clear();
+    out.resize(orient.len(), DMat3::ZERO);
+    if orient.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { inverse_shapes_avx(orient, semi_axes, out) };
+    }
+    inverse_shapes_at::<crate::lanes::F2>(orient, semi_axes, out)
+}
+
+/// [`inverse_shapes_at`] on four lanes, compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn inverse_shapes_avx(orient: &[DQuat], semi_axes: &[DVec3], out: &mut [DMat3]) {
+    inverse_shapes_at::<crate::lanes::F4>(orient, semi_axes, out)
+}
+
+/// [`inverse_shape_matrices`] on lanes `L` (`out` sized, not empty).
+#[inline(always)]
+fn inverse_shapes_at<L: crate::lanes::Lanes>(
+    orient: &[DQuat],
+    semi_axes: &[DVec3],
+    out: &mut [DMat3],
+) {
+    let n = orient.len();
+    let one = L::splat(1.0);
+    for start in (0..n).step_by(L::N) {
+        let used = L::N.min(n - start);
+        let k = |l: usize| start + l.min(used - 1);
+        let (x, y, z, w) = (
+            L::from_fn(|l| orient[k(l)].x),
+            L::from_fn(|l| orient[k(l)].y),
+            L::from_fn(|l| orient[k(l)].z),
+            L::from_fn(|l| orient[k(l)].w),
+        );
+        // `semi_axes * semi_axes`, the weights of `inverse_shape_matrix`.
+        let (bx, by, bz) = (
+            L::from_fn(|l| semi_axes[k(l)].x),
+            L::from_fn(|l| semi_axes[k(l)].y),
+            L::from_fn(|l| semi_axes[k(l)].z),
+        );
+        let (wx_, wy_, wz_) = (bx * bx, by * by, bz * bz);
+        // `DMat3::from_quat`.
+        let (x2, y2, z2) = (x + x, y + y, z + z);
+        let (xx, xy, xz) = (x * x2, x * y2, x * z2);
+        let (yy, yz, zz) = (y * y2, y * z2, z * z2);
+        let (wx, wy, wz) = (w * x2, w * y2, w * z2);
+        let e0 = [one - (yy + zz), xy + wz, xz - wy];
+        let e1 = [xy - wz, one - (xx + zz), yz + wx];
+        let e2 = [xz + wy, yz - wx, one - (xx + yy)];
+        let entry = |m: usize, n: usize| {
+            wx_ * (e0[m] * e0[n]) + wy_ * (e1[m] * e1[n]) + wz_ * (e2[m] * e2[n])
+        };
+        let (mxx, mxy, mxz) = (entry(0, 0), entry(0, 1), entry(0, 2));
+        let (myy, myz, mzz) = (entry(1, 1), entry(1, 2), entry(2, 2));
+        for (l, o) in out[start..start + used].iter_mut().enumerate() {
+            let (xy, xz, yz) = (mxy.lane(l), mxz.lane(l), myz.lane(l));
+            *o = DMat3::from_cols(
+                DVec3::new(mxx.lane(l), xy, xz),
+                DVec3::new(xy, myy.lane(l), yz),
+                DVec3::new(xz, yz, mzz.lane(l)),
+            );
+        }
+    }
+}
+
 /// Result of the Perram-Wertheim contact computation for a pair `(i, j)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PwContact {
@@ -361,6 +439,46 @@ pub fn perram_wertheim_from(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inverse shape matrices on lanes, at every width this CPU runs and for every count
+    /// up to a few widths, are bitwise [`inverse_shape_matrix`] (random unit quaternions,
+    /// the identity and a half turn, unequal semi-axes).
+    #[test]
+    fn inverse_shapes_on_lanes_are_the_scalar_matrices() {
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut unif = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 37;
+        let orient: Vec<DQuat> = (0..n)
+            .map(|k| match k {
+                0 => DQuat::IDENTITY,
+                1 => DQuat::from_rotation_z(std::f64::consts::PI),
+                _ => DQuat::from_xyzw(unif() - 0.5, unif() - 0.5, unif() - 0.5, unif() - 0.5)
+                    .normalize(),
+            })
+            .collect();
+        let semi: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(0.3 + unif(), 0.1 + unif(), 0.1 + unif()))
+            .collect();
+        let bits = |m: &DMat3| m.to_cols_array().map(f64::to_bits);
+        for count in (0..10).chain([n]) {
+            let want: Vec<_> = (0..count)
+                .map(|k| bits(&inverse_shape_matrix(orient[k], semi[k])))
+                .collect();
+            let mut got = vec![DMat3::IDENTITY; 3];
+            inverse_shape_matrices(&orient[..count], &semi[..count], &mut got);
+            assert_eq!(got.iter().map(bits).collect::<Vec<_>>(), want, "{count}");
+            let mut two = vec![DMat3::ZERO; count];
+            if count > 0 {
+                inverse_shapes_at::<crate::lanes::F2>(&orient[..count], &semi[..count], &mut two);
+            }
+            assert_eq!(two.iter().map(bits).collect::<Vec<_>>(), want, "{count}");
+        }
+    }
 
     /// The written-out shape matrices are bitwise those of the sum over the body axes they
     /// replaced (`sum_k w_k (e_k[m] e_k[n])`), for inverse and direct shape matrices alike.

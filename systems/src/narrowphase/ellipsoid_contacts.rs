@@ -16,8 +16,10 @@
 //! them the last bits of every result, depend only on the previous configuration evaluated,
 //! not on the neighbor list's rebuild schedule or contents.
 
+#[cfg(test)]
+use super::ellipsoid::inverse_shape_matrix;
 use super::ellipsoid::lanes::perram_wertheim_lanes;
-use super::ellipsoid::{inverse_shape_matrix, perram_wertheim_from};
+use super::ellipsoid::{inverse_shape_matrices, perram_wertheim_from};
 use crate::components::Ellipsoid;
 use crate::contact::{Contact, ContactList};
 use crate::error::SimError;
@@ -175,14 +177,7 @@ impl Narrowphase<Space3> for PerramWertheim {
     ) -> Result<(), SimError> {
         let pos = &cfg.kin.pos;
         let reach = &cfg.bodies.reach;
-        self.inverse_shapes.clear();
-        self.inverse_shapes.extend(
-            cfg.kin
-                .orient
-                .iter()
-                .zip(&self.semi_axes)
-                .map(|(q, b)| inverse_shape_matrix(*q, *b)),
-        );
+        inverse_shape_matrices(&cfg.kin.orient, &self.semi_axes, &mut self.inverse_shapes);
         self.align_warm_starts(pairs);
         // The starts become `start_lambda` (kept for a checkpoint) and this call's results
         // go to `warm_lambda`, every slot of which is written below: a swap, not a copy.
