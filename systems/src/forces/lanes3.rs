@@ -14,6 +14,7 @@ use crate::contact::Contact;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2, V3};
+use crate::sim_box::Flow;
 use crate::space::Space3;
 use crate::system::Totals;
 use glam::{DMat3, DVec3};
@@ -37,6 +38,31 @@ fn split<L: Lanes>(v: L) -> [f64; 4] {
 #[inline(always)]
 fn at(v: &[[f64; 4]; 3], l: usize) -> DVec3 {
     DVec3::new(v[0][l], v[1][l], v[2][l])
+}
+
+/// `Geometry::shift_velocity` of `shift` on lanes: the host flow's velocity at the lattice
+/// vector, the same operations lane by lane (so the same bits, the zeros included).
+#[inline(always)]
+fn shift_velocity<L: Lanes>(flow: Flow, shift: V3<L>) -> V3<L> {
+    let zero = L::zero();
+    match flow {
+        Flow::None => V3 {
+            x: zero,
+            y: zero,
+            z: zero,
+        },
+        Flow::Simple(rate) => V3 {
+            x: L::splat(rate) * shift.y,
+            y: zero,
+            z: zero,
+        },
+        // `0.5 * rate * r` is `(0.5 rate) r`.
+        Flow::Pure(rate) => V3 {
+            x: L::splat(0.5 * rate) * shift.x,
+            y: L::splat(-0.5 * rate) * shift.y,
+            z: zero,
+        },
+    }
 }
 
 /// [`HarmonicRepulsion`](super::HarmonicRepulsion) of stiffness `k_e`, then
@@ -87,7 +113,7 @@ fn sums_at<L: Lanes>(
 ) {
     let vel = &cfg.kin.vel;
     let omega = &cfg.kin.omega;
-    let geom = cfg.geometry;
+    let flow = cfg.geometry.flow;
     let n = contacts.len();
     let (one, zero) = (L::splat(1.0), L::zero());
     let (ke, kd) = (L::splat(k_e), L::splat(k_d));
@@ -119,7 +145,7 @@ fn sums_at<L: Lanes>(
             .add(V3::<L>::gather(|l| omega[c(l).i as usize]).cross(arm_i));
         let at_j = V3::<L>::gather(|l| vel[c(l).j as usize])
             .add(V3::<L>::gather(|l| omega[c(l).j as usize]).cross(arm_j))
-            .sub(V3::<L>::gather(|l| geom.shift_velocity(c(l).shift)));
+            .sub(shift_velocity(flow, V3::<L>::gather(|l| c(l).shift)));
         let force = force.sub(at_i.sub(at_j).scale(kd));
         // The sums' terms: torques `s x F` and the dyad `(r_i - r_j) F^T` by columns.
         let torque_i = components(arm_i.cross(force));
@@ -186,17 +212,26 @@ mod tests {
             reach: vec![0.6; n],
             measure: vec![1.0; n],
         };
-        let geom = SimBox::<Space3> {
-            sides: DVec3::splat(8.0),
-            deformation: Deformation::SimpleShear { strain_rate: 0.03 },
-        }
-        .geometry(0.37);
-        let cfg = Configuration {
-            kin: &bodies.kin,
-            bodies: &bodies,
-            geometry: &geom,
-        };
-        for count in (0..12).chain([37]) {
+        // Every flow, so every form of the shift velocity.
+        let deformations = [
+            Deformation::SimpleShear { strain_rate: 0.03 },
+            Deformation::Still,
+            Deformation::PureShear { strain_rate: 0.03 },
+        ];
+        for (deformation, count) in deformations
+            .into_iter()
+            .flat_map(|d| (0..12).chain([37]).map(move |c| (d, c)))
+        {
+            let geom = SimBox::<Space3> {
+                sides: DVec3::splat(8.0),
+                deformation,
+            }
+            .geometry(0.37);
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies: &bodies,
+                geometry: &geom,
+            };
             let mut contacts: Vec<Contact<Space3>> = (0..count)
                 .map(|k| {
                     let i = (k * 7) % n;

@@ -81,8 +81,11 @@ fn scaled_rotation_outer(q: DQuat, w: DVec3) -> DMat3 {
 /// operations in the same order lane by lane (no fused multiply-add), so the same bits.
 pub(crate) fn inverse_shape_matrices(orient: &[DQuat], semi_axes: &[DVec3], out: &mut Vec<DMat3>) {
     assert_eq!(orient.len(), semi_axes.len());
-    out.clear();
-    out.resize(orient.len(), DMat3::ZERO);
+    // Sized only (every entry is written below): no zeroing pass at every call.
+    if out.len() != orient.len() {
+        out.clear();
+        out.resize(orient.len(), DMat3::ZERO);
+    }
     if orient.is_empty() {
         return;
     }
