@@ -111,75 +111,161 @@ fn sums_at<L: Lanes>(
     contacts: &mut [Contact<Space3>],
     acc: &mut Accumulators<Space3>,
 ) {
-    let vel = &cfg.kin.vel;
-    let omega = &cfg.kin.omega;
-    let flow = cfg.geometry.flow;
+    let law = Law::<L>::new(cfg, k_e, k_d);
     let n = contacts.len();
-    let (one, zero) = (L::splat(1.0), L::zero());
-    let (ke, kd) = (L::splat(k_e), L::splat(k_d));
-    // `0.5 * k_e * overlap * overlap` is `((0.5 k_e) overlap) overlap`.
-    let half_ke = L::splat(0.5 * k_e);
-    let mut harmonic = 0.0;
-    let mut virial = acc.totals.virial;
+    let mut sums = Sums::new(acc);
     for start in (0..n).step_by(L::N) {
         let used = L::N.min(n - start);
         let k: [usize; 4] = std::array::from_fn(|l| start + l.min(used - 1));
         let c = |l: usize| &contacts[k[l]];
-        let (arm_i, arm_j) = (
+        let terms = law.terms(
+            L::from_fn(|l| c(l).xi),
+            V3::<L>::gather(|l| c(l).grad),
             V3::<L>::gather(|l| c(l).arm_i),
             V3::<L>::gather(|l| c(l).arm_j),
+            V3::<L>::gather(|l| c(l).shift),
+            |l| (c(l).i as usize, c(l).j as usize),
         );
+        // In contact order, as the general pipeline adds them.
+        for l in 0..used {
+            let c = &mut contacts[start + l];
+            c.force = sums.add(&terms, l, c.i as usize, c.j as usize);
+        }
+    }
+    sums.finish(contacts);
+}
+
+/// The two laws of the inertial model on lanes, for one configuration.
+pub(crate) struct Law<'a, L> {
+    vel: &'a [DVec3],
+    omega: &'a [DVec3],
+    flow: Flow,
+    ke: L,
+    kd: L,
+    // `0.5 * k_e * overlap * overlap` is `((0.5 k_e) overlap) overlap`.
+    half_ke: L,
+}
+
+/// One contact per lane: its pair force, the two torques, the virial dyad by columns and
+/// the energy, each component's lanes in an array.
+pub(crate) struct Terms {
+    force: [[f64; 4]; 3],
+    torque_i: [[f64; 4]; 3],
+    torque_j: [[f64; 4]; 3],
+    dyad: [[[f64; 4]; 3]; 3],
+    energy: [f64; 4],
+}
+
+impl<'a, L: Lanes> Law<'a, L> {
+    /// [`HarmonicRepulsion`](super::HarmonicRepulsion) of stiffness `k_e` and
+    /// [`ContactDamping`](crate::damping::ContactDamping) of coefficient `k_d` in `cfg`.
+    #[inline(always)]
+    pub(crate) fn new(cfg: &'a Configuration<Space3>, k_e: f64, k_d: f64) -> Self {
+        Law {
+            vel: &cfg.kin.vel,
+            omega: &cfg.kin.omega,
+            flow: cfg.geometry.flow,
+            ke: L::splat(k_e),
+            kd: L::splat(k_d),
+            half_ke: L::splat(0.5 * k_e),
+        }
+    }
+
+    /// The terms of the contacts in the lanes (`xi`, `grad`, the arms and the shift of
+    /// each; `pair(l)` its particles), with the general pipeline's operations: the harmonic
+    /// force added to zero, then the damping subtracted, then the torques and the dyad.
+    #[inline(always)]
+    pub(crate) fn terms(
+        &self,
+        xi: L,
+        grad: V3<L>,
+        arm_i: V3<L>,
+        arm_j: V3<L>,
+        shift: V3<L>,
+        pair: impl Fn(usize) -> (usize, usize),
+    ) -> Terms {
+        let (one, zero) = (L::splat(1.0), L::zero());
         // HarmonicRepulsion: `force += grad (k_e (1 - xi))` onto the zero the contact holds.
-        let overlap = one - L::from_fn(|l| c(l).xi);
-        let grad = V3::<L>::gather(|l| c(l).grad);
+        let overlap = one - xi;
         let force = V3 {
             x: zero,
             y: zero,
             z: zero,
         }
-        .add(grad.scale(ke * overlap));
-        let energy = split(half_ke * overlap * overlap);
+        .add(grad.scale(self.ke * overlap));
+        let energy = split(self.half_ke * overlap * overlap);
         // ContactDamping: the contact-point velocities, j's image moving with the flow
         // difference over the shift.
-        let at_i = V3::<L>::gather(|l| vel[c(l).i as usize])
-            .add(V3::<L>::gather(|l| omega[c(l).i as usize]).cross(arm_i));
-        let at_j = V3::<L>::gather(|l| vel[c(l).j as usize])
-            .add(V3::<L>::gather(|l| omega[c(l).j as usize]).cross(arm_j))
-            .sub(shift_velocity(flow, V3::<L>::gather(|l| c(l).shift)));
-        let force = force.sub(at_i.sub(at_j).scale(kd));
+        let (vel, omega) = (self.vel, self.omega);
+        let at_i = V3::<L>::gather(|l| vel[pair(l).0])
+            .add(V3::<L>::gather(|l| omega[pair(l).0]).cross(arm_i));
+        let at_j = V3::<L>::gather(|l| vel[pair(l).1])
+            .add(V3::<L>::gather(|l| omega[pair(l).1]).cross(arm_j))
+            .sub(shift_velocity(self.flow, shift));
+        let force = force.sub(at_i.sub(at_j).scale(self.kd));
         // The sums' terms: torques `s x F` and the dyad `(r_i - r_j) F^T` by columns.
-        let torque_i = components(arm_i.cross(force));
-        let torque_j = components(arm_j.cross(force));
         let sep = arm_j.sub(arm_i);
-        let dyad = [
-            components(sep.scale(force.x)),
-            components(sep.scale(force.y)),
-            components(sep.scale(force.z)),
-        ];
-        let force = components(force);
-        // In contact order, as the general pipeline adds them.
-        for l in 0..used {
-            let c = &mut contacts[start + l];
-            let f = at(&force, l);
-            c.force = f;
-            let (i, j) = (c.i as usize, c.j as usize);
-            acc.force[i] += f;
-            acc.force[j] -= f;
-            acc.torque[i] += at(&torque_i, l);
-            acc.torque[j] -= at(&torque_j, l);
-            virial += DMat3::from_cols(at(&dyad[0], l), at(&dyad[1], l), at(&dyad[2], l));
-            harmonic += energy[l];
+        Terms {
+            torque_i: components(arm_i.cross(force)),
+            torque_j: components(arm_j.cross(force)),
+            dyad: [
+                components(sep.scale(force.x)),
+                components(sep.scale(force.y)),
+                components(sep.scale(force.z)),
+            ],
+            force: components(force),
+            energy,
         }
     }
-    // The general pipeline's energy: each law's added to 0 in order (damping's is 0).
-    let mut energy = 0.0;
-    energy += harmonic;
-    energy += 0.0;
-    acc.totals = Totals {
-        energy,
-        virial,
-        deepest: deepest(contacts),
-    };
+}
+
+/// The per-particle sums, virial and energy being made, one contact after the other.
+pub(crate) struct Sums<'a> {
+    acc: &'a mut Accumulators<Space3>,
+    virial: DMat3,
+    harmonic: f64,
+}
+
+impl<'a> Sums<'a> {
+    /// Sums into `acc` (zeroed, as `Accumulators::reset` leaves it).
+    #[inline(always)]
+    pub(crate) fn new(acc: &'a mut Accumulators<Space3>) -> Self {
+        let virial = acc.totals.virial;
+        Sums {
+            acc,
+            virial,
+            harmonic: 0.0,
+        }
+    }
+
+    /// Adds the contact of lane `l` between `i` and `j`, as the general pipeline adds it;
+    /// returns its pair force.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, t: &Terms, l: usize, i: usize, j: usize) -> DVec3 {
+        let f = at(&t.force, l);
+        let acc = &mut *self.acc;
+        acc.force[i] += f;
+        acc.force[j] -= f;
+        acc.torque[i] += at(&t.torque_i, l);
+        acc.torque[j] -= at(&t.torque_j, l);
+        self.virial += DMat3::from_cols(at(&t.dyad[0], l), at(&t.dyad[1], l), at(&t.dyad[2], l));
+        self.harmonic += t.energy[l];
+        f
+    }
+
+    /// Energy, virial and the deepest of `contacts` (the contacts added, in order).
+    #[inline(always)]
+    pub(crate) fn finish(self, contacts: &[Contact<Space3>]) {
+        // The general pipeline's energy: each law's added to 0 in order (damping's is 0).
+        let mut energy = 0.0;
+        energy += self.harmonic;
+        energy += 0.0;
+        self.acc.totals = Totals {
+            energy,
+            virial: self.virial,
+            deepest: deepest(contacts),
+        };
+    }
 }
 
 #[cfg(test)]
