@@ -347,6 +347,16 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
         false
     }
 
+    /// Velocity Verlet's translational predictor for every particle, with the measures asked
+    /// for: [`predict_scalar`](crate::integrate::verlet::predict_scalar), bitwise (a
+    /// dimension may move several particles at once).
+    fn verlet_predict(
+        p: crate::integrate::verlet::Predict<'_, Self>,
+        out: crate::integrate::verlet::Predicted<'_, Self>,
+    ) -> (f64, (f64, usize)) {
+        crate::integrate::verlet::predict_scalar(p, out)
+    }
+
     /// The angular velocities of velocity Verlet's corrector:
     /// `w[k] = angular_velocity(I, q, l_half + tau dt/2)` for every particle, bitwise (a
     /// dimension may compute several at once).

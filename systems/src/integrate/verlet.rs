@@ -33,7 +33,7 @@ use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::{check_finite, Accumulators, Configuration, ForcePipeline, Outputs};
 use crate::persist::{Persist, RestoreError};
-use crate::sim_box::{Flow, SimBox};
+use crate::sim_box::{Flow, Geometry, SimBox};
 use crate::space::{Space, Vector};
 use crate::system::{restore_warm_starts, Integrator, IntegratorState, State};
 use hecs::World;
@@ -138,6 +138,79 @@ impl<S: Space> VelocityVerlet<S> {
             None => false,
         }
     }
+}
+
+/// The inputs of velocity Verlet's translational predictor ([`Space::verlet_predict`]), one
+/// entry per particle in each slice (all of one length).
+pub struct Predict<'a, S: Space> {
+    /// The box at the end of the step.
+    pub geometry: &'a Geometry<S>,
+    /// Positions, velocities and forces at the start of the step.
+    pub pos: &'a [S::Vector],
+    /// Velocities at the start of the step.
+    pub vel: &'a [S::Vector],
+    /// Forces at the start of the step.
+    pub force: &'a [S::Vector],
+    /// Reciprocal masses.
+    pub inv_mass: &'a [f64],
+    /// Half the time step.
+    pub half_dt: f64,
+    /// The time step.
+    pub dt: f64,
+    /// The neighbor list's displacement check, if measured on the way: its reference
+    /// positions and the shear of a box without pure shear since them (0 without flow).
+    pub displacement: Option<(&'a [S::Vector], f64)>,
+    /// The largest move, if measured on the way: the sizes it is measured in and the strain
+    /// of the step's start.
+    pub moves: Option<(&'a [f64], f64)>,
+}
+
+/// The outputs of velocity Verlet's translational predictor, one entry per particle.
+pub struct Predicted<'a, S: Space> {
+    /// The moved positions, wrapped into the box.
+    pub pos: &'a mut [S::Vector],
+    /// The half-step velocities `v + (F/m) dt/2` (of the wrapped image).
+    pub half_vel: &'a mut [S::Vector],
+    /// The predicted velocities `v + (F/m) dt` (of the wrapped image).
+    pub vel: &'a mut [S::Vector],
+}
+
+/// The predictor one particle at a time, the rule of [`Space::verlet_predict`]: every
+/// particle's move, wrapped, and its velocities, with the image across a sheared boundary
+/// moving with the flow difference over the shift; with them the largest squared
+/// displacement from the reference (`Space::max_displacement_squared` in the form of a box
+/// without pure shear, `0` if not asked) and the largest move (`Space::largest_move`'s
+/// fraction and particle, `(0, 0)` if not asked).
+pub fn predict_scalar<S: Space>(p: Predict<'_, S>, out: Predicted<'_, S>) -> (f64, (f64, usize)) {
+    let geom = p.geometry;
+    let (half_dt, dt) = (p.half_dt, p.dt);
+    let mut max2: f64 = 0.0;
+    let mut worst = (0.0f64, 0usize);
+    for k in 0..p.pos.len() {
+        let v = p.vel[k];
+        let acc = p.force[k] * p.inv_mass[k];
+        let (r, shift) = geom.wrap(p.pos[k] + (v + acc * half_dt) * dt);
+        // The image across a sheared boundary moves with the flow difference over the shift.
+        let jump = geom.shift_velocity(shift);
+        out.pos[k] = r;
+        out.half_vel[k] = v + acc * half_dt + jump;
+        out.vel[k] = v + acc * dt + jump;
+        if let Some((reference, shear)) = p.displacement {
+            let r0 = reference[k];
+            let mut mapped = r0;
+            mapped.set(0, r0.get(0) + shear * r0.get(1));
+            let d2 = geom.min_image(r - mapped).0.length_squared();
+            max2 = if d2 > max2 { d2 } else { max2 };
+        }
+        if let Some((size, from)) = p.moves {
+            let (d, _) = geom.min_image(r - geom.affine_map(p.pos[k], from));
+            let frac = d.length_squared().sqrt() / size[k];
+            if frac > worst.0 || frac.is_nan() {
+                worst = (frac, k);
+            }
+        }
+    }
+    (max2, worst)
 }
 
 /// Whether two kinematics hold the same bits: the copy of the evaluated state is made from
@@ -260,32 +333,24 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 (reference, shear)
             });
         let sizes = (self.move_sizes.len() == n).then_some(&self.move_sizes[..]);
-        let mut max2: f64 = 0.0;
-        let mut worst = (0.0f64, 0usize);
-        for k in 0..n {
-            let v = kin.vel[k];
-            let acc = force[k] * self.inv_mass[k];
-            let (r, shift) = end_geom.wrap(kin.pos[k] + (v + acc * half_dt) * dt);
-            // The image across a sheared boundary moves with the flow difference over the shift.
-            let jump = end_geom.shift_velocity(shift);
-            m.pos[k] = r;
-            self.half_vel[k] = v + acc * half_dt + jump;
-            m.vel[k] = v + acc * dt + jump;
-            if let Some((reference, shear)) = displacement {
-                let r0 = reference[k];
-                let mut mapped = r0;
-                mapped.set(0, r0.get(0) + shear * r0.get(1));
-                let d2 = end_geom.min_image(r - mapped).0.length_squared();
-                max2 = if d2 > max2 { d2 } else { max2 };
-            }
-            if let Some(size) = sizes {
-                let (d, _) = end_geom.min_image(r - end_geom.affine_map(kin.pos[k], from));
-                let frac = d.length_squared().sqrt() / size[k];
-                if frac > worst.0 || frac.is_nan() {
-                    worst = (frac, k);
-                }
-            }
-        }
+        let (max2, worst) = S::verlet_predict(
+            Predict {
+                geometry: &end_geom,
+                pos: &kin.pos,
+                vel: &kin.vel,
+                force,
+                inv_mass: &self.inv_mass,
+                half_dt,
+                dt,
+                displacement,
+                moves: sizes.map(|size| (size, from)),
+            },
+            Predicted {
+                pos: &mut m.pos,
+                half_vel: &mut self.half_vel,
+                vel: &mut m.vel,
+            },
+        );
         // The turn in one sweep of its own (on lanes in 3D): orientation, half-step angular
         // momentum and predicted angular velocity of every particle.
         S::verlet_turn(

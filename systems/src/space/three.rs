@@ -115,6 +115,12 @@ impl Space for Space3 {
         crate::forces::lanes3::harmonic_damping_sums(cfg, k_e, k_d, contacts, acc);
         true
     }
+    fn verlet_predict(
+        p: crate::integrate::verlet::Predict<'_, Self>,
+        out: crate::integrate::verlet::Predicted<'_, Self>,
+    ) -> (f64, (f64, usize)) {
+        crate::integrate::verlet::lanes::predict(p, out)
+    }
     fn verlet_spin(
         inertia: &[DVec3],
         q: &[DQuat],

@@ -10,9 +10,12 @@
 //! data are read and written once per step. The sine and cosine of the turn stay scalar
 //! (`f64::sin_cos`, the function glam calls), one call per particle.
 
+use super::{predict_scalar, Predict, Predicted};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2, V3};
+use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
+use crate::space::Space3;
 use glam::{DQuat, DVec3};
 
 /// A quaternion `(x, y, z, w)`, one particle per lane.
@@ -311,6 +314,160 @@ pub(crate) fn spin(
     spin_at::<F2>(inertia, q, l_half, tau, half_dt, w)
 }
 
+/// Velocity Verlet's translational predictor in 3D on lanes (four with AVX, two SSE2 lanes
+/// elsewhere): [`predict_scalar`]'s operations in its order lane by lane, the minimum image
+/// as `Geometry::min_image` makes it, so the same bits. A box under pure shear (whose
+/// largest move needs an exponential) takes the scalar loop. The two measures' maxima are
+/// taken one particle after the other, in order, from the lanes' values, as the scalar
+/// loop takes them.
+pub(crate) fn predict(p: Predict<'_, Space3>, out: Predicted<'_, Space3>) -> (f64, (f64, usize)) {
+    let n = p.pos.len();
+    assert!(
+        [p.vel.len(), p.force.len(), p.inv_mass.len(), out.pos.len()]
+            .into_iter()
+            .chain([out.half_vel.len(), out.vel.len()])
+            .chain(p.displacement.map(|d| d.0.len()))
+            .chain(p.moves.map(|m| m.0.len()))
+            .all(|m| m == n),
+        "the predictor's slices differ in length"
+    );
+    if n == 0 || matches!(p.geometry.flow, Flow::Pure(_)) {
+        return predict_scalar(p, out);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { predict_avx(p, out) };
+    }
+    predict_at::<F2>(p, out)
+}
+
+/// [`predict_at`] on four lanes, compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn predict_avx(p: Predict<'_, Space3>, out: Predicted<'_, Space3>) -> (f64, (f64, usize)) {
+    predict_at::<F4>(p, out)
+}
+
+/// `Geometry::min_image` on lanes: y first, its image moving x by the Lees-Edwards offset.
+struct Image<L> {
+    side: V3<L>,
+    inv: V3<L>,
+    le: L,
+    magic: L,
+}
+
+impl<L: Lanes> Image<L> {
+    #[inline(always)]
+    fn new(geom: &Geometry<Space3>) -> Self {
+        let v = |v: DVec3| V3 {
+            x: L::splat(v.x),
+            y: L::splat(v.y),
+            z: L::splat(v.z),
+        };
+        Image {
+            side: v(geom.sides),
+            inv: v(geom.inv_sides),
+            le: L::splat(geom.le_offset),
+            magic: L::splat(ROUNDING_MAGIC),
+        }
+    }
+
+    #[inline(always)]
+    fn round(&self, x: L) -> L {
+        (x + self.magic) - self.magic
+    }
+
+    /// The nearest image of `d`.
+    #[inline(always)]
+    fn of(&self, d: V3<L>) -> V3<L> {
+        let ny = self.round(d.y * self.inv.y);
+        let y = d.y - ny * self.side.y;
+        let x = d.x - ny * self.le;
+        let nx = self.round(x * self.inv.x);
+        let x = x - nx * self.side.x;
+        let nz = self.round(d.z * self.inv.z);
+        let z = d.z - nz * self.side.z;
+        V3 { x, y, z }
+    }
+}
+
+/// [`predict`] on lanes `L` (`n > 0`, no pure shear).
+#[inline(always)]
+fn predict_at<L: Lanes>(p: Predict<'_, Space3>, out: Predicted<'_, Space3>) -> (f64, (f64, usize)) {
+    let geom = p.geometry;
+    let n = p.pos.len();
+    let image = Image::<L>::new(geom);
+    let (half_dt, dt) = (L::splat(p.half_dt), L::splat(p.dt));
+    let zero = L::zero();
+    // `Geometry::shift_velocity` without pure shear: `(rate shift.y, 0, 0)`, or zero.
+    let rate = match geom.flow {
+        Flow::Simple(rate) => Some(L::splat(rate)),
+        _ => None,
+    };
+    // `Geometry::affine_map` from the step's start: x moves by the strain since times y
+    // under simple shear, nothing moves without flow.
+    let since = match geom.flow {
+        Flow::Simple(_) => p.moves.map(|(_, from)| L::splat(geom.strain - from)),
+        _ => None,
+    };
+    let mut max2: f64 = 0.0;
+    let mut worst = (0.0f64, 0usize);
+    for start in (0..n).step_by(L::N) {
+        let used = L::N.min(n - start);
+        let at: [usize; 4] = std::array::from_fn(|l| start + l.min(used - 1));
+        let pos = V3::<L>::load(p.pos, &at);
+        let v = V3::<L>::load(p.vel, &at);
+        let acc = V3::<L>::load(p.force, &at).scale(L::from_fn(|l| p.inv_mass[at[l]]));
+        let half = v.add(acc.scale(half_dt));
+        let target = pos.add(half.scale(dt));
+        let r = image.of(target);
+        let shift = r.sub(target);
+        let jump = V3 {
+            x: rate.map_or(zero, |rate| rate * shift.y),
+            y: zero,
+            z: zero,
+        };
+        r.store(out.pos, start, used);
+        half.add(jump).store(out.half_vel, start, used);
+        v.add(acc.scale(dt)).add(jump).store(out.vel, start, used);
+        if let Some((reference, shear)) = p.displacement {
+            let r0 = V3::<L>::load(reference, &at);
+            let mapped = V3 {
+                x: r0.x + L::splat(shear) * r0.y,
+                ..r0
+            };
+            let d = image.of(r.sub(mapped));
+            let d2 = d.dot(d);
+            for l in 0..used {
+                let d2 = d2.lane(l);
+                max2 = if d2 > max2 { d2 } else { max2 };
+            }
+        }
+        if let Some((size, _)) = p.moves {
+            let mapped = match since {
+                Some(since) => V3 {
+                    x: pos.x + since * pos.y,
+                    ..pos
+                },
+                None => pos,
+            };
+            let d = image.of(r.sub(mapped));
+            let frac = d.dot(d).sqrt() / L::from_fn(|l| size[at[l]]);
+            for l in 0..used {
+                let frac = frac.lane(l);
+                if frac > worst.0 || frac.is_nan() {
+                    worst = (frac, start + l);
+                }
+            }
+        }
+    }
+    (max2, worst)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -458,5 +615,108 @@ mod tests {
         );
         assert!((l[0] - axis * (2.0 * 0.7)).length() < 1e-14);
         assert!((out_w[0] - w).length() < 1e-14);
+    }
+
+    /// The lane predictor, on the widths this CPU runs, is bitwise the scalar loop: moved and
+    /// wrapped positions (many across the sheared boundary), both velocities, the largest
+    /// displacement and the largest move with its particle, for every chunk size, without
+    /// flow, under simple shear and under pure shear (the scalar loop itself); with a NaN
+    /// position (the last NaN is the largest move) and with two equal moves (the first is).
+    #[test]
+    fn predictor_lanes_are_the_scalar_loop() {
+        use crate::sim_box::{Deformation, SimBox};
+        let deformations = [
+            Deformation::SimpleShear { strain_rate: 0.02 },
+            Deformation::Still,
+            Deformation::PureShear { strain_rate: 0.02 },
+        ];
+        for (case, deformation) in deformations.into_iter().enumerate() {
+            for n in (1..10).chain([517]) {
+                let mut u = uniform(0x9e37 + n as u64 + 1000 * case as u64);
+                let mut v3 = |s: f64| DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * s;
+                let geom = SimBox::<Space3> {
+                    sides: DVec3::new(6.0, 5.0, 7.0),
+                    deformation,
+                }
+                .geometry(0.43);
+                let mut pos: Vec<DVec3> = (0..n).map(|_| v3(6.0)).collect();
+                let vel: Vec<DVec3> = (0..n).map(|_| v3(3.0)).collect();
+                let force: Vec<DVec3> = (0..n).map(|_| v3(40.0)).collect();
+                let inv_mass: Vec<f64> = (0..n).map(|k| [1.0, 0.37][k % 2]).collect();
+                let mut reference: Vec<DVec3> = pos.iter().map(|&r| r + v3(0.2)).collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                if n > 5 {
+                    // Particle 4 repeats particle 1: equal moves.
+                    pos[4] = pos[1];
+                    reference[4] = reference[1];
+                }
+                let mut vel = vel;
+                let mut force = force;
+                if n > 5 {
+                    vel[4] = vel[1];
+                    force[4] = force[1];
+                }
+                let mut inv_mass = inv_mass;
+                let mut size = size;
+                if n > 5 {
+                    inv_mass[4] = inv_mass[1];
+                    size[4] = size[1];
+                }
+                if n == 517 {
+                    pos[300].y = f64::NAN;
+                    pos[401].z = f64::NAN;
+                }
+                let run = |how: usize| {
+                    let mut out = (
+                        vec![DVec3::ZERO; n],
+                        vec![DVec3::ZERO; n],
+                        vec![DVec3::ZERO; n],
+                    );
+                    let p = Predict {
+                        geometry: &geom,
+                        pos: &pos,
+                        vel: &vel,
+                        force: &force,
+                        inv_mass: &inv_mass,
+                        half_dt: 0.025,
+                        dt: 0.05,
+                        displacement: Some((&reference[..], 0.31)),
+                        moves: Some((&size[..], 0.41)),
+                    };
+                    let o = Predicted {
+                        pos: &mut out.0,
+                        half_vel: &mut out.1,
+                        vel: &mut out.2,
+                    };
+                    let measures = match how {
+                        0 => predict_scalar(p, o),
+                        1 => predict(p, o),
+                        _ => predict_at::<F2>(p, o),
+                    };
+                    (out, measures)
+                };
+                let (want, (want2, want_move)) = run(0);
+                let widths = if matches!(deformation, Deformation::PureShear { .. }) {
+                    vec![1]
+                } else {
+                    vec![1, 2]
+                };
+                for how in widths {
+                    let (got, (got2, got_move)) = run(how);
+                    same3(&got.0, &want.0, "position");
+                    same3(&got.1, &want.1, "half-step velocity");
+                    same3(&got.2, &want.2, "predicted velocity");
+                    assert_eq!(got2.to_bits(), want2.to_bits(), "{n}");
+                    assert_eq!(got_move.0.to_bits(), want_move.0.to_bits(), "{n}");
+                    assert_eq!(got_move.1, want_move.1, "{n}");
+                }
+                // The cases the rule singles out do occur.
+                if n == 517 {
+                    assert!(want_move.0.is_nan() && want_move.1 == 401);
+                    assert!(want.0.iter().any(|r| r.y.abs() > 2.0));
+                }
+                assert!(want2 > 0.0);
+            }
+        }
     }
 }
