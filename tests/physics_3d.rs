@@ -958,3 +958,115 @@ fn invalid_combinations_are_rejected() {
         )
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Velocity Verlet's checks, taken in the passes of its step.
+
+/// The oblique collision run until the bodies touch, then prepared: the state of the step
+/// the checks below break.
+fn touching_and_prepared() -> Simulation<Space3> {
+    let mut sim = oblique_collision("ContactDamping(k_d: 0.5)", 0.05);
+    while sim.state.contacts.is_empty() {
+        sim.step().expect("step");
+    }
+    for _ in 0..3 {
+        sim.step().expect("step");
+    }
+    sim.prepare().expect("prepare");
+    assert!(!sim.state.contacts.is_empty());
+    sim
+}
+
+#[test]
+fn verlet_names_a_non_finite_force_before_the_state_it_moves() {
+    // A torque that is not finite turns particle 1 into a NaN orientation, so the pair's
+    // forces are NaN on both: the sums' check (taken in the pass that checks the new state)
+    // names the first, particle 0, as the force, as the pipeline's own check does.
+    let mut sim = touching_and_prepared();
+    let before = sim.state.bodies.kin.clone();
+    let step = sim.state.clock.step;
+    sim.state.torque[1].x = f64::NAN;
+    match sim.advance() {
+        Err(tumble_systems::error::SimError::NonFinite {
+            step: s,
+            particle,
+            what,
+        }) => assert_eq!((s, particle, what), (step, 0, "the force")),
+        other => panic!("expected the force's error, got {other:?}"),
+    }
+    // The state is left as it was before the step.
+    assert_eq!(sim.state.clock.step, step);
+    assert_eq!(sim.state.bodies.kin, before);
+}
+
+#[test]
+fn verlet_names_a_non_finite_move() {
+    // A force that is not finite moves a lone particle (no pair near it) to a NaN position:
+    // the sums stay finite, and the new state's check names that particle.
+    let mut sim = sim3(
+        "(particles: Explicit(shape: Ellipsoid(alpha: 0.5), box_size: [30.0, 30.0, 30.0],
+            particles: [(size: Small, position: [-1.0, 0.0, 0.0]), (size: Big, position: [1.0, 0.0, 0.0]),
+                        (size: Small, position: [8.0, 8.0, 8.0])]),
+          box: Still,
+          dynamics: [CellList(skin: 0.3), PerramWertheim, HarmonicRepulsion(k_e: 1.0),
+                     ContactDamping(k_d: 0.5), VelocityVerlet(dt: 0.05)],
+          run: (duration: Steps(10)))",
+    );
+    sim.step().expect("step");
+    sim.prepare().expect("prepare");
+    let before = sim.state.bodies.kin.clone();
+    let step = sim.state.clock.step;
+    sim.state.force[2].y = f64::NAN;
+    match sim.advance() {
+        Err(tumble_systems::error::SimError::NonFinite {
+            step: s,
+            particle,
+            what,
+        }) => assert_eq!(
+            (s, particle, what),
+            (step, 2, "the position, orientation or velocity")
+        ),
+        other => panic!("expected the state's error, got {other:?}"),
+    }
+    assert_eq!(sim.state.clock.step, step);
+    assert_eq!(sim.state.bodies.kin, before);
+}
+
+#[test]
+fn verlet_measures_the_largest_move_of_the_rule() {
+    // The move the integrator measures in its predictor is bitwise `Space::largest_move` of
+    // the step (the health check's rule), its particle included.
+    let mut sim = touching_and_prepared();
+    let sizes = [1.0, 1.4];
+    sim.integrator.measure_moves(&sizes);
+    for _ in 0..5 {
+        sim.step().expect("step");
+        let st = &sim.state;
+        let step = st.clock.step - 1;
+        let previous = sim.integrator.previous().expect("kept");
+        let rule = Space3::largest_move(
+            &st.geometry(),
+            &st.bodies.kin.pos,
+            &previous.pos,
+            st.strain_at(step),
+            &sizes,
+        );
+        let got = sim.integrator.largest_move().expect("measured");
+        assert_eq!((got.0.to_bits(), got.1), (rule.0.to_bits(), rule.1));
+        assert!(got.0 > 0.0);
+    }
+}
+
+#[test]
+fn verlet_notices_a_state_changed_between_steps() {
+    // The forces kept from the step are those of the state as it was left: a velocity
+    // changed since (the damping depends on it) makes `prepare` evaluate afresh.
+    let mut sim = touching_and_prepared();
+    sim.step().expect("step");
+    let kept = sim.state.force.clone();
+    sim.prepare().expect("prepare");
+    assert_eq!(sim.state.force, kept, "nothing changed: the kept forces");
+    sim.state.bodies.kin.vel[0].x += 1e-3;
+    sim.prepare().expect("prepare");
+    assert_ne!(sim.state.force, kept, "a changed velocity: new forces");
+}
