@@ -224,6 +224,59 @@ fn same_bits<S: Space>(a: &Kinematics<S>, b: &Kinematics<S>) -> bool {
         && bytes(&a.omega) == bytes(&b.omega)
 }
 
+/// The numbers of a slice of kinematic values (vectors, orientations, angular velocities).
+fn numbers<T: Copy>(v: &[T]) -> &[f64] {
+    const { assert!(std::mem::size_of::<T>() % 8 == 0 && std::mem::align_of::<T>() == 8) };
+    // SAFETY: as in `bytes`, `T` is a whole number of `f64`s with no padding, and `v` is
+    // aligned for `f64`.
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), std::mem::size_of_val(v) / 8) }
+}
+
+/// Copies `src` into `dst` (of one length) and tells whether every number of `src` is
+/// finite, in one sweep: element by element (plain vector moves, where `copy_from_slice`
+/// would call a `memcpy` that callgrind counts byte by byte) and without a branch (`x * 0`
+/// is zero for a finite `x` and NaN otherwise, and a sum of them is zero only if all are).
+fn copy_finite<T: Copy>(src: &[T], dst: &mut [T]) -> bool {
+    assert_eq!(src.len(), dst.len());
+    let src = numbers(src);
+    // SAFETY: as in `numbers`; `dst` is borrowed mutably for as long as `out` lives.
+    let out = unsafe {
+        std::slice::from_raw_parts_mut(
+            dst.as_mut_ptr().cast::<f64>(),
+            std::mem::size_of_val(dst) / 8,
+        )
+    };
+    let mut acc = [0.0f64; 4];
+    let (chunks, rest) = src.as_chunks::<4>();
+    let (out_chunks, out_rest) = out.as_chunks_mut::<4>();
+    for (o, c) in out_chunks.iter_mut().zip(chunks) {
+        *o = *c;
+        for l in 0..4 {
+            acc[l] += c[l] * 0.0;
+        }
+    }
+    for (o, &x) in out_rest.iter_mut().zip(rest) {
+        *o = x;
+        acc[0] += x * 0.0;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+}
+
+/// Whether every number of `v` is finite, without a branch (as [`copy_finite`]).
+fn finite(v: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let (chunks, rest) = v.as_chunks::<4>();
+    for c in chunks {
+        for l in 0..4 {
+            acc[l] += c[l] * 0.0;
+        }
+    }
+    for &x in rest {
+        acc[0] += x * 0.0;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+}
+
 /// The bytes of a slice of kinematic values (vectors, orientations, angular velocities).
 fn bytes<T: Copy>(v: &[T]) -> &[u8] {
     // Every kinematic type of a dimension is made of `f64` fields only (glam's vectors and
@@ -416,21 +469,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         copy.orient.resize(n, Default::default());
         copy.omega
             .resize(n, <S::Angular as crate::space::Angular>::ZERO);
-        let (cp, cq) = (&mut copy.pos[..n], &mut copy.orient[..n]);
-        let (cv, cw) = (&mut copy.vel[..n], &mut copy.omega[..n]);
-        let mut all = true;
-        for k in 0..n {
-            all &= pos[k].is_finite()
-                & S::orientation_is_finite(&orient[k])
-                & vel[k].is_finite()
-                & crate::space::Angular::is_finite(omega[k])
-                & f[k].is_finite()
-                & crate::space::Angular::is_finite(t[k]);
-            cp[k] = pos[k];
-            cq[k] = orient[k];
-            cv[k] = vel[k];
-            cw[k] = omega[k];
-        }
+        // Every kinematic type is made of `f64`s only, each checked (`orientation_is_finite`
+        // and `Angular::is_finite` check every component).
+        let all = copy_finite(pos, &mut copy.pos[..n])
+            & copy_finite(orient, &mut copy.orient[..n])
+            & copy_finite(vel, &mut copy.vel[..n])
+            & copy_finite(omega, &mut copy.omega[..n])
+            & finite(numbers(f))
+            & finite(numbers(t));
         if !all {
             // The copy belongs to the state, which stays as it was.
             copy.clone_from(&state.bodies.kin);
@@ -514,5 +560,50 @@ impl<S: Space> Persist for VelocityVerlet<S> {
         self.evaluated = None;
         self.pending = state.carried;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DQuat, DVec3};
+
+    /// The branch-free checks see a NaN or an infinity of either sign in any component of
+    /// any element, at every length (every remainder of the four-number chunks), and pass
+    /// finite numbers, zeros of both signs and the largest and smallest ones; the copy is
+    /// bit for bit.
+    #[test]
+    fn fused_finite_checks_catch_every_non_finite_number() {
+        let finite_values = [1.5, -0.0, 0.0, f64::MAX, -f64::MAX, 5e-324, -2.5e-300];
+        for n in 0..9 {
+            let vectors: Vec<DVec3> = (0..n)
+                .map(|k| DVec3::new(finite_values[k % 7], finite_values[(k + 3) % 7], k as f64))
+                .collect();
+            let quats: Vec<DQuat> = (0..n)
+                .map(|k| DQuat::from_xyzw(finite_values[(k + 1) % 7], 0.5, -0.0, k as f64))
+                .collect();
+            let mut out = vec![DVec3::splat(7.0); n];
+            assert!(copy_finite(&vectors, &mut out));
+            assert_eq!(bytes(&out), bytes(&vectors));
+            let mut out_q = vec![DQuat::IDENTITY; n];
+            assert!(copy_finite(&quats, &mut out_q));
+            assert_eq!(bytes(&out_q), bytes(&quats));
+            assert!(finite(numbers(&vectors)));
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in 0..3 * n {
+                    let mut v = vectors.clone();
+                    v[at / 3][at % 3] = bad;
+                    assert!(!copy_finite(&v, &mut out), "{n} {at} {bad}");
+                    assert!(!finite(numbers(&v)), "{n} {at} {bad}");
+                }
+                for at in 0..4 * n {
+                    let mut q = quats.clone();
+                    let mut a = q[at / 4].to_array();
+                    a[at % 4] = bad;
+                    q[at / 4] = DQuat::from_array(a);
+                    assert!(!copy_finite(&q, &mut out_q), "{n} {at} {bad}");
+                }
+            }
+        }
     }
 }
