@@ -247,15 +247,18 @@ fn copy_finite<T: Copy>(src: &[T], dst: &mut [T]) -> bool {
         )
     };
     let mut acc = [0.0f64; 4];
-    let (chunks, rest) = src.as_chunks::<4>();
-    let (out_chunks, out_rest) = out.as_chunks_mut::<4>();
-    for (o, c) in out_chunks.iter_mut().zip(chunks) {
+    let (chunks, mut out_chunks) = (src.chunks_exact(4), out.chunks_exact_mut(4));
+    let rest = chunks.remainder();
+    for (o, c) in (&mut out_chunks).zip(chunks) {
+        // As arrays, so the copy is four moves, not a `memcpy` call.
+        let o: &mut [f64; 4] = o.try_into().expect("a chunk of four");
+        let c: &[f64; 4] = c.try_into().expect("a chunk of four");
         *o = *c;
         for l in 0..4 {
             acc[l] += c[l] * 0.0;
         }
     }
-    for (o, &x) in out_rest.iter_mut().zip(rest) {
+    for (o, &x) in out_chunks.into_remainder().iter_mut().zip(rest) {
         *o = x;
         acc[0] += x * 0.0;
     }
@@ -265,7 +268,8 @@ fn copy_finite<T: Copy>(src: &[T], dst: &mut [T]) -> bool {
 /// Whether every number of `v` is finite, without a branch (as [`copy_finite`]).
 fn finite(v: &[f64]) -> bool {
     let mut acc = [0.0f64; 4];
-    let (chunks, rest) = v.as_chunks::<4>();
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
     for c in chunks {
         for l in 0..4 {
             acc[l] += c[l] * 0.0;
