@@ -116,15 +116,16 @@ fn sums_at<L: Lanes>(
     let mut sums = Sums::new(acc);
     for start in (0..n).step_by(L::N) {
         let used = L::N.min(n - start);
-        let k: [usize; 4] = std::array::from_fn(|l| start + l.min(used - 1));
-        let c = |l: usize| &contacts[k[l]];
+        // The lanes' contacts and particles, each looked up once.
+        let c: [&Contact<Space3>; 4] = std::array::from_fn(|l| &contacts[start + l.min(used - 1)]);
+        let ij: [(usize, usize); 4] = c.map(|c| (c.i as usize, c.j as usize));
         let terms = law.terms(
-            L::from_fn(|l| c(l).xi),
-            V3::<L>::gather(|l| c(l).grad),
-            V3::<L>::gather(|l| c(l).arm_i),
-            V3::<L>::gather(|l| c(l).arm_j),
-            V3::<L>::gather(|l| c(l).shift),
-            |l| (c(l).i as usize, c(l).j as usize),
+            L::from_fn(|l| c[l].xi),
+            V3::<L>::gather(|l| c[l].grad),
+            V3::<L>::gather(|l| c[l].arm_i),
+            V3::<L>::gather(|l| c[l].arm_j),
+            V3::<L>::gather(|l| c[l].shift),
+            |l| ij[l],
         );
         // In contact order, as the general pipeline adds them.
         for l in 0..used {
