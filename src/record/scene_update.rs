@@ -43,7 +43,8 @@ const FIXED_LIMIT: f64 = 1e12;
 /// Writes a number as JSON rounded to 1e-4 (a ten-thousandth of a particle diameter: plenty
 /// for drawing, and a third of the text of full precision); non-finite values (never in a
 /// valid state) become 0, since JSON has no NaN. Fixed point by hand, because float
-/// formatting was most of the cost of a frame.
+/// formatting was most of the cost of a frame; the integer part by `itoa`, a quarter of a
+/// frame's cost through `write!`.
 fn num(out: &mut Vec<u8>, x: f64) {
     if !x.is_finite() {
         out.push(b'0');
@@ -59,7 +60,7 @@ fn num(out: &mut Vec<u8>, x: f64) {
     }
     let v = v.unsigned_abs();
     let (int, mut frac) = (v / 10_000, v % 10_000);
-    let _ = write!(out, "{int}");
+    out.extend_from_slice(itoa::Buffer::new().format(int).as_bytes());
     if frac != 0 {
         out.push(b'.');
         let mut digits = 4;
