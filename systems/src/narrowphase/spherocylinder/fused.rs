@@ -6,7 +6,7 @@
 //! (pair order) and from the same expressions, so the sums are bitwise those of the general
 //! pipeline. Pairs go through the lane version of the pair routine several at a time (one
 //! packed square root and division for all of them: four pairs with AVX, two otherwise, see
-//! [`SpineContacts::dispatch`]), and are summed one after the other. The sweep has no
+//! [`SpineContacts::dispatch_with`]), and are summed one after the other. The sweep has no
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
@@ -55,11 +55,10 @@ macro_rules! each_lane {
 pub(super) struct Share {
     pub force: DVec2,
     pub torque_i: f64,
-    pub torque_j: f64,
     pub energy: f64,
     /// `1 - xi` in contact, minus infinity out of it.
     pub overlap: f64,
-    /// `-force` and `-torque_j`: what particle j adds. `a - b` is `a + (-b)` bit for bit
+    /// `-force` and `-tau_j` (the torque on j): what particle j adds. `a - b` is `a + (-b)` bit for bit
     /// (IEEE subtraction is the addition of the negation), and an addition takes its
     /// operand from memory where a subtraction from memory would need a load first; the
     /// lanes negate four pairs' shares in one instruction.
@@ -84,7 +83,6 @@ impl PairGeometry {
         Share {
             force,
             torque_i: if keep { torque_i } else { 0.0 },
-            torque_j,
             energy: if keep { energy } else { 0.0 },
             overlap: if keep { overlap } else { f64::NEG_INFINITY },
             neg_force: -force,
@@ -227,7 +225,6 @@ unsafe fn add_each<A: Accumulate, L: Lanes, const OBSERVED: bool>(
         let share = Share {
             force: DVec2::new(s.force.x.lane(l), s.force.y.lane(l)),
             torque_i: s.torque_i.lane(l),
-            torque_j: s.torque_j.lane(l),
             energy: s.energy.lane(l),
             overlap: s.overlap.lane(l),
             neg_force: DVec2::new(neg_fx.lane(l), neg_fy.lane(l)),
@@ -317,19 +314,8 @@ struct Rows<'a> {
 impl Accumulate for Rows<'_> {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share) {
-        let r = self.records.as_mut_ptr();
-        // SAFETY: the caller's promise (a record per particle); `i != j` is not needed, the
-        // two records are taken one after the other.
-        unsafe {
-            let a = &mut (*r.add(i as usize)).0;
-            a[0] += s.force.x;
-            a[1] += s.force.y;
-            a[2] += s.torque_i;
-            let b = &mut (*r.add(j as usize)).0;
-            b[0] += s.neg_force.x;
-            b[1] += s.neg_force.y;
-            b[2] += s.neg_torque_j;
-        }
+        // SAFETY: the caller's promise (a record per particle).
+        unsafe { add_share(self.records.as_mut_ptr(), i, j, s) };
         if OBSERVED {
             observe(&mut self.swept, self.slots, i, j, p, s);
         }
@@ -346,19 +332,8 @@ impl Accumulate for Rows<'_> {
             // SAFETY: the caller's promise.
             return unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) };
         }
-        let r = self.records.as_mut_ptr();
-        // SAFETY: a batch holds `L::N` pairs, each naming particles of the records (the
-        // caller's promise); records are 32-byte aligned, four `f64` each.
-        unsafe {
-            let at = |k: usize| element(r, k) as *mut f64;
-            // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
-            // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
-            L::add_rows(
-                |l| at(batch.first(l)),
-                [s.force.x, s.force.y, s.torque_i, s.torque_j],
-                |l| at(batch.second(l)),
-            );
-        }
+        // SAFETY: the caller's promise.
+        unsafe { add_batch_rows(self.records.as_mut_ptr(), batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -366,9 +341,83 @@ impl Accumulate for Rows<'_> {
     }
 }
 
+/// Adds share `s` of pair `(i, j)` to the records at `r`: `[f_x, f_y, tau_i]` to particle
+/// i's, then `[-f_x, -f_y, -tau_j]` to particle j's (what [`Rows`] and the parallel pass's
+/// members add for a pair, one at a time).
+///
+/// # Safety
+/// `r` points to records for particles `i` and `j` (`i != j` is not needed, the two records
+/// are taken one after the other) that nothing else reads or writes meanwhile.
+#[inline(always)]
+pub(super) unsafe fn add_share(r: *mut SumRecord, i: u32, j: u32, s: &Share) {
+    // SAFETY: the caller's promise.
+    unsafe {
+        (*r.add(i as usize)).add_first(s);
+        (*r.add(j as usize)).add_second(s);
+    }
+}
+
+/// [`add_share`] for the pairs of `batch`, lane `l` for pair `batch[l]`, one pair after the
+/// other: a transpose of the four shares into rows and one packed addition per particle.
+///
+/// # Safety
+/// As [`add_share`] for every pair of `batch`, which holds `L::N` pairs (and their offsets
+/// when `SCALED`).
+#[inline(always)]
+pub(super) unsafe fn add_batch_rows<L: AddRows, const SCALED: bool>(
+    r: *mut SumRecord,
+    batch: Batch<'_, SCALED>,
+    s: &Shares<L>,
+) {
+    // SAFETY: the caller's promise; records are 32-byte aligned, four `f64` each.
+    unsafe {
+        let at = |k: usize| element(r, k) as *mut f64;
+        // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
+        // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
+        L::add_rows(
+            |l| at(batch.first(l)),
+            [s.force.x, s.force.y, s.torque_i, s.torque_j],
+            |l| at(batch.second(l)),
+        );
+    }
+}
+
+impl SumRecord {
+    /// Adds what share `s` gives the pair's first particle, `[f_x, f_y, tau_i]`.
+    #[inline(always)]
+    pub(super) fn add_first(&mut self, s: &Share) {
+        let a = &mut self.0;
+        a[0] += s.force.x;
+        a[1] += s.force.y;
+        a[2] += s.torque_i;
+    }
+
+    /// Adds what share `s` gives the pair's second particle, `[-f_x, -f_y, -tau_j]`.
+    #[inline(always)]
+    pub(super) fn add_second(&mut self, s: &Share) {
+        let b = &mut self.0;
+        b[0] += s.neg_force.x;
+        b[1] += s.neg_force.y;
+        b[2] += s.neg_torque_j;
+    }
+
+    /// Adds `other`'s sums to this record's (`other` first, as a compiled `+=` takes the
+    /// share: where both are NaN, x86 keeps the first one's payload) and leaves `other`
+    /// zero.
+    #[inline(always)]
+    pub(super) fn take_from(&mut self, other: &mut SumRecord) {
+        let (a, b) = (&mut self.0, &mut other.0);
+        for k in 0..4 {
+            a[k] = b[k] + a[k];
+        }
+        // Zero as a value the compiler cannot see, so that no store becomes a `memset`.
+        *other = SumRecord([std::hint::black_box(0.0); 4]);
+    }
+}
+
 /// Moves the records' sums into `force` and `torque` and leaves every record zero, ready
 /// for the next sweep (so they need no zeroing pass of their own).
-fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
+pub(super) fn take_sums(records: &mut [SumRecord], force: &mut [DVec2], torque: &mut [f64]) {
     let n = records.len();
     assert!(force.len() == n && torque.len() == n);
     #[cfg(target_arch = "x86_64")]
@@ -493,12 +542,40 @@ impl SpineContacts {
         let swept = match candidates.index {
             // Sampled steps are rare: their extra sums stay on one thread.
             Some(index) if !observed && rayon::current_num_threads() > 1 => {
-                // The members add into the sums themselves, from zero.
-                self.pack_zeroing(cfg, Some((&mut acc.force, &mut acc.torque)));
+                // The members sum into the records, as one thread does, and copy their own
+                // particles' sums out (leaving their records zero).
+                self.pack_zeroing(cfg, None);
+                let mut records = std::mem::take(&mut self.records);
+                if records.len() != n || !self.records_zero {
+                    records.clear();
+                    records.resize(n, SumRecord::default());
+                }
+                self.records_zero = false;
                 let mut shares = std::mem::take(&mut self.shares);
-                let swept = self.fused_in_parallel(cfg, pairs, index, stiffness, acc, &mut shares);
+                let swept = self.fused_in_parallel(
+                    cfg,
+                    pairs,
+                    index,
+                    stiffness,
+                    outputs.deepest,
+                    acc,
+                    &mut records,
+                    &mut shares,
+                );
                 self.shares = shares;
-                swept?
+                self.records = records;
+                match swept {
+                    Ok(swept) => {
+                        self.records_zero = true;
+                        swept
+                    }
+                    Err(e) => {
+                        // The sums are left zero, as the general pipeline leaves them.
+                        acc.force.fill(DVec2::ZERO);
+                        acc.torque.fill(0.0);
+                        return Err(e);
+                    }
+                }
             }
             _ => {
                 let slots = if observed {
@@ -571,30 +648,16 @@ impl SpineContacts {
     /// runs: four pairs at a time with AVX, two (SSE2) otherwise. This is the one place the
     /// width is chosen (the one-thread and the parallel pass both come here); both widths
     /// give every pair bitwise the same share and the sink the same shares in the same order,
-    /// so the results do not depend on the machine.
+    /// so the results do not depend on the machine. Finds the deepest overlap if `DEEPEST`
+    /// (always when observed; otherwise it is left minus infinity), and reads the particles
+    /// at `offsets` if given (see [`Batch`]).
     ///
     /// # Safety
     /// As [`Accumulate::add`], for every pair; every index below `self.packed.len()`, and
-    /// `cfg` holds that many particles.
-    pub(super) unsafe fn dispatch<A: Accumulate, const OBSERVED: bool>(
-        &self,
-        cfg: &Configuration<Space2>,
-        pairs: &[(u32, u32)],
-        stiffness: f64,
-        sink: &mut A,
-    ) {
-        // SAFETY: the caller's promise.
-        unsafe { self.dispatch_with::<A, OBSERVED, true>(cfg, pairs, None, stiffness, sink) }
-    }
-
-    /// [`Self::dispatch`], finding the deepest overlap if `DEEPEST` (always when observed;
-    /// otherwise `sink`'s is left as it was), reading the particles at `offsets` if given
-    /// (see [`Batch`]).
-    ///
-    /// # Safety
-    /// As [`Self::dispatch`]; `offsets` holds `[8 i, 8 j]` of each pair `(i, j)` of `pairs`.
+    /// `cfg` holds that many particles; `offsets` holds `[8 i, 8 j]` of each pair `(i, j)`
+    /// of `pairs`.
     #[inline(always)]
-    unsafe fn dispatch_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
+    pub(super) unsafe fn dispatch_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -615,7 +678,7 @@ impl SpineContacts {
         }
     }
 
-    /// [`Self::dispatch`] on four lanes, compiled for AVX (so that its intrinsics inline).
+    /// [`Self::dispatch_with`] on four lanes, compiled for AVX (so that its intrinsics inline).
     ///
     /// # Safety
     /// The CPU runs AVX, and as [`Accumulate::add`] for every pair.
@@ -658,7 +721,7 @@ impl SpineContacts {
     /// The sweep on lanes `L`, for this narrowphase's shapes.
     ///
     /// # Safety
-    /// As [`Self::dispatch`] (and `L` must run on this CPU).
+    /// As [`Self::dispatch_with`] (and `L` must run on this CPU).
     // The one-thread and the parallel pass go through `dispatch_with`; the tests pick a
     // width here.
     #[cfg(test)]

@@ -21,14 +21,18 @@
 //! threads, as particles are not stored in space order) go through the buffers; every pair
 //! is worked out once.
 
-use super::fused::{Accumulate, Share, Swept};
+use super::fused::{
+    add_batch_rows, add_share, take_sums, Accumulate, Share, Shares, SumRecord, Swept,
+};
+use super::pair_lanes::{Batch, PairLanes};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::PairIndex;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration};
+use crate::lanes::AddRows;
 use crate::par::{each, members, range};
 use crate::space::Space2;
-use glam::{DMat2, DVec2};
+use glam::DMat2;
 
 /// Pairs the tests' packings hold at least twice over, so that every member of a team of
 /// up to three has inner and cross pairs of its own.
@@ -49,18 +53,25 @@ pub(super) struct Part {
     /// Both particles the member's own.
     inner: Vec<(u32, u32)>,
     inner_at: Vec<u32>,
+    /// `[8 i, 8 j]` of each inner pair (see [`Batch`]), if `8 n` fits a `u32` (empty
+    /// otherwise).
+    inner_offsets: Vec<[u32; 2]>,
     /// The second particle a later member's.
     cross: Vec<(u32, u32)>,
     cross_at: Vec<u32>,
+    /// `[8 i, 8 j]` of each cross pair, as `inner_offsets`.
+    cross_offsets: Vec<[u32; 2]>,
 }
 
 /// Scratch of the parallel pass: the plan of each member and the cross pairs' shares.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Scratch {
     parts: Vec<Part>,
-    /// The cross pairs of every part, in pair order, and their places in the list.
+    /// The cross pairs of every part, in pair order, their places in the list and their
+    /// offsets (if every part has them).
     cross: Vec<(u32, u32)>,
     cross_at: Vec<u32>,
+    cross_offsets: Vec<[u32; 2]>,
     /// Whether `cross` must be gathered again though no part changed (a new team size).
     parts_changed: bool,
     /// Where each particle's cross pairs as second begin in `seconds`, in particle order
@@ -68,10 +79,12 @@ pub(super) struct Scratch {
     /// their particles' shares one after the other.
     second_start: Vec<u32>,
     second_slot: Vec<u32>,
-    /// `[f_x, f_y, tau_i]` of each cross pair, in the order of `cross`.
-    firsts: Vec<[f64; 3]>,
-    /// `[f_x, f_y, tau_j]` of each cross pair, by second particle then pair order.
-    seconds: Vec<[f64; 3]>,
+    /// What each cross pair adds to its first particle, `[f_x, f_y, tau_i, scratch]`, in the
+    /// order of `cross`; zero between passes (the members zero what they read).
+    firsts: Vec<SumRecord>,
+    /// What each cross pair adds to its second particle, `[-f_x, -f_y, -tau_j, scratch]`,
+    /// by second particle then pair order; zero between passes as `firsts`.
+    seconds: Vec<SumRecord>,
 }
 
 impl Scratch {
@@ -79,9 +92,14 @@ impl Scratch {
     fn gather(&mut self, n: usize) {
         self.cross.clear();
         self.cross_at.clear();
+        self.cross_offsets.clear();
         for part in &self.parts {
             self.cross.extend_from_slice(&part.cross);
             self.cross_at.extend_from_slice(&part.cross_at);
+            self.cross_offsets.extend_from_slice(&part.cross_offsets);
+        }
+        if self.cross_offsets.len() != self.cross.len() {
+            self.cross_offsets.clear();
         }
         self.second_start.clear();
         self.second_start.resize(n + 1, 0);
@@ -98,8 +116,11 @@ impl Scratch {
             fill[j as usize] += 1;
             slot
         }));
-        self.firsts.resize(self.cross.len(), [0.0; 3]);
-        self.seconds.resize(self.cross.len(), [0.0; 3]);
+        // From zero: the shares are added to them (see `Record`).
+        for buffer in [&mut self.firsts, &mut self.seconds] {
+            buffer.clear();
+            buffer.resize(self.cross.len(), SumRecord::default());
+        }
     }
 }
 
@@ -116,8 +137,10 @@ impl Part {
         self.block.clear();
         self.inner.clear();
         self.inner_at.clear();
+        self.inner_offsets.clear();
         self.cross.clear();
         self.cross_at.clear();
+        self.cross_offsets.clear();
         self.n = n;
         self.own = own.clone();
         self.from = from;
@@ -136,16 +159,26 @@ impl Part {
                 self.cross_at.push(at);
             }
         }
+        // Every index is below `n` (checked above), so `8 k` fits if `8 n` does.
+        if n <= (u32::MAX / 8) as usize {
+            let offsets = |&(i, j): &(u32, u32)| [8 * i, 8 * j];
+            self.inner_offsets.extend(self.inner.iter().map(offsets));
+            self.cross_offsets.extend(self.cross.iter().map(offsets));
+        }
         self.block.extend_from_slice(block);
         Ok(())
     }
 }
 
-/// Writes each cross pair's share twice: for its first particle at its place in the cross
-/// pairs, for its second one at its slot.
+/// Puts each cross pair's share twice, into buffers that are zero (so that a share is
+/// added to zero, which gives it as it is but for `-0` made `+0`, a difference no sum can
+/// see: the sums start at `+0` and are `-0` only where both terms are): for its first
+/// particle at its place in the cross pairs, for its second one at its slot. Added rather
+/// than stored so that four lanes' shares go in as rows ([`AddRows`]), as the one-thread
+/// pass adds them.
 struct Record {
-    firsts: *mut [f64; 3],
-    seconds: *mut [f64; 3],
+    firsts: *mut SumRecord,
+    seconds: *mut SumRecord,
     slot: *const u32,
     next: usize,
     swept: Swept,
@@ -159,10 +192,33 @@ impl Accumulate for Record {
         // slot is a place of `seconds` that no other pair has.
         unsafe {
             let slot = *self.slot.add(self.next) as usize;
-            *self.firsts.add(self.next) = [s.force.x, s.force.y, s.torque_i];
-            *self.seconds.add(slot) = [s.force.x, s.force.y, s.torque_j];
+            (*self.firsts.add(self.next)).add_first(s);
+            (*self.seconds.add(slot)).add_second(s);
         }
         self.next += 1;
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        _batch: Batch<'_, SCALED>,
+        _p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        debug_assert!(!OBSERVED, "observed sums stay on one thread");
+        // SAFETY: as in `add`, for the batch's `L::N` pairs: lane `l` goes to record
+        // `next + l` of `firsts` and to its slot of `seconds`; records are 32-byte aligned,
+        // four `f64` each.
+        unsafe {
+            let (firsts, seconds) = (self.firsts.add(self.next), self.seconds);
+            let slot = self.slot.add(self.next);
+            L::add_rows(
+                |l| firsts.add(l) as *mut f64,
+                [s.force.x, s.force.y, s.torque_i, s.torque_j],
+                |l| seconds.add(*slot.add(l) as usize) as *mut f64,
+            );
+        }
+        self.next += L::N;
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -170,10 +226,10 @@ impl Accumulate for Record {
     }
 }
 
-/// Adds each inner pair's share to both particles at once, as the one-thread pass does.
+/// Adds each inner pair's share to both particles' records at once, as the one-thread pass
+/// does.
 struct Direct {
-    force: *mut DVec2,
-    torque: *mut f64,
+    records: *mut SumRecord,
     swept: Swept,
 }
 
@@ -181,14 +237,20 @@ impl Accumulate for Direct {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, _p: &PairGeometry, s: &Share) {
         debug_assert!(!OBSERVED, "observed sums stay on one thread");
-        let (iu, ju) = (i as usize, j as usize);
         // SAFETY: both particles are the member's own, which no other member touches.
-        unsafe {
-            *self.force.add(iu) += s.force;
-            *self.force.add(ju) -= s.force;
-            *self.torque.add(iu) += s.torque_i;
-            *self.torque.add(ju) -= s.torque_j;
-        }
+        unsafe { add_share(self.records, i, j, s) }
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        batch: Batch<'_, SCALED>,
+        _p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        debug_assert!(!OBSERVED, "observed sums stay on one thread");
+        // SAFETY: as in `add`, for the batch's pairs.
+        unsafe { add_batch_rows(self.records, batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -239,19 +301,25 @@ fn merge(sweeps: impl IntoIterator<Item = Swept>) -> Swept {
 }
 
 impl SpineContacts {
-    /// The unobserved fused pass over `pairs` on the current team; `index` is theirs, and
-    /// every pair names particles of `self.packed`.
+    /// The unobserved fused pass over `pairs` on the current team, finding the deepest
+    /// overlap if `deepest`; `index` is theirs, and every pair names particles of
+    /// `self.packed`. The members sum into `records` (one per particle, all zero) and copy
+    /// their particles' sums into `acc`, leaving the records zero.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn fused_in_parallel(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         index: &PairIndex,
         stiffness: f64,
+        deepest: bool,
         acc: &mut Accumulators<Space2>,
+        records: &mut [SumRecord],
         scratch: &mut Scratch,
     ) -> Result<Swept, SimError> {
         let n = self.packed.len();
         let consistent = index.first.len() == n + 1
+            && records.len() == n
             && index.second_start.len() == n + 1
             && index.second.len() == pairs.len()
             && index.first[n] as usize == pairs.len()
@@ -306,6 +374,8 @@ impl SpineContacts {
             &scratch.cross_at[..],
             &scratch.second_slot[..],
         );
+        let cross_offsets =
+            (scratch.cross_offsets.len() == cross.len()).then_some(&scratch.cross_offsets[..]);
         let crossing = each(vec![(); m], |t, ()| {
             let r = range(cross.len(), t, m);
             let mut record = Record {
@@ -316,17 +386,27 @@ impl SpineContacts {
                 next: 0,
                 swept: Swept::new(DMat2::ZERO),
             };
-            // SAFETY: the split checked every pair's particles; unobserved, no slots; the
-            // members write disjoint places of both buffers.
-            unsafe { self.dispatch::<_, false>(cfg, &cross[r.clone()], stiffness, &mut record) };
+            let offsets = cross_offsets.map(|o| &o[r.clone()]);
+            // SAFETY: the split checked every pair's particles (and made their offsets);
+            // unobserved, no slots; the members write disjoint places of both buffers.
+            unsafe {
+                self.sweep_into(
+                    cfg,
+                    &cross[r.clone()],
+                    offsets,
+                    stiffness,
+                    deepest,
+                    &mut record,
+                )
+            };
             in_list(record.swept, &cross_at[r])
         });
         // Round two: every member's own sums, in the one-thread order.
+        let sums = Shared(records.as_mut_ptr());
         let (force, torque) = (
             Shared(acc.force.as_mut_ptr()),
             Shared(acc.torque.as_mut_ptr()),
         );
-        let (firsts, seconds) = (&scratch.firsts[..], &scratch.seconds[..]);
         let second_start = &scratch.second_start[..];
         // Where each member's cross pairs begin among all of them.
         let mut cross_from = Vec::with_capacity(m);
@@ -337,50 +417,75 @@ impl SpineContacts {
         }
         let inner = each(scratch.parts.iter().collect(), |t, part: &Part| {
             let own = range(n, t, m);
-            let (fp, qp) = (force, torque);
-            // SAFETY: particles `own` are this member's alone in this round.
-            let (fo, to) = unsafe {
-                (
-                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
-                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
-                )
-            };
+            let (firsts, seconds) = (firsts.get(), seconds.get());
+            // SAFETY: particles `own` are this member's alone in this round, and so are the
+            // places of the buffers it reads: its particles' slots of `seconds` and its own
+            // cross pairs' places of `firsts` (round one is over).
+            let mine =
+                unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
             // The earlier members' cross pairs where the particle comes second, first.
             let mut at = second_start[own.start] as usize;
-            for (k, (f, q)) in own.clone().zip(fo.iter_mut().zip(to.iter_mut())) {
-                let (mut sum, mut turn) = (*f, *q);
+            for (k, record) in own.clone().zip(mine.iter_mut()) {
                 let end = second_start[k + 1] as usize;
-                for s in &seconds[at..end] {
-                    sum -= DVec2::new(s[0], s[1]);
-                    turn -= s[2];
+                for s in at..end {
+                    // SAFETY: `s` is a slot of this member's particle `k`.
+                    record.take_from(unsafe { &mut *seconds.add(s) });
                 }
                 at = end;
-                *f = sum;
-                *q = turn;
             }
             let mut direct = Direct {
-                force: fp.get(),
-                torque: qp.get(),
+                records: sums.get(),
                 swept: Swept::new(DMat2::ZERO),
             };
-            // SAFETY: the split checked every pair's particles, both this member's own.
-            unsafe { self.dispatch::<_, false>(cfg, &part.inner, stiffness, &mut direct) };
+            let offsets =
+                (part.inner_offsets.len() == part.inner.len()).then_some(&part.inner_offsets[..]);
+            // SAFETY: the split checked every pair's particles, both this member's own (and
+            // made their offsets).
+            unsafe { self.sweep_into(cfg, &part.inner, offsets, stiffness, deepest, &mut direct) };
             // Its own cross pairs, where the particle comes first, last (in pair order).
-            let (fo, to) = unsafe {
+            let mine =
+                unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
+            for (c, &(i, _)) in part.cross.iter().enumerate() {
+                // SAFETY: place `cross_from[t] + c` of `firsts` is this member's cross pair's.
+                let share = unsafe { &mut *firsts.add(cross_from[t] + c) };
+                mine[i as usize - own.start].take_from(share);
+            }
+            // The sums out, the records left zero.
+            // SAFETY: as `mine`, for the member's particles' sums.
+            let (f, q) = unsafe {
                 (
-                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
-                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(force.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(torque.get().add(own.start), own.len()),
                 )
             };
-            let mine = &firsts[cross_from[t]..cross_from[t] + part.cross.len()];
-            for (&(i, _), s) in part.cross.iter().zip(mine) {
-                let k = i as usize - own.start;
-                fo[k] += DVec2::new(s[0], s[1]);
-                to[k] += s[2];
-            }
+            take_sums(mine, f, q);
             in_list(direct.swept, &part.inner_at)
         });
         Ok(merge(crossing.into_iter().chain(inner)))
+    }
+
+    /// The unobserved sweep over `pairs` into `sink`, reading the particles at `offsets` if
+    /// given, finding the deepest overlap if `deepest`.
+    ///
+    /// # Safety
+    /// As [`SpineContacts::dispatch_with`].
+    unsafe fn sweep_into<A: Accumulate>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        stiffness: f64,
+        deepest: bool,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            if deepest {
+                self.dispatch_with::<_, false, true>(cfg, pairs, offsets, stiffness, sink)
+            } else {
+                self.dispatch_with::<_, false, false>(cfg, pairs, offsets, stiffness, sink)
+            }
+        }
     }
 }
 
