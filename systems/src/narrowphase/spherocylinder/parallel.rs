@@ -272,6 +272,22 @@ impl<T> Shared<T> {
     }
 }
 
+/// Whether two pair lists are the same, compared as bytes: slices of integers are compared
+/// by `memcmp`, many pairs per instruction, where slices of pairs are compared pair by pair
+/// (measured: 56 instructions per particle-step at N = 16384, alpha = 1, most of what the
+/// parallel pass spent beside the sweeps).
+fn same_pairs(a: &[(u32, u32)], b: &[(u32, u32)]) -> bool {
+    // A pair of `u32` has no padding: its bytes are its two numbers, so equal bytes are
+    // equal pairs (whatever the order of the fields, the same for both).
+    const _: () = assert!(std::mem::size_of::<(u32, u32)>() == 8);
+    // SAFETY: each slice's memory holds `2 len` initialized `u32` (see above), aligned as
+    // the pairs are (to 4 bytes).
+    let words = |p: &[(u32, u32)]| unsafe {
+        std::slice::from_raw_parts(p.as_ptr() as *const u32, 2 * p.len())
+    };
+    words(a) == words(b)
+}
+
 /// The deepest overlap and crossed pair of a sweep over `at`'s pairs, as places in the list.
 fn in_list(swept: Swept, at: &[u32]) -> Swept {
     let (overlap, k) = swept.deepest;
@@ -350,7 +366,7 @@ impl SpineContacts {
             let same = part.n == n
                 && part.own == own
                 && part.from == at.start
-                && part.block[..] == current[..];
+                && same_pairs(&part.block, current);
             if !same {
                 part.split(current, at.start, own, n)?;
             }
@@ -584,6 +600,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Pair lists compared as bytes are equal exactly when they are pair by pair.
+    #[test]
+    fn pair_lists_compare_as_their_pairs() {
+        let a = [(0, 1), (0, 5), (2, 3), (7, 9)];
+        assert!(super::same_pairs(&a, &a.clone()));
+        assert!(super::same_pairs(&[], &[]));
+        assert!(!super::same_pairs(&a, &a[..3]));
+        for k in 0..a.len() {
+            for (di, dj) in [(1, 0), (0, 1)] {
+                let mut b = a;
+                b[k] = (a[k].0 + di, a[k].1 + dj);
+                assert!(!super::same_pairs(&a, &b), "{k}");
+            }
+        }
+        // The two numbers of a pair swapped are another pair.
+        assert!(!super::same_pairs(&[(1, 2)], &[(2, 1)]));
     }
 
     #[test]
