@@ -401,14 +401,12 @@ impl SumRecord {
         b[2] += s.neg_torque_j;
     }
 
-    /// Adds `other`'s sums to this record's (`other` first, as a compiled `+=` takes the
-    /// share: where both are NaN, x86 keeps the first one's payload) and leaves `other`
-    /// zero.
+    /// Adds `other`'s sums to this record's (as [`add_first`](Self::add_first) adds a
+    /// share) and leaves `other` zero.
     #[inline(always)]
     pub(super) fn take_from(&mut self, other: &mut SumRecord) {
-        let (a, b) = (&mut self.0, &mut other.0);
-        for k in 0..4 {
-            a[k] = b[k] + a[k];
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a += b;
         }
         // Zero as a value the compiler cannot see, so that no store becomes a `memset`.
         *other = SumRecord([std::hint::black_box(0.0); 4]);
