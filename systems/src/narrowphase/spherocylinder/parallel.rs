@@ -61,6 +61,8 @@ pub(super) struct Part {
     cross_at: Vec<u32>,
     /// `[8 i, 8 j]` of each cross pair, as `inner_offsets`.
     cross_offsets: Vec<[u32; 2]>,
+    /// The first particle of each cross pair.
+    cross_first: Vec<u32>,
 }
 
 /// Scratch of the parallel pass: the plan of each member and the cross pairs' shares.
@@ -79,6 +81,11 @@ pub(super) struct Scratch {
     /// their particles' shares one after the other.
     second_start: Vec<u32>,
     second_slot: Vec<u32>,
+    /// The second particle of the pair whose share is at each place of `seconds`: the
+    /// members go through their places in order, each share to its particle (a loop over
+    /// the shares, where a loop over the particles spent about 30 instructions per
+    /// particle-step on particles with none).
+    slot_second: Vec<u32>,
     /// What each cross pair adds to its first particle, `[f_x, f_y, tau_i, scratch]`, in the
     /// order of `cross`; zero between passes (the members zero what they read).
     firsts: Vec<SumRecord>,
@@ -116,6 +123,11 @@ impl Scratch {
             fill[j as usize] += 1;
             slot
         }));
+        self.slot_second.clear();
+        self.slot_second.resize(self.cross.len(), 0);
+        for (&(_, j), &slot) in self.cross.iter().zip(&self.second_slot) {
+            self.slot_second[slot as usize] = j;
+        }
         // From zero: the shares are added to them (see `Record`).
         for buffer in [&mut self.firsts, &mut self.seconds] {
             buffer.clear();
@@ -141,6 +153,7 @@ impl Part {
         self.cross.clear();
         self.cross_at.clear();
         self.cross_offsets.clear();
+        self.cross_first.clear();
         self.n = n;
         self.own = own.clone();
         self.from = from;
@@ -165,6 +178,7 @@ impl Part {
             self.inner_offsets.extend(self.inner.iter().map(offsets));
             self.cross_offsets.extend(self.cross.iter().map(offsets));
         }
+        self.cross_first.extend(self.cross.iter().map(|&(i, _)| i));
         self.block.extend_from_slice(block);
         Ok(())
     }
@@ -269,6 +283,41 @@ impl<T> Shared<T> {
     /// The pointer (a method, so that closures capture the whole `Shared`).
     fn get(self) -> *mut T {
         self.0
+    }
+}
+
+/// Adds each share of `shares` to the record of its particle among `mine` (particles
+/// `first..`), `whose`, in order, leaving the shares zero (compiled for AVX where the CPU
+/// runs it: one packed addition per share).
+fn take_shares(mine: &mut [SumRecord], first: usize, shares: &mut [SumRecord], whose: &[u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { take_shares_avx(mine, first, shares, whose) };
+    }
+    take_shares_in(mine, first, shares, whose)
+}
+
+/// [`take_shares`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn take_shares_avx(
+    mine: &mut [SumRecord],
+    first: usize,
+    shares: &mut [SumRecord],
+    whose: &[u32],
+) {
+    take_shares_in(mine, first, shares, whose)
+}
+
+#[inline(always)]
+fn take_shares_in(mine: &mut [SumRecord], first: usize, shares: &mut [SumRecord], whose: &[u32]) {
+    assert_eq!(shares.len(), whose.len());
+    for (share, &k) in shares.iter_mut().zip(whose) {
+        mine[k as usize - first].take_from(share);
     }
 }
 
@@ -424,6 +473,7 @@ impl SpineContacts {
             Shared(acc.torque.as_mut_ptr()),
         );
         let second_start = &scratch.second_start[..];
+        let scratch_slot_second = &scratch.slot_second[..];
         // Where each member's cross pairs begin among all of them.
         let mut cross_from = Vec::with_capacity(m);
         let mut total = 0;
@@ -440,15 +490,16 @@ impl SpineContacts {
             let mine =
                 unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
             // The earlier members' cross pairs where the particle comes second, first.
-            let mut at = second_start[own.start] as usize;
-            for (k, record) in own.clone().zip(mine.iter_mut()) {
-                let end = second_start[k + 1] as usize;
-                for s in at..end {
-                    // SAFETY: `s` is a slot of this member's particle `k`.
-                    record.take_from(unsafe { &mut *seconds.add(s) });
-                }
-                at = end;
-            }
+            let start = &second_start[own.start..=own.end];
+            // SAFETY: slots `start[0]..start[own.len()]` are this member's particles'.
+            let theirs = unsafe {
+                std::slice::from_raw_parts_mut(
+                    seconds.add(start[0] as usize),
+                    (start[own.len()] - start[0]) as usize,
+                )
+            };
+            let whose = &scratch_slot_second[start[0] as usize..start[own.len()] as usize];
+            take_shares(mine, own.start, theirs, whose);
             let mut direct = Direct {
                 records: sums.get(),
                 swept: Swept::new(DMat2::ZERO),
@@ -461,11 +512,11 @@ impl SpineContacts {
             // Its own cross pairs, where the particle comes first, last (in pair order).
             let mine =
                 unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
-            for (c, &(i, _)) in part.cross.iter().enumerate() {
-                // SAFETY: place `cross_from[t] + c` of `firsts` is this member's cross pair's.
-                let share = unsafe { &mut *firsts.add(cross_from[t] + c) };
-                mine[i as usize - own.start].take_from(share);
-            }
+            // SAFETY: places `cross_from[t]..` of `firsts` are this member's cross pairs'.
+            let shares = unsafe {
+                std::slice::from_raw_parts_mut(firsts.add(cross_from[t]), part.cross.len())
+            };
+            take_shares(mine, own.start, shares, &part.cross_first);
             // The sums out, the records left zero.
             // SAFETY: as `mine`, for the member's particles' sums.
             let (f, q) = unsafe {
