@@ -653,6 +653,82 @@ mod tests {
         }
     }
 
+    /// A team that evaluates one list, then another (a new plan, its shares' buffers and
+    /// the records made again), then the first again, with and without the deepest
+    /// overlap, sums each bitwise as one thread does: nothing of one evaluation (a share
+    /// left in a buffer, a record not zero, a stale offset) reaches the next.
+    #[test]
+    fn a_team_sums_changing_lists_bitwise_as_one_pass() {
+        for alpha in [0.0, 0.7] {
+            let (world, bodies, geom, list) = packing(alpha, 3000, 0.83, 11);
+            let full = list.pairs.clone();
+            let thinned: Vec<_> = full
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| k % 7 != 3)
+                .map(|(_, &p)| p)
+                .collect();
+            let index = |pairs: &[(u32, u32)]| {
+                let mut index = PairIndex::default();
+                index.rebuild(pairs, bodies.len());
+                index
+            };
+            let (full_index, thinned_index) = (index(&full), index(&thinned));
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies: &bodies,
+                geometry: &geom,
+            };
+            let steps = [
+                (&full, &full_index, Outputs::FORCES),
+                (&thinned, &thinned_index, Outputs::SUMS),
+                (&thinned, &thinned_index, Outputs::FORCES),
+                (&full, &full_index, Outputs::SUMS),
+            ];
+            let mut q = pipeline(&world);
+            let one: Vec<_> = steps
+                .iter()
+                .map(|&(pairs, _, outputs)| {
+                    let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+                    let candidates = Candidates::from(&pairs[..]);
+                    q.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
+                        .unwrap();
+                    acc
+                })
+                .collect();
+            for members in [2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(members)
+                    .build()
+                    .unwrap();
+                let mut p = pipeline(&world);
+                for (k, (&(pairs, index, outputs), one)) in steps.iter().zip(&one).enumerate() {
+                    let candidates = Candidates {
+                        pairs,
+                        index: Some(index),
+                        below: None,
+                        offsets: None,
+                    };
+                    let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+                    pool.install(|| {
+                        crate::par::tests::with_members(members, || {
+                            p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
+                        })
+                    })
+                    .unwrap();
+                    for i in 0..bodies.len() {
+                        let (a, b) = (one.force[i], acc.force[i]);
+                        assert_eq!(a.x.to_bits(), b.x.to_bits(), "{members} {k} {i}");
+                        assert_eq!(a.y.to_bits(), b.y.to_bits(), "{members} {k} {i}");
+                        let (a, b) = (one.torque[i], acc.torque[i]);
+                        assert_eq!(a.to_bits(), b.to_bits(), "{members} {k} {i}");
+                    }
+                    assert_eq!(one.totals.deepest, acc.totals.deepest, "{members} {k}");
+                }
+            }
+        }
+    }
+
     /// Pair lists compared as bytes are equal exactly when they are pair by pair.
     #[test]
     fn pair_lists_compare_as_their_pairs() {
