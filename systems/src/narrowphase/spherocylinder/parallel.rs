@@ -12,14 +12,16 @@
 //! additions is: the cross pairs of earlier members where `k` is second, then its member's
 //! inner pairs that name it, in pair order, then its member's cross pairs where it is first.
 //! Hence two rounds: the members work out the shares of all cross pairs (in equal shares of
-//! them: the last member has no cross pair of its own) into two buffers, one in the order
-//! the first particles' owners read them, one in the order the second particles' owners do;
-//! then every member, for each of its particles, subtracts the earlier members' cross
-//! shares, sweeps its inner pairs adding to both particles at once as the one-thread pass
-//! does, and adds its own cross shares. The same additions in the same order: the same sums,
-//! bit for bit, whatever the number of threads. Only the cross pairs (about half on two
-//! threads, as particles are not stored in space order) go through the buffers; every pair
-//! is worked out once.
+//! them: the last member has no cross pair of its own) into two buffers of sum records, one
+//! in the order the first particles' owners read them, one in the order the second
+//! particles' owners do; then every member adds to its particles' records the earlier
+//! members' cross shares (negated, as particle j takes them), sweeps its inner pairs adding
+//! to both particles at once as the one-thread pass does (the same records, the same
+//! offsets, the same packed additions), adds its own cross shares and copies its
+//! particles' sums out. The same additions in the same order: the same sums, bit for bit,
+//! whatever the number of threads. Only the cross pairs go through the buffers (few at
+//! N = 16384: their handling costs under 2 instructions per particle-step); every pair is
+//! worked out once.
 
 use super::fused::{
     add_batch_rows, add_share, take_sums, Accumulate, Share, Shares, SumRecord, Swept,
