@@ -12,23 +12,29 @@
 //! additions is: the cross pairs of earlier members where `k` is second, then its member's
 //! inner pairs that name it, in pair order, then its member's cross pairs where it is first.
 //! Hence two rounds: the members work out the shares of all cross pairs (in equal shares of
-//! them: the last member has no cross pair of its own) into two buffers, one in the order
-//! the first particles' owners read them, one in the order the second particles' owners do;
-//! then every member, for each of its particles, subtracts the earlier members' cross
-//! shares, sweeps its inner pairs adding to both particles at once as the one-thread pass
-//! does, and adds its own cross shares. The same additions in the same order: the same sums,
-//! bit for bit, whatever the number of threads. Only the cross pairs (about half on two
-//! threads, as particles are not stored in space order) go through the buffers; every pair
-//! is worked out once.
+//! them: the last member has no cross pair of its own) into two buffers of sum records, one
+//! in the order the first particles' owners read them, one in the order the second
+//! particles' owners do; then every member adds to its particles' records the earlier
+//! members' cross shares (negated, as particle j takes them), sweeps its inner pairs adding
+//! to both particles at once as the one-thread pass does (the same records, the same
+//! offsets, the same packed additions), adds its own cross shares and copies its
+//! particles' sums out. The same additions in the same order: the same sums, bit for bit,
+//! whatever the number of threads. Only the cross pairs go through the buffers (few at
+//! N = 16384: their handling costs under 2 instructions per particle-step); every pair is
+//! worked out once.
 
-use super::fused::{Accumulate, Share, Swept};
+use super::fused::{
+    add_batch_rows, add_share, take_sums, Accumulate, Share, Shares, SumRecord, Swept,
+};
+use super::pair_lanes::{Batch, PairLanes};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::PairIndex;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration};
+use crate::lanes::AddRows;
 use crate::par::{each, members, range};
 use crate::space::Space2;
-use glam::{DMat2, DVec2};
+use glam::DMat2;
 
 /// Pairs the tests' packings hold at least twice over, so that every member of a team of
 /// up to three has inner and cross pairs of its own.
@@ -49,18 +55,27 @@ pub(super) struct Part {
     /// Both particles the member's own.
     inner: Vec<(u32, u32)>,
     inner_at: Vec<u32>,
+    /// `[8 i, 8 j]` of each inner pair (see [`Batch`]), if `8 n` fits a `u32` (empty
+    /// otherwise).
+    inner_offsets: Vec<[u32; 2]>,
     /// The second particle a later member's.
     cross: Vec<(u32, u32)>,
     cross_at: Vec<u32>,
+    /// `[8 i, 8 j]` of each cross pair, as `inner_offsets`.
+    cross_offsets: Vec<[u32; 2]>,
+    /// The first particle of each cross pair.
+    cross_first: Vec<u32>,
 }
 
 /// Scratch of the parallel pass: the plan of each member and the cross pairs' shares.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Scratch {
     parts: Vec<Part>,
-    /// The cross pairs of every part, in pair order, and their places in the list.
+    /// The cross pairs of every part, in pair order, their places in the list and their
+    /// offsets (if every part has them).
     cross: Vec<(u32, u32)>,
     cross_at: Vec<u32>,
+    cross_offsets: Vec<[u32; 2]>,
     /// Whether `cross` must be gathered again though no part changed (a new team size).
     parts_changed: bool,
     /// Where each particle's cross pairs as second begin in `seconds`, in particle order
@@ -68,10 +83,17 @@ pub(super) struct Scratch {
     /// their particles' shares one after the other.
     second_start: Vec<u32>,
     second_slot: Vec<u32>,
-    /// `[f_x, f_y, tau_i]` of each cross pair, in the order of `cross`.
-    firsts: Vec<[f64; 3]>,
-    /// `[f_x, f_y, tau_j]` of each cross pair, by second particle then pair order.
-    seconds: Vec<[f64; 3]>,
+    /// The second particle of the pair whose share is at each place of `seconds`: the
+    /// members go through their places in order, each share to its particle (a loop over
+    /// the shares, where a loop over the particles spent about 30 instructions per
+    /// particle-step on particles with none).
+    slot_second: Vec<u32>,
+    /// What each cross pair adds to its first particle, `[f_x, f_y, tau_i, scratch]`, in the
+    /// order of `cross`; zero between passes (the members zero what they read).
+    firsts: Vec<SumRecord>,
+    /// What each cross pair adds to its second particle, `[-f_x, -f_y, -tau_j, scratch]`,
+    /// by second particle then pair order; zero between passes as `firsts`.
+    seconds: Vec<SumRecord>,
 }
 
 impl Scratch {
@@ -79,9 +101,14 @@ impl Scratch {
     fn gather(&mut self, n: usize) {
         self.cross.clear();
         self.cross_at.clear();
+        self.cross_offsets.clear();
         for part in &self.parts {
             self.cross.extend_from_slice(&part.cross);
             self.cross_at.extend_from_slice(&part.cross_at);
+            self.cross_offsets.extend_from_slice(&part.cross_offsets);
+        }
+        if self.cross_offsets.len() != self.cross.len() {
+            self.cross_offsets.clear();
         }
         self.second_start.clear();
         self.second_start.resize(n + 1, 0);
@@ -98,8 +125,16 @@ impl Scratch {
             fill[j as usize] += 1;
             slot
         }));
-        self.firsts.resize(self.cross.len(), [0.0; 3]);
-        self.seconds.resize(self.cross.len(), [0.0; 3]);
+        self.slot_second.clear();
+        self.slot_second.resize(self.cross.len(), 0);
+        for (&(_, j), &slot) in self.cross.iter().zip(&self.second_slot) {
+            self.slot_second[slot as usize] = j;
+        }
+        // From zero: the shares are added to them (see `Record`).
+        for buffer in [&mut self.firsts, &mut self.seconds] {
+            buffer.clear();
+            buffer.resize(self.cross.len(), SumRecord::default());
+        }
     }
 }
 
@@ -116,8 +151,11 @@ impl Part {
         self.block.clear();
         self.inner.clear();
         self.inner_at.clear();
+        self.inner_offsets.clear();
         self.cross.clear();
         self.cross_at.clear();
+        self.cross_offsets.clear();
+        self.cross_first.clear();
         self.n = n;
         self.own = own.clone();
         self.from = from;
@@ -136,16 +174,27 @@ impl Part {
                 self.cross_at.push(at);
             }
         }
+        // Every index is below `n` (checked above), so `8 k` fits if `8 n` does.
+        if n <= (u32::MAX / 8) as usize {
+            let offsets = |&(i, j): &(u32, u32)| [8 * i, 8 * j];
+            self.inner_offsets.extend(self.inner.iter().map(offsets));
+            self.cross_offsets.extend(self.cross.iter().map(offsets));
+        }
+        self.cross_first.extend(self.cross.iter().map(|&(i, _)| i));
         self.block.extend_from_slice(block);
         Ok(())
     }
 }
 
-/// Writes each cross pair's share twice: for its first particle at its place in the cross
-/// pairs, for its second one at its slot.
+/// Puts each cross pair's share twice, into buffers that are zero (so that a share is
+/// added to zero, which gives it as it is but for `-0` made `+0`, a difference no sum can
+/// see: the sums start at `+0` and are `-0` only where both terms are): for its first
+/// particle at its place in the cross pairs, for its second one at its slot. Added rather
+/// than stored so that four lanes' shares go in as rows ([`AddRows`]), as the one-thread
+/// pass adds them.
 struct Record {
-    firsts: *mut [f64; 3],
-    seconds: *mut [f64; 3],
+    firsts: *mut SumRecord,
+    seconds: *mut SumRecord,
     slot: *const u32,
     next: usize,
     swept: Swept,
@@ -159,10 +208,33 @@ impl Accumulate for Record {
         // slot is a place of `seconds` that no other pair has.
         unsafe {
             let slot = *self.slot.add(self.next) as usize;
-            *self.firsts.add(self.next) = [s.force.x, s.force.y, s.torque_i];
-            *self.seconds.add(slot) = [s.force.x, s.force.y, s.torque_j];
+            (*self.firsts.add(self.next)).add_first(s);
+            (*self.seconds.add(slot)).add_second(s);
         }
         self.next += 1;
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        _batch: Batch<'_, SCALED>,
+        _p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        debug_assert!(!OBSERVED, "observed sums stay on one thread");
+        // SAFETY: as in `add`, for the batch's `L::N` pairs: lane `l` goes to record
+        // `next + l` of `firsts` and to its slot of `seconds`; records are 32-byte aligned,
+        // four `f64` each.
+        unsafe {
+            let (firsts, seconds) = (self.firsts.add(self.next), self.seconds);
+            let slot = self.slot.add(self.next);
+            L::add_rows(
+                |l| firsts.add(l) as *mut f64,
+                [s.force.x, s.force.y, s.torque_i, s.torque_j],
+                |l| seconds.add(*slot.add(l) as usize) as *mut f64,
+            );
+        }
+        self.next += L::N;
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -170,10 +242,10 @@ impl Accumulate for Record {
     }
 }
 
-/// Adds each inner pair's share to both particles at once, as the one-thread pass does.
+/// Adds each inner pair's share to both particles' records at once, as the one-thread pass
+/// does.
 struct Direct {
-    force: *mut DVec2,
-    torque: *mut f64,
+    records: *mut SumRecord,
     swept: Swept,
 }
 
@@ -181,14 +253,20 @@ impl Accumulate for Direct {
     #[inline(always)]
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, _p: &PairGeometry, s: &Share) {
         debug_assert!(!OBSERVED, "observed sums stay on one thread");
-        let (iu, ju) = (i as usize, j as usize);
         // SAFETY: both particles are the member's own, which no other member touches.
-        unsafe {
-            *self.force.add(iu) += s.force;
-            *self.force.add(ju) -= s.force;
-            *self.torque.add(iu) += s.torque_i;
-            *self.torque.add(ju) -= s.torque_j;
-        }
+        unsafe { add_share(self.records, i, j, s) }
+    }
+
+    #[inline(always)]
+    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+        &mut self,
+        batch: Batch<'_, SCALED>,
+        _p: &PairLanes<L>,
+        s: &Shares<L>,
+    ) {
+        debug_assert!(!OBSERVED, "observed sums stay on one thread");
+        // SAFETY: as in `add`, for the batch's pairs.
+        unsafe { add_batch_rows(self.records, batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -208,6 +286,57 @@ impl<T> Shared<T> {
     fn get(self) -> *mut T {
         self.0
     }
+}
+
+/// Adds each share of `shares` to the record of its particle among `mine` (particles
+/// `first..`), `whose`, in order, leaving the shares zero (compiled for AVX where the CPU
+/// runs it: one packed addition per share).
+fn take_shares(mine: &mut [SumRecord], first: usize, shares: &mut [SumRecord], whose: &[u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx() {
+        // SAFETY: the CPU runs AVX.
+        return unsafe { take_shares_avx(mine, first, shares, whose) };
+    }
+    take_shares_in(mine, first, shares, whose)
+}
+
+/// [`take_shares`] compiled for AVX.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn take_shares_avx(
+    mine: &mut [SumRecord],
+    first: usize,
+    shares: &mut [SumRecord],
+    whose: &[u32],
+) {
+    take_shares_in(mine, first, shares, whose)
+}
+
+#[inline(always)]
+fn take_shares_in(mine: &mut [SumRecord], first: usize, shares: &mut [SumRecord], whose: &[u32]) {
+    assert_eq!(shares.len(), whose.len());
+    for (share, &k) in shares.iter_mut().zip(whose) {
+        mine[k as usize - first].take_from(share);
+    }
+}
+
+/// Whether two pair lists are the same, compared as bytes: slices of integers are compared
+/// by `memcmp`, many pairs per instruction, where slices of pairs are compared pair by pair
+/// (measured: 56 instructions per particle-step at N = 16384, alpha = 1, most of what the
+/// parallel pass spent beside the sweeps).
+fn same_pairs(a: &[(u32, u32)], b: &[(u32, u32)]) -> bool {
+    // A pair of `u32` has no padding: its bytes are its two numbers, so equal bytes are
+    // equal pairs (whatever the order of the fields, the same for both).
+    const _: () = assert!(std::mem::size_of::<(u32, u32)>() == 8);
+    // SAFETY: each slice's memory holds `2 len` initialized `u32` (see above), aligned as
+    // the pairs are (to 4 bytes).
+    let words = |p: &[(u32, u32)]| unsafe {
+        std::slice::from_raw_parts(p.as_ptr() as *const u32, 2 * p.len())
+    };
+    words(a) == words(b)
 }
 
 /// The deepest overlap and crossed pair of a sweep over `at`'s pairs, as places in the list.
@@ -239,19 +368,25 @@ fn merge(sweeps: impl IntoIterator<Item = Swept>) -> Swept {
 }
 
 impl SpineContacts {
-    /// The unobserved fused pass over `pairs` on the current team; `index` is theirs, and
-    /// every pair names particles of `self.packed`.
+    /// The unobserved fused pass over `pairs` on the current team, finding the deepest
+    /// overlap if `deepest`; `index` is theirs, and every pair names particles of
+    /// `self.packed`. The members sum into `records` (one per particle, all zero) and copy
+    /// their particles' sums into `acc`, leaving the records zero.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn fused_in_parallel(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         index: &PairIndex,
         stiffness: f64,
+        deepest: bool,
         acc: &mut Accumulators<Space2>,
+        records: &mut [SumRecord],
         scratch: &mut Scratch,
     ) -> Result<Swept, SimError> {
         let n = self.packed.len();
         let consistent = index.first.len() == n + 1
+            && records.len() == n
             && index.second_start.len() == n + 1
             && index.second.len() == pairs.len()
             && index.first[n] as usize == pairs.len()
@@ -282,7 +417,7 @@ impl SpineContacts {
             let same = part.n == n
                 && part.own == own
                 && part.from == at.start
-                && part.block[..] == current[..];
+                && same_pairs(&part.block, current);
             if !same {
                 part.split(current, at.start, own, n)?;
             }
@@ -306,6 +441,8 @@ impl SpineContacts {
             &scratch.cross_at[..],
             &scratch.second_slot[..],
         );
+        let cross_offsets =
+            (scratch.cross_offsets.len() == cross.len()).then_some(&scratch.cross_offsets[..]);
         let crossing = each(vec![(); m], |t, ()| {
             let r = range(cross.len(), t, m);
             let mut record = Record {
@@ -316,18 +453,29 @@ impl SpineContacts {
                 next: 0,
                 swept: Swept::new(DMat2::ZERO),
             };
-            // SAFETY: the split checked every pair's particles; unobserved, no slots; the
-            // members write disjoint places of both buffers.
-            unsafe { self.dispatch::<_, false>(cfg, &cross[r.clone()], stiffness, &mut record) };
+            let offsets = cross_offsets.map(|o| &o[r.clone()]);
+            // SAFETY: the split checked every pair's particles (and made their offsets);
+            // unobserved, no slots; the members write disjoint places of both buffers.
+            unsafe {
+                self.sweep_into(
+                    cfg,
+                    &cross[r.clone()],
+                    offsets,
+                    stiffness,
+                    deepest,
+                    &mut record,
+                )
+            };
             in_list(record.swept, &cross_at[r])
         });
         // Round two: every member's own sums, in the one-thread order.
+        let sums = Shared(records.as_mut_ptr());
         let (force, torque) = (
             Shared(acc.force.as_mut_ptr()),
             Shared(acc.torque.as_mut_ptr()),
         );
-        let (firsts, seconds) = (&scratch.firsts[..], &scratch.seconds[..]);
         let second_start = &scratch.second_start[..];
+        let scratch_slot_second = &scratch.slot_second[..];
         // Where each member's cross pairs begin among all of them.
         let mut cross_from = Vec::with_capacity(m);
         let mut total = 0;
@@ -337,50 +485,76 @@ impl SpineContacts {
         }
         let inner = each(scratch.parts.iter().collect(), |t, part: &Part| {
             let own = range(n, t, m);
-            let (fp, qp) = (force, torque);
-            // SAFETY: particles `own` are this member's alone in this round.
-            let (fo, to) = unsafe {
-                (
-                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
-                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
+            let (firsts, seconds) = (firsts.get(), seconds.get());
+            // SAFETY: particles `own` are this member's alone in this round, and so are the
+            // places of the buffers it reads: its particles' slots of `seconds` and its own
+            // cross pairs' places of `firsts` (round one is over).
+            let mine =
+                unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
+            // The earlier members' cross pairs where the particle comes second, first.
+            let start = &second_start[own.start..=own.end];
+            // SAFETY: slots `start[0]..start[own.len()]` are this member's particles'.
+            let theirs = unsafe {
+                std::slice::from_raw_parts_mut(
+                    seconds.add(start[0] as usize),
+                    (start[own.len()] - start[0]) as usize,
                 )
             };
-            // The earlier members' cross pairs where the particle comes second, first.
-            let mut at = second_start[own.start] as usize;
-            for (k, (f, q)) in own.clone().zip(fo.iter_mut().zip(to.iter_mut())) {
-                let (mut sum, mut turn) = (*f, *q);
-                let end = second_start[k + 1] as usize;
-                for s in &seconds[at..end] {
-                    sum -= DVec2::new(s[0], s[1]);
-                    turn -= s[2];
-                }
-                at = end;
-                *f = sum;
-                *q = turn;
-            }
+            let whose = &scratch_slot_second[start[0] as usize..start[own.len()] as usize];
+            take_shares(mine, own.start, theirs, whose);
             let mut direct = Direct {
-                force: fp.get(),
-                torque: qp.get(),
+                records: sums.get(),
                 swept: Swept::new(DMat2::ZERO),
             };
-            // SAFETY: the split checked every pair's particles, both this member's own.
-            unsafe { self.dispatch::<_, false>(cfg, &part.inner, stiffness, &mut direct) };
+            let offsets =
+                (part.inner_offsets.len() == part.inner.len()).then_some(&part.inner_offsets[..]);
+            // SAFETY: the split checked every pair's particles, both this member's own (and
+            // made their offsets).
+            unsafe { self.sweep_into(cfg, &part.inner, offsets, stiffness, deepest, &mut direct) };
             // Its own cross pairs, where the particle comes first, last (in pair order).
-            let (fo, to) = unsafe {
+            let mine =
+                unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
+            // SAFETY: places `cross_from[t]..` of `firsts` are this member's cross pairs'.
+            let shares = unsafe {
+                std::slice::from_raw_parts_mut(firsts.add(cross_from[t]), part.cross.len())
+            };
+            take_shares(mine, own.start, shares, &part.cross_first);
+            // The sums out, the records left zero.
+            // SAFETY: as `mine`, for the member's particles' sums.
+            let (f, q) = unsafe {
                 (
-                    std::slice::from_raw_parts_mut(fp.get().add(own.start), own.len()),
-                    std::slice::from_raw_parts_mut(qp.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(force.get().add(own.start), own.len()),
+                    std::slice::from_raw_parts_mut(torque.get().add(own.start), own.len()),
                 )
             };
-            let mine = &firsts[cross_from[t]..cross_from[t] + part.cross.len()];
-            for (&(i, _), s) in part.cross.iter().zip(mine) {
-                let k = i as usize - own.start;
-                fo[k] += DVec2::new(s[0], s[1]);
-                to[k] += s[2];
-            }
+            take_sums(mine, f, q);
             in_list(direct.swept, &part.inner_at)
         });
         Ok(merge(crossing.into_iter().chain(inner)))
+    }
+
+    /// The unobserved sweep over `pairs` into `sink`, reading the particles at `offsets` if
+    /// given, finding the deepest overlap if `deepest`.
+    ///
+    /// # Safety
+    /// As [`SpineContacts::dispatch_with`].
+    unsafe fn sweep_into<A: Accumulate>(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        stiffness: f64,
+        deepest: bool,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            if deepest {
+                self.dispatch_with::<_, false, true>(cfg, pairs, offsets, stiffness, sink)
+            } else {
+                self.dispatch_with::<_, false, false>(cfg, pairs, offsets, stiffness, sink)
+            }
+        }
     }
 }
 
@@ -479,6 +653,100 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A team that evaluates one list, then another (a new plan, its shares' buffers and
+    /// the records made again), then the first again, with and without the deepest
+    /// overlap, sums each bitwise as one thread does: nothing of one evaluation (a share
+    /// left in a buffer, a record not zero, a stale offset) reaches the next.
+    #[test]
+    fn a_team_sums_changing_lists_bitwise_as_one_pass() {
+        for alpha in [0.0, 0.7] {
+            let (world, bodies, geom, list) = packing(alpha, 3000, 0.83, 11);
+            let full = list.pairs.clone();
+            let thinned: Vec<_> = full
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| k % 7 != 3)
+                .map(|(_, &p)| p)
+                .collect();
+            let index = |pairs: &[(u32, u32)]| {
+                let mut index = PairIndex::default();
+                index.rebuild(pairs, bodies.len());
+                index
+            };
+            let (full_index, thinned_index) = (index(&full), index(&thinned));
+            let cfg = Configuration {
+                kin: &bodies.kin,
+                bodies: &bodies,
+                geometry: &geom,
+            };
+            let steps = [
+                (&full, &full_index, Outputs::FORCES),
+                (&thinned, &thinned_index, Outputs::SUMS),
+                (&thinned, &thinned_index, Outputs::FORCES),
+                (&full, &full_index, Outputs::SUMS),
+            ];
+            let mut q = pipeline(&world);
+            let one: Vec<_> = steps
+                .iter()
+                .map(|&(pairs, _, outputs)| {
+                    let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+                    let candidates = Candidates::from(&pairs[..]);
+                    q.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
+                        .unwrap();
+                    acc
+                })
+                .collect();
+            for members in [2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(members)
+                    .build()
+                    .unwrap();
+                let mut p = pipeline(&world);
+                for (k, (&(pairs, index, outputs), one)) in steps.iter().zip(&one).enumerate() {
+                    let candidates = Candidates {
+                        pairs,
+                        index: Some(index),
+                        below: None,
+                        offsets: None,
+                    };
+                    let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
+                    pool.install(|| {
+                        crate::par::tests::with_members(members, || {
+                            p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, outputs)
+                        })
+                    })
+                    .unwrap();
+                    for i in 0..bodies.len() {
+                        let (a, b) = (one.force[i], acc.force[i]);
+                        assert_eq!(a.x.to_bits(), b.x.to_bits(), "{members} {k} {i}");
+                        assert_eq!(a.y.to_bits(), b.y.to_bits(), "{members} {k} {i}");
+                        let (a, b) = (one.torque[i], acc.torque[i]);
+                        assert_eq!(a.to_bits(), b.to_bits(), "{members} {k} {i}");
+                    }
+                    assert_eq!(one.totals.deepest, acc.totals.deepest, "{members} {k}");
+                }
+            }
+        }
+    }
+
+    /// Pair lists compared as bytes are equal exactly when they are pair by pair.
+    #[test]
+    fn pair_lists_compare_as_their_pairs() {
+        let a = [(0, 1), (0, 5), (2, 3), (7, 9)];
+        assert!(super::same_pairs(&a, &a.clone()));
+        assert!(super::same_pairs(&[], &[]));
+        assert!(!super::same_pairs(&a, &a[..3]));
+        for k in 0..a.len() {
+            for (di, dj) in [(1, 0), (0, 1)] {
+                let mut b = a;
+                b[k] = (a[k].0 + di, a[k].1 + dj);
+                assert!(!super::same_pairs(&a, &b), "{k}");
+            }
+        }
+        // The two numbers of a pair swapped are another pair.
+        assert!(!super::same_pairs(&[(1, 2)], &[(2, 1)]));
     }
 
     #[test]
