@@ -89,8 +89,9 @@ pub fn tables_help() -> String {
     let mut lines = Vec::new();
     for e in ObserverSpec::ENTRIES {
         for t in e.tables {
+            // At least one space after the name, however long (`density_correlation.csv`).
             lines.push(format!(
-                "{:<20}{} (observer {})",
+                "{:<19} {} (observer {})",
                 format!("{}.csv", t.name),
                 e.help,
                 e.name
@@ -142,4 +143,26 @@ pub fn readme_table() -> String {
         let _ = writeln!(out, "| `{}` | {} | {text} |", e.example, e.role.noun());
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_table_line_keeps_its_file_name_apart_from_its_text() {
+        let help = tables_help();
+        let mut names = 0;
+        for e in ObserverSpec::ENTRIES {
+            for t in e.tables {
+                let name = format!("{}.csv ", t.name);
+                assert!(
+                    help.lines().any(|l| l.trim_start().starts_with(&name)),
+                    "{name:?} is not followed by a space in:\n{help}"
+                );
+                names += 1;
+            }
+        }
+        assert!(names >= 3, "the registry lists {names} tables");
+    }
 }
