@@ -205,11 +205,7 @@ impl MeanFieldDrag {
         let tail = from + bulk;
         self.some_at(cfg, acc, tail, vel_tail, omega_tail);
         let (force, torque) = (&acc.force[tail..from + n], &acc.torque[tail..from + n]);
-        let tail_finite = force
-            .iter()
-            .zip(torque)
-            .all(|(f, t)| f.is_finite() && t.is_finite());
-        finite && tail_finite
+        finite && crate::particle_lanes::all_finite(force, torque)
     }
 
     /// The velocities of particles `from..from + vel.len()`, compiled for AVX where the

@@ -646,18 +646,26 @@ fn opaque(mut x: __m256d) -> __m256d {
 /// compiled for AVX it runs the same IEEE operations in the VEX encoding, whose three
 /// operands spare the register copies of SSE2's two-operand forms, so the bits are the same
 /// in fewer instructions.
+///
+/// `= BODY, avx: AVX_BODY;` calls `AVX_BODY(args)` (compiled for AVX) where the CPU runs AVX
+/// instead: code on four lanes that gives the same bits as `BODY`.
 macro_rules! compiled_for_avx {
-    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $body:ident;) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $body:path;) => {
+        $crate::lanes::compiled_for_avx! {
+            $(#[$meta])* $vis fn $name($($arg: $ty),*) -> $ret = $body, avx: $body;
+        }
+    };
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $body:path, avx: $avx_body:path;) => {
         $(#[$meta])*
         $vis fn $name($($arg: $ty),*) -> $ret {
-            /// `BODY` compiled for AVX.
+            /// `AVX_BODY` compiled for AVX.
             ///
             /// # Safety
             /// The CPU runs AVX.
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx")]
             unsafe fn avx($($arg: $ty),*) -> $ret {
-                $body($($arg),*)
+                $avx_body($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             if crate::lanes::avx() {

@@ -589,30 +589,21 @@ pub(crate) fn heun_predict(
     predict_flow(job, 0, pos, orient)
 }
 
-/// [`heun_predict`] of particles `from..from + pos.len()`: four at a time where the CPU runs
-/// AVX (the last few two at a time), two at a time elsewhere, with the same bits.
-fn predict_flow(
-    job: &Predictor<'_, Space2>,
-    from: usize,
-    pos: &mut [DVec2],
-    orient: &mut [Angle2],
-) -> Option<f64> {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { predict_flow_avx(job, from, pos, orient) };
-    }
-    predict_flow_at::<F2>(job, from, pos, orient)
+compiled_for_avx! {
+    /// [`heun_predict`] of particles `from..from + pos.len()`: four at a time where the CPU
+    /// runs AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+    fn predict_flow(
+        job: &Predictor<'_, Space2>,
+        from: usize,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+    ) -> Option<f64> = predict_flow_at::<F2>, avx: predict_flow_fours;
 }
 
-/// [`predict_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
-/// (compiled for AVX too).
-///
-/// # Safety
-/// The CPU runs AVX.
+/// [`predict_flow`] on AVX: the whole fours of particles on four lanes, the rest on two.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn predict_flow_avx(
+#[inline(always)]
+fn predict_flow_fours(
     job: &Predictor<'_, Space2>,
     from: usize,
     pos: &mut [DVec2],
@@ -811,34 +802,25 @@ fn merge_corrected(a: Corrected, b: Corrected) -> Corrected {
     }
 }
 
-/// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
-/// flow and of check, so that the loop body has no branch; four at a time where the CPU
-/// runs AVX (the last few two at a time), two at a time elsewhere, with the same bits.
-///
-/// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
-/// spends 54 `movapd` in 233 instructions per two particles.
-fn correct_flow(
-    drag: DragCoefficients<'_>,
-    job: &Corrector<'_, Space2>,
-    from: usize,
-    out: KinematicsMut<'_, Space2>,
-) -> Corrected {
-    #[cfg(target_arch = "x86_64")]
-    if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
-        return unsafe { correct_flow_avx(drag, job, from, out) };
-    }
-    correct_flow_at::<F2>(drag, job, from, out)
+compiled_for_avx! {
+    /// [`heun_drag_correct`] of particles `from..from + out.pos.len()`: one loop per kind of
+    /// flow and of check, so that the loop body has no branch; four at a time where the CPU
+    /// runs AVX (the last few two at a time), two at a time elsewhere, with the same bits.
+    ///
+    /// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
+    /// spends 54 `movapd` in 233 instructions per two particles.
+    fn correct_flow(
+        drag: DragCoefficients<'_>,
+        job: &Corrector<'_, Space2>,
+        from: usize,
+        out: KinematicsMut<'_, Space2>,
+    ) -> Corrected = correct_flow_at::<F2>, avx: correct_flow_fours;
 }
 
-/// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two
-/// (compiled for AVX too).
-///
-/// # Safety
-/// The CPU runs AVX.
+/// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn correct_flow_avx(
+#[inline(always)]
+fn correct_flow_fours(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
