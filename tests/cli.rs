@@ -253,6 +253,77 @@ fn results_are_the_same_for_one_and_two_threads() {
     let _ = fs::remove_dir_all(&dir);
 }
 
+/// Every file of a run's output folder but its summary (which holds timings) and figures, by
+/// name, for bitwise comparisons of two runs.
+fn outputs_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file() && p.file_name().unwrap() != "summary.json")
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, fs::read(&p).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn two_lanes_give_the_bits_of_four() {
+    // Disks, the paper's spherocylinders and ellipsoids: the 2D fused pass, the Heun passes
+    // and the 3D solve, sums and Verlet passes all have a four-lane AVX path and a two-lane
+    // one, which must agree bit for bit (the trajectory holds every particle's full state).
+    let dir = temp_dir("lanes");
+    let scenes = [
+        ("disks", "Spherocylinder(alpha: 0.0)", 0.84, "SpineContacts, HarmonicRepulsion(k_e: 1.0), MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)"),
+        ("rods", "Spherocylinder(alpha: 0.001)", 0.84, "SpineContacts, HarmonicRepulsion(k_e: 1.0), MeanFieldDrag(k_d: 1.0), Heun(dt: 0.02)"),
+        ("ellipsoids", "Ellipsoid(alpha: 0.2)", 0.65, "PerramWertheim, HarmonicRepulsion(k_e: 1.0), ContactDamping(k_d: 0.5), VelocityVerlet(dt: 0.05)"),
+    ];
+    for (name, shape, phi, dynamics) in scenes {
+        let scene = dir.join(format!("{name}.ron"));
+        fs::write(
+            &scene,
+            format!(
+                "(name: \"{name}\", seed: 3, \
+                 particles: Bidisperse(shape: {shape}, count: 202, phi: {phi}), \
+                 box: LeesEdwards(strain_rate: 1e-3), \
+                 dynamics: [CellList(skin: 0.3), {dynamics}], \
+                 run: (duration: Steps(400), sample_every: Steps(20)), \
+                 output: (trajectory: (every: Steps(100))))"
+            ),
+        )
+        .unwrap();
+        let mut runs = Vec::new();
+        for lanes in [None, Some("--two-lanes")] {
+            let out_dir = dir.join(format!("{name}-{}", lanes.is_some()));
+            let mut args = vec![
+                "run",
+                scene.to_str().unwrap(),
+                "--threads",
+                "1",
+                "--quiet",
+                "--output",
+                out_dir.to_str().unwrap(),
+            ];
+            args.extend(lanes);
+            assert_success(&tumble(&args), &format!("{name} with {lanes:?}"));
+            runs.push(outputs_of(&out_dir));
+        }
+        let names: Vec<_> = runs[0].iter().map(|(n, _)| n.as_str()).collect();
+        assert!(names.contains(&"trajectory.mcap"), "{name}: {names:?}");
+        assert!(names.contains(&"timeseries.csv"), "{name}: {names:?}");
+        for ((file, four), (_, two)) in runs[0].iter().zip(&runs[1]) {
+            assert!(
+                four == two,
+                "{name}: {file} differs between four and two lanes"
+            );
+        }
+        assert_eq!(runs[0].len(), runs[1].len(), "{name}: other files");
+    }
+    let _ = fs::remove_dir_all(&dir);
+}
+
 // ---------------------------------------------------------------------------------------
 // Contacts
 

@@ -112,6 +112,11 @@ pub struct RunArgs {
     /// Worker threads (default: all cores). Results are bitwise the same for any count.
     #[arg(long, short = 'j')]
     pub threads: Option<usize>,
+    /// Run the vector kernels on two SSE2 lanes even where the CPU has AVX (four lanes):
+    /// slower, bitwise the same results. For checking that a trajectory does not depend on
+    /// the machine's vector width.
+    #[arg(long)]
+    pub two_lanes: bool,
     /// Output folder, overriding the scene's `output.dir`.
     #[arg(long, short = 'o')]
     pub output: Option<PathBuf>,

@@ -18,6 +18,9 @@ pub fn run(args: RunArgs) -> ExitCode {
         eprintln!("error: {m}");
         return ExitCode::from(EXIT_USAGE);
     }
+    if args.two_lanes {
+        tumble_systems::lanes::use_two_lanes();
+    }
     let stop = match tumble::run::stop_on_signals() {
         Ok(flag) => flag,
         Err(e) => {

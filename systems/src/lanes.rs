@@ -395,14 +395,25 @@ impl Lanes for F2 {
     }
 }
 
+/// Whether the kernels take the four-lane AVX path ([`F4`]): 0 not asked yet, 1 no, 2 yes.
+#[cfg(target_arch = "x86_64")]
+static AVX: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// Runs every lane kernel on two lanes from now on, even where the CPU has AVX (`tumble run
+/// --two-lanes`). The results are bitwise those of four lanes, only slower: this exists so
+/// that a run can show it, on a machine that would otherwise only ever take the AVX path.
+pub fn use_two_lanes() {
+    #[cfg(target_arch = "x86_64")]
+    AVX.store(1, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// Whether this CPU runs AVX, so that kernels may take the four-lane path ([`F4`]). Asked of
-/// the CPU once and kept: the one place where the lane width of the 2D kernels is decided.
+/// the CPU once and kept (unless [`use_two_lanes`] said no first): the one place where the
+/// lane width of the kernels is decided.
 #[cfg(target_arch = "x86_64")]
 #[inline]
 pub(crate) fn avx() -> bool {
-    use std::sync::atomic::{AtomicU8, Ordering};
-    // 0: not asked yet, 1: no, 2: yes.
-    static AVX: AtomicU8 = AtomicU8::new(0);
+    use std::sync::atomic::Ordering;
     match AVX.load(Ordering::Relaxed) {
         0 => {
             let yes = std::is_x86_feature_detected!("avx");
