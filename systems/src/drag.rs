@@ -11,7 +11,7 @@
 use crate::bodies::KinematicsMut;
 use crate::components::Spherocylinder;
 use crate::error::SimError;
-use crate::forces::{Accumulators, Configuration, Mobility};
+use crate::forces::{Accumulators, Configuration, Mobility, Records};
 use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor};
 use crate::par::{each, members, range, shared_out, split_mut};
 #[cfg(target_arch = "x86_64")]
@@ -98,7 +98,26 @@ impl Mobility<Space2> for MeanFieldDrag {
 
 impl HeunSweeps<Space2> for MeanFieldDrag {
     fn correct(&self, job: &Corrector<'_, Space2>, out: KinematicsMut<'_, Space2>) -> Corrected {
-        crate::particle_lanes::heun_drag_correct(self.coefficients(), job, out)
+        crate::particle_lanes::heun_drag_correct(self.coefficients(), job, &mut [], out)
+    }
+
+    fn takes_records(&self) -> bool {
+        // The four-lane corrector reads them; two lanes would take them out one at a time.
+        crate::lanes::avx()
+    }
+
+    fn correct_taking(
+        &self,
+        job: &Corrector<'_, Space2>,
+        sums: &mut Records,
+        out: KinematicsMut<'_, Space2>,
+    ) -> Corrected {
+        let records = if sums.held { &mut sums.rows[..] } else { &mut [] };
+        let done = crate::particle_lanes::heun_drag_correct(self.coefficients(), job, records, out);
+        if sums.held {
+            (sums.held, sums.zero) = (false, true);
+        }
+        done
     }
 
     fn predict(

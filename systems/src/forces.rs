@@ -161,6 +161,28 @@ pub struct Accumulators<S: Space> {
     pub torque: Vec<S::Angular>,
     /// Energy and virial.
     pub totals: Totals<S>,
+    /// The per-particle sums as the fused 2D pass leaves them for a pass that reads them
+    /// there, if one asked ([`Records`]).
+    pub(crate) records: Records,
+}
+
+/// Per-particle sum records `[f_x, f_y, tau, ·]` of the fused 2D pair pass, handed to the
+/// pass that consumes them (Heun's corrector under mean-field drag) instead of copied out
+/// into [`Accumulators::force`] and [`Accumulators::torque`] first: that copy, and the
+/// consumer's reload of the arrays, took a pass of their own (10.5 instructions per
+/// particle-step for the disks' two evaluations). Opaque outside the crate.
+#[derive(Clone, Debug, Default)]
+pub struct Records {
+    /// One per particle (or none yet).
+    pub(crate) rows: Vec<crate::narrowphase::spherocylinder::SumRecord>,
+    /// The sums of the last evaluation are in `rows`, and `force` and `torque` do not hold
+    /// them.
+    pub(crate) held: bool,
+    /// Every one of `rows` is zero (ready for a sweep).
+    pub(crate) zero: bool,
+    /// The caller reads the sums from `rows`: the fused pass may leave them there (set by
+    /// the caller before each evaluation; the pass does not clear it).
+    pub(crate) wanted: bool,
 }
 
 impl<S: Space> Accumulators<S> {
@@ -172,6 +194,11 @@ impl<S: Space> Accumulators<S> {
 
     /// Zeroes everything for `n` particles.
     pub fn reset(&mut self, n: usize) {
+        // The sums go to the arrays: records left from an earlier pass no longer count.
+        if self.records.held {
+            self.records.held = false;
+            self.records.zero = false;
+        }
         self.force.clear();
         self.force.resize(n, S::Vector::ZERO);
         self.torque.clear();

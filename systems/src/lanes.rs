@@ -939,6 +939,43 @@ impl<L: Lanes> V3<L> {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+impl F4 {
+    /// Of four records `[a, b, c, ·]` of four `f64` each at `p` (32-byte aligned), the lanes
+    /// of the `a`, of the `b` and of the `c`; leaves the four records zero. What a pass that
+    /// consumes per-particle sum records (`[f_x, f_y, tau, ·]`, the fused pair pass's) reads
+    /// of four particles, in the pass, where copying them out first took a pass of its own.
+    ///
+    /// # Safety
+    /// `p` points to 16 `f64`, 32-byte aligned, that nothing else reads or writes meanwhile;
+    /// the CPU runs AVX.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub(crate) unsafe fn take_rows3(p: *mut f64) -> (F4, F4, F4) {
+        unsafe {
+            let r0 = opaque(_mm256_load_pd(p)); // [a0, b0, c0, d0]
+            let r1 = opaque(_mm256_load_pd(p.add(4))); // [a1, b1, c1, d1]
+            let r2 = opaque(_mm256_load_pd(p.add(8)));
+            let r3 = opaque(_mm256_load_pd(p.add(12)));
+            let ac01 = _mm256_unpacklo_pd(r0, r1); // [a0, a1, c0, c1]
+            let bd01 = _mm256_unpackhi_pd(r0, r1); // [b0, b1, d0, d1]
+            let ac23 = _mm256_unpacklo_pd(r2, r3); // [a2, a3, c2, c3]
+            let bd23 = _mm256_unpackhi_pd(r2, r3);
+            // Zero as a value the compiler cannot see, so that the stores stay four vector
+            // stores (a known zero may become a `memset`, which callgrind counts by the byte).
+            let zero = opaque(_mm256_setzero_pd());
+            for k in 0..4 {
+                _mm256_store_pd(p.add(4 * k), zero);
+            }
+            (
+                F4(_mm256_permute2f128_pd::<0x20>(ac01, ac23)),
+                F4(_mm256_permute2f128_pd::<0x20>(bd01, bd23)),
+                F4(_mm256_permute2f128_pd::<0x31>(ac01, ac23)),
+            )
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::F2;

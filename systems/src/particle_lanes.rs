@@ -21,6 +21,7 @@ use crate::bodies::KinematicsMut;
 use crate::forces::{Accumulators, Configuration};
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
 use crate::lanes::compiled_for_avx;
+use crate::narrowphase::spherocylinder::SumRecord;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2};
@@ -738,12 +739,18 @@ pub(crate) struct DragCoefficients<'a> {
 /// reference (as [`max_displacement_squared`], for the next step's check): the same
 /// operations in the same order for every particle, so the same bits. `out` holds the
 /// predicted positions and orientations on entry.
+///
+/// `records`: the end-of-step sums as the fused pair pass's records (`job.end`'s arrays
+/// are then not read), which the pass reads and leaves zero; empty: the sums are in
+/// `job.end`'s arrays.
 pub(crate) fn heun_drag_correct(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
+    records: &mut [SumRecord],
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
+    assert!(records.is_empty() || records.len() == n);
     if crate::par::shared_out(n) {
         let m = crate::par::members();
         let KinematicsMut {
@@ -762,15 +769,21 @@ pub(crate) fn heun_drag_correct(
                     .into_iter()
                     .zip(crate::par::split_mut(omega, m)),
             )
+            .collect::<Vec<_>>();
+        // Each member takes its own particles' records (none if there are none).
+        let mut records = crate::par::split_mut(records, m).into_iter();
+        let parts = parts
+            .into_iter()
+            .map(|part| (part, records.next().unwrap_or_default()))
             .collect();
-        return crate::par::each(parts, |t, ((pos, orient), (vel, omega))| {
+        return crate::par::each(parts, |t, (((pos, orient), (vel, omega)), records)| {
             let out = KinematicsMut {
                 pos,
                 orient,
                 vel,
                 omega,
             };
-            correct_flow(drag, job, crate::par::range(n, t, m).start, out)
+            correct_flow_taking(drag, job, crate::par::range(n, t, m).start, records, out)
         })
         .into_iter()
         .fold(
@@ -784,7 +797,7 @@ pub(crate) fn heun_drag_correct(
             merge_corrected,
         );
     }
-    correct_flow(drag, job, 0, out)
+    correct_flow_taking(drag, job, 0, records, out)
 }
 
 /// What the corrector found of some particles, `a`, and of later ones, `b`, together (the
@@ -809,12 +822,24 @@ compiled_for_avx! {
     ///
     /// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
     /// spends 54 `movapd` in 233 instructions per two particles.
-    fn correct_flow(
+    fn correct_flow_taking(
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
         out: KinematicsMut<'_, Space2>,
-    ) -> Corrected = correct_flow_at::<F2>, avx: correct_flow_fours;
+    ) -> Corrected = correct_flow_at_taking::<F2>, avx: correct_flow_fours;
+}
+
+/// [`correct_flow_taking`] with the sums in `job.end`'s arrays.
+#[cfg(test)]
+fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    correct_flow_taking(drag, job, from, &mut [], out)
 }
 
 /// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two.
@@ -824,10 +849,12 @@ fn correct_flow_fours(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    records: &mut [SumRecord],
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
     let bulk = n - n % 4;
+    let (records, records_tail) = records.split_at_mut(if records.is_empty() { 0 } else { bulk });
     let (pos, pos_tail) = out.pos.split_at_mut(bulk);
     let (orient, orient_tail) = out.orient[..n].split_at_mut(bulk);
     let (vel, vel_tail) = out.vel[..n].split_at_mut(bulk);
@@ -844,17 +871,30 @@ fn correct_flow_fours(
         vel: vel_tail,
         omega: omega_tail,
     };
-    let head = correct_flow_at::<F4>(drag, job, from, head);
-    let tail = correct_flow_at::<F2>(drag, job, from + bulk, tail);
+    let head = correct_flow_at_taking::<F4>(drag, job, from, records, head);
+    let tail = correct_flow_at_taking::<F2>(drag, job, from + bulk, records_tail, tail);
     merge_corrected(head, tail)
 }
 
-/// The body of [`correct_flow`], on lanes `L`.
+/// The body of [`correct_flow`], on lanes `L`, with the sums in `job.end`'s arrays.
+#[cfg(test)]
 #[inline(always)]
 fn correct_flow_at<L: Sweeps>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    correct_flow_at_taking::<L>(drag, job, from, &mut [], out)
+}
+
+/// The body of [`correct_flow_taking`], on lanes `L`.
+#[inline(always)]
+fn correct_flow_at_taking<L: Sweeps>(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    records: &mut [SumRecord],
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let geom = job.geometry;
@@ -874,20 +914,21 @@ fn correct_flow_at<L: Sweeps>(
         }),
         Flow::Pure(_) => None,
     });
+    let r = records;
     macro_rules! run {
         ($host:expr, $affine:expr) => {
             match (job.moves.is_some(), next.is_some()) {
                 (true, true) => {
-                    L::correct_some::<true, true>(drag, job, from, out, next, $host, $affine)
+                    L::correct_some::<true, true>(drag, job, from, r, out, next, $host, $affine)
                 }
                 (true, false) => {
-                    L::correct_some::<true, false>(drag, job, from, out, next, $host, $affine)
+                    L::correct_some::<true, false>(drag, job, from, r, out, next, $host, $affine)
                 }
                 (false, true) => {
-                    L::correct_some::<false, true>(drag, job, from, out, next, $host, $affine)
+                    L::correct_some::<false, true>(drag, job, from, r, out, next, $host, $affine)
                 }
                 (false, false) => {
-                    L::correct_some::<false, false>(drag, job, from, out, next, $host, $affine)
+                    L::correct_some::<false, false>(drag, job, from, r, out, next, $host, $affine)
                 }
             }
         };
@@ -924,6 +965,7 @@ fn correct_some2<const MOVES: bool>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    (force, torque): (&[DVec2], &[f64]),
     out: KinematicsMut<'_, Space2>,
     host: impl Fn(F2, F2) -> (F2, F2),
     affine: impl Fn(F2, F2) -> (F2, F2),
@@ -941,8 +983,8 @@ fn correct_some2<const MOVES: bool>(
         q0: &start.orient[from..to],
         v0: &start.vel[from..to],
         w0: &start.omega[from..to],
-        force: &job.end.force[from..to],
-        torque: &job.end.torque[from..to],
+        force: &force[..n],
+        torque: &torque[..n],
         inv_drag: &drag.inv_drag[from..to],
         inv_rot_drag: &drag.inv_rot_drag[from..to],
         anisotropy: &drag.anisotropy[from..to],
@@ -1200,6 +1242,7 @@ trait Sweeps: Lanes + IsNan {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(Self, Self) -> (Self, Self),
@@ -1225,11 +1268,34 @@ impl Sweeps for F2 {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F2, F2) -> (F2, F2),
         affine: impl Fn(F2, F2) -> (F2, F2),
     ) -> Corrected {
+        let n = out.pos.len();
+        // Sums handed over as records (the last few of a four-lane pass, where those take
+        // records) are taken out of them first, and the records left zero.
+        let (mut few_forces, mut few_torques) = ([DVec2::ZERO; 4], [0.0; 4]);
+        let (mut forces, mut torques) = (Vec::new(), Vec::new());
+        let sums = if records.is_empty() {
+            (&job.end.force[from..from + n], &job.end.torque[from..from + n])
+        } else {
+            let (force, torque): (&mut [DVec2], &mut [f64]) = if n <= 4 {
+                (&mut few_forces[..n], &mut few_torques[..n])
+            } else {
+                forces.resize(n, DVec2::ZERO);
+                torques.resize(n, 0.0);
+                (&mut forces, &mut torques)
+            };
+            let zero = SumRecord([std::hint::black_box(0.0); 4]);
+            for ((r, f), t) in records[..n].iter_mut().zip(&mut *force).zip(&mut *torque) {
+                let [x, y, tau, _] = std::mem::replace(r, zero).0;
+                (*f, *t) = (DVec2::new(x, y), tau);
+            }
+            (&*force, &*torque)
+        };
         let KinematicsMut {
             pos,
             orient,
@@ -1244,7 +1310,7 @@ impl Sweeps for F2 {
             vel: &mut *vel,
             omega,
         };
-        let done = correct_some2::<MOVES>(drag, job, from, out, host, affine);
+        let done = correct_some2::<MOVES>(drag, job, from, sums, out, host, affine);
         let moved_squared = next.filter(|_| NEXT).map(|next| {
             let reference = &next.reference[from..to];
             displacement_at(job.geometry, pos, reference, next.strain, next.shear)
@@ -1405,121 +1471,18 @@ impl Sweeps for F4 {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F4, F4) -> (F4, F4),
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
-        let n = out.pos.len();
-        assert!(n % 4 == 0);
-        let to = from + n;
-        let (geom, start) = (job.geometry, job.start);
-        let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
-        let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
-        let (force, torque) = (&job.end.force[from..to], &job.end.torque[from..to]);
-        let inv_drag = &drag.inv_drag[from..to];
-        let inv_rot_drag = &drag.inv_rot_drag[from..to];
-        let anisotropy = &drag.anisotropy[from..to];
-        let size = match job.moves {
-            Some((_, size)) if MOVES => &size[from..to],
-            // Not read.
-            _ => inv_drag,
-        };
-        let pos = out.pos;
-        let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
-        let (vorticity, exx, exy) = geom.plane_rates();
-        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
-        let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
-        let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
-        // The check of the sums and of the state in one (which of them failed is sought only
-        // if one did), and whether every turn was within the series' range.
-        let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
-        let mut worst = Worst::<F4>::new();
-        let (reference, next_shear) = match next {
-            Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
-            // Not read.
-            _ => (r0, F4::zero()),
-        };
-        // The speed bound and the next displacement, as `max_length_squared` and
-        // `max_displacement_squared` take them.
-        let (mut longest, mut moved) = (F4::zero(), F4::zero());
-        for k in (0..n).step_by(4) {
-            unsafe {
-                // The rotation first, the translation after it, so that few numbers are
-                // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
-                // velocity at the end of the step, as `MeanFieldDrag::velocities`.
-                let (_, ux, uy) = load_angles(orient, k);
-                let cos2 = ux * ux - uy * uy;
-                let sin2 = two * ux * uy;
-                let tau = load(torque, k);
-                let w1 = vorticity
-                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
-                    + tau * load(inv_rot_drag, k);
-                // The corrector, as `heun::correct`.
-                let w = (load(w0, k) + w1) * half;
-                store(w, omega, k);
-                // Turns beyond the series' range are redone after the loop, and checked there.
-                let (theta0, u0x, u0y) = load_angles(q0, k);
-                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
-                let inside = turn.in_range(w);
-                in_range = in_range & inside;
-                let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
-                store_angles(theta, ax, ay, orient, k);
-                // The drag's velocity at the end of the step, and the move.
-                let (x, y) = load_vectors(pos, k);
-                let (fx, fy) = load_vectors(force, k);
-                let inv = load(inv_drag, k);
-                let (hx, hy) = host(x, y);
-                let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
-                let (v0x, v0y) = load_vectors(v0, k);
-                let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
-                store_vectors(vx, vy, vel, k);
-                longest = max(longest, vx * vx + vy * vy);
-                let (x0, y0) = load_vectors(r0, k);
-                let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
-                store_vectors(x, y, pos, k);
-                let forces = (naught(fx) + naught(fy)) + naught(tau);
-                sums = sums + forces + ((naught(x) + naught(y)) + turned);
-                if MOVES {
-                    // The move beyond the host flow, as `largest_move`.
-                    let (mx, my) = affine(x0, y0);
-                    let (dx, dy) = lattice.min_image(x - mx, y - my);
-                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
-                }
-                if NEXT {
-                    let (x1, y1) = load_vectors(reference, k);
-                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
-                    moved = max(moved, dx * dx + dy * dy);
-                }
-            }
-        }
-        let turned_finite =
-            in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
-        let (forces_finite, finite) = if all_zero(sums) {
-            (true, turned_finite)
+        if records.is_empty() {
+            correct_some4::<MOVES, NEXT, false>(drag, job, from, records, out, next, host, affine)
         } else {
-            // Something is not finite: which, by the checks' scalar rules.
-            let forces = force.iter().zip(torque);
-            let state = pos.iter().zip(orient.iter());
-            (
-                forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
-                state.fold(true, |all, (r, q)| {
-                    all & r.is_finite() & Space2::orientation_is_finite(q)
-                }),
-            )
-        };
-        Corrected {
-            forces_finite,
-            finite,
-            largest_move: MOVES.then(|| {
-                let (frac, at) = worst.merged();
-                (frac, from + at)
-            }),
-            longest_squared: reduce(longest),
-            moved_squared: NEXT.then(|| reduce(moved)),
+            correct_some4::<MOVES, NEXT, true>(drag, job, from, records, out, next, host, affine)
         }
     }
-
     #[inline(always)]
     fn predict_some<const MEASURE: bool>(
         job: &Predictor<'_, Space2>,
@@ -1566,6 +1529,163 @@ impl Sweeps for F4 {
             redo_out_of_range4(job.dt, q, w, orient);
         }
         reduce(m)
+    }
+}
+
+/// The four-lane corrector's loop ([`Sweeps::correct_some`]), the sums read from the records
+/// (and left zero) if `RECORDS`, from `job.end`'s arrays otherwise.
+///
+/// SAFETY: reached only from functions compiled for AVX after `lanes::avx` said yes; every
+/// slice holds the `n` particles, `n` a multiple of four, so every `k + 4 <= n`.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    records: &mut [SumRecord],
+    out: KinematicsMut<'_, Space2>,
+    next: Option<Next<'_>>,
+    host: impl Fn(F4, F4) -> (F4, F4),
+    affine: impl Fn(F4, F4) -> (F4, F4),
+) -> Corrected {
+    let n = out.pos.len();
+    assert!(n % 4 == 0 && (!RECORDS || records.len() == n));
+    let to = from + n;
+    let (geom, start) = (job.geometry, job.start);
+    let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
+    let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
+    // Not read when `RECORDS`.
+    let (force, torque) = if RECORDS {
+        (&[][..], &[][..])
+    } else {
+        (&job.end.force[from..to], &job.end.torque[from..to])
+    };
+    let records = records.as_mut_ptr() as *mut f64;
+    let inv_drag = &drag.inv_drag[from..to];
+    let inv_rot_drag = &drag.inv_rot_drag[from..to];
+    let anisotropy = &drag.anisotropy[from..to];
+    let size = match job.moves {
+        Some((_, size)) if MOVES => &size[from..to],
+        // Not read.
+        _ => inv_drag,
+    };
+    let pos = out.pos;
+    let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
+    let (vorticity, exx, exy) = geom.plane_rates();
+    let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+    let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
+    let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
+    // The check of the sums and of the state in one (which of them failed is sought only
+    // if one did), and whether every turn was within the series' range.
+    let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
+    // With records, the sums' check on its own: the records are zero after the loop, so
+    // which check failed cannot be sought afterwards.
+    let mut force_sums = F4::zero();
+    let mut worst = Worst::<F4>::new();
+    let (reference, next_shear) = match next {
+        Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
+        // Not read.
+        _ => (r0, F4::zero()),
+    };
+    // The speed bound and the next displacement, as `max_length_squared` and
+    // `max_displacement_squared` take them.
+    let (mut longest, mut moved) = (F4::zero(), F4::zero());
+    for k in (0..n).step_by(4) {
+        unsafe {
+            // The rotation first, the translation after it, so that few numbers are
+            // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
+            // velocity at the end of the step, as `MeanFieldDrag::velocities`.
+            let (_, ux, uy) = load_angles(orient, k);
+            let cos2 = ux * ux - uy * uy;
+            let sin2 = two * ux * uy;
+            // SAFETY (records): four records per four particles, 32-byte aligned.
+            let taken = if RECORDS {
+                Some(F4::take_rows3(records.add(4 * k)))
+            } else {
+                None
+            };
+            let tau = match taken {
+                Some((_, _, tau)) => tau,
+                None => load(torque, k),
+            };
+            let w1 = vorticity
+                + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                + tau * load(inv_rot_drag, k);
+            // The corrector, as `heun::correct`.
+            let w = (load(w0, k) + w1) * half;
+            store(w, omega, k);
+            // Turns beyond the series' range are redone after the loop, and checked there.
+            let (theta0, u0x, u0y) = load_angles(q0, k);
+            let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+            let inside = turn.in_range(w);
+            in_range = in_range & inside;
+            let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
+            store_angles(theta, ax, ay, orient, k);
+            // The drag's velocity at the end of the step, and the move.
+            let (x, y) = load_vectors(pos, k);
+            let (fx, fy) = match taken {
+                Some((fx, fy, _)) => (fx, fy),
+                None => load_vectors(force, k),
+            };
+            let inv = load(inv_drag, k);
+            let (hx, hy) = host(x, y);
+            let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
+            let (v0x, v0y) = load_vectors(v0, k);
+            let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
+            store_vectors(vx, vy, vel, k);
+            longest = max(longest, vx * vx + vy * vy);
+            let (x0, y0) = load_vectors(r0, k);
+            let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
+            store_vectors(x, y, pos, k);
+            let forces = (naught(fx) + naught(fy)) + naught(tau);
+            if RECORDS {
+                force_sums = force_sums + forces;
+                sums = sums + ((naught(x) + naught(y)) + turned);
+            } else {
+                sums = sums + forces + ((naught(x) + naught(y)) + turned);
+            }
+            if MOVES {
+                // The move beyond the host flow, as `largest_move`.
+                let (mx, my) = affine(x0, y0);
+                let (dx, dy) = lattice.min_image(x - mx, y - my);
+                worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
+            }
+            if NEXT {
+                let (x1, y1) = load_vectors(reference, k);
+                let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
+                moved = max(moved, dx * dx + dy * dy);
+            }
+        }
+    }
+    let turned_finite =
+        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+    let (forces_finite, finite) = if RECORDS {
+        // Each sum is `+0` exactly when every number it took was finite.
+        (all_zero(force_sums), all_zero(sums) && turned_finite)
+    } else if all_zero(sums) {
+        (true, turned_finite)
+    } else {
+        // Something is not finite: which, by the checks' scalar rules.
+        let forces = force.iter().zip(torque);
+        let state = pos.iter().zip(orient.iter());
+        (
+            forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
+            state.fold(true, |all, (r, q)| {
+                all & r.is_finite() & Space2::orientation_is_finite(q)
+            }),
+        )
+    };
+    Corrected {
+        forces_finite,
+        finite,
+        largest_move: MOVES.then(|| {
+            let (frac, at) = worst.merged();
+            (frac, from + at)
+        }),
+        longest_squared: reduce(longest),
+        moved_squared: NEXT.then(|| reduce(moved)),
     }
 }
 

@@ -7,7 +7,7 @@ use crate::broadphase::Measured;
 use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::check_finite;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs, Records};
 use crate::par::{each, members, range, shared_out, split_mut};
 use crate::persist::{Persist, RestoreError};
 use crate::sim_box::Geometry;
@@ -46,6 +46,25 @@ pub trait HeunSweeps<S: Space>: Sync {
     /// velocities averaged over the start and the end of the step, the move by them wrapped
     /// into the box), and reports what the checks of the step need.
     fn correct(&self, job: &Corrector<'_, S>, out: KinematicsMut<'_, S>) -> Corrected;
+    /// Whether [`correct_taking`](Self::correct_taking) reads the end-of-step sums where the
+    /// fused pair pass leaves them ([`Records`]), so that the integrator asks the pass to
+    /// leave them there.
+    fn takes_records(&self) -> bool {
+        false
+    }
+    /// [`correct`](Self::correct) with the end-of-step sums in `sums` if it holds them
+    /// (`job.end`'s force and torque arrays are then not read), which it leaves zero and
+    /// empty; bitwise `correct` of the same sums. Called only if
+    /// [`takes_records`](Self::takes_records).
+    fn correct_taking(
+        &self,
+        job: &Corrector<'_, S>,
+        sums: &mut Records,
+        out: KinematicsMut<'_, S>,
+    ) -> Corrected {
+        let _ = sums;
+        self.correct(job, out)
+    }
     /// The predictor: `pos` and `orient` of the predicted configuration (as the general
     /// path's `predict`) and, if `job.measure` asks, the motion the neighbor list checks
     /// ([`Space::max_displacement_squared`] of `pos`, bitwise), taken on the way.
@@ -306,7 +325,9 @@ impl<S: Space> Integrator<S> for Heun<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        // The fused corrector checks the sums itself, in the pass that reads them.
+        // The fused corrector checks the sums itself, in the pass that reads them, and reads
+        // them where the pair pass sums them if it can.
+        self.end.records.wanted = sweeps.is_some_and(|s| s.takes_records());
         let evaluated = self
             .pipeline
             .evaluate_for(
@@ -341,6 +362,8 @@ impl<S: Space> Integrator<S> for Heun<S> {
             // What the neighbor list's check at the start of the next step measures of the
             // corrected state, taken on the way (the list is as that check will find it).
             let next = state.neighbors.displacement_reference(n);
+            let taken = self.end.records.held;
+            let mut records = std::mem::take(&mut self.end.records);
             let job = Corrector {
                 start: kin,
                 end: &self.end,
@@ -350,8 +373,20 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 next,
             };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
-            let done = sweeps.correct(&job, out);
+            let done = if records.wanted {
+                sweeps.correct_taking(&job, &mut records, out)
+            } else {
+                sweeps.correct(&job, out)
+            };
+            self.end.records = records;
             if !done.forces_finite {
+                if taken {
+                    // The corrector took the sums out of the records: to name the culprit,
+                    // the same sums again, into the arrays.
+                    let pipeline = &mut self.pipeline;
+                    let (end, contacts) = (&mut self.end, &mut self.end_contacts);
+                    end_sums_again(pipeline, p, end, contacts, state, &end_geom)?;
+                }
                 check_finite(&self.end, step)?;
             }
             if !done.finite {
@@ -444,6 +479,38 @@ impl<S: Space> Persist for Heun<S> {
         }
         restore_warm_starts(self.pipeline.narrowphase.as_mut(), state.warm_starts)
     }
+}
+
+/// The end-of-step sums of the step from `state` once more, into `end`'s force and torque
+/// arrays: the same predicted configuration (into `p`, by the general predictor, bitwise the
+/// fused one) and the same evaluation, so the same sums. For the error of a step whose
+/// corrector found a sum that is not finite after taking them out of the records.
+fn end_sums_again<S: Space>(
+    pipeline: &mut ForcePipeline<S>,
+    p: &mut Kinematics<S>,
+    end: &mut Accumulators<S>,
+    contacts: &mut ContactList<S>,
+    state: &mut State<S>,
+    end_geom: &Geometry<S>,
+) -> Result<(), SimError> {
+    let step = state.clock.step;
+    let kin = &state.bodies.kin;
+    let (r, v, q, w) = (&kin.pos, &kin.vel, &kin.orient, &kin.omega);
+    predict::<S>(r, v, q, w, state.clock.dt, &mut p.pos, &mut p.orient);
+    std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+    std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
+    let cfg = Configuration {
+        kin: &*p,
+        bodies: &state.bodies,
+        geometry: end_geom,
+    };
+    end.records.wanted = false;
+    let evaluated = pipeline
+        .evaluate_for(&cfg, state.neighbors.near(), contacts, end, Outputs::SUMS)
+        .map_err(|e| e.at_step(step));
+    std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+    std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
+    evaluated
 }
 
 /// Sizes every array of `kin` for `n` particles (contents are overwritten by the caller).

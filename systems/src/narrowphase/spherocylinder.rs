@@ -21,6 +21,7 @@ use glam::DVec2;
 use hecs::World;
 
 mod fused;
+pub(crate) use fused::SumRecord;
 mod pair_lanes;
 mod parallel;
 

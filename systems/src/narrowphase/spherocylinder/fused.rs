@@ -301,7 +301,7 @@ impl Accumulate for Sink<'_> {
 /// sweep adds the other particle's torques there, which saves a shuffle): never read.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
-pub(super) struct SumRecord([f64; 4]);
+pub(crate) struct SumRecord(pub(crate) [f64; 4]);
 
 /// Adds each share to the per-particle records of the one-thread pass: the same additions
 /// in the same order as [`Sink`], so the same sums.
@@ -543,12 +543,22 @@ impl SpineContacts {
                 // The members sum into the records, as one thread does, and copy their own
                 // particles' sums out (leaving their records zero).
                 self.pack_zeroing(cfg, None);
-                let mut records = std::mem::take(&mut self.records);
-                if records.len() != n || !self.records_zero {
+                // As on one thread: a caller that reads the records lends its own.
+                let keep = acc.records.wanted;
+                let (mut records, zero) = if keep {
+                    let zero = acc.records.zero && !acc.records.held;
+                    (std::mem::take(&mut acc.records.rows), zero)
+                } else {
+                    (std::mem::take(&mut self.records), self.records_zero)
+                };
+                (acc.records.held, acc.records.zero) = (false, false);
+                if records.len() != n || !zero {
                     records.clear();
                     records.resize(n, SumRecord::default());
                 }
-                self.records_zero = false;
+                if !keep {
+                    self.records_zero = false;
+                }
                 let mut shares = std::mem::take(&mut self.shares);
                 let swept = self.fused_in_parallel(
                     cfg,
@@ -561,12 +571,17 @@ impl SpineContacts {
                     &mut shares,
                 );
                 self.shares = shares;
-                self.records = records;
+                let done = swept.is_ok();
+                if keep {
+                    acc.records.rows = records;
+                    // The members left the sums in the records for the caller.
+                    acc.records.held = done;
+                } else {
+                    self.records = records;
+                    self.records_zero = done;
+                }
                 match swept {
-                    Ok(swept) => {
-                        self.records_zero = true;
-                        swept
-                    }
+                    Ok(swept) => swept,
                     Err(e) => {
                         // The sums are left zero, as the general pipeline leaves them.
                         acc.force.fill(DVec2::ZERO);
@@ -581,14 +596,25 @@ impl SpineContacts {
                 } else {
                     &mut []
                 };
-                // The records are zero between sweeps (`take_sums` leaves them so), unless
-                // there are none yet for these particles or a sweep was cut short.
-                let mut records = std::mem::take(&mut self.records);
-                if records.len() != n || !self.records_zero {
+                // The records are zero between sweeps (`take_sums` and the passes that take
+                // them leave them so), unless there are none yet for these particles or a
+                // sweep was cut short. A caller that reads the sums from the records (see
+                // `Records`) lends its own, and gets them back holding the sums.
+                let keep = acc.records.wanted;
+                let (mut records, zero) = if keep {
+                    let zero = acc.records.zero && !acc.records.held;
+                    (std::mem::take(&mut acc.records.rows), zero)
+                } else {
+                    (std::mem::take(&mut self.records), self.records_zero)
+                };
+                (acc.records.held, acc.records.zero) = (false, false);
+                if records.len() != n || !zero {
                     records.clear();
                     records.resize(n, SumRecord::default());
                 }
-                self.records_zero = false;
+                if !keep {
+                    self.records_zero = false;
+                }
                 let mut sink = Rows {
                     records: &mut records,
                     slots,
@@ -618,9 +644,20 @@ impl SpineContacts {
                     }
                 }
                 let swept = sink.swept;
-                take_sums(&mut records, &mut acc.force, &mut acc.torque);
-                self.records = records;
-                self.records_zero = true;
+                if keep && swept.crossed.is_none() {
+                    // The caller takes the sums from the records (and leaves them zero).
+                    acc.records.rows = records;
+                    acc.records.held = true;
+                } else {
+                    take_sums(&mut records, &mut acc.force, &mut acc.torque);
+                    if keep {
+                        acc.records.rows = records;
+                        acc.records.zero = true;
+                    } else {
+                        self.records = records;
+                        self.records_zero = true;
+                    }
+                }
                 swept
             }
         };

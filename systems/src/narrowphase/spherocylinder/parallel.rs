@@ -474,6 +474,7 @@ impl SpineContacts {
             Shared(acc.force.as_mut_ptr()),
             Shared(acc.torque.as_mut_ptr()),
         );
+        let keep = acc.records.wanted;
         let second_start = &scratch.second_start[..];
         let scratch_slot_second = &scratch.slot_second[..];
         // Where each member's cross pairs begin among all of them.
@@ -527,7 +528,10 @@ impl SpineContacts {
                     std::slice::from_raw_parts_mut(torque.get().add(own.start), own.len()),
                 )
             };
-            take_sums(mine, f, q);
+            // Unless the caller reads the sums from the records (`Records::wanted`).
+            if !keep {
+                take_sums(mine, f, q);
+            }
             in_list(direct.swept, &part.inner_at)
         });
         Ok(merge(crossing.into_iter().chain(inner)))
