@@ -48,6 +48,8 @@ pub struct NeighborList<S: Space> {
     // What an integrator measured of the configuration it left, for the next `CellList` check
     // (see `offer`); forgotten whenever the reference changes or the list is invalidated.
     measured: Option<Measured<S>>,
+    // Counts the changes of the displacement reference (refreshes, builds, invalidations).
+    epoch: u64,
 }
 
 /// What an integrator measured of the state it just made, on the way, for the neighbor
@@ -261,6 +263,7 @@ impl<S: Space> NeighborList<S> {
                 built: false,
             },
             measured: None,
+            epoch: 0,
         }
     }
 
@@ -292,6 +295,7 @@ impl<S: Space> NeighborList<S> {
     /// Forgets the current list so that the next update rebuilds it (after any change of
     /// positions outside the dynamics).
     pub fn invalidate(&mut self) {
+        self.epoch += 1;
         self.built = false;
         self.near.built = false;
         self.measured = None;
@@ -339,6 +343,13 @@ impl<S: Space> NeighborList<S> {
     pub fn displacement_reference(&self, n: usize) -> Option<(&[S::Vector], f64)> {
         (self.built && self.near.built && self.near.reference.len() == n)
             .then(|| (&self.near.reference[..], self.near.reference_strain))
+    }
+
+    /// A count that changes whenever the [`displacement_reference`](Self::displacement_reference)
+    /// may have (a refresh of the near list, a build, [`invalidate`](Self::invalidate)): a
+    /// measure taken from the reference at one count holds at the same count.
+    pub fn reference_epoch(&self) -> u64 {
+        self.epoch
     }
 
     /// [`ensure`](Self::ensure) with the motion measured already: `moved_squared` is
@@ -422,6 +433,7 @@ impl<S: Space> NeighborList<S> {
     fn refresh_near(&mut self, at: Points<S>, geom: &Geometry<S>) {
         // A new reference: what was measured from the old one no longer applies.
         self.measured = None;
+        self.epoch += 1;
         let near = &mut self.near;
         near.carried = max_displacement(at, geom, &self.reference, self.reference_strain);
         near.reference.clear();
@@ -457,6 +469,7 @@ impl<S: Space> NeighborList<S> {
     }
 
     fn build_from(&mut self, at: Points<S>, geom: &Geometry<S>) {
+        self.epoch += 1;
         self.near.built = false;
         self.measured = None;
         let n = at.pos.len();

@@ -12,7 +12,7 @@ use crate::bodies::KinematicsMut;
 use crate::components::Spherocylinder;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Mobility, Records};
-use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor};
+use crate::integrate::heun::{Corrected, Corrector, HeunSweeps, Predictor, Started};
 use crate::par::{each, members, range, shared_out, split_mut};
 #[cfg(target_arch = "x86_64")]
 use crate::particle_lanes::drag_start4;
@@ -99,6 +99,49 @@ impl Mobility<Space2> for MeanFieldDrag {
 impl HeunSweeps<Space2> for MeanFieldDrag {
     fn correct(&self, job: &Corrector<'_, Space2>, out: KinematicsMut<'_, Space2>) -> Corrected {
         crate::particle_lanes::heun_drag_correct(self.coefficients(), job, &mut [], out)
+    }
+
+    fn start_predicting(
+        &self,
+        cfg: &Configuration<Space2>,
+        acc: &mut Accumulators<Space2>,
+        vel: &mut [DVec2],
+        omega: &mut [f64],
+        job: &Predictor<'_, Space2>,
+        pos: &mut [DVec2],
+        orient: &mut [Angle2],
+    ) -> Option<Started> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx() && !shared_out(vel.len()) {
+            let held = acc.records.held;
+            let mut records = std::mem::take(&mut acc.records.rows);
+            let rows = if held { &mut records[..] } else { &mut [] };
+            let coefficients = self.coefficients();
+            // SAFETY: the CPU runs AVX.
+            let done = unsafe {
+                crate::particle_lanes::drag_start_predict(
+                    coefficients,
+                    cfg,
+                    acc,
+                    rows,
+                    vel,
+                    omega,
+                    job,
+                    pos,
+                    orient,
+                )
+            };
+            acc.records.rows = records;
+            if done.is_some() && held {
+                (acc.records.held, acc.records.zero) = (false, true);
+            }
+            if done.is_some() {
+                return done;
+            }
+        }
+        // The separate passes read the arrays.
+        crate::particle_lanes::settle(acc);
+        None
     }
 
     fn takes_records(&self) -> bool {
@@ -273,12 +316,30 @@ impl MeanFieldDrag {
         vel: &mut [DVec2],
         omega: &mut [f64],
     ) {
+        let sums = (&acc.force[..], &acc.torque[..]);
+        velocities_of(self.coefficients(), cfg, sums, from, vel, omega)
+    }
+}
+
+/// The drag's velocities of particles `from..from + vel.len()` under the sums `force` and
+/// `torque` (of every particle), with coefficients `drag`: the body of
+/// [`MeanFieldDrag::velocities`].
+#[inline(always)]
+pub(crate) fn velocities_of(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    (force, torque): (&[DVec2], &[f64]),
+    from: usize,
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+) {
+    {
         let geom = cfg.geometry;
         let to = from + vel.len();
         let (pos, force, inv_drag) = (
             &cfg.kin.pos[from..to],
-            &acc.force[from..to],
-            &self.inv_drag[from..to],
+            &force[from..to],
+            &drag.inv_drag[from..to],
         );
         // One loop per kind of flow, so that the loop body has no branch and vectorises;
         // each forms the host velocity exactly as `Geometry::flow_velocity` does.
@@ -295,11 +356,11 @@ impl MeanFieldDrag {
         for (((w, q), tau), (c, inv)) in omega
             .iter_mut()
             .zip(&cfg.kin.orient[from..to])
-            .zip(&acc.torque[from..to])
+            .zip(&torque[from..to])
             .zip(
-                self.anisotropy[from..to]
+                drag.anisotropy[from..to]
                     .iter()
-                    .zip(&self.inv_rot_drag[from..to]),
+                    .zip(&drag.inv_rot_drag[from..to]),
             )
         {
             let u = q.axis;

@@ -19,7 +19,7 @@
 
 use crate::bodies::KinematicsMut;
 use crate::forces::{Accumulators, Configuration};
-use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
+use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor, Started};
 use crate::lanes::compiled_for_avx;
 use crate::narrowphase::spherocylinder::SumRecord;
 #[cfg(target_arch = "x86_64")]
@@ -671,6 +671,25 @@ fn predict_some2<const MEASURE: bool>(
     let start = job.start;
     let (r, v) = (&start.pos[from..to], &start.vel[from..to]);
     let (q, w) = (&start.orient[from..to], &start.omega[from..to]);
+    predict_slices2::<MEASURE>(job, from, (r, v, q, w), pos, orient, lattice, shear)
+}
+
+/// [`predict_some2`] of the particles whose start is `r, v, q, w` (particles `from..` of
+/// `job.measure`'s reference).
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn predict_slices2<const MEASURE: bool>(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    (r, v, q, w): (&[DVec2], &[DVec2], &[Angle2], &[f64]),
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+    lattice: Lattice,
+    shear: f64,
+) -> f64 {
+    let n = pos.len();
+    let to = from + n;
+    let (r, v, q, w) = (&r[..n], &v[..n], &q[..n], &w[..n]);
     let reference = match job.measure {
         Some(m) if MEASURE => &m.reference[from..to],
         // Not read.
@@ -1772,6 +1791,233 @@ fn drag_start_some(
         }
     }
     all_zero(sums)
+}
+
+/// Moves the sums `acc` holds as records ([`Records`](crate::forces::Records)) into its force
+/// and torque arrays, leaving the records zero (nothing if it holds none).
+pub(crate) fn settle(acc: &mut Accumulators<Space2>) {
+    let r = &mut acc.records;
+    if !r.held {
+        return;
+    }
+    let zero = SumRecord([std::hint::black_box(0.0); 4]);
+    let sums = acc.force.iter_mut().zip(acc.torque.iter_mut());
+    for (row, (f, t)) in r.rows.iter_mut().zip(sums) {
+        let [x, y, tau, _] = std::mem::replace(row, zero).0;
+        (*f, *t) = (DVec2::new(x, y), tau);
+    }
+    (r.held, r.zero) = (false, true);
+}
+
+/// Mean-field drag's velocities at the start of a step and Heun's predictor in one pass, on
+/// four lanes (the CPU runs AVX): `vel` and `omega` as [`drag_start4`] sets them (with the
+/// check of the sums), then `pos` and `orient` predicted from the start configuration `cfg`
+/// with them as [`heun_predict`] predicts (`job.start` is not read: its velocities are the
+/// ones made here), and the displacement `job.measure` asks for, taken on the way: the same
+/// operations in the same order for every particle, so the same bits as those passes. The
+/// sums are read from `records` if it is not empty (and left zero there, their numbers
+/// written to `acc`'s force and torque arrays, which the state hands on), from `acc`'s
+/// arrays otherwise. `None` (nothing done): a box under pure shear, which the separate
+/// passes take.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn drag_start_predict(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &mut Accumulators<Space2>,
+    records: &mut [SumRecord],
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+    job: &Predictor<'_, Space2>,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+) -> Option<Started> {
+    let n = cfg.kin.pos.len();
+    let lengths = [cfg.kin.orient.len(), acc.force.len(), acc.torque.len(), vel.len()];
+    let more = [omega.len(), pos.len(), orient.len(), drag.inv_drag.len()];
+    let others = [drag.inv_rot_drag.len(), drag.anisotropy.len()];
+    assert!(lengths.iter().chain(&more).chain(&others).all(|&l| l == n));
+    assert!(records.is_empty() || records.len() == n);
+    let (lattice, shear) = match job.measure {
+        None => (Lattice::zero(), 0.0),
+        Some(m) => {
+            assert!(m.reference.len() == n);
+            match m.geometry.flow {
+                Flow::None => (Lattice::of(m.geometry), 0.0),
+                Flow::Simple(_) => (Lattice::of(m.geometry), m.geometry.strain - m.strain),
+                Flow::Pure(_) => return None,
+            }
+        }
+    };
+    let bulk = n - n % 4;
+    let mut start = StartLoop {
+        drag,
+        cfg,
+        force: &mut acc.force,
+        torque: &mut acc.torque,
+        records,
+        vel,
+        omega,
+        job,
+        pos,
+        orient,
+        bulk,
+    };
+    // Each host velocity as `Geometry::flow_velocity` forms it.
+    let head = match (cfg.geometry.flow, job.measure.is_some()) {
+        (Flow::Pure(_), _) => return None,
+        (Flow::None, false) => start.run::<false>(lattice, shear, |_, _| (F4::zero(), F4::zero())),
+        (Flow::None, true) => start.run::<true>(lattice, shear, |_, _| (F4::zero(), F4::zero())),
+        (Flow::Simple(rate), measure) => {
+            let rate = F4::splat(rate);
+            let host = |_, y| (rate * y, F4::zero());
+            if measure {
+                start.run::<true>(lattice, shear, host)
+            } else {
+                start.run::<false>(lattice, shear, host)
+            }
+        }
+    };
+    // The last few: the sums out of the records first, then the drag's and the predictor's
+    // own loops, as their passes take the last few of a count.
+    let StartLoop {
+        force,
+        torque,
+        records,
+        vel,
+        omega,
+        pos,
+        orient,
+        ..
+    } = start;
+    if !records.is_empty() {
+        let zero = SumRecord([std::hint::black_box(0.0); 4]);
+        for k in bulk..n {
+            let [x, y, tau, _] = std::mem::replace(&mut records[k], zero).0;
+            (force[k], torque[k]) = (DVec2::new(x, y), tau);
+        }
+    }
+    let finite = head.0 && all_finite(&force[bulk..], &torque[bulk..]);
+    let sums = (&force[..], &torque[..]);
+    let (vel, omega) = (&mut vel[bulk..], &mut omega[bulk..]);
+    crate::drag::velocities_of(drag, cfg, sums, bulk, vel, omega);
+    let kin = &cfg.kin;
+    let tail = (&kin.pos[bulk..], &vel[..], &kin.orient[bulk..], &omega[..]);
+    let (pos, orient) = (&mut pos[bulk..], &mut orient[bulk..]);
+    let last = match job.measure {
+        Some(m) => {
+            let lattice = Lattice::of(m.geometry);
+            predict_slices2::<true>(job, bulk, tail, pos, orient, lattice, shear)
+        }
+        None => predict_slices2::<false>(job, bulk, tail, pos, orient, Lattice::zero(), 0.0),
+    };
+    Some(Started {
+        finite,
+        moved_squared: job.measure.map(|_| head.1.max(last)),
+    })
+}
+
+/// The arrays of [`drag_start_predict`]'s four-lane loop.
+#[cfg(target_arch = "x86_64")]
+struct StartLoop<'a, 'b> {
+    drag: DragCoefficients<'a>,
+    cfg: &'a Configuration<'b, Space2>,
+    force: &'a mut [DVec2],
+    torque: &'a mut [f64],
+    records: &'a mut [SumRecord],
+    vel: &'a mut [DVec2],
+    omega: &'a mut [f64],
+    job: &'a Predictor<'b, Space2>,
+    pos: &'a mut [DVec2],
+    orient: &'a mut [Angle2],
+    /// The whole fours of particles the loop takes.
+    bulk: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl StartLoop<'_, '_> {
+    /// The loop over the whole fours, measuring the displacement if `MEASURE` (in `lattice`,
+    /// `shear` the strain since the reference's); `host` the host flow's velocity at a
+    /// position. Returns whether the sums were finite and the largest displacement.
+    #[inline(always)]
+    fn run<const MEASURE: bool>(
+        &mut self,
+        lattice: Lattice<F4>,
+        shear: f64,
+        host: impl Fn(F4, F4) -> (F4, F4),
+    ) -> (bool, f64) {
+        let n = self.bulk;
+        let (drag, kin, job) = (self.drag, self.cfg.kin, self.job);
+        let (r, q) = (&kin.pos[..n], &kin.orient[..n]);
+        let (force, torque) = (&mut self.force[..n], &mut self.torque[..n]);
+        let records = !self.records.is_empty();
+        let rows = self.records.as_mut_ptr() as *mut f64;
+        let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
+        let (pos, orient) = (&mut self.pos[..n], &mut self.orient[..n]);
+        let inv_drag = &drag.inv_drag[..n];
+        let inv_rot_drag = &drag.inv_rot_drag[..n];
+        let anisotropy = &drag.anisotropy[..n];
+        let reference = match job.measure {
+            Some(m) if MEASURE => &m.reference[..n],
+            // Not read.
+            _ => r,
+        };
+        let (vorticity, exx, exy) = self.cfg.geometry.plane_rates();
+        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+        let two = F4::splat(2.0);
+        let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
+        let (mut sums, mut m) = (F4::zero(), F4::zero());
+        let mut in_range = F4::zero().ge(F4::zero());
+        for k in (0..n).step_by(4) {
+            // SAFETY: every slice holds the `n` particles, `n` a multiple of four, so
+            // `k + 4 <= n`; the records (if any) are four `f64` per particle, 32-byte
+            // aligned; AVX (the caller's).
+            unsafe {
+                let (fx, fy, tau) = if records {
+                    let (fx, fy, tau) = F4::take_rows3(rows.add(4 * k));
+                    store_vectors(fx, fy, force, k);
+                    store(tau, torque, k);
+                    (fx, fy, tau)
+                } else {
+                    let (fx, fy) = load_vectors(force, k);
+                    (fx, fy, load(torque, k))
+                };
+                // The drag's velocities, as `drag_start4`.
+                let (x, y) = load_vectors(r, k);
+                let inv = load(inv_drag, k);
+                let (hx, hy) = host(x, y);
+                let (vx, vy) = (hx + fx * inv, hy + fy * inv);
+                store_vectors(vx, vy, vel, k);
+                let (theta, ux, uy) = load_angles(q, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                let w = vorticity
+                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                    + tau * load(inv_rot_drag, k);
+                store(w, omega, k);
+                sums = sums + (naught(fx) + naught(fy)) + naught(tau);
+                // The predictor, as `predict_some` on four lanes.
+                let (x, y) = (x + vx * dt, y + vy * dt);
+                store_vectors(x, y, pos, k);
+                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                store_angles(theta, ax, ay, orient, k);
+                in_range = in_range & turn.in_range(w);
+                if MEASURE {
+                    let (x0, y0) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+                    m = max(m, dx * dx + dy * dy);
+                }
+            }
+        }
+        if in_range.bitmask() != 0b1111 {
+            redo_out_of_range4(job.dt, q, omega, orient);
+        }
+        (all_zero(sums), reduce(m))
+    }
 }
 
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by

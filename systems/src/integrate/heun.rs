@@ -35,6 +35,11 @@ pub struct Heun<S: Space> {
     move_sizes: Vec<f64>,
     // The largest move of the last `advance`, when the fused corrector measured it.
     last_move: Option<(f64, usize)>,
+    // The configuration `prepare` predicted (positions and orientations) for the next
+    // `advance`, and what it is of: a buffer of its own, since `predicted` holds the state
+    // before the last step until then.
+    ahead: Kinematics<S>,
+    ahead_of: Option<Ahead<S>>,
 }
 
 /// The sweeps over the particles of a [`Heun`] step that a mobility may fuse with its own
@@ -46,6 +51,28 @@ pub trait HeunSweeps<S: Space>: Sync {
     /// velocities averaged over the start and the end of the step, the move by them wrapped
     /// into the box), and reports what the checks of the step need.
     fn correct(&self, job: &Corrector<'_, S>, out: KinematicsMut<'_, S>) -> Corrected;
+    /// [`start`](Self::start) fused with the predictor of the step: the velocities at the
+    /// start of the step of configuration `cfg` (the state) under sums `acc` into `vel` and
+    /// `omega`, and in the same pass `pos` and `orient` as [`predict`](Self::predict) makes
+    /// them from the state with those velocities (`job.start` is not read) and the motion
+    /// `job.measure` asks for; bitwise those passes. If `acc` holds the sums as
+    /// [`Records`], they are read there and written to its arrays, and the records left
+    /// zero. `None`: this mobility has no such pass here (`acc` then holds its sums in its
+    /// arrays, and nothing else was done).
+    #[allow(clippy::too_many_arguments)]
+    fn start_predicting(
+        &self,
+        cfg: &Configuration<S>,
+        acc: &mut Accumulators<S>,
+        vel: &mut [S::Vector],
+        omega: &mut [S::Angular],
+        job: &Predictor<'_, S>,
+        pos: &mut [S::Vector],
+        orient: &mut [S::Orientation],
+    ) -> Option<Started> {
+        let _ = (cfg, acc, vel, omega, job, pos, orient);
+        None
+    }
     /// Whether [`correct_taking`](Self::correct_taking) reads the end-of-step sums where the
     /// fused pair pass leaves them ([`Records`]), so that the integrator asks the pass to
     /// leave them there.
@@ -85,6 +112,41 @@ pub trait HeunSweeps<S: Space>: Sync {
         vel: &mut [S::Vector],
         omega: &mut [S::Angular],
     ) -> bool;
+}
+
+/// What [`HeunSweeps::start_predicting`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Started {
+    /// Whether every force and torque of the start was finite (if not, nothing else is to
+    /// be used).
+    pub finite: bool,
+    /// [`Space::max_displacement_squared`] of the predicted positions from the predictor's
+    /// [`Measure`], if it asked for one (bitwise).
+    pub moved_squared: Option<f64>,
+}
+
+/// The configuration `prepare` predicted on the way, and what it was predicted from: the
+/// step, time step and box at the end of the step, the state's arrays (their buffers'
+/// addresses and lengths) and the neighbor list's reference (its epoch). `advance` takes it
+/// only for that very state.
+#[derive(Clone, Copy, Debug)]
+struct Ahead<S: Space> {
+    step: u64,
+    dt: f64,
+    geometry: Geometry<S>,
+    arrays: [(usize, usize); 4],
+    epoch: u64,
+    moved_squared: Option<f64>,
+}
+
+/// The addresses and lengths of `kin`'s arrays.
+fn arrays_of<S: Space>(kin: &Kinematics<S>) -> [(usize, usize); 4] {
+    [
+        (kin.pos.as_ptr() as usize, kin.pos.len()),
+        (kin.orient.as_ptr() as usize, kin.orient.len()),
+        (kin.vel.as_ptr() as usize, kin.vel.len()),
+        (kin.omega.as_ptr() as usize, kin.omega.len()),
+    ]
 }
 
 /// What the fused predictor reads.
@@ -166,6 +228,8 @@ impl<S: Space> Heun<S> {
             stepped: false,
             move_sizes: Vec::new(),
             last_move: None,
+            ahead: Kinematics::default(),
+            ahead_of: None,
         }
     }
 
@@ -195,6 +259,13 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let sweeps = self.mobility.heun_sweeps();
         let step = state.clock.step;
         let geom = state.geometry();
+        let n = state.len();
+        self.ahead_of = None;
+        // The fused start reads the sums where the pair pass sums them if it can (one
+        // thread: the members of a team copy their own out).
+        self.start.records.wanted = sweeps.is_some_and(|s| s.takes_records()) && !shared_out(n);
+        let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
+        let dt = state.clock.dt;
         if sweeps.is_some() {
             // As `evaluate_current`, but for the check that the sums are finite, which the
             // fused velocities below take in their pass.
@@ -227,8 +298,38 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);
         omega.resize(bodies.len(), <S::Angular as crate::space::Angular>::ZERO);
+        let mut moved_squared = None;
         let finite = match sweeps {
-            Some(sweeps) => sweeps.start(&cfg, &self.start, &mut vel, &mut omega),
+            Some(sweeps) => {
+                // The predictor of the coming step in the same pass, measuring the motion
+                // the neighbor list's check of it needs.
+                let measure = state
+                    .neighbors
+                    .displacement_reference(n)
+                    .map(|(reference, strain)| Measure {
+                        geometry: &end_geom,
+                        reference,
+                        strain,
+                    });
+                let job = Predictor {
+                    start: &bodies.kin,
+                    dt,
+                    measure,
+                };
+                let a = &mut self.ahead;
+                a.pos.resize(n, S::Vector::ZERO);
+                a.orient.resize(n, Default::default());
+                let (vel, omega) = (&mut vel, &mut omega);
+                let (pos, orient) = (&mut a.pos, &mut a.orient);
+                let start = &mut self.start;
+                match sweeps.start_predicting(&cfg, start, vel, omega, &job, pos, orient) {
+                    Some(done) => {
+                        moved_squared = Some(done.moved_squared);
+                        done.finite
+                    }
+                    None => sweeps.start(&cfg, &self.start, vel, omega),
+                }
+            }
             None => {
                 self.mobility
                     .velocities(&cfg, &self.start, &mut vel, &mut omega);
@@ -246,6 +347,16 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut bodies.kin.omega, &mut omega);
         self.end_vel = vel;
         self.end_omega = omega;
+        if let Some(moved_squared) = moved_squared {
+            self.ahead_of = Some(Ahead {
+                step,
+                dt,
+                geometry: end_geom,
+                arrays: arrays_of(&bodies.kin),
+                epoch: state.neighbors.reference_epoch(),
+                moved_squared,
+            });
+        }
         // The start sums are not read again before the next `prepare` resets them: hand them
         // over rather than copy them.
         std::mem::swap(&mut state.force, &mut self.start.force);
@@ -266,7 +377,19 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let kin = &state.bodies.kin;
         let sweeps = self.mobility.heun_sweeps();
         let mut moved_squared = None;
-        if let Some(sweeps) = sweeps {
+        // The configuration `prepare` predicted, if it is of this very state.
+        let ahead = self.ahead_of.take().filter(|a| {
+            a.step == step
+                && a.dt == dt
+                && a.geometry == end_geom
+                && a.arrays == arrays_of(kin)
+                && a.epoch == state.neighbors.reference_epoch()
+        });
+        if let Some(ahead) = ahead {
+            std::mem::swap(&mut p.pos, &mut self.ahead.pos);
+            std::mem::swap(&mut p.orient, &mut self.ahead.orient);
+            moved_squared = ahead.moved_squared;
+        } else if let Some(sweeps) = sweeps {
             // The neighbor list's check of the predicted configuration, measured on the way.
             let measure = state
                 .neighbors
