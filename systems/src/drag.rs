@@ -155,7 +155,11 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
         sums: &mut Records,
         out: KinematicsMut<'_, Space2>,
     ) -> Corrected {
-        let records = if sums.held { &mut sums.rows[..] } else { &mut [] };
+        let records = if sums.held {
+            &mut sums.rows[..]
+        } else {
+            &mut []
+        };
         let done = crate::particle_lanes::heun_drag_correct(self.coefficients(), job, records, out);
         if sums.held {
             (sums.held, sums.zero) = (false, true);

@@ -21,10 +21,10 @@ use crate::bodies::KinematicsMut;
 use crate::forces::{Accumulators, Configuration};
 use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor, Started};
 use crate::lanes::compiled_for_avx;
-use crate::narrowphase::spherocylinder::SumRecord;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2};
+use crate::narrowphase::spherocylinder::SumRecord;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
 use glam::DVec2;
@@ -1299,7 +1299,10 @@ impl Sweeps for F2 {
         let (mut few_forces, mut few_torques) = ([DVec2::ZERO; 4], [0.0; 4]);
         let (mut forces, mut torques) = (Vec::new(), Vec::new());
         let sums = if records.is_empty() {
-            (&job.end.force[from..from + n], &job.end.torque[from..from + n])
+            (
+                &job.end.force[from..from + n],
+                &job.end.torque[from..from + n],
+            )
         } else {
             let (force, torque): (&mut [DVec2], &mut [f64]) = if n <= 4 {
                 (&mut few_forces[..n], &mut few_torques[..n])
@@ -1837,7 +1840,12 @@ pub(crate) unsafe fn drag_start_predict(
     orient: &mut [Angle2],
 ) -> Option<Started> {
     let n = cfg.kin.pos.len();
-    let lengths = [cfg.kin.orient.len(), acc.force.len(), acc.torque.len(), vel.len()];
+    let lengths = [
+        cfg.kin.orient.len(),
+        acc.force.len(),
+        acc.torque.len(),
+        vel.len(),
+    ];
     let more = [omega.len(), pos.len(), orient.len(), drag.inv_drag.len()];
     let others = [drag.inv_rot_drag.len(), drag.anisotropy.len()];
     assert!(lengths.iter().chain(&more).chain(&others).all(|&l| l == n));
@@ -2209,6 +2217,235 @@ pub(crate) mod tests {
                 );
                 let longest = pos.iter().map(|v| v.length_squared()).fold(0.0, f64::max);
                 assert_eq!(max_length_squared(&pos), longest);
+            }
+        }
+    }
+
+    /// The sums as the fused pass's records `[f_x, f_y, tau, ·]` (the fourth number junk).
+    fn records_of(end: &Accumulators<Space2>) -> Vec<SumRecord> {
+        let rows = end.force.iter().zip(&end.torque);
+        rows.map(|(f, t)| SumRecord([f.x, f.y, *t, 0.25])).collect()
+    }
+
+    /// The corrector reading the end-of-step sums from the records gives every particle the
+    /// bits and the verdicts it gives reading them from the arrays (sums that are not finite
+    /// included, in a whole four and among the last few), and leaves the records zero.
+    #[test]
+    fn correcting_from_records_is_bitwise_correcting_from_arrays() {
+        use crate::bodies::Kinematics;
+        let mut unif = uniform(0x3c6e_f372_fe94_f82b);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let geom = sim_box.geometry(0.71);
+            for n in (0..=13usize).chain([100, 20001]) {
+                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
+                    (0..n).map(|_| a + b * unif()).collect()
+                };
+                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
+                let anisotropy = per(&mut unif, 0.0, 1.0);
+                let drag = DragCoefficients {
+                    inv_drag: &inv_drag,
+                    inv_rot_drag: &inv_rot_drag,
+                    anisotropy: &anisotropy,
+                };
+                let mut start = Kinematics::<Space2>::default();
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    start
+                        .pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
+                    start
+                        .omega
+                        .push(if k % 5 == 3 { 2.0 } else { 0.1 } * (unif() - 0.5));
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = 0.2 * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                let mut predicted = start.clone();
+                for k in 0..n {
+                    predicted.pos[k] += DVec2::new(unif() - 0.5, unif() - 0.5) * 0.01;
+                }
+                let mut cases = vec![end.clone()];
+                for k in [n / 2, n.saturating_sub(1), 5] {
+                    if k < n {
+                        let mut bad = end.clone();
+                        bad.torque[k] = f64::NAN;
+                        cases.push(bad);
+                    }
+                }
+                for end in &cases {
+                    let job = Corrector {
+                        start: &start,
+                        end,
+                        geometry: &geom,
+                        dt: 0.1,
+                        moves: Some((0.68, &size[..])),
+                        next: Some((&reference[..], 0.66)),
+                    };
+                    let (mut arrays, mut rows) = (predicted.clone(), predicted.clone());
+                    let a = heun_drag_correct(drag, &job, &mut [], view(&mut arrays));
+                    // The arrays are not read: junk there.
+                    let mut junk = end.clone();
+                    junk.force
+                        .iter_mut()
+                        .for_each(|f| *f = DVec2::splat(f64::NAN));
+                    let job = Corrector { end: &junk, ..job };
+                    let mut records = records_of(end);
+                    let b = heun_drag_correct(drag, &job, &mut records, view(&mut rows));
+                    assert_eq!(a, b, "{deformation:?} {n}");
+                    let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
+                        let mut out = Vec::new();
+                        for i in 0..k.pos.len() {
+                            let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
+                            let all = [r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]];
+                            out.extend(all.map(f64::to_bits));
+                        }
+                        out
+                    };
+                    assert_eq!(bits(&arrays), bits(&rows), "{deformation:?} {n}");
+                    assert!(records.iter().all(|r| r.0 == [0.0; 4]), "{n}");
+                }
+            }
+        }
+    }
+
+    /// The fused start and predictor of `prepare` give the drag's start velocities, the
+    /// check of the sums, the predicted configuration and the neighbor list's measure of it
+    /// bitwise as the separate passes do, reading the sums from the records (which it leaves
+    /// zero, their numbers in the arrays) or from the arrays.
+    #[test]
+    fn fused_start_and_predictor_are_bitwise_the_separate_passes() {
+        use crate::bodies::{Bodies, Kinematics};
+        use crate::drag::MeanFieldDrag;
+        use crate::forces::Mobility;
+        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut unif = uniform(0xa54f_f53a_5f1d_36f1);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (geom, end_geom) = (sim_box.geometry(0.7), sim_box.geometry(0.71));
+            for n in (0..=13usize).chain([100]) {
+                let drag = MeanFieldDrag::with_coefficients(
+                    (0..n).map(|_| 0.5 + unif()).collect(),
+                    (0..n).map(|_| 1.0 + 3.0 * unif()).collect(),
+                    (0..n).map(|_| unif()).collect(),
+                );
+                let mut kin = Kinematics::<Space2>::default();
+                let mut acc = Accumulators::<Space2>::default();
+                acc.reset(n);
+                for k in 0..n {
+                    kin.pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    kin.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    kin.vel.push(DVec2::ZERO);
+                    kin.omega.push(0.0);
+                    acc.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    // Some turns beyond the series' range.
+                    acc.torque[k] = if k % 5 == 3 { 40.0 } else { 0.2 } * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(kin.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let bodies = Bodies::<Space2>::default();
+                let measure = Measure {
+                    geometry: &end_geom,
+                    reference: &reference,
+                    strain: 0.68,
+                };
+                let mut cases = vec![acc.clone()];
+                if n > 0 {
+                    let mut bad = acc.clone();
+                    bad.force[n - 1].x = f64::INFINITY;
+                    cases.push(bad);
+                }
+                for acc in &cases {
+                    let cfg = Configuration {
+                        kin: &kin,
+                        bodies: &bodies,
+                        geometry: &geom,
+                    };
+                    // The separate passes.
+                    let mut want = kin.clone();
+                    let sweeps = drag.heun_sweeps().unwrap();
+                    let finite = sweeps.start(&cfg, acc, &mut want.vel, &mut want.omega);
+                    for measure in [None, Some(measure)] {
+                        let job = Predictor {
+                            start: &want,
+                            dt: 0.1,
+                            measure,
+                        };
+                        let (mut pos, mut orient) = (want.pos.clone(), want.orient.clone());
+                        let moved = sweeps.predict(&job, &mut pos, &mut orient);
+                        for records in [false, true] {
+                            let mut got = acc.clone();
+                            if records {
+                                got.records.rows = records_of(acc);
+                                got.records.held = true;
+                                got.force.iter_mut().for_each(|f| *f = DVec2::NAN);
+                            }
+                            let (mut vel, mut omega) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+                            let (mut p, mut q) = (vec![DVec2::NAN; n], vec![Angle2::default(); n]);
+                            let job = Predictor { start: &kin, ..job };
+                            let done = sweeps.start_predicting(
+                                &cfg, &mut got, &mut vel, &mut omega, &job, &mut p, &mut q,
+                            );
+                            let pure = matches!(deformation, Deformation::PureShear { .. });
+                            let Some(done) = done else {
+                                assert!(pure && !got.records.held, "{n}");
+                                continue;
+                            };
+                            let what = format!("{deformation:?} {n} {records}");
+                            assert_eq!(done.finite, finite, "{what}");
+                            assert!(!got.records.held, "{what}");
+                            assert!(got.records.rows.iter().all(|r| r.0 == [0.0; 4]), "{what}");
+                            let f2 = |v: &[DVec2]| -> Vec<[u64; 2]> {
+                                v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
+                            };
+                            let f1 =
+                                |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+                            assert_eq!(f2(&got.force), f2(&acc.force), "{what}");
+                            assert_eq!(f1(&got.torque), f1(&acc.torque), "{what}");
+                            if !finite {
+                                continue;
+                            }
+                            assert_eq!(f2(&vel), f2(&want.vel), "{what}");
+                            assert_eq!(f1(&omega), f1(&want.omega), "{what}");
+                            assert_eq!(f2(&p), f2(&pos), "{what}");
+                            for k in 0..n {
+                                let (a, b) = (q[k], orient[k]);
+                                let same = [a.theta, a.axis.x, a.axis.y].map(f64::to_bits)
+                                    == [b.theta, b.axis.x, b.axis.y].map(f64::to_bits);
+                                assert!(same, "{what}: {k}");
+                            }
+                            assert_eq!(
+                                done.moved_squared.map(f64::to_bits),
+                                moved.map(f64::to_bits),
+                                "{what}"
+                            );
+                        }
+                    }
+                }
             }
         }
     }

@@ -303,14 +303,15 @@ impl<S: Space> Integrator<S> for Heun<S> {
             Some(sweeps) => {
                 // The predictor of the coming step in the same pass, measuring the motion
                 // the neighbor list's check of it needs.
-                let measure = state
-                    .neighbors
-                    .displacement_reference(n)
-                    .map(|(reference, strain)| Measure {
-                        geometry: &end_geom,
-                        reference,
-                        strain,
-                    });
+                let measure =
+                    state
+                        .neighbors
+                        .displacement_reference(n)
+                        .map(|(reference, strain)| Measure {
+                            geometry: &end_geom,
+                            reference,
+                            strain,
+                        });
                 let job = Predictor {
                     start: &bodies.kin,
                     dt,
