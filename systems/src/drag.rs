@@ -18,7 +18,7 @@ use crate::par::{each, members, range, shared_out, split_mut};
 use crate::particle_lanes::drag_start4;
 use crate::particle_lanes::DragCoefficients;
 use crate::shapes::{shapes_in_order, Shape};
-use crate::sim_box::Flow;
+use crate::sim_box::{Flow, Geometry};
 use crate::space::{Angle2, Space2};
 use glam::DVec2;
 use hecs::World;
@@ -98,7 +98,7 @@ impl Mobility<Space2> for MeanFieldDrag {
 
 impl HeunSweeps<Space2> for MeanFieldDrag {
     fn correct(&self, job: &Corrector<'_, Space2>, out: KinematicsMut<'_, Space2>) -> Corrected {
-        crate::particle_lanes::heun_drag_correct(self.coefficients(), job, &mut [], out)
+        crate::particle_lanes::heun_drag_correct(self.coefficients(), job, &mut [], None, out)
     }
 
     fn start_predicting(
@@ -108,8 +108,10 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
         vel: &mut [DVec2],
         omega: &mut [f64],
         job: &Predictor<'_, Space2>,
+        end: &Geometry<Space2>,
         pos: &mut [DVec2],
         orient: &mut [Angle2],
+        rates: (&mut [f64], &mut [f64]),
     ) -> Option<Started> {
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() && !shared_out(vel.len()) {
@@ -127,8 +129,10 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
                     vel,
                     omega,
                     job,
+                    end,
                     pos,
                     orient,
+                    rates,
                 )
             };
             acc.records.rows = records;
@@ -153,6 +157,7 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
         &self,
         job: &Corrector<'_, Space2>,
         sums: &mut Records,
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
     ) -> Corrected {
         let records = if sums.held {
@@ -160,7 +165,8 @@ impl HeunSweeps<Space2> for MeanFieldDrag {
         } else {
             &mut []
         };
-        let done = crate::particle_lanes::heun_drag_correct(self.coefficients(), job, records, out);
+        let coefficients = self.coefficients();
+        let done = crate::particle_lanes::heun_drag_correct(coefficients, job, records, rates, out);
         if sums.held {
             (sums.held, sums.zero) = (false, true);
         }

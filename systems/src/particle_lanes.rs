@@ -766,10 +766,12 @@ pub(crate) fn heun_drag_correct(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
     assert!(records.is_empty() || records.len() == n);
+    let rates = rates.filter(|(h, s)| h.len() == n && s.len() == n);
     if crate::par::shared_out(n) {
         let m = crate::par::members();
         let KinematicsMut {
@@ -802,7 +804,9 @@ pub(crate) fn heun_drag_correct(
                 vel,
                 omega,
             };
-            correct_flow_taking(drag, job, crate::par::range(n, t, m).start, records, out)
+            // (The rates are the one-thread pass's: each member reads the configuration.)
+            let from = crate::par::range(n, t, m).start;
+            correct_flow_taking(drag, job, from, records, None, out)
         })
         .into_iter()
         .fold(
@@ -816,7 +820,7 @@ pub(crate) fn heun_drag_correct(
             merge_corrected,
         );
     }
-    correct_flow_taking(drag, job, 0, records, out)
+    correct_flow_taking(drag, job, 0, records, rates, out)
 }
 
 /// What the corrector found of some particles, `a`, and of later ones, `b`, together (the
@@ -846,6 +850,7 @@ compiled_for_avx! {
         job: &Corrector<'_, Space2>,
         from: usize,
         records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
     ) -> Corrected = correct_flow_at_taking::<F2>, avx: correct_flow_fours;
 }
@@ -858,7 +863,7 @@ fn correct_flow(
     from: usize,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
-    correct_flow_taking(drag, job, from, &mut [], out)
+    correct_flow_taking(drag, job, from, &mut [], None, out)
 }
 
 /// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two.
@@ -869,10 +874,13 @@ fn correct_flow_fours(
     job: &Corrector<'_, Space2>,
     from: usize,
     records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
     let bulk = n - n % 4;
+    // The rates of particles `from..` (the last few read the configuration).
+    let rates = rates.map(|(h, s)| (&h[from..from + bulk], &s[from..from + bulk]));
     let (records, records_tail) = records.split_at_mut(if records.is_empty() { 0 } else { bulk });
     let (pos, pos_tail) = out.pos.split_at_mut(bulk);
     let (orient, orient_tail) = out.orient[..n].split_at_mut(bulk);
@@ -890,8 +898,8 @@ fn correct_flow_fours(
         vel: vel_tail,
         omega: omega_tail,
     };
-    let head = correct_flow_at_taking::<F4>(drag, job, from, records, head);
-    let tail = correct_flow_at_taking::<F2>(drag, job, from + bulk, records_tail, tail);
+    let head = correct_flow_at_taking::<F4>(drag, job, from, records, rates, head);
+    let tail = correct_flow_at_taking::<F2>(drag, job, from + bulk, records_tail, None, tail);
     merge_corrected(head, tail)
 }
 
@@ -904,7 +912,7 @@ fn correct_flow_at<L: Sweeps>(
     from: usize,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
-    correct_flow_at_taking::<L>(drag, job, from, &mut [], out)
+    correct_flow_at_taking::<L>(drag, job, from, &mut [], None, out)
 }
 
 /// The body of [`correct_flow_taking`], on lanes `L`.
@@ -914,6 +922,7 @@ fn correct_flow_at_taking<L: Sweeps>(
     job: &Corrector<'_, Space2>,
     from: usize,
     records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let geom = job.geometry;
@@ -937,18 +946,18 @@ fn correct_flow_at_taking<L: Sweeps>(
     macro_rules! run {
         ($host:expr, $affine:expr) => {
             match (job.moves.is_some(), next.is_some()) {
-                (true, true) => {
-                    L::correct_some::<true, true>(drag, job, from, r, out, next, $host, $affine)
-                }
-                (true, false) => {
-                    L::correct_some::<true, false>(drag, job, from, r, out, next, $host, $affine)
-                }
-                (false, true) => {
-                    L::correct_some::<false, true>(drag, job, from, r, out, next, $host, $affine)
-                }
-                (false, false) => {
-                    L::correct_some::<false, false>(drag, job, from, r, out, next, $host, $affine)
-                }
+                (true, true) => L::correct_some::<true, true>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (true, false) => L::correct_some::<true, false>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (false, true) => L::correct_some::<false, true>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (false, false) => L::correct_some::<false, false>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
             }
         };
     }
@@ -1262,6 +1271,7 @@ trait Sweeps: Lanes + IsNan {
         job: &Corrector<'_, Space2>,
         from: usize,
         records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(Self, Self) -> (Self, Self),
@@ -1288,6 +1298,7 @@ impl Sweeps for F2 {
         job: &Corrector<'_, Space2>,
         from: usize,
         records: &mut [SumRecord],
+        _rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F2, F2) -> (F2, F2),
@@ -1494,15 +1505,26 @@ impl Sweeps for F4 {
         job: &Corrector<'_, Space2>,
         from: usize,
         records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F4, F4) -> (F4, F4),
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
-        if records.is_empty() {
-            correct_some4::<MOVES, NEXT, false>(drag, job, from, records, out, next, host, affine)
-        } else {
-            correct_some4::<MOVES, NEXT, true>(drag, job, from, records, out, next, host, affine)
+        let r = records;
+        match (r.is_empty(), rates) {
+            (true, None) => correct_some4::<MOVES, NEXT, false, false>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (false, None) => correct_some4::<MOVES, NEXT, true, false>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (false, Some(_)) => correct_some4::<MOVES, NEXT, true, true>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
         }
     }
     #[inline(always)]
@@ -1562,11 +1584,12 @@ impl Sweeps for F4 {
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
+fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const RATES: bool>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
     records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
     next: Option<Next<'_>>,
     host: impl Fn(F4, F4) -> (F4, F4),
@@ -1585,6 +1608,11 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
         (&job.end.force[from..to], &job.end.torque[from..to])
     };
     let records = records.as_mut_ptr() as *mut f64;
+    // The rates of the predicted configuration, if `RATES` (not read otherwise).
+    let (host_x, spin) = match rates {
+        Some((h, s)) if RATES => (&h[..n], &s[..n]),
+        _ => (&drag.inv_drag[from..to], &drag.inv_drag[from..to]),
+    };
     let inv_drag = &drag.inv_drag[from..to];
     let inv_rot_drag = &drag.inv_rot_drag[from..to];
     let anisotropy = &drag.anisotropy[from..to];
@@ -1619,9 +1647,6 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
             // The rotation first, the translation after it, so that few numbers are
             // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
             // velocity at the end of the step, as `MeanFieldDrag::velocities`.
-            let (_, ux, uy) = load_angles(orient, k);
-            let cos2 = ux * ux - uy * uy;
-            let sin2 = two * ux * uy;
             // SAFETY (records): four records per four particles, 32-byte aligned.
             let taken = if RECORDS {
                 Some(F4::take_rows3(records.add(4 * k)))
@@ -1632,9 +1657,15 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
                 Some((_, _, tau)) => tau,
                 None => load(torque, k),
             };
-            let w1 = vorticity
-                + load(anisotropy, k) * (exy * cos2 - exx * sin2)
-                + tau * load(inv_rot_drag, k);
+            let turning = if RATES {
+                load(spin, k)
+            } else {
+                let (_, ux, uy) = load_angles(orient, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                vorticity + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+            };
+            let w1 = turning + tau * load(inv_rot_drag, k);
             // The corrector, as `heun::correct`.
             let w = (load(w0, k) + w1) * half;
             store(w, omega, k);
@@ -1646,13 +1677,17 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool>(
             let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
             store_angles(theta, ax, ay, orient, k);
             // The drag's velocity at the end of the step, and the move.
-            let (x, y) = load_vectors(pos, k);
             let (fx, fy) = match taken {
                 Some((fx, fy, _)) => (fx, fy),
                 None => load_vectors(force, k),
             };
             let inv = load(inv_drag, k);
-            let (hx, hy) = host(x, y);
+            let (hx, hy) = if RATES {
+                (load(host_x, k), F4::zero())
+            } else {
+                let (x, y) = load_vectors(pos, k);
+                host(x, y)
+            };
             let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
             let (v0x, v0y) = load_vectors(v0, k);
             let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
@@ -1836,10 +1871,13 @@ pub(crate) unsafe fn drag_start_predict(
     vel: &mut [DVec2],
     omega: &mut [f64],
     job: &Predictor<'_, Space2>,
+    end: &Geometry<Space2>,
     pos: &mut [DVec2],
     orient: &mut [Angle2],
+    rates: (&mut [f64], &mut [f64]),
 ) -> Option<Started> {
     let n = cfg.kin.pos.len();
+    assert!(rates.0.len() == n && rates.1.len() == n);
     let lengths = [
         cfg.kin.orient.len(),
         acc.force.len(),
@@ -1861,7 +1899,15 @@ pub(crate) unsafe fn drag_start_predict(
             }
         }
     };
+    // The host flow at the end of the step, as the corrector forms it (the same kind of
+    // flow as at the start: one box).
+    let end_rate = match (cfg.geometry.flow, end.flow) {
+        (Flow::None, Flow::None) => None,
+        (Flow::Simple(_), Flow::Simple(rate)) => Some(rate),
+        _ => return None,
+    };
     let bulk = n - n % 4;
+    let (host_x, spin) = rates;
     let mut start = StartLoop {
         drag,
         cfg,
@@ -1873,6 +1919,10 @@ pub(crate) unsafe fn drag_start_predict(
         job,
         pos,
         orient,
+        host_x,
+        spin,
+        end,
+        end_rate,
         bulk,
     };
     // Each host velocity as `Geometry::flow_velocity` forms it.
@@ -1900,6 +1950,8 @@ pub(crate) unsafe fn drag_start_predict(
         omega,
         pos,
         orient,
+        host_x,
+        spin,
         ..
     } = start;
     if !records.is_empty() {
@@ -1915,14 +1967,28 @@ pub(crate) unsafe fn drag_start_predict(
     crate::drag::velocities_of(drag, cfg, sums, bulk, vel, omega);
     let kin = &cfg.kin;
     let tail = (&kin.pos[bulk..], &vel[..], &kin.orient[bulk..], &omega[..]);
-    let (pos, orient) = (&mut pos[bulk..], &mut orient[bulk..]);
+    let (pos_tail, orient_tail) = (&mut pos[bulk..], &mut orient[bulk..]);
     let last = match job.measure {
         Some(m) => {
             let lattice = Lattice::of(m.geometry);
-            predict_slices2::<true>(job, bulk, tail, pos, orient, lattice, shear)
+            predict_slices2::<true>(job, bulk, tail, pos_tail, orient_tail, lattice, shear)
         }
-        None => predict_slices2::<false>(job, bulk, tail, pos, orient, Lattice::zero(), 0.0),
+        None => {
+            let lattice = Lattice::zero();
+            predict_slices2::<false>(job, bulk, tail, pos_tail, orient_tail, lattice, 0.0)
+        }
     };
+    // The corrector's rates of the last few, and of every particle again if a turn was
+    // redone (beyond the series' range), by the same operations one at a time.
+    let from = if head.2 { bulk } else { 0 };
+    for k in from..n {
+        let u = orient[k].axis;
+        let cos2 = u.x * u.x - u.y * u.y;
+        let sin2 = 2.0 * u.x * u.y;
+        let (vorticity, exx, exy) = end.plane_rates();
+        spin[k] = vorticity + drag.anisotropy[k] * (exy * cos2 - exx * sin2);
+        host_x[k] = end_rate.map_or(0.0, |rate| rate * pos[k].y);
+    }
     Some(Started {
         finite,
         moved_squared: job.measure.map(|_| head.1.max(last)),
@@ -1942,6 +2008,13 @@ struct StartLoop<'a, 'b> {
     job: &'a Predictor<'b, Space2>,
     pos: &'a mut [DVec2],
     orient: &'a mut [Angle2],
+    /// The corrector's rates of the predicted configuration (see
+    /// `HeunSweeps::start_predicting`).
+    host_x: &'a mut [f64],
+    spin: &'a mut [f64],
+    /// The box at the end of the step, and its shear rate (`None`: still).
+    end: &'a Geometry<Space2>,
+    end_rate: Option<f64>,
     /// The whole fours of particles the loop takes.
     bulk: usize,
 }
@@ -1950,14 +2023,15 @@ struct StartLoop<'a, 'b> {
 impl StartLoop<'_, '_> {
     /// The loop over the whole fours, measuring the displacement if `MEASURE` (in `lattice`,
     /// `shear` the strain since the reference's); `host` the host flow's velocity at a
-    /// position. Returns whether the sums were finite and the largest displacement.
+    /// position. Returns whether the sums were finite, the largest displacement and whether
+    /// every turn was within the series' range.
     #[inline(always)]
     fn run<const MEASURE: bool>(
         &mut self,
         lattice: Lattice<F4>,
         shear: f64,
         host: impl Fn(F4, F4) -> (F4, F4),
-    ) -> (bool, f64) {
+    ) -> (bool, f64, bool) {
         let n = self.bulk;
         let (drag, kin, job) = (self.drag, self.cfg.kin, self.job);
         let (r, q) = (&kin.pos[..n], &kin.orient[..n]);
@@ -1980,6 +2054,14 @@ impl StartLoop<'_, '_> {
         let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
         let (mut sums, mut m) = (F4::zero(), F4::zero());
         let mut in_range = F4::zero().ge(F4::zero());
+        let (host_x, spin) = (&mut self.host_x[..n], &mut self.spin[..n]);
+        let (end_vorticity, end_exx, end_exy) = self.end.plane_rates();
+        let (end_vorticity, end_exx, end_exy) = (
+            F4::splat(end_vorticity),
+            F4::splat(end_exx),
+            F4::splat(end_exy),
+        );
+        let end_rate = self.end_rate.map(F4::splat);
         for k in (0..n).step_by(4) {
             // SAFETY: every slice holds the `n` particles, `n` a multiple of four, so
             // `k + 4 <= n`; the records (if any) are four `f64` per particle, 32-byte
@@ -2014,6 +2096,18 @@ impl StartLoop<'_, '_> {
                 let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
                 store_angles(theta, ax, ay, orient, k);
                 in_range = in_range & turn.in_range(w);
+                // What the corrector reads of the predicted configuration, as it forms it:
+                // the host flow's `x` velocity and the drag's rate of turning by the flow.
+                let hx = match end_rate {
+                    Some(rate) => rate * y,
+                    None => F4::zero(),
+                };
+                store(hx, host_x, k);
+                let cos2 = ax * ax - ay * ay;
+                let sin2 = two * ax * ay;
+                let turning =
+                    end_vorticity + load(anisotropy, k) * (end_exy * cos2 - end_exx * sin2);
+                store(turning, spin, k);
                 if MEASURE {
                     let (x0, y0) = load_vectors(reference, k);
                     let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
@@ -2021,10 +2115,11 @@ impl StartLoop<'_, '_> {
                 }
             }
         }
-        if in_range.bitmask() != 0b1111 {
+        let all_in_range = in_range.bitmask() == 0b1111;
+        if !all_in_range {
             redo_out_of_range4(job.dt, q, omega, orient);
         }
-        (all_zero(sums), reduce(m))
+        (all_zero(sums), reduce(m), all_in_range)
     }
 }
 
@@ -2221,6 +2316,29 @@ pub(crate) mod tests {
         }
     }
 
+    /// The corrector's rates of configuration `kin` in box `geom` (a still box or simple
+    /// shear): the host flow's `x` velocity and the drag's turning by the flow, scalar.
+    fn rates_of(
+        geom: &Geometry<Space2>,
+        anisotropy: &[f64],
+        kin: &crate::bodies::Kinematics<Space2>,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let (vorticity, exx, exy) = geom.plane_rates();
+        let rate = match geom.flow {
+            Flow::Simple(rate) => rate,
+            _ => 0.0,
+        };
+        let host = kin.pos.iter().map(|r| match geom.flow {
+            Flow::Simple(_) => rate * r.y,
+            _ => 0.0,
+        });
+        let spin = kin.orient.iter().zip(anisotropy).map(|(q, c)| {
+            let u = q.axis;
+            vorticity + c * (exy * (u.x * u.x - u.y * u.y) - exx * (2.0 * u.x * u.y))
+        });
+        (host.collect(), spin.collect())
+    }
+
     /// The sums as the fused pass's records `[f_x, f_y, tau, ·]` (the fourth number junk).
     fn records_of(end: &Accumulators<Space2>) -> Vec<SumRecord> {
         let rows = end.force.iter().zip(&end.torque);
@@ -2296,7 +2414,7 @@ pub(crate) mod tests {
                         next: Some((&reference[..], 0.66)),
                     };
                     let (mut arrays, mut rows) = (predicted.clone(), predicted.clone());
-                    let a = heun_drag_correct(drag, &job, &mut [], view(&mut arrays));
+                    let a = heun_drag_correct(drag, &job, &mut [], None, view(&mut arrays));
                     // The arrays are not read: junk there.
                     let mut junk = end.clone();
                     junk.force
@@ -2304,7 +2422,12 @@ pub(crate) mod tests {
                         .for_each(|f| *f = DVec2::splat(f64::NAN));
                     let job = Corrector { end: &junk, ..job };
                     let mut records = records_of(end);
-                    let b = heun_drag_correct(drag, &job, &mut records, view(&mut rows));
+                    // With the rates of the predicted configuration (as `prepare` takes
+                    // them), but under pure shear, which the fused `prepare` leaves.
+                    let pure = matches!(deformation, Deformation::PureShear { .. });
+                    let (host_x, spin) = rates_of(&geom, &anisotropy, &predicted);
+                    let rates = (!pure).then_some((&host_x[..], &spin[..]));
+                    let b = heun_drag_correct(drag, &job, &mut records, rates, view(&mut rows));
                     assert_eq!(a, b, "{deformation:?} {n}");
                     let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
                         let mut out = Vec::new();
@@ -2346,11 +2469,11 @@ pub(crate) mod tests {
             };
             let (geom, end_geom) = (sim_box.geometry(0.7), sim_box.geometry(0.71));
             for n in (0..=13usize).chain([100]) {
-                let drag = MeanFieldDrag::with_coefficients(
-                    (0..n).map(|_| 0.5 + unif()).collect(),
-                    (0..n).map(|_| 1.0 + 3.0 * unif()).collect(),
-                    (0..n).map(|_| unif()).collect(),
-                );
+                let inv_drag = (0..n).map(|_| 0.5 + unif()).collect();
+                let inv_rot_drag = (0..n).map(|_| 1.0 + 3.0 * unif()).collect();
+                let anisotropy: Vec<f64> = (0..n).map(|_| unif()).collect();
+                let drag =
+                    MeanFieldDrag::with_coefficients(inv_drag, inv_rot_drag, anisotropy.clone());
                 let mut kin = Kinematics::<Space2>::default();
                 let mut acc = Accumulators::<Space2>::default();
                 acc.reset(n);
@@ -2407,8 +2530,11 @@ pub(crate) mod tests {
                             let (mut vel, mut omega) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
                             let (mut p, mut q) = (vec![DVec2::NAN; n], vec![Angle2::default(); n]);
                             let job = Predictor { start: &kin, ..job };
+                            let (mut host_x, mut spin) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                            let rates = (&mut host_x[..], &mut spin[..]);
                             let done = sweeps.start_predicting(
-                                &cfg, &mut got, &mut vel, &mut omega, &job, &mut p, &mut q,
+                                &cfg, &mut got, &mut vel, &mut omega, &job, &end_geom, &mut p,
+                                &mut q, rates,
                             );
                             let pure = matches!(deformation, Deformation::PureShear { .. });
                             let Some(done) = done else {
@@ -2443,6 +2569,12 @@ pub(crate) mod tests {
                                 moved.map(f64::to_bits),
                                 "{what}"
                             );
+                            // The corrector's rates of the predicted configuration.
+                            let mut ahead = want.clone();
+                            (ahead.pos, ahead.orient) = (p.clone(), q.clone());
+                            let (h, w) = rates_of(&end_geom, &anisotropy, &ahead);
+                            assert_eq!(f1(&host_x), f1(&h), "{what}");
+                            assert_eq!(f1(&spin), f1(&w), "{what}");
                         }
                     }
                 }

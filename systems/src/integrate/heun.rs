@@ -39,6 +39,8 @@ pub struct Heun<S: Space> {
     // `advance`, and what it is of: a buffer of its own, since `predicted` holds the state
     // before the last step until then.
     ahead: Kinematics<S>,
+    // The rates `prepare` took of that configuration for the corrector.
+    ahead_rates: (Vec<f64>, Vec<f64>),
     ahead_of: Option<Ahead<S>>,
 }
 
@@ -58,7 +60,12 @@ pub trait HeunSweeps<S: Space>: Sync {
     /// `job.measure` asks for; bitwise those passes. If `acc` holds the sums as
     /// [`Records`], they are read there and written to its arrays, and the records left
     /// zero. `None`: this mobility has no such pass here (`acc` then holds its sums in its
-    /// arrays, and nothing else was done).
+    /// arrays, and nothing else was done). On the way it takes what the corrector will
+    /// read of the predicted configuration in the box `end` at the end of the step, for
+    /// [`correct_taking`](Self::correct_taking): `rates.0` the host flow's `x` velocity at each
+    /// predicted position, `rates.1` each predicted orientation's rate of turning by the
+    /// flow (the drag's angular velocity but for the torque), each as the corrector forms
+    /// it, so the same bits.
     #[allow(clippy::too_many_arguments)]
     fn start_predicting(
         &self,
@@ -67,10 +74,12 @@ pub trait HeunSweeps<S: Space>: Sync {
         vel: &mut [S::Vector],
         omega: &mut [S::Angular],
         job: &Predictor<'_, S>,
+        end: &Geometry<S>,
         pos: &mut [S::Vector],
         orient: &mut [S::Orientation],
+        rates: (&mut [f64], &mut [f64]),
     ) -> Option<Started> {
-        let _ = (cfg, acc, vel, omega, job, pos, orient);
+        let _ = (cfg, acc, vel, omega, job, end, pos, orient, rates);
         None
     }
     /// Whether [`correct_taking`](Self::correct_taking) reads the end-of-step sums where the
@@ -81,15 +90,18 @@ pub trait HeunSweeps<S: Space>: Sync {
     }
     /// [`correct`](Self::correct) with the end-of-step sums in `sums` if it holds them
     /// (`job.end`'s force and torque arrays are then not read), which it leaves zero and
-    /// empty; bitwise `correct` of the same sums. Called only if
+    /// empty, and, if given, the rates [`start_predicting`](Self::start_predicting) took of
+    /// the predicted configuration held in `out` (which it may then read in their place);
+    /// bitwise `correct` of the same sums. Called only if
     /// [`takes_records`](Self::takes_records).
     fn correct_taking(
         &self,
         job: &Corrector<'_, S>,
         sums: &mut Records,
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, S>,
     ) -> Corrected {
-        let _ = sums;
+        let _ = (sums, rates);
         self.correct(job, out)
     }
     /// The predictor: `pos` and `orient` of the predicted configuration (as the general
@@ -229,6 +241,7 @@ impl<S: Space> Heun<S> {
             move_sizes: Vec::new(),
             last_move: None,
             ahead: Kinematics::default(),
+            ahead_rates: (Vec::new(), Vec::new()),
             ahead_of: None,
         }
     }
@@ -320,10 +333,16 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 let a = &mut self.ahead;
                 a.pos.resize(n, S::Vector::ZERO);
                 a.orient.resize(n, Default::default());
+                let r = &mut self.ahead_rates;
+                r.0.resize(n, 0.0);
+                r.1.resize(n, 0.0);
+                let rates = (&mut r.0[..], &mut r.1[..]);
                 let (vel, omega) = (&mut vel, &mut omega);
                 let (pos, orient) = (&mut a.pos, &mut a.orient);
                 let start = &mut self.start;
-                match sweeps.start_predicting(&cfg, start, vel, omega, &job, pos, orient) {
+                let done = sweeps
+                    .start_predicting(&cfg, start, vel, omega, &job, &end_geom, pos, orient, rates);
+                match done {
                     Some(done) => {
                         moved_squared = Some(done.moved_squared);
                         done.finite
@@ -386,6 +405,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 && a.arrays == arrays_of(kin)
                 && a.epoch == state.neighbors.reference_epoch()
         });
+        let rated = ahead.is_some();
         if let Some(ahead) = ahead {
             std::mem::swap(&mut p.pos, &mut self.ahead.pos);
             std::mem::swap(&mut p.orient, &mut self.ahead.orient);
@@ -498,7 +518,9 @@ impl<S: Space> Integrator<S> for Heun<S> {
             };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
             let done = if records.wanted {
-                sweeps.correct_taking(&job, &mut records, out)
+                let r = &self.ahead_rates;
+                let rates = rated.then_some((&r.0[..], &r.1[..]));
+                sweeps.correct_taking(&job, &mut records, rates, out)
             } else {
                 sweeps.correct(&job, out)
             };
