@@ -1703,16 +1703,29 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
             } else {
                 sums = sums + forces + ((naught(x) + naught(y)) + turned);
             }
-            if MOVES {
-                // The move beyond the host flow, as `largest_move`.
-                let (mx, my) = affine(x0, y0);
-                let (dx, dy) = lattice.min_image(x - mx, y - my);
-                worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
-            }
-            if NEXT {
-                let (x1, y1) = load_vectors(reference, k);
-                let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
-                moved = max(moved, dx * dx + dy * dy);
+        }
+    }
+    // The measures of the corrected positions in a loop of their own: in the one above they
+    // kept more numbers live than AVX's sixteen registers hold (measured: 2.5 fewer
+    // instructions per particle-step for the disks this way; the same split of the fused
+    // `prepare` pass's measure cost 1.3 more).
+    if MOVES || NEXT {
+        for k in (0..n).step_by(4) {
+            // SAFETY: as above.
+            unsafe {
+                let (x, y) = load_vectors(pos, k);
+                if MOVES {
+                    // The move beyond the host flow, as `largest_move`.
+                    let (x0, y0) = load_vectors(r0, k);
+                    let (mx, my) = affine(x0, y0);
+                    let (dx, dy) = lattice.min_image(x - mx, y - my);
+                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
+                }
+                if NEXT {
+                    let (x1, y1) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
+                    moved = max(moved, dx * dx + dy * dy);
+                }
             }
         }
     }
