@@ -55,7 +55,9 @@ pub trait Narrowphase<S: Space>: Send + Persist<State = Option<WarmStartState>> 
     /// pass zeroes every sum, in a sweep over the particles it makes anyway, and adds to it
     /// exactly what [`ForcePipeline::evaluate_general`] would (same values, same order of
     /// summation, so the same bits); it fills `out` (empty on entry) only if
-    /// `outputs.contacts`, and energy and virial only if `outputs.totals`. `None`: this narrowphase has no fused pass, and
+    /// `outputs.contacts`, and energy and virial only if `outputs.totals`. A pass that sums
+    /// into per-particle records may leave the sums there instead, if `acc` asks for them
+    /// ([`Records`]). `None`: this narrowphase has no fused pass, and
     /// the pipeline runs the general one.
     fn contacts_with_harmonic(
         &mut self,
