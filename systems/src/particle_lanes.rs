@@ -19,11 +19,12 @@
 
 use crate::bodies::KinematicsMut;
 use crate::forces::{Accumulators, Configuration};
-use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor};
+use crate::integrate::heun::{Corrected, Corrector, Measure, Predictor, Started};
 use crate::lanes::compiled_for_avx;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2};
+use crate::narrowphase::spherocylinder::SumRecord;
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::{scalar_largest_move, Angle2, Space, Space2, SMALL_ANGLE};
 use glam::DVec2;
@@ -670,6 +671,25 @@ fn predict_some2<const MEASURE: bool>(
     let start = job.start;
     let (r, v) = (&start.pos[from..to], &start.vel[from..to]);
     let (q, w) = (&start.orient[from..to], &start.omega[from..to]);
+    predict_slices2::<MEASURE>(job, from, (r, v, q, w), pos, orient, lattice, shear)
+}
+
+/// [`predict_some2`] of the particles whose start is `r, v, q, w` (particles `from..` of
+/// `job.measure`'s reference).
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn predict_slices2<const MEASURE: bool>(
+    job: &Predictor<'_, Space2>,
+    from: usize,
+    (r, v, q, w): (&[DVec2], &[DVec2], &[Angle2], &[f64]),
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+    lattice: Lattice,
+    shear: f64,
+) -> f64 {
+    let n = pos.len();
+    let to = from + n;
+    let (r, v, q, w) = (&r[..n], &v[..n], &q[..n], &w[..n]);
     let reference = match job.measure {
         Some(m) if MEASURE => &m.reference[from..to],
         // Not read.
@@ -738,12 +758,20 @@ pub(crate) struct DragCoefficients<'a> {
 /// reference (as [`max_displacement_squared`], for the next step's check): the same
 /// operations in the same order for every particle, so the same bits. `out` holds the
 /// predicted positions and orientations on entry.
+///
+/// `records`: the end-of-step sums as the fused pair pass's records (`job.end`'s arrays
+/// are then not read), which the pass reads and leaves zero; empty: the sums are in
+/// `job.end`'s arrays.
 pub(crate) fn heun_drag_correct(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
+    records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
+    assert!(records.is_empty() || records.len() == n);
+    let rates = rates.filter(|(h, s)| h.len() == n && s.len() == n);
     if crate::par::shared_out(n) {
         let m = crate::par::members();
         let KinematicsMut {
@@ -762,15 +790,23 @@ pub(crate) fn heun_drag_correct(
                     .into_iter()
                     .zip(crate::par::split_mut(omega, m)),
             )
+            .collect::<Vec<_>>();
+        // Each member takes its own particles' records (none if there are none).
+        let mut records = crate::par::split_mut(records, m).into_iter();
+        let parts = parts
+            .into_iter()
+            .map(|part| (part, records.next().unwrap_or_default()))
             .collect();
-        return crate::par::each(parts, |t, ((pos, orient), (vel, omega))| {
+        return crate::par::each(parts, |t, (((pos, orient), (vel, omega)), records)| {
             let out = KinematicsMut {
                 pos,
                 orient,
                 vel,
                 omega,
             };
-            correct_flow(drag, job, crate::par::range(n, t, m).start, out)
+            // (The rates are the one-thread pass's: each member reads the configuration.)
+            let from = crate::par::range(n, t, m).start;
+            correct_flow_taking(drag, job, from, records, None, out)
         })
         .into_iter()
         .fold(
@@ -784,7 +820,7 @@ pub(crate) fn heun_drag_correct(
             merge_corrected,
         );
     }
-    correct_flow(drag, job, 0, out)
+    correct_flow_taking(drag, job, 0, records, rates, out)
 }
 
 /// What the corrector found of some particles, `a`, and of later ones, `b`, together (the
@@ -809,12 +845,25 @@ compiled_for_avx! {
     ///
     /// Compiled for AVX where the CPU runs it: in SSE2's two-operand forms the two-lane loop
     /// spends 54 `movapd` in 233 instructions per two particles.
-    fn correct_flow(
+    fn correct_flow_taking(
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
-    ) -> Corrected = correct_flow_at::<F2>, avx: correct_flow_fours;
+    ) -> Corrected = correct_flow_at_taking::<F2>, avx: correct_flow_fours;
+}
+
+/// [`correct_flow_taking`] with the sums in `job.end`'s arrays.
+#[cfg(test)]
+fn correct_flow(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    correct_flow_taking(drag, job, from, &mut [], None, out)
 }
 
 /// [`correct_flow`] on AVX: the whole fours of particles on four lanes, the rest on two.
@@ -824,10 +873,15 @@ fn correct_flow_fours(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let n = out.pos.len();
     let bulk = n - n % 4;
+    // The rates of particles `from..` (the last few read the configuration).
+    let rates = rates.map(|(h, s)| (&h[from..from + bulk], &s[from..from + bulk]));
+    let (records, records_tail) = records.split_at_mut(if records.is_empty() { 0 } else { bulk });
     let (pos, pos_tail) = out.pos.split_at_mut(bulk);
     let (orient, orient_tail) = out.orient[..n].split_at_mut(bulk);
     let (vel, vel_tail) = out.vel[..n].split_at_mut(bulk);
@@ -844,17 +898,31 @@ fn correct_flow_fours(
         vel: vel_tail,
         omega: omega_tail,
     };
-    let head = correct_flow_at::<F4>(drag, job, from, head);
-    let tail = correct_flow_at::<F2>(drag, job, from + bulk, tail);
+    let head = correct_flow_at_taking::<F4>(drag, job, from, records, rates, head);
+    let tail = correct_flow_at_taking::<F2>(drag, job, from + bulk, records_tail, None, tail);
     merge_corrected(head, tail)
 }
 
-/// The body of [`correct_flow`], on lanes `L`.
+/// The body of [`correct_flow`], on lanes `L`, with the sums in `job.end`'s arrays.
+#[cfg(test)]
 #[inline(always)]
 fn correct_flow_at<L: Sweeps>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    out: KinematicsMut<'_, Space2>,
+) -> Corrected {
+    correct_flow_at_taking::<L>(drag, job, from, &mut [], None, out)
+}
+
+/// The body of [`correct_flow_taking`], on lanes `L`.
+#[inline(always)]
+fn correct_flow_at_taking<L: Sweeps>(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
     out: KinematicsMut<'_, Space2>,
 ) -> Corrected {
     let geom = job.geometry;
@@ -874,21 +942,22 @@ fn correct_flow_at<L: Sweeps>(
         }),
         Flow::Pure(_) => None,
     });
+    let r = records;
     macro_rules! run {
         ($host:expr, $affine:expr) => {
             match (job.moves.is_some(), next.is_some()) {
-                (true, true) => {
-                    L::correct_some::<true, true>(drag, job, from, out, next, $host, $affine)
-                }
-                (true, false) => {
-                    L::correct_some::<true, false>(drag, job, from, out, next, $host, $affine)
-                }
-                (false, true) => {
-                    L::correct_some::<false, true>(drag, job, from, out, next, $host, $affine)
-                }
-                (false, false) => {
-                    L::correct_some::<false, false>(drag, job, from, out, next, $host, $affine)
-                }
+                (true, true) => L::correct_some::<true, true>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (true, false) => L::correct_some::<true, false>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (false, true) => L::correct_some::<false, true>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
+                (false, false) => L::correct_some::<false, false>(
+                    drag, job, from, r, rates, out, next, $host, $affine,
+                ),
             }
         };
     }
@@ -924,6 +993,7 @@ fn correct_some2<const MOVES: bool>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
+    (force, torque): (&[DVec2], &[f64]),
     out: KinematicsMut<'_, Space2>,
     host: impl Fn(F2, F2) -> (F2, F2),
     affine: impl Fn(F2, F2) -> (F2, F2),
@@ -941,8 +1011,8 @@ fn correct_some2<const MOVES: bool>(
         q0: &start.orient[from..to],
         v0: &start.vel[from..to],
         w0: &start.omega[from..to],
-        force: &job.end.force[from..to],
-        torque: &job.end.torque[from..to],
+        force: &force[..n],
+        torque: &torque[..n],
         inv_drag: &drag.inv_drag[from..to],
         inv_rot_drag: &drag.inv_rot_drag[from..to],
         anisotropy: &drag.anisotropy[from..to],
@@ -1200,6 +1270,8 @@ trait Sweeps: Lanes + IsNan {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(Self, Self) -> (Self, Self),
@@ -1225,11 +1297,38 @@ impl Sweeps for F2 {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
+        _rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F2, F2) -> (F2, F2),
         affine: impl Fn(F2, F2) -> (F2, F2),
     ) -> Corrected {
+        let n = out.pos.len();
+        // Sums handed over as records (the last few of a four-lane pass, where those take
+        // records) are taken out of them first, and the records left zero.
+        let (mut few_forces, mut few_torques) = ([DVec2::ZERO; 4], [0.0; 4]);
+        let (mut forces, mut torques) = (Vec::new(), Vec::new());
+        let sums = if records.is_empty() {
+            (
+                &job.end.force[from..from + n],
+                &job.end.torque[from..from + n],
+            )
+        } else {
+            let (force, torque): (&mut [DVec2], &mut [f64]) = if n <= 4 {
+                (&mut few_forces[..n], &mut few_torques[..n])
+            } else {
+                forces.resize(n, DVec2::ZERO);
+                torques.resize(n, 0.0);
+                (&mut forces, &mut torques)
+            };
+            let zero = SumRecord([std::hint::black_box(0.0); 4]);
+            for ((r, f), t) in records[..n].iter_mut().zip(&mut *force).zip(&mut *torque) {
+                let [x, y, tau, _] = std::mem::replace(r, zero).0;
+                (*f, *t) = (DVec2::new(x, y), tau);
+            }
+            (&*force, &*torque)
+        };
         let KinematicsMut {
             pos,
             orient,
@@ -1244,7 +1343,7 @@ impl Sweeps for F2 {
             vel: &mut *vel,
             omega,
         };
-        let done = correct_some2::<MOVES>(drag, job, from, out, host, affine);
+        let done = correct_some2::<MOVES>(drag, job, from, sums, out, host, affine);
         let moved_squared = next.filter(|_| NEXT).map(|next| {
             let reference = &next.reference[from..to];
             displacement_at(job.geometry, pos, reference, next.strain, next.shear)
@@ -1405,121 +1504,29 @@ impl Sweeps for F4 {
         drag: DragCoefficients<'_>,
         job: &Corrector<'_, Space2>,
         from: usize,
+        records: &mut [SumRecord],
+        rates: Option<(&[f64], &[f64])>,
         out: KinematicsMut<'_, Space2>,
         next: Option<Next<'_>>,
         host: impl Fn(F4, F4) -> (F4, F4),
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
-        let n = out.pos.len();
-        assert!(n % 4 == 0);
-        let to = from + n;
-        let (geom, start) = (job.geometry, job.start);
-        let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
-        let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
-        let (force, torque) = (&job.end.force[from..to], &job.end.torque[from..to]);
-        let inv_drag = &drag.inv_drag[from..to];
-        let inv_rot_drag = &drag.inv_rot_drag[from..to];
-        let anisotropy = &drag.anisotropy[from..to];
-        let size = match job.moves {
-            Some((_, size)) if MOVES => &size[from..to],
-            // Not read.
-            _ => inv_drag,
-        };
-        let pos = out.pos;
-        let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
-        let (vorticity, exx, exy) = geom.plane_rates();
-        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
-        let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
-        let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
-        // The check of the sums and of the state in one (which of them failed is sought only
-        // if one did), and whether every turn was within the series' range.
-        let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
-        let mut worst = Worst::<F4>::new();
-        let (reference, next_shear) = match next {
-            Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
-            // Not read.
-            _ => (r0, F4::zero()),
-        };
-        // The speed bound and the next displacement, as `max_length_squared` and
-        // `max_displacement_squared` take them.
-        let (mut longest, mut moved) = (F4::zero(), F4::zero());
-        for k in (0..n).step_by(4) {
-            unsafe {
-                // The rotation first, the translation after it, so that few numbers are
-                // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
-                // velocity at the end of the step, as `MeanFieldDrag::velocities`.
-                let (_, ux, uy) = load_angles(orient, k);
-                let cos2 = ux * ux - uy * uy;
-                let sin2 = two * ux * uy;
-                let tau = load(torque, k);
-                let w1 = vorticity
-                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
-                    + tau * load(inv_rot_drag, k);
-                // The corrector, as `heun::correct`.
-                let w = (load(w0, k) + w1) * half;
-                store(w, omega, k);
-                // Turns beyond the series' range are redone after the loop, and checked there.
-                let (theta0, u0x, u0y) = load_angles(q0, k);
-                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
-                let inside = turn.in_range(w);
-                in_range = in_range & inside;
-                let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
-                store_angles(theta, ax, ay, orient, k);
-                // The drag's velocity at the end of the step, and the move.
-                let (x, y) = load_vectors(pos, k);
-                let (fx, fy) = load_vectors(force, k);
-                let inv = load(inv_drag, k);
-                let (hx, hy) = host(x, y);
-                let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
-                let (v0x, v0y) = load_vectors(v0, k);
-                let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
-                store_vectors(vx, vy, vel, k);
-                longest = max(longest, vx * vx + vy * vy);
-                let (x0, y0) = load_vectors(r0, k);
-                let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
-                store_vectors(x, y, pos, k);
-                let forces = (naught(fx) + naught(fy)) + naught(tau);
-                sums = sums + forces + ((naught(x) + naught(y)) + turned);
-                if MOVES {
-                    // The move beyond the host flow, as `largest_move`.
-                    let (mx, my) = affine(x0, y0);
-                    let (dx, dy) = lattice.min_image(x - mx, y - my);
-                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
-                }
-                if NEXT {
-                    let (x1, y1) = load_vectors(reference, k);
-                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
-                    moved = max(moved, dx * dx + dy * dy);
-                }
-            }
-        }
-        let turned_finite =
-            in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
-        let (forces_finite, finite) = if all_zero(sums) {
-            (true, turned_finite)
-        } else {
-            // Something is not finite: which, by the checks' scalar rules.
-            let forces = force.iter().zip(torque);
-            let state = pos.iter().zip(orient.iter());
-            (
-                forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
-                state.fold(true, |all, (r, q)| {
-                    all & r.is_finite() & Space2::orientation_is_finite(q)
-                }),
-            )
-        };
-        Corrected {
-            forces_finite,
-            finite,
-            largest_move: MOVES.then(|| {
-                let (frac, at) = worst.merged();
-                (frac, from + at)
-            }),
-            longest_squared: reduce(longest),
-            moved_squared: NEXT.then(|| reduce(moved)),
+        let r = records;
+        match (r.is_empty(), rates) {
+            (true, None) => correct_some4::<MOVES, NEXT, false, false>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (false, None) => correct_some4::<MOVES, NEXT, true, false>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
+            (false, Some(_)) => correct_some4::<MOVES, NEXT, true, true>(
+                drag, job, from, r, rates, out, next, host, affine,
+            ),
         }
     }
-
     #[inline(always)]
     fn predict_some<const MEASURE: bool>(
         job: &Predictor<'_, Space2>,
@@ -1566,6 +1573,189 @@ impl Sweeps for F4 {
             redo_out_of_range4(job.dt, q, w, orient);
         }
         reduce(m)
+    }
+}
+
+/// The four-lane corrector's loop ([`Sweeps::correct_some`]), the sums read from the records
+/// (and left zero) if `RECORDS`, from `job.end`'s arrays otherwise.
+///
+/// SAFETY: reached only from functions compiled for AVX after `lanes::avx` said yes; every
+/// slice holds the `n` particles, `n` a multiple of four, so every `k + 4 <= n`.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const RATES: bool>(
+    drag: DragCoefficients<'_>,
+    job: &Corrector<'_, Space2>,
+    from: usize,
+    records: &mut [SumRecord],
+    rates: Option<(&[f64], &[f64])>,
+    out: KinematicsMut<'_, Space2>,
+    next: Option<Next<'_>>,
+    host: impl Fn(F4, F4) -> (F4, F4),
+    affine: impl Fn(F4, F4) -> (F4, F4),
+) -> Corrected {
+    let n = out.pos.len();
+    assert!(n % 4 == 0 && (!RECORDS || records.len() == n));
+    let to = from + n;
+    let (geom, start) = (job.geometry, job.start);
+    let (r0, q0) = (&start.pos[from..to], &start.orient[from..to]);
+    let (v0, w0) = (&start.vel[from..to], &start.omega[from..to]);
+    // Not read when `RECORDS`.
+    let (force, torque) = if RECORDS {
+        (&[][..], &[][..])
+    } else {
+        (&job.end.force[from..to], &job.end.torque[from..to])
+    };
+    let records = records.as_mut_ptr() as *mut f64;
+    // The rates of the predicted configuration, if `RATES` (not read otherwise).
+    let (host_x, spin) = match rates {
+        Some((h, s)) if RATES => (&h[..n], &s[..n]),
+        _ => (&drag.inv_drag[from..to], &drag.inv_drag[from..to]),
+    };
+    let inv_drag = &drag.inv_drag[from..to];
+    let inv_rot_drag = &drag.inv_rot_drag[from..to];
+    let anisotropy = &drag.anisotropy[from..to];
+    let size = match job.moves {
+        Some((_, size)) if MOVES => &size[from..to],
+        // Not read.
+        _ => inv_drag,
+    };
+    let pos = out.pos;
+    let (orient, vel, omega) = (&mut out.orient[..n], &mut out.vel[..n], &mut out.omega[..n]);
+    let (vorticity, exx, exy) = geom.plane_rates();
+    let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+    let (lattice, turn) = (Lattice::<F4>::of(geom), Turn::<F4>::by(job.dt));
+    let (dt, half, two) = (F4::splat(job.dt), F4::splat(0.5), F4::splat(2.0));
+    // The check of the sums and of the state in one (which of them failed is sought only
+    // if one did), and whether every turn was within the series' range.
+    let (mut sums, mut in_range) = (F4::zero(), F4::zero().ge(F4::zero()));
+    // With records, the sums' check on its own: the records are zero after the loop, so
+    // which check failed cannot be sought afterwards.
+    let mut force_sums = F4::zero();
+    let mut worst = Worst::<F4>::new();
+    let (reference, next_shear) = match next {
+        Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
+        // Not read.
+        _ => (r0, F4::zero()),
+    };
+    // The speed bound and the next displacement, as `max_length_squared` and
+    // `max_displacement_squared` take them.
+    let (mut longest, mut moved) = (F4::zero(), F4::zero());
+    for k in (0..n).step_by(4) {
+        unsafe {
+            // The rotation first, the translation after it, so that few numbers are
+            // live at once (measured: 0.5 instructions per particle fewer). The drag's angular
+            // velocity at the end of the step, as `MeanFieldDrag::velocities`.
+            // SAFETY (records): four records per four particles, 32-byte aligned.
+            let taken = if RECORDS {
+                Some(F4::take_rows3(records.add(4 * k)))
+            } else {
+                None
+            };
+            let tau = match taken {
+                Some((_, _, tau)) => tau,
+                None => load(torque, k),
+            };
+            let turning = if RATES {
+                load(spin, k)
+            } else {
+                let (_, ux, uy) = load_angles(orient, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                vorticity + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+            };
+            let w1 = turning + tau * load(inv_rot_drag, k);
+            // The corrector, as `heun::correct`.
+            let w = (load(w0, k) + w1) * half;
+            store(w, omega, k);
+            // Turns beyond the series' range are redone after the loop, and checked there.
+            let (theta0, u0x, u0y) = load_angles(q0, k);
+            let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+            let inside = turn.in_range(w);
+            in_range = in_range & inside;
+            let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
+            store_angles(theta, ax, ay, orient, k);
+            // The drag's velocity at the end of the step, and the move.
+            let (fx, fy) = match taken {
+                Some((fx, fy, _)) => (fx, fy),
+                None => load_vectors(force, k),
+            };
+            let inv = load(inv_drag, k);
+            let (hx, hy) = if RATES {
+                (load(host_x, k), F4::zero())
+            } else {
+                let (x, y) = load_vectors(pos, k);
+                host(x, y)
+            };
+            let (v1x, v1y) = (hx + fx * inv, hy + fy * inv);
+            let (v0x, v0y) = load_vectors(v0, k);
+            let (vx, vy) = ((v0x + v1x) * half, (v0y + v1y) * half);
+            store_vectors(vx, vy, vel, k);
+            longest = max(longest, vx * vx + vy * vy);
+            let (x0, y0) = load_vectors(r0, k);
+            let (x, y) = lattice.min_image(x0 + vx * dt, y0 + vy * dt);
+            store_vectors(x, y, pos, k);
+            let forces = (naught(fx) + naught(fy)) + naught(tau);
+            if RECORDS {
+                force_sums = force_sums + forces;
+                sums = sums + ((naught(x) + naught(y)) + turned);
+            } else {
+                sums = sums + forces + ((naught(x) + naught(y)) + turned);
+            }
+        }
+    }
+    // The measures of the corrected positions in a loop of their own: in the one above they
+    // kept more numbers live than AVX's sixteen registers hold (measured: 2.5 fewer
+    // instructions per particle-step for the disks this way; the same split of the fused
+    // `prepare` pass's measure cost 1.3 more).
+    if MOVES || NEXT {
+        for k in (0..n).step_by(4) {
+            // SAFETY: as above.
+            unsafe {
+                let (x, y) = load_vectors(pos, k);
+                if MOVES {
+                    // The move beyond the host flow, as `largest_move`.
+                    let (x0, y0) = load_vectors(r0, k);
+                    let (mx, my) = affine(x0, y0);
+                    let (dx, dy) = lattice.min_image(x - mx, y - my);
+                    worst.push((dx * dx + dy * dy).sqrt() / load(size, k));
+                }
+                if NEXT {
+                    let (x1, y1) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x1 + next_shear * y1), y - y1);
+                    moved = max(moved, dx * dx + dy * dy);
+                }
+            }
+        }
+    }
+    let turned_finite =
+        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+    let (forces_finite, finite) = if RECORDS {
+        // Each sum is `+0` exactly when every number it took was finite.
+        (all_zero(force_sums), all_zero(sums) && turned_finite)
+    } else if all_zero(sums) {
+        (true, turned_finite)
+    } else {
+        // Something is not finite: which, by the checks' scalar rules.
+        let forces = force.iter().zip(torque);
+        let state = pos.iter().zip(orient.iter());
+        (
+            forces.fold(true, |all, (f, t)| all & f.is_finite() & t.is_finite()),
+            state.fold(true, |all, (r, q)| {
+                all & r.is_finite() & Space2::orientation_is_finite(q)
+            }),
+        )
+    };
+    Corrected {
+        forces_finite,
+        finite,
+        largest_move: MOVES.then(|| {
+            let (frac, at) = worst.merged();
+            (frac, from + at)
+        }),
+        longest_squared: reduce(longest),
+        moved_squared: NEXT.then(|| reduce(moved)),
     }
 }
 
@@ -1652,6 +1842,298 @@ fn drag_start_some(
         }
     }
     all_zero(sums)
+}
+
+/// Moves the sums `acc` holds as records ([`Records`](crate::forces::Records)) into its force
+/// and torque arrays, leaving the records zero (nothing if it holds none).
+pub(crate) fn settle(acc: &mut Accumulators<Space2>) {
+    let r = &mut acc.records;
+    if !r.held {
+        return;
+    }
+    let zero = SumRecord([std::hint::black_box(0.0); 4]);
+    let sums = acc.force.iter_mut().zip(acc.torque.iter_mut());
+    for (row, (f, t)) in r.rows.iter_mut().zip(sums) {
+        let [x, y, tau, _] = std::mem::replace(row, zero).0;
+        (*f, *t) = (DVec2::new(x, y), tau);
+    }
+    (r.held, r.zero) = (false, true);
+}
+
+/// Mean-field drag's velocities at the start of a step and Heun's predictor in one pass, on
+/// four lanes (the CPU runs AVX): `vel` and `omega` as [`drag_start4`] sets them (with the
+/// check of the sums), then `pos` and `orient` predicted from the start configuration `cfg`
+/// with them as [`heun_predict`] predicts (`job.start` is not read: its velocities are the
+/// ones made here), and the displacement `job.measure` asks for, taken on the way: the same
+/// operations in the same order for every particle, so the same bits as those passes. The
+/// sums are read from `records` if it is not empty (and left zero there, their numbers
+/// written to `acc`'s force and torque arrays, which the state hands on), from `acc`'s
+/// arrays otherwise. `None` (nothing done): a box under pure shear, which the separate
+/// passes take.
+///
+/// # Safety
+/// The CPU runs AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn drag_start_predict(
+    drag: DragCoefficients<'_>,
+    cfg: &Configuration<Space2>,
+    acc: &mut Accumulators<Space2>,
+    records: &mut [SumRecord],
+    vel: &mut [DVec2],
+    omega: &mut [f64],
+    job: &Predictor<'_, Space2>,
+    end: &Geometry<Space2>,
+    pos: &mut [DVec2],
+    orient: &mut [Angle2],
+    rates: (&mut [f64], &mut [f64]),
+) -> Option<Started> {
+    let n = cfg.kin.pos.len();
+    assert!(rates.0.len() == n && rates.1.len() == n);
+    let lengths = [
+        cfg.kin.orient.len(),
+        acc.force.len(),
+        acc.torque.len(),
+        vel.len(),
+    ];
+    let more = [omega.len(), pos.len(), orient.len(), drag.inv_drag.len()];
+    let others = [drag.inv_rot_drag.len(), drag.anisotropy.len()];
+    assert!(lengths.iter().chain(&more).chain(&others).all(|&l| l == n));
+    assert!(records.is_empty() || records.len() == n);
+    let (lattice, shear) = match job.measure {
+        None => (Lattice::zero(), 0.0),
+        Some(m) => {
+            assert!(m.reference.len() == n);
+            match m.geometry.flow {
+                Flow::None => (Lattice::of(m.geometry), 0.0),
+                Flow::Simple(_) => (Lattice::of(m.geometry), m.geometry.strain - m.strain),
+                Flow::Pure(_) => return None,
+            }
+        }
+    };
+    // The host flow at the end of the step, as the corrector forms it (the same kind of
+    // flow as at the start: one box).
+    let end_rate = match (cfg.geometry.flow, end.flow) {
+        (Flow::None, Flow::None) => None,
+        (Flow::Simple(_), Flow::Simple(rate)) => Some(rate),
+        _ => return None,
+    };
+    let bulk = n - n % 4;
+    let (host_x, spin) = rates;
+    let mut start = StartLoop {
+        drag,
+        cfg,
+        force: &mut acc.force,
+        torque: &mut acc.torque,
+        records,
+        vel,
+        omega,
+        job,
+        pos,
+        orient,
+        host_x,
+        spin,
+        end,
+        end_rate,
+        bulk,
+    };
+    // Each host velocity as `Geometry::flow_velocity` forms it.
+    let head = match (cfg.geometry.flow, job.measure.is_some()) {
+        (Flow::Pure(_), _) => return None,
+        (Flow::None, false) => start.run::<false>(lattice, shear, |_, _| (F4::zero(), F4::zero())),
+        (Flow::None, true) => start.run::<true>(lattice, shear, |_, _| (F4::zero(), F4::zero())),
+        (Flow::Simple(rate), measure) => {
+            let rate = F4::splat(rate);
+            let host = |_, y| (rate * y, F4::zero());
+            if measure {
+                start.run::<true>(lattice, shear, host)
+            } else {
+                start.run::<false>(lattice, shear, host)
+            }
+        }
+    };
+    // The last few: the sums out of the records first, then the drag's and the predictor's
+    // own loops, as their passes take the last few of a count.
+    let StartLoop {
+        force,
+        torque,
+        records,
+        vel,
+        omega,
+        pos,
+        orient,
+        host_x,
+        spin,
+        ..
+    } = start;
+    if !records.is_empty() {
+        let zero = SumRecord([std::hint::black_box(0.0); 4]);
+        for k in bulk..n {
+            let [x, y, tau, _] = std::mem::replace(&mut records[k], zero).0;
+            (force[k], torque[k]) = (DVec2::new(x, y), tau);
+        }
+    }
+    let finite = head.0 && all_finite(&force[bulk..], &torque[bulk..]);
+    let sums = (&force[..], &torque[..]);
+    let (vel, omega) = (&mut vel[bulk..], &mut omega[bulk..]);
+    crate::drag::velocities_of(drag, cfg, sums, bulk, vel, omega);
+    let kin = &cfg.kin;
+    let tail = (&kin.pos[bulk..], &vel[..], &kin.orient[bulk..], &omega[..]);
+    let (pos_tail, orient_tail) = (&mut pos[bulk..], &mut orient[bulk..]);
+    let last = match job.measure {
+        Some(m) => {
+            let lattice = Lattice::of(m.geometry);
+            predict_slices2::<true>(job, bulk, tail, pos_tail, orient_tail, lattice, shear)
+        }
+        None => {
+            let lattice = Lattice::zero();
+            predict_slices2::<false>(job, bulk, tail, pos_tail, orient_tail, lattice, 0.0)
+        }
+    };
+    // The corrector's rates of the last few, and of every particle again if a turn was
+    // redone (beyond the series' range), by the same operations one at a time.
+    let from = if head.2 { bulk } else { 0 };
+    for k in from..n {
+        let u = orient[k].axis;
+        let cos2 = u.x * u.x - u.y * u.y;
+        let sin2 = 2.0 * u.x * u.y;
+        let (vorticity, exx, exy) = end.plane_rates();
+        spin[k] = vorticity + drag.anisotropy[k] * (exy * cos2 - exx * sin2);
+        host_x[k] = end_rate.map_or(0.0, |rate| rate * pos[k].y);
+    }
+    Some(Started {
+        finite,
+        moved_squared: job.measure.map(|_| head.1.max(last)),
+    })
+}
+
+/// The arrays of [`drag_start_predict`]'s four-lane loop.
+#[cfg(target_arch = "x86_64")]
+struct StartLoop<'a, 'b> {
+    drag: DragCoefficients<'a>,
+    cfg: &'a Configuration<'b, Space2>,
+    force: &'a mut [DVec2],
+    torque: &'a mut [f64],
+    records: &'a mut [SumRecord],
+    vel: &'a mut [DVec2],
+    omega: &'a mut [f64],
+    job: &'a Predictor<'b, Space2>,
+    pos: &'a mut [DVec2],
+    orient: &'a mut [Angle2],
+    /// The corrector's rates of the predicted configuration (see
+    /// `HeunSweeps::start_predicting`).
+    host_x: &'a mut [f64],
+    spin: &'a mut [f64],
+    /// The box at the end of the step, and its shear rate (`None`: still).
+    end: &'a Geometry<Space2>,
+    end_rate: Option<f64>,
+    /// The whole fours of particles the loop takes.
+    bulk: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl StartLoop<'_, '_> {
+    /// The loop over the whole fours, measuring the displacement if `MEASURE` (in `lattice`,
+    /// `shear` the strain since the reference's); `host` the host flow's velocity at a
+    /// position. Returns whether the sums were finite, the largest displacement and whether
+    /// every turn was within the series' range.
+    #[inline(always)]
+    fn run<const MEASURE: bool>(
+        &mut self,
+        lattice: Lattice<F4>,
+        shear: f64,
+        host: impl Fn(F4, F4) -> (F4, F4),
+    ) -> (bool, f64, bool) {
+        let n = self.bulk;
+        let (drag, kin, job) = (self.drag, self.cfg.kin, self.job);
+        let (r, q) = (&kin.pos[..n], &kin.orient[..n]);
+        let (force, torque) = (&mut self.force[..n], &mut self.torque[..n]);
+        let records = !self.records.is_empty();
+        let rows = self.records.as_mut_ptr() as *mut f64;
+        let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
+        let (pos, orient) = (&mut self.pos[..n], &mut self.orient[..n]);
+        let inv_drag = &drag.inv_drag[..n];
+        let inv_rot_drag = &drag.inv_rot_drag[..n];
+        let anisotropy = &drag.anisotropy[..n];
+        let reference = match job.measure {
+            Some(m) if MEASURE => &m.reference[..n],
+            // Not read.
+            _ => r,
+        };
+        let (vorticity, exx, exy) = self.cfg.geometry.plane_rates();
+        let (vorticity, exx, exy) = (F4::splat(vorticity), F4::splat(exx), F4::splat(exy));
+        let two = F4::splat(2.0);
+        let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
+        let (mut sums, mut m) = (F4::zero(), F4::zero());
+        let mut in_range = F4::zero().ge(F4::zero());
+        let (host_x, spin) = (&mut self.host_x[..n], &mut self.spin[..n]);
+        let (end_vorticity, end_exx, end_exy) = self.end.plane_rates();
+        let (end_vorticity, end_exx, end_exy) = (
+            F4::splat(end_vorticity),
+            F4::splat(end_exx),
+            F4::splat(end_exy),
+        );
+        let end_rate = self.end_rate.map(F4::splat);
+        for k in (0..n).step_by(4) {
+            // SAFETY: every slice holds the `n` particles, `n` a multiple of four, so
+            // `k + 4 <= n`; the records (if any) are four `f64` per particle, 32-byte
+            // aligned; AVX (the caller's).
+            unsafe {
+                let (fx, fy, tau) = if records {
+                    let (fx, fy, tau) = F4::take_rows3(rows.add(4 * k));
+                    store_vectors(fx, fy, force, k);
+                    store(tau, torque, k);
+                    (fx, fy, tau)
+                } else {
+                    let (fx, fy) = load_vectors(force, k);
+                    (fx, fy, load(torque, k))
+                };
+                // The drag's velocities, as `drag_start4`.
+                let (x, y) = load_vectors(r, k);
+                let inv = load(inv_drag, k);
+                let (hx, hy) = host(x, y);
+                let (vx, vy) = (hx + fx * inv, hy + fy * inv);
+                store_vectors(vx, vy, vel, k);
+                let (theta, ux, uy) = load_angles(q, k);
+                let cos2 = ux * ux - uy * uy;
+                let sin2 = two * ux * uy;
+                let w = vorticity
+                    + load(anisotropy, k) * (exy * cos2 - exx * sin2)
+                    + tau * load(inv_rot_drag, k);
+                store(w, omega, k);
+                sums = sums + (naught(fx) + naught(fy)) + naught(tau);
+                // The predictor, as `predict_some` on four lanes.
+                let (x, y) = (x + vx * dt, y + vy * dt);
+                store_vectors(x, y, pos, k);
+                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                store_angles(theta, ax, ay, orient, k);
+                in_range = in_range & turn.in_range(w);
+                // What the corrector reads of the predicted configuration, as it forms it:
+                // the host flow's `x` velocity and the drag's rate of turning by the flow.
+                let hx = match end_rate {
+                    Some(rate) => rate * y,
+                    None => F4::zero(),
+                };
+                store(hx, host_x, k);
+                let cos2 = ax * ax - ay * ay;
+                let sin2 = two * ax * ay;
+                let turning =
+                    end_vorticity + load(anisotropy, k) * (end_exy * cos2 - end_exx * sin2);
+                store(turning, spin, k);
+                if MEASURE {
+                    let (x0, y0) = load_vectors(reference, k);
+                    let (dx, dy) = lattice.min_image(x - (x0 + shear * y0), y - y0);
+                    m = max(m, dx * dx + dy * dy);
+                }
+            }
+        }
+        let all_in_range = in_range.bitmask() == 0b1111;
+        if !all_in_range {
+            redo_out_of_range4(job.dt, q, omega, orient);
+        }
+        (all_zero(sums), reduce(m), all_in_range)
+    }
 }
 
 /// Of the largest move `a` of some particles and `b` of later ones, the largest of all by
@@ -1843,6 +2325,272 @@ pub(crate) mod tests {
                 );
                 let longest = pos.iter().map(|v| v.length_squared()).fold(0.0, f64::max);
                 assert_eq!(max_length_squared(&pos), longest);
+            }
+        }
+    }
+
+    /// The corrector's rates of configuration `kin` in box `geom` (a still box or simple
+    /// shear): the host flow's `x` velocity and the drag's turning by the flow, scalar.
+    fn rates_of(
+        geom: &Geometry<Space2>,
+        anisotropy: &[f64],
+        kin: &crate::bodies::Kinematics<Space2>,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let (vorticity, exx, exy) = geom.plane_rates();
+        let rate = match geom.flow {
+            Flow::Simple(rate) => rate,
+            _ => 0.0,
+        };
+        let host = kin.pos.iter().map(|r| match geom.flow {
+            Flow::Simple(_) => rate * r.y,
+            _ => 0.0,
+        });
+        let spin = kin.orient.iter().zip(anisotropy).map(|(q, c)| {
+            let u = q.axis;
+            vorticity + c * (exy * (u.x * u.x - u.y * u.y) - exx * (2.0 * u.x * u.y))
+        });
+        (host.collect(), spin.collect())
+    }
+
+    /// The sums as the fused pass's records `[f_x, f_y, tau, ·]` (the fourth number junk).
+    fn records_of(end: &Accumulators<Space2>) -> Vec<SumRecord> {
+        let rows = end.force.iter().zip(&end.torque);
+        rows.map(|(f, t)| SumRecord([f.x, f.y, *t, 0.25])).collect()
+    }
+
+    /// The corrector reading the end-of-step sums from the records gives every particle the
+    /// bits and the verdicts it gives reading them from the arrays (sums that are not finite
+    /// included, in a whole four and among the last few), and leaves the records zero.
+    #[test]
+    fn correcting_from_records_is_bitwise_correcting_from_arrays() {
+        use crate::bodies::Kinematics;
+        let mut unif = uniform(0x3c6e_f372_fe94_f82b);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let geom = sim_box.geometry(0.71);
+            for n in (0..=13usize).chain([100, 20001]) {
+                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
+                    (0..n).map(|_| a + b * unif()).collect()
+                };
+                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
+                let anisotropy = per(&mut unif, 0.0, 1.0);
+                let drag = DragCoefficients {
+                    inv_drag: &inv_drag,
+                    inv_rot_drag: &inv_rot_drag,
+                    anisotropy: &anisotropy,
+                };
+                let mut start = Kinematics::<Space2>::default();
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    start
+                        .pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
+                    start
+                        .omega
+                        .push(if k % 5 == 3 { 2.0 } else { 0.1 } * (unif() - 0.5));
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = 0.2 * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                let mut predicted = start.clone();
+                for k in 0..n {
+                    predicted.pos[k] += DVec2::new(unif() - 0.5, unif() - 0.5) * 0.01;
+                }
+                let mut cases = vec![end.clone()];
+                for k in [n / 2, n.saturating_sub(1), 5] {
+                    if k < n {
+                        let mut bad = end.clone();
+                        bad.torque[k] = f64::NAN;
+                        cases.push(bad);
+                    }
+                }
+                for end in &cases {
+                    let job = Corrector {
+                        start: &start,
+                        end,
+                        geometry: &geom,
+                        dt: 0.1,
+                        moves: Some((0.68, &size[..])),
+                        next: Some((&reference[..], 0.66)),
+                    };
+                    let (mut arrays, mut rows) = (predicted.clone(), predicted.clone());
+                    let a = heun_drag_correct(drag, &job, &mut [], None, view(&mut arrays));
+                    // The arrays are not read: junk there.
+                    let mut junk = end.clone();
+                    junk.force
+                        .iter_mut()
+                        .for_each(|f| *f = DVec2::splat(f64::NAN));
+                    let job = Corrector { end: &junk, ..job };
+                    let mut records = records_of(end);
+                    // With the rates of the predicted configuration (as `prepare` takes
+                    // them), but under pure shear, which the fused `prepare` leaves.
+                    let pure = matches!(deformation, Deformation::PureShear { .. });
+                    let (host_x, spin) = rates_of(&geom, &anisotropy, &predicted);
+                    let rates = (!pure).then_some((&host_x[..], &spin[..]));
+                    let b = heun_drag_correct(drag, &job, &mut records, rates, view(&mut rows));
+                    assert_eq!(a, b, "{deformation:?} {n}");
+                    let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
+                        let mut out = Vec::new();
+                        for i in 0..k.pos.len() {
+                            let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
+                            let all = [r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]];
+                            out.extend(all.map(f64::to_bits));
+                        }
+                        out
+                    };
+                    assert_eq!(bits(&arrays), bits(&rows), "{deformation:?} {n}");
+                    assert!(records.iter().all(|r| r.0 == [0.0; 4]), "{n}");
+                }
+            }
+        }
+    }
+
+    /// The fused start and predictor of `prepare` give the drag's start velocities, the
+    /// check of the sums, the predicted configuration and the neighbor list's measure of it
+    /// bitwise as the separate passes do, reading the sums from the records (which it leaves
+    /// zero, their numbers in the arrays) or from the arrays.
+    #[test]
+    fn fused_start_and_predictor_are_bitwise_the_separate_passes() {
+        use crate::bodies::{Bodies, Kinematics};
+        use crate::drag::MeanFieldDrag;
+        use crate::forces::Mobility;
+        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut unif = uniform(0xa54f_f53a_5f1d_36f1);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (geom, end_geom) = (sim_box.geometry(0.7), sim_box.geometry(0.71));
+            for n in (0..=13usize).chain([100]) {
+                let inv_drag = (0..n).map(|_| 0.5 + unif()).collect();
+                let inv_rot_drag = (0..n).map(|_| 1.0 + 3.0 * unif()).collect();
+                let anisotropy: Vec<f64> = (0..n).map(|_| unif()).collect();
+                let drag =
+                    MeanFieldDrag::with_coefficients(inv_drag, inv_rot_drag, anisotropy.clone());
+                let mut kin = Kinematics::<Space2>::default();
+                let mut acc = Accumulators::<Space2>::default();
+                acc.reset(n);
+                for k in 0..n {
+                    kin.pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    kin.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    kin.vel.push(DVec2::ZERO);
+                    kin.omega.push(0.0);
+                    acc.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    // Some turns beyond the series' range.
+                    acc.torque[k] = if k % 5 == 3 { 40.0 } else { 0.2 } * (unif() - 0.5);
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(kin.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let bodies = Bodies::<Space2>::default();
+                let measure = Measure {
+                    geometry: &end_geom,
+                    reference: &reference,
+                    strain: 0.68,
+                };
+                let mut cases = vec![acc.clone()];
+                if n > 0 {
+                    let mut bad = acc.clone();
+                    bad.force[n - 1].x = f64::INFINITY;
+                    cases.push(bad);
+                }
+                for acc in &cases {
+                    let cfg = Configuration {
+                        kin: &kin,
+                        bodies: &bodies,
+                        geometry: &geom,
+                    };
+                    // The separate passes.
+                    let mut want = kin.clone();
+                    let sweeps = drag.heun_sweeps().unwrap();
+                    let finite = sweeps.start(&cfg, acc, &mut want.vel, &mut want.omega);
+                    for measure in [None, Some(measure)] {
+                        let job = Predictor {
+                            start: &want,
+                            dt: 0.1,
+                            measure,
+                        };
+                        let (mut pos, mut orient) = (want.pos.clone(), want.orient.clone());
+                        let moved = sweeps.predict(&job, &mut pos, &mut orient);
+                        for records in [false, true] {
+                            let mut got = acc.clone();
+                            if records {
+                                got.records.rows = records_of(acc);
+                                got.records.held = true;
+                                got.force.iter_mut().for_each(|f| *f = DVec2::NAN);
+                            }
+                            let (mut vel, mut omega) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+                            let (mut p, mut q) = (vec![DVec2::NAN; n], vec![Angle2::default(); n]);
+                            let job = Predictor { start: &kin, ..job };
+                            let (mut host_x, mut spin) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                            let rates = (&mut host_x[..], &mut spin[..]);
+                            let done = sweeps.start_predicting(
+                                &cfg, &mut got, &mut vel, &mut omega, &job, &end_geom, &mut p,
+                                &mut q, rates,
+                            );
+                            let pure = matches!(deformation, Deformation::PureShear { .. });
+                            let Some(done) = done else {
+                                assert!(pure && !got.records.held, "{n}");
+                                continue;
+                            };
+                            let what = format!("{deformation:?} {n} {records}");
+                            assert_eq!(done.finite, finite, "{what}");
+                            assert!(!got.records.held, "{what}");
+                            assert!(got.records.rows.iter().all(|r| r.0 == [0.0; 4]), "{what}");
+                            let f2 = |v: &[DVec2]| -> Vec<[u64; 2]> {
+                                v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
+                            };
+                            let f1 =
+                                |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+                            assert_eq!(f2(&got.force), f2(&acc.force), "{what}");
+                            assert_eq!(f1(&got.torque), f1(&acc.torque), "{what}");
+                            if !finite {
+                                continue;
+                            }
+                            assert_eq!(f2(&vel), f2(&want.vel), "{what}");
+                            assert_eq!(f1(&omega), f1(&want.omega), "{what}");
+                            assert_eq!(f2(&p), f2(&pos), "{what}");
+                            for k in 0..n {
+                                let (a, b) = (q[k], orient[k]);
+                                let same = [a.theta, a.axis.x, a.axis.y].map(f64::to_bits)
+                                    == [b.theta, b.axis.x, b.axis.y].map(f64::to_bits);
+                                assert!(same, "{what}: {k}");
+                            }
+                            assert_eq!(
+                                done.moved_squared.map(f64::to_bits),
+                                moved.map(f64::to_bits),
+                                "{what}"
+                            );
+                            // The corrector's rates of the predicted configuration.
+                            let mut ahead = want.clone();
+                            (ahead.pos, ahead.orient) = (p.clone(), q.clone());
+                            let (h, w) = rates_of(&end_geom, &anisotropy, &ahead);
+                            assert_eq!(f1(&host_x), f1(&h), "{what}");
+                            assert_eq!(f1(&spin), f1(&w), "{what}");
+                        }
+                    }
+                }
             }
         }
     }

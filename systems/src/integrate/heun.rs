@@ -7,7 +7,7 @@ use crate::broadphase::Measured;
 use crate::contact::ContactList;
 use crate::error::SimError;
 use crate::forces::check_finite;
-use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs};
+use crate::forces::{Accumulators, Configuration, ForcePipeline, Mobility, Outputs, Records};
 use crate::par::{each, members, range, shared_out, split_mut};
 use crate::persist::{Persist, RestoreError};
 use crate::sim_box::Geometry;
@@ -35,6 +35,13 @@ pub struct Heun<S: Space> {
     move_sizes: Vec<f64>,
     // The largest move of the last `advance`, when the fused corrector measured it.
     last_move: Option<(f64, usize)>,
+    // The configuration `prepare` predicted (positions and orientations) for the next
+    // `advance`, and what it is of: a buffer of its own, since `predicted` holds the state
+    // before the last step until then.
+    ahead: Kinematics<S>,
+    // The rates `prepare` took of that configuration for the corrector.
+    ahead_rates: (Vec<f64>, Vec<f64>),
+    ahead_of: Option<Ahead<S>>,
 }
 
 /// The sweeps over the particles of a [`Heun`] step that a mobility may fuse with its own
@@ -46,6 +53,57 @@ pub trait HeunSweeps<S: Space>: Sync {
     /// velocities averaged over the start and the end of the step, the move by them wrapped
     /// into the box), and reports what the checks of the step need.
     fn correct(&self, job: &Corrector<'_, S>, out: KinematicsMut<'_, S>) -> Corrected;
+    /// [`start`](Self::start) fused with the predictor of the step: the velocities at the
+    /// start of the step of configuration `cfg` (the state) under sums `acc` into `vel` and
+    /// `omega`, and in the same pass `pos` and `orient` as [`predict`](Self::predict) makes
+    /// them from the state with those velocities (`job.start` is not read) and the motion
+    /// `job.measure` asks for; bitwise those passes. If `acc` holds the sums as
+    /// [`Records`], they are read there and written to its arrays, and the records left
+    /// zero. `None`: this mobility has no such pass here (`acc` then holds its sums in its
+    /// arrays, and nothing else was done). On the way it takes what the corrector will
+    /// read of the predicted configuration in the box `end` at the end of the step, for
+    /// [`correct_taking`](Self::correct_taking): `rates.0` the host flow's `x` velocity at each
+    /// predicted position, `rates.1` each predicted orientation's rate of turning by the
+    /// flow (the drag's angular velocity but for the torque), each as the corrector forms
+    /// it, so the same bits.
+    #[allow(clippy::too_many_arguments)]
+    fn start_predicting(
+        &self,
+        cfg: &Configuration<S>,
+        acc: &mut Accumulators<S>,
+        vel: &mut [S::Vector],
+        omega: &mut [S::Angular],
+        job: &Predictor<'_, S>,
+        end: &Geometry<S>,
+        pos: &mut [S::Vector],
+        orient: &mut [S::Orientation],
+        rates: (&mut [f64], &mut [f64]),
+    ) -> Option<Started> {
+        let _ = (cfg, acc, vel, omega, job, end, pos, orient, rates);
+        None
+    }
+    /// Whether [`correct_taking`](Self::correct_taking) reads the end-of-step sums where the
+    /// fused pair pass leaves them ([`Records`]), so that the integrator asks the pass to
+    /// leave them there.
+    fn takes_records(&self) -> bool {
+        false
+    }
+    /// [`correct`](Self::correct) with the end-of-step sums in `sums` if it holds them
+    /// (`job.end`'s force and torque arrays are then not read), which it leaves zero and
+    /// empty, and, if given, the rates [`start_predicting`](Self::start_predicting) took of
+    /// the predicted configuration held in `out` (which it may then read in their place);
+    /// bitwise `correct` of the same sums. Called only if
+    /// [`takes_records`](Self::takes_records).
+    fn correct_taking(
+        &self,
+        job: &Corrector<'_, S>,
+        sums: &mut Records,
+        rates: Option<(&[f64], &[f64])>,
+        out: KinematicsMut<'_, S>,
+    ) -> Corrected {
+        let _ = (sums, rates);
+        self.correct(job, out)
+    }
     /// The predictor: `pos` and `orient` of the predicted configuration (as the general
     /// path's `predict`) and, if `job.measure` asks, the motion the neighbor list checks
     /// ([`Space::max_displacement_squared`] of `pos`, bitwise), taken on the way.
@@ -66,6 +124,41 @@ pub trait HeunSweeps<S: Space>: Sync {
         vel: &mut [S::Vector],
         omega: &mut [S::Angular],
     ) -> bool;
+}
+
+/// What [`HeunSweeps::start_predicting`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Started {
+    /// Whether every force and torque of the start was finite (if not, nothing else is to
+    /// be used).
+    pub finite: bool,
+    /// [`Space::max_displacement_squared`] of the predicted positions from the predictor's
+    /// [`Measure`], if it asked for one (bitwise).
+    pub moved_squared: Option<f64>,
+}
+
+/// The configuration `prepare` predicted on the way, and what it was predicted from: the
+/// step, time step and box at the end of the step, the state's arrays (their buffers'
+/// addresses and lengths) and the neighbor list's reference (its epoch). `advance` takes it
+/// only for that very state.
+#[derive(Clone, Copy, Debug)]
+struct Ahead<S: Space> {
+    step: u64,
+    dt: f64,
+    geometry: Geometry<S>,
+    arrays: [(usize, usize); 4],
+    epoch: u64,
+    moved_squared: Option<f64>,
+}
+
+/// The addresses and lengths of `kin`'s arrays.
+fn arrays_of<S: Space>(kin: &Kinematics<S>) -> [(usize, usize); 4] {
+    [
+        (kin.pos.as_ptr() as usize, kin.pos.len()),
+        (kin.orient.as_ptr() as usize, kin.orient.len()),
+        (kin.vel.as_ptr() as usize, kin.vel.len()),
+        (kin.omega.as_ptr() as usize, kin.omega.len()),
+    ]
 }
 
 /// What the fused predictor reads.
@@ -147,6 +240,9 @@ impl<S: Space> Heun<S> {
             stepped: false,
             move_sizes: Vec::new(),
             last_move: None,
+            ahead: Kinematics::default(),
+            ahead_rates: (Vec::new(), Vec::new()),
+            ahead_of: None,
         }
     }
 
@@ -176,6 +272,13 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let sweeps = self.mobility.heun_sweeps();
         let step = state.clock.step;
         let geom = state.geometry();
+        let n = state.len();
+        self.ahead_of = None;
+        // The fused start reads the sums where the pair pass sums them if it can (one
+        // thread: the members of a team copy their own out).
+        self.start.records.wanted = sweeps.is_some_and(|s| s.takes_records()) && !shared_out(n);
+        let end_geom = state.sim_box.geometry(state.strain_at(step + 1));
+        let dt = state.clock.dt;
         if sweeps.is_some() {
             // As `evaluate_current`, but for the check that the sums are finite, which the
             // fused velocities below take in their pass.
@@ -208,8 +311,45 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let mut omega = std::mem::take(&mut self.end_omega);
         vel.resize(bodies.len(), S::Vector::ZERO);
         omega.resize(bodies.len(), <S::Angular as crate::space::Angular>::ZERO);
+        let mut moved_squared = None;
         let finite = match sweeps {
-            Some(sweeps) => sweeps.start(&cfg, &self.start, &mut vel, &mut omega),
+            Some(sweeps) => {
+                // The predictor of the coming step in the same pass, measuring the motion
+                // the neighbor list's check of it needs.
+                let measure =
+                    state
+                        .neighbors
+                        .displacement_reference(n)
+                        .map(|(reference, strain)| Measure {
+                            geometry: &end_geom,
+                            reference,
+                            strain,
+                        });
+                let job = Predictor {
+                    start: &bodies.kin,
+                    dt,
+                    measure,
+                };
+                let a = &mut self.ahead;
+                a.pos.resize(n, S::Vector::ZERO);
+                a.orient.resize(n, Default::default());
+                let r = &mut self.ahead_rates;
+                r.0.resize(n, 0.0);
+                r.1.resize(n, 0.0);
+                let rates = (&mut r.0[..], &mut r.1[..]);
+                let (vel, omega) = (&mut vel, &mut omega);
+                let (pos, orient) = (&mut a.pos, &mut a.orient);
+                let start = &mut self.start;
+                let done = sweeps
+                    .start_predicting(&cfg, start, vel, omega, &job, &end_geom, pos, orient, rates);
+                match done {
+                    Some(done) => {
+                        moved_squared = Some(done.moved_squared);
+                        done.finite
+                    }
+                    None => sweeps.start(&cfg, &self.start, vel, omega),
+                }
+            }
             None => {
                 self.mobility
                     .velocities(&cfg, &self.start, &mut vel, &mut omega);
@@ -227,6 +367,16 @@ impl<S: Space> Integrator<S> for Heun<S> {
         std::mem::swap(&mut bodies.kin.omega, &mut omega);
         self.end_vel = vel;
         self.end_omega = omega;
+        if let Some(moved_squared) = moved_squared {
+            self.ahead_of = Some(Ahead {
+                step,
+                dt,
+                geometry: end_geom,
+                arrays: arrays_of(&bodies.kin),
+                epoch: state.neighbors.reference_epoch(),
+                moved_squared,
+            });
+        }
         // The start sums are not read again before the next `prepare` resets them: hand them
         // over rather than copy them.
         std::mem::swap(&mut state.force, &mut self.start.force);
@@ -247,7 +397,20 @@ impl<S: Space> Integrator<S> for Heun<S> {
         let kin = &state.bodies.kin;
         let sweeps = self.mobility.heun_sweeps();
         let mut moved_squared = None;
-        if let Some(sweeps) = sweeps {
+        // The configuration `prepare` predicted, if it is of this very state.
+        let ahead = self.ahead_of.take().filter(|a| {
+            a.step == step
+                && a.dt == dt
+                && a.geometry == end_geom
+                && a.arrays == arrays_of(kin)
+                && a.epoch == state.neighbors.reference_epoch()
+        });
+        let rated = ahead.is_some();
+        if let Some(ahead) = ahead {
+            std::mem::swap(&mut p.pos, &mut self.ahead.pos);
+            std::mem::swap(&mut p.orient, &mut self.ahead.orient);
+            moved_squared = ahead.moved_squared;
+        } else if let Some(sweeps) = sweeps {
             // The neighbor list's check of the predicted configuration, measured on the way.
             let measure = state
                 .neighbors
@@ -306,7 +469,9 @@ impl<S: Space> Integrator<S> for Heun<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        // The fused corrector checks the sums itself, in the pass that reads them.
+        // The fused corrector checks the sums itself, in the pass that reads them, and reads
+        // them where the pair pass sums them if it can.
+        self.end.records.wanted = sweeps.is_some_and(|s| s.takes_records());
         let evaluated = self
             .pipeline
             .evaluate_for(
@@ -341,6 +506,8 @@ impl<S: Space> Integrator<S> for Heun<S> {
             // What the neighbor list's check at the start of the next step measures of the
             // corrected state, taken on the way (the list is as that check will find it).
             let next = state.neighbors.displacement_reference(n);
+            let taken = self.end.records.held;
+            let mut records = std::mem::take(&mut self.end.records);
             let job = Corrector {
                 start: kin,
                 end: &self.end,
@@ -350,8 +517,22 @@ impl<S: Space> Integrator<S> for Heun<S> {
                 next,
             };
             let out = Kinematics::<S>::slices(&mut p.pos, &mut p.orient, &mut p.vel, &mut p.omega);
-            let done = sweeps.correct(&job, out);
+            let done = if records.wanted {
+                let r = &self.ahead_rates;
+                let rates = rated.then_some((&r.0[..], &r.1[..]));
+                sweeps.correct_taking(&job, &mut records, rates, out)
+            } else {
+                sweeps.correct(&job, out)
+            };
+            self.end.records = records;
             if !done.forces_finite {
+                if taken {
+                    // The corrector took the sums out of the records: to name the culprit,
+                    // the same sums again, into the arrays.
+                    let pipeline = &mut self.pipeline;
+                    let (end, contacts) = (&mut self.end, &mut self.end_contacts);
+                    end_sums_again(pipeline, p, end, contacts, state, &end_geom)?;
+                }
                 check_finite(&self.end, step)?;
             }
             if !done.finite {
@@ -444,6 +625,38 @@ impl<S: Space> Persist for Heun<S> {
         }
         restore_warm_starts(self.pipeline.narrowphase.as_mut(), state.warm_starts)
     }
+}
+
+/// The end-of-step sums of the step from `state` once more, into `end`'s force and torque
+/// arrays: the same predicted configuration (into `p`, by the general predictor, bitwise the
+/// fused one) and the same evaluation, so the same sums. For the error of a step whose
+/// corrector found a sum that is not finite after taking them out of the records.
+fn end_sums_again<S: Space>(
+    pipeline: &mut ForcePipeline<S>,
+    p: &mut Kinematics<S>,
+    end: &mut Accumulators<S>,
+    contacts: &mut ContactList<S>,
+    state: &mut State<S>,
+    end_geom: &Geometry<S>,
+) -> Result<(), SimError> {
+    let step = state.clock.step;
+    let kin = &state.bodies.kin;
+    let (r, v, q, w) = (&kin.pos, &kin.vel, &kin.orient, &kin.omega);
+    predict::<S>(r, v, q, w, state.clock.dt, &mut p.pos, &mut p.orient);
+    std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+    std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
+    let cfg = Configuration {
+        kin: &*p,
+        bodies: &state.bodies,
+        geometry: end_geom,
+    };
+    end.records.wanted = false;
+    let evaluated = pipeline
+        .evaluate_for(&cfg, state.neighbors.near(), contacts, end, Outputs::SUMS)
+        .map_err(|e| e.at_step(step));
+    std::mem::swap(&mut p.vel, &mut state.bodies.kin.vel);
+    std::mem::swap(&mut p.omega, &mut state.bodies.kin.omega);
+    evaluated
 }
 
 /// Sizes every array of `kin` for `n` particles (contents are overwritten by the caller).
