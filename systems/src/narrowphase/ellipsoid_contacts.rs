@@ -44,6 +44,9 @@ pub struct PerramWertheim {
     inverse_shapes: Vec<DMat3>,
     // The candidate pairs of the last call and each one's last lambda* (NaN: none yet).
     warm_pairs: Vec<(u32, u32)>,
+    // `indices_below(&warm_pairs)`, made wherever `warm_pairs` is: the kernels read the
+    // particles of those pairs unchecked.
+    warm_below: usize,
     warm_lambda: Vec<f64>,
     scratch_lambda: Vec<f64>,
     // The starts the last call began from (aligned with `warm_pairs`), for a checkpoint of an
@@ -103,6 +106,7 @@ impl PerramWertheim {
         std::mem::swap(&mut self.warm_lambda, &mut self.scratch_lambda);
         self.warm_pairs.clear();
         self.warm_pairs.extend_from_slice(pairs);
+        self.warm_below = indices_below(pairs);
     }
 }
 
@@ -145,6 +149,7 @@ impl Persist for PerramWertheim {
             ));
         }
         self.warm_pairs = state.next.pairs;
+        self.warm_below = indices_below(&self.warm_pairs);
         self.warm_lambda = state.next.values;
         self.start_lambda.clone_from(&self.warm_lambda);
         Ok(())
@@ -165,6 +170,7 @@ impl Narrowphase<Space3> for PerramWertheim {
         }
         self.semi_axes = shapes.iter().map(|s| s.semi_axes).collect();
         self.warm_pairs.clear();
+        self.warm_below = 0;
         self.warm_lambda.clear();
         Ok(())
     }
@@ -183,15 +189,19 @@ impl Narrowphase<Space3> for PerramWertheim {
         // go to `warm_lambda`, every slot of which is written below: a swap, not a copy.
         std::mem::swap(&mut self.start_lambda, &mut self.warm_lambda);
         self.warm_lambda.resize(pairs.len(), f64::NAN);
-        reject(
-            cfg.geometry,
-            pos,
-            reach,
-            &self.inverse_shapes,
-            pairs,
-            &mut self.warm_lambda,
-            &mut self.survivors,
-        );
+        // SAFETY: `pairs` is `warm_pairs` now, whose indices are below `warm_below`.
+        unsafe {
+            reject(
+                cfg.geometry,
+                pos,
+                reach,
+                &self.inverse_shapes,
+                pairs,
+                self.warm_below,
+                &mut self.warm_lambda,
+                &mut self.survivors,
+            )
+        };
         solve(
             pairs,
             &self.survivors,
@@ -210,12 +220,17 @@ impl Narrowphase<Space3> for PerramWertheim {
 /// tests are the scalar expressions lane by lane (same operations, same order, no fused
 /// multiply-add), so the survivors and their separations do not depend on the width;
 /// `reject_scalar` (a test oracle) is the same sweep one pair at a time.
-fn reject(
+///
+/// # Safety
+/// Every index of `pairs` is below `below` ([`indices_below`] of the list, or more).
+#[allow(clippy::too_many_arguments)]
+unsafe fn reject(
     geom: &Geometry<Space3>,
     pos: &[DVec3],
     reach: &[f64],
     shapes: &[DMat3],
     pairs: &[(u32, u32)],
+    below: usize,
     warm: &mut [f64],
     survivors: &mut Vec<Survivor>,
 ) {
@@ -223,18 +238,22 @@ fn reject(
     if pairs.is_empty() {
         return;
     }
+    // What the lanes read unchecked: every particle a pair names, and a start per pair.
+    assert!(below <= pos.len() && below <= reach.len() && below <= shapes.len());
+    assert_eq!(warm.len(), pairs.len());
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
+        // SAFETY: the CPU runs AVX; the indices are checked above.
         return unsafe { reject_avx(geom, pos, reach, shapes, pairs, warm, survivors) };
     }
-    reject_at::<F2>(geom, pos, reach, shapes, pairs, warm, survivors)
+    // SAFETY: as above.
+    unsafe { reject_at::<F2>(geom, pos, reach, shapes, pairs, warm, survivors) }
 }
 
 /// [`reject_at`] on four lanes, compiled for AVX.
 ///
 /// # Safety
-/// The CPU runs AVX.
+/// The CPU runs AVX, and the promises of [`reject_at`] hold.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn reject_avx(
@@ -246,12 +265,25 @@ unsafe fn reject_avx(
     warm: &mut [f64],
     survivors: &mut Vec<Survivor>,
 ) {
-    reject_at::<F4>(geom, pos, reach, shapes, pairs, warm, survivors)
+    unsafe { reject_at::<F4>(geom, pos, reach, shapes, pairs, warm, survivors) }
+}
+
+/// One more than the largest index of `pairs` (0 for none): every index is below it.
+fn indices_below(pairs: &[(u32, u32)]) -> usize {
+    pairs
+        .iter()
+        .map(|&(i, j)| i.max(j) as usize + 1)
+        .max()
+        .unwrap_or(0)
 }
 
 /// [`reject`] on lanes `L` (`pairs` not empty).
+///
+/// # Safety
+/// Every index of `pairs` is below the lengths of `pos`, `reach` and `shapes` (the caller
+/// checks [`indices_below`] of the list against them), and `warm` is as long as `pairs`.
 #[inline(always)]
-fn reject_at<L: Lanes>(
+unsafe fn reject_at<L: Lanes>(
     geom: &Geometry<Space3>,
     pos: &[DVec3],
     reach: &[f64],
@@ -267,17 +299,28 @@ fn reject_at<L: Lanes>(
     let (ix, iy, iz) = (L::splat(inv.x), L::splat(inv.y), L::splat(inv.z));
     let le = L::splat(geom.le_offset);
     let two = L::splat(2.0);
+    // Every pair may survive: each lane's survivor is written at the end of the list and
+    // kept only if it passed (no branch per lane).
+    survivors.clear();
+    survivors.reserve(n);
+    let out = survivors.as_mut_ptr();
+    let mut len = 0;
+    let (pos, reach, shapes) = (pos.as_ptr(), reach.as_ptr(), shapes.as_ptr());
     for start in (0..n).step_by(L::N) {
         let used = L::N.min(n - start);
+        // SAFETY (here and below): `start + l.min(used - 1) < n`, and every index of
+        // `pairs` is below the lengths of `pos`, `reach` and `shapes` (the caller's promise).
         let p: [(usize, usize); 4] = std::array::from_fn(|l| {
-            let (i, j) = pairs[start + l.min(used - 1)];
+            let (i, j) = unsafe { *pairs.get_unchecked(start + l.min(used - 1)) };
             (i as usize, j as usize)
         });
+        let at = |k: usize| unsafe { &*pos.add(k) };
         // `pos[i] - pos[j]`, then `Geometry::min_image`: y first, its image moving x by the
         // Lees-Edwards offset.
-        let dx = L::from_fn(|l| pos[p[l].0].x - pos[p[l].1].x);
-        let dy = L::from_fn(|l| pos[p[l].0].y - pos[p[l].1].y);
-        let dz = L::from_fn(|l| pos[p[l].0].z - pos[p[l].1].z);
+        let (xi, yi) = unsafe { L::load_pairs(|l| &at(p[l].0).x as *const f64) };
+        let (xj, yj) = unsafe { L::load_pairs(|l| &at(p[l].1).x as *const f64) };
+        let (dx, dy) = (xi - xj, yi - yj);
+        let dz = L::from_fn(|l| at(p[l].0).z - at(p[l].1).z);
         let ny = nearest_integer(dy * iy, magic);
         let oy = dy - ny * sy;
         let x = dx - ny * le;
@@ -287,25 +330,35 @@ fn reject_at<L: Lanes>(
         let oz = dz - nz * sz;
         let (hx, hy, hz) = (ox - dx, oy - dy, oz - dz);
         let dist2 = ox * ox + oy * oy + oz * oz;
-        let bound = L::from_fn(|l| reach[p[l].0] + reach[p[l].1]);
-        let mi = Upper::<L>::gather(shapes, |l| p[l].0);
-        let mj = Upper::<L>::gather(shapes, |l| p[l].1);
+        let bound = L::from_fn(|l| unsafe { *reach.add(p[l].0) + *reach.add(p[l].1) });
+        let mi = unsafe { Upper::<L>::gather(shapes, |l| p[l].0) };
+        let mj = unsafe { Upper::<L>::gather(shapes, |l| p[l].1) };
         let support = mi.form(ox, oy, oz, two).sqrt() + mj.form(ox, oy, oz, two).sqrt();
         // A pair is rejected by either test (a NaN passes both, as in the scalar loop).
         let rejected = (dist2.ge(bound * bound) | dist2.ge(support)).bitmask();
+        let lanes =
+            |v: L| -> [f64; 4] { std::array::from_fn(|l| if l < L::N { v.lane(l) } else { 0.0 }) };
+        let (ox, oy, oz) = (lanes(ox), lanes(oy), lanes(oz));
+        let (hx, hy, hz) = (lanes(hx), lanes(hy), lanes(hz));
         for l in 0..used {
             let k = start + l;
-            if rejected & (1 << l) != 0 {
-                warm[k] = f64::NAN;
-            } else {
-                survivors.push(Survivor {
+            let kept = rejected & (1 << l) == 0;
+            // SAFETY: `len <= k < n`, within the capacity reserved; `warm` is as long as
+            // `pairs`.
+            unsafe {
+                out.add(len).write(Survivor {
                     slot: k as u32,
-                    d: DVec3::new(ox.lane(l), oy.lane(l), oz.lane(l)),
-                    shift: DVec3::new(hx.lane(l), hy.lane(l), hz.lane(l)),
+                    d: DVec3::new(ox[l], oy[l], oz[l]),
+                    shift: DVec3::new(hx[l], hy[l], hz[l]),
                 });
+                let w = warm.get_unchecked_mut(k);
+                *w = if kept { *w } else { f64::NAN };
             }
+            len += kept as usize;
         }
     }
+    // SAFETY: the first `len` entries were written above.
+    unsafe { survivors.set_len(len) };
 }
 
 /// `Geometry`'s rounding to the nearest integer (`magic` holds `ROUNDING_MAGIC`), on lanes.
@@ -325,16 +378,24 @@ struct Upper<L> {
 }
 
 impl<L: Lanes> Upper<L> {
-    /// `m[at(l)]` in lane `l`.
+    /// `m[at(l)]` in lane `l`, the entries above the diagonal read below it (`x_axis.y`
+    /// for `y_axis.x`, and so on; the same bits, the matrices being symmetric to the last
+    /// bit) where that lets two neighbours be loaded together.
+    ///
+    /// # Safety
+    /// Every `m.add(at(l))` points to a matrix.
     #[inline(always)]
-    fn gather(m: &[DMat3], at: impl Fn(usize) -> usize) -> Self {
+    unsafe fn gather(m: *const DMat3, at: impl Fn(usize) -> usize) -> Self {
+        let row = |l: usize| unsafe { &*m.add(at(l)) };
+        let (xx, xy) = unsafe { L::load_pairs(|l| &row(l).x_axis.x as *const f64) };
+        let (yy, yz) = unsafe { L::load_pairs(|l| &row(l).y_axis.y as *const f64) };
         Upper {
-            xx: L::from_fn(|l| m[at(l)].x_axis.x),
-            xy: L::from_fn(|l| m[at(l)].y_axis.x),
-            xz: L::from_fn(|l| m[at(l)].z_axis.x),
-            yy: L::from_fn(|l| m[at(l)].y_axis.y),
-            yz: L::from_fn(|l| m[at(l)].z_axis.y),
-            zz: L::from_fn(|l| m[at(l)].z_axis.z),
+            xx,
+            xy,
+            xz: L::from_fn(|l| row(l).x_axis.z),
+            yy,
+            yz,
+            zz: L::from_fn(|l| row(l).z_axis.z),
         }
     }
 
@@ -563,10 +624,19 @@ mod tests {
             for dispatched in widths {
                 let mut warm = vec![0.5; count];
                 let mut got = Vec::new();
+                let below = indices_below(pairs);
+                // SAFETY: `below` is that of `pairs`, within the arrays (`reject` checks).
                 if dispatched {
-                    reject(&geom, &pos, &reach, &shapes, pairs, &mut warm, &mut got);
+                    unsafe {
+                        reject(
+                            &geom, &pos, &reach, &shapes, pairs, below, &mut warm, &mut got,
+                        )
+                    };
                 } else {
-                    reject_at::<F2>(&geom, &pos, &reach, &shapes, pairs, &mut warm, &mut got);
+                    got.clear();
+                    unsafe {
+                        reject_at::<F2>(&geom, &pos, &reach, &shapes, pairs, &mut warm, &mut got)
+                    };
                 }
                 let key = |s: &Survivor| {
                     // Every NaN alike: which NaN an operation returns is not specified.
