@@ -202,14 +202,18 @@ impl Narrowphase<Space3> for PerramWertheim {
                 &mut self.survivors,
             )
         };
-        solve(
-            pairs,
-            &self.survivors,
-            &self.inverse_shapes,
-            &self.start_lambda,
-            &mut self.warm_lambda,
-            out,
-        );
+        // SAFETY: as for `reject`.
+        unsafe {
+            solve(
+                pairs,
+                self.warm_below,
+                &self.survivors,
+                &self.inverse_shapes,
+                &self.start_lambda,
+                &mut self.warm_lambda,
+                out,
+            )
+        };
         Ok(())
     }
 }
@@ -449,8 +453,12 @@ fn reject_scalar(
 /// repeated to fill the lanes), in pair order; a lane the packed kernel declines is solved by
 /// the scalar kernel, which gives the same bits where both apply, so the contacts do not
 /// depend on the width. Writes each survivor's `lambda*` to `warm` and appends its contact.
-fn solve(
+///
+/// # Safety
+/// Every index of `pairs` is below `below` ([`indices_below`] of the list, or more).
+unsafe fn solve(
     pairs: &[(u32, u32)],
+    below: usize,
     survivors: &[Survivor],
     shapes: &[DMat3],
     starts: &[f64],
@@ -460,18 +468,21 @@ fn solve(
     if survivors.is_empty() {
         return;
     }
+    // What the lanes read unchecked: the shapes of the particles the pairs name.
+    assert!(below <= shapes.len());
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
-        // SAFETY: the CPU runs AVX.
+        // SAFETY: the CPU runs AVX; the indices are checked above.
         return unsafe { solve_avx(pairs, survivors, shapes, starts, warm, out) };
     }
-    solve_at::<F2>(pairs, survivors, shapes, starts, warm, out)
+    // SAFETY: as above.
+    unsafe { solve_at::<F2>(pairs, survivors, shapes, starts, warm, out) }
 }
 
 /// [`solve_at`] on four lanes, compiled for AVX (so that its intrinsics inline).
 ///
 /// # Safety
-/// The CPU runs AVX.
+/// The CPU runs AVX, and the promise of [`solve_at`] holds.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn solve_avx(
@@ -482,12 +493,15 @@ unsafe fn solve_avx(
     warm: &mut [f64],
     out: &mut ContactList<Space3>,
 ) {
-    solve_at::<F4>(pairs, survivors, shapes, starts, warm, out)
+    unsafe { solve_at::<F4>(pairs, survivors, shapes, starts, warm, out) }
 }
 
 /// [`solve`] on lanes `L` (`survivors` not empty).
+///
+/// # Safety
+/// Every index of `pairs` is below the length of `shapes`.
 #[inline(always)]
-fn solve_at<L: Lanes>(
+unsafe fn solve_at<L: Lanes>(
     pairs: &[(u32, u32)],
     survivors: &[Survivor],
     shapes: &[DMat3],
@@ -496,11 +510,17 @@ fn solve_at<L: Lanes>(
     out: &mut ContactList<Space3>,
 ) {
     let n = survivors.len();
+    // A slot for every survivor: each lane's contact is written to the next free one and
+    // kept only if the pair overlaps (no branch on the outcome).
+    let slots = out.slots(n);
+    let mut kept = 0;
+    let shape = |k: u32| unsafe { &*shapes.as_ptr().add(k as usize) };
     for at in (0..n).step_by(L::N) {
         let s: [Survivor; 4] = std::array::from_fn(|l| survivors[(at + l).min(n - 1)]);
         let ij = s.map(|s| pairs[s.slot as usize]);
-        let a = ij.map(|(i, _)| &shapes[i as usize]);
-        let c = ij.map(|(_, j)| &shapes[j as usize]);
+        // SAFETY: the caller's promise.
+        let a = ij.map(|(i, _)| shape(i));
+        let c = ij.map(|(_, j)| shape(j));
         let start = s.map(|s| starts[s.slot as usize]);
         // Relative to the center of i, so the contact point is the moment arm directly.
         let r = s.map(|s| -s.d);
@@ -510,10 +530,8 @@ fn solve_at<L: Lanes>(
             let pw = lanes[l]
                 .unwrap_or_else(|| perram_wertheim_from(DVec3::ZERO, *a[l], -d, *c[l], start[l]));
             warm[slot as usize] = pw.lambda;
-            if pw.delta >= 1.0 {
-                continue;
-            }
-            out.push(Contact {
+            // SAFETY: `kept <= at + l < n`, the count of slots.
+            *unsafe { slots.get_unchecked_mut(kept) } = Contact {
                 i,
                 j,
                 xi: pw.delta,
@@ -524,9 +542,12 @@ fn solve_at<L: Lanes>(
                 shift,
                 aux: pw.lambda,
                 force: DVec3::ZERO,
-            });
+            };
+            // Kept unless `delta >= 1` (a NaN is kept, as before).
+            kept += !(pw.delta >= 1.0) as usize;
         }
     }
+    out.commit(kept);
 }
 
 #[cfg(test)]

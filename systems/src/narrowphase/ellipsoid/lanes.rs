@@ -31,14 +31,21 @@ struct S3<L> {
 }
 
 impl<L: Lanes> S3<L> {
+    /// The matrices' upper triangles, each entry above the diagonal read below it
+    /// (`x_axis.y` for `y_axis.x`, and so on) where that lets two neighbours be loaded
+    /// together: the same bits for the symmetric matrices the kernel is given (the inverse
+    /// shape matrices are symmetric to the last bit by construction).
     #[inline(always)]
     fn new(m: &[&DMat3]) -> Self {
+        // SAFETY: each pointer is to the first of two adjacent numbers of a matrix.
+        let (xx, xy) = unsafe { L::load_pairs(|l| &m[l].x_axis.x as *const f64) };
+        let (yy, yz) = unsafe { L::load_pairs(|l| &m[l].y_axis.y as *const f64) };
         S3 {
-            xx: L::from_fn(|l| m[l].x_axis.x),
-            xy: L::from_fn(|l| m[l].y_axis.x),
-            xz: L::from_fn(|l| m[l].z_axis.x),
-            yy: L::from_fn(|l| m[l].y_axis.y),
-            yz: L::from_fn(|l| m[l].z_axis.y),
+            xx,
+            xy,
+            xz: L::from_fn(|l| m[l].x_axis.z),
+            yy,
+            yz,
             zz: L::from_fn(|l| m[l].z_axis.z),
         }
     }
