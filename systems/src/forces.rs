@@ -161,6 +161,10 @@ pub struct Accumulators<S: Space> {
     pub torque: Vec<S::Angular>,
     /// Energy and virial.
     pub totals: Totals<S>,
+    /// Whether energy and virial were left out of `totals` (zero) by an evaluation that did
+    /// not ask for them, though the contacts it listed hold all they need
+    /// ([`ForcePipeline::complete_totals`] makes them).
+    pub totals_pending: bool,
 }
 
 impl<S: Space> Accumulators<S> {
@@ -303,6 +307,7 @@ impl<S: Space> ForcePipeline<S> {
         acc: &mut Accumulators<S>,
         outputs: Outputs,
     ) -> Result<(), SimError> {
+        acc.totals_pending = false;
         if let [law] = &self.laws[..] {
             if let Some(stiffness) = law.harmonic_stiffness() {
                 contacts.clear();
@@ -315,7 +320,7 @@ impl<S: Space> ForcePipeline<S> {
                 }
             }
         }
-        self.evaluate_general(cfg, pairs.pairs, contacts, acc)
+        self.evaluate_general_for(cfg, pairs.pairs, contacts, acc, outputs.totals)
     }
 
     /// The general pipeline, whatever the stages: the narrowphase's contact list, every
@@ -327,6 +332,20 @@ impl<S: Space> ForcePipeline<S> {
         contacts: &mut ContactList<S>,
         acc: &mut Accumulators<S>,
     ) -> Result<(), SimError> {
+        self.evaluate_general_for(cfg, pairs, contacts, acc, true)
+    }
+
+    /// [`evaluate_general`](Self::evaluate_general), where the dimension's fused laws and
+    /// sums may leave energy and virial out unless `totals` (then `acc.totals_pending`).
+    fn evaluate_general_for(
+        &mut self,
+        cfg: &Configuration<S>,
+        pairs: &[(u32, u32)],
+        contacts: &mut ContactList<S>,
+        acc: &mut Accumulators<S>,
+        totals: bool,
+    ) -> Result<(), SimError> {
+        acc.totals_pending = false;
         contacts.clear();
         self.narrowphase.contacts(cfg, pairs, contacts)?;
         acc.reset(cfg.bodies.len());
@@ -336,7 +355,7 @@ impl<S: Space> ForcePipeline<S> {
             if let (Some(k_e), Some(k_d)) =
                 (first.harmonic_stiffness(), second.damping_coefficient())
             {
-                if S::harmonic_damping_sums(cfg, k_e, k_d, contacts.as_mut_slice(), acc) {
+                if S::harmonic_damping_sums(cfg, k_e, k_d, contacts.as_mut_slice(), acc, totals) {
                     return Ok(());
                 }
             }
@@ -360,6 +379,38 @@ impl<S: Space> ForcePipeline<S> {
             deepest: deepest(contacts.as_slice()),
         };
         Ok(())
+    }
+}
+
+impl<S: Space> ForcePipeline<S> {
+    /// Makes the energy and virial an evaluation left out (`acc.totals_pending`) from the
+    /// contacts it listed, with their pair forces: the general pipeline's sums over them, in
+    /// their order, and the harmonic repulsion's energy (the only laws whose fused sums leave
+    /// them out are a harmonic repulsion then a contact damping, which has none), so the same
+    /// bits as an evaluation that made them. Nothing to do if none are pending.
+    pub fn complete_totals(&self, contacts: &ContactList<S>, acc: &mut Accumulators<S>) {
+        if !acc.totals_pending {
+            return;
+        }
+        let k_e = self
+            .laws
+            .first()
+            .and_then(|law| law.harmonic_stiffness())
+            .expect("only a harmonic repulsion's fused sums leave the totals out");
+        let mut harmonic = 0.0;
+        let mut virial = S::tensor_scale(S::identity(), 0.0);
+        for c in contacts.iter() {
+            let overlap = 1.0 - c.xi;
+            harmonic += 0.5 * k_e * overlap * overlap;
+            virial = S::tensor_add(virial, S::outer(c.separation(), c.force));
+        }
+        // Each law's energy added to 0 in order, as `evaluate_general` adds them.
+        let mut energy = 0.0;
+        energy += harmonic;
+        energy += 0.0;
+        acc.totals.energy = energy;
+        acc.totals.virial = virial;
+        acc.totals_pending = false;
     }
 }
 

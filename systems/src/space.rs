@@ -336,13 +336,15 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     /// [`ContactDamping`](crate::damping::ContactDamping) of coefficient `k_d` on `contacts`
     /// (their forces zero), then the per-particle sums, energy, virial and deepest contact
     /// into `acc` (zeroed), bitwise the general pipeline, if this dimension has such a sweep;
-    /// `false` (nothing done) otherwise.
+    /// `false` (nothing done) otherwise. Without `totals` it may leave energy and virial
+    /// zero and set `acc.totals_pending` (see [`Accumulators`](crate::forces::Accumulators)).
     fn harmonic_damping_sums(
         _cfg: &crate::forces::Configuration<Self>,
         _k_e: f64,
         _k_d: f64,
         _contacts: &mut [crate::contact::Contact<Self>],
         _acc: &mut crate::forces::Accumulators<Self>,
+        _totals: bool,
     ) -> bool {
         false
     }

@@ -9,14 +9,14 @@
 //! after the other, in contact order, as the general pipeline makes them. So every pair
 //! force, sum, energy and virial is bitwise the general pipeline's.
 
-use super::{deepest, Accumulators, Configuration};
+use super::{Accumulators, Configuration};
 use crate::contact::Contact;
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
 use crate::lanes::{Lanes, F2, V3};
 use crate::sim_box::Flow;
 use crate::space::Space3;
-use crate::system::Totals;
+use crate::system::{Deepest, Totals};
 use glam::{DMat3, DVec3};
 
 /// Each component's lanes.
@@ -68,22 +68,26 @@ fn shift_velocity<L: Lanes>(flow: Flow, shift: V3<L>) -> V3<L> {
 /// [`HarmonicRepulsion`](super::HarmonicRepulsion) of stiffness `k_e`, then
 /// [`ContactDamping`](crate::damping::ContactDamping) of coefficient `k_d`, then the sums of
 /// [`ForcePipeline::evaluate_general`](super::ForcePipeline::evaluate_general) and its deepest
-/// contact: the same numbers to the last bit. Every contact's force must be zero on entry (as
-/// the narrowphase leaves it) and `acc` zeroed (as `Accumulators::reset` leaves it).
+/// contact: the same numbers to the last bit. Energy and virial only if `totals` (else they
+/// are left zero, and [`ForcePipeline::complete_totals`](super::ForcePipeline::complete_totals)
+/// makes them from the contacts later, bitwise these). Every
+/// contact's force must be zero on entry (as the narrowphase leaves it) and `acc` zeroed (as
+/// `Accumulators::reset` leaves it).
 pub(crate) fn harmonic_damping_sums(
     cfg: &Configuration<Space3>,
     k_e: f64,
     k_d: f64,
     contacts: &mut [Contact<Space3>],
     acc: &mut Accumulators<Space3>,
+    totals: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
     if crate::lanes::avx() {
         // SAFETY: the CPU runs AVX.
-        unsafe { sums_avx(cfg, k_e, k_d, contacts, acc) };
+        unsafe { sums_avx(cfg, k_e, k_d, contacts, acc, totals) };
         return;
     }
-    sums_at::<F2>(cfg, k_e, k_d, contacts, acc)
+    sums_at::<F2>(cfg, k_e, k_d, contacts, acc, totals)
 }
 
 /// [`sums_at`] on four lanes, compiled for AVX.
@@ -98,8 +102,24 @@ unsafe fn sums_avx(
     k_d: f64,
     contacts: &mut [Contact<Space3>],
     acc: &mut Accumulators<Space3>,
+    totals: bool,
 ) {
-    sums_at::<F4>(cfg, k_e, k_d, contacts, acc)
+    sums_at::<F4>(cfg, k_e, k_d, contacts, acc, totals)
+}
+
+/// The lanes of the vectors at `v(l)`, `x` and `y` loaded together.
+///
+/// # Safety
+/// Every `v(l)` points to a vector.
+#[inline(always)]
+unsafe fn gather3<L: Lanes>(v: impl Fn(usize) -> *const DVec3) -> V3<L> {
+    // SAFETY: `DVec3` is `#[repr(C)]` `x, y, z`: two adjacent numbers at each `v(l)`.
+    let (x, y) = unsafe { L::load_pairs(|l| v(l).cast::<f64>()) };
+    V3 {
+        x,
+        y,
+        z: L::from_fn(|l| unsafe { (*v(l)).z }),
+    }
 }
 
 /// [`harmonic_damping_sums`] on lanes `L`.
@@ -110,30 +130,57 @@ fn sums_at<L: Lanes>(
     k_d: f64,
     contacts: &mut [Contact<Space3>],
     acc: &mut Accumulators<Space3>,
+    totals: bool,
 ) {
     let law = Law::<L>::new(cfg, k_e, k_d);
     let n = contacts.len();
+    // Every particle a contact names, checked once: the sweep reads and sums unchecked.
+    let below = contacts.iter().fold(0, |m: u32, c| m.max(c.i).max(c.j)) as usize;
+    assert!(
+        n == 0
+            || (below < acc.force.len()
+                && below < acc.torque.len()
+                && below < law.vel.len()
+                && below < law.omega.len())
+    );
     let mut sums = Sums::new(acc);
+    let mut t = Terms::default();
+    let base = contacts.as_mut_ptr();
     for start in (0..n).step_by(L::N) {
         let used = L::N.min(n - start);
+        // SAFETY (here and below): `start + l.min(used - 1) < n`.
+        let c = |l: usize| unsafe { &*base.add(start + l.min(used - 1)) };
         // The lanes' contacts and particles, each looked up once.
-        let c: [&Contact<Space3>; 4] = std::array::from_fn(|l| &contacts[start + l.min(used - 1)]);
-        let ij: [(usize, usize); 4] = c.map(|c| (c.i as usize, c.j as usize));
-        let terms = law.terms(
-            L::from_fn(|l| c[l].xi),
-            V3::<L>::gather(|l| c[l].grad),
-            V3::<L>::gather(|l| c[l].arm_i),
-            V3::<L>::gather(|l| c[l].arm_j),
-            V3::<L>::gather(|l| c[l].shift),
-            |l| ij[l],
-        );
+        let ij: [(usize, usize); 4] = std::array::from_fn(|l| (c(l).i as usize, c(l).j as usize));
+        // SAFETY: pointers to the contacts' vectors.
+        let (grad, arm_i, arm_j, shift) = unsafe {
+            (
+                gather3::<L>(|l| &c(l).grad),
+                gather3::<L>(|l| &c(l).arm_i),
+                gather3::<L>(|l| &c(l).arm_j),
+                gather3::<L>(|l| &c(l).shift),
+            )
+        };
+        // SAFETY: every index is below the velocities' lengths (checked above).
+        unsafe {
+            law.terms(
+                L::from_fn(|l| c(l).xi),
+                grad,
+                arm_i,
+                arm_j,
+                shift,
+                |l| ij[l],
+                totals,
+                &mut t,
+            )
+        };
         // In contact order, as the general pipeline adds them.
-        for l in 0..used {
-            let c = &mut contacts[start + l];
-            c.force = sums.add(&terms, l, c.i as usize, c.j as usize);
+        for (l, &(i, j)) in ij.iter().enumerate().take(used) {
+            // SAFETY: `start + l < n`; the indices are below the sums' lengths.
+            unsafe { (*base.add(start + l)).force = sums.add(&t, l, i, j, totals) };
         }
     }
-    sums.finish(contacts);
+    sums.finish(totals);
 }
 
 /// The two laws of the inertial model on lanes, for one configuration.
@@ -147,12 +194,14 @@ pub(crate) struct Law<'a, L> {
     half_ke: L,
 }
 
-/// One contact per lane: its pair force, the two torques, the virial dyad by columns and
-/// the energy, each component's lanes in an array.
+/// One contact per lane: its pair force, the two torques, the overlap, and (if the totals
+/// are made) the virial dyad by columns and the energy, each component's lanes in an array.
+#[derive(Default)]
 pub(crate) struct Terms {
     force: [[f64; 4]; 3],
     torque_i: [[f64; 4]; 3],
     torque_j: [[f64; 4]; 3],
+    overlap: [f64; 4],
     dyad: [[[f64; 4]; 3]; 3],
     energy: [f64; 4],
 }
@@ -173,10 +222,15 @@ impl<'a, L: Lanes> Law<'a, L> {
     }
 
     /// The terms of the contacts in the lanes (`xi`, `grad`, the arms and the shift of
-    /// each; `pair(l)` its particles), with the general pipeline's operations: the harmonic
-    /// force added to zero, then the damping subtracted, then the torques and the dyad.
+    /// each; `pair(l)` its particles) into `t`, with the general pipeline's operations: the
+    /// harmonic force added to zero, then the damping subtracted, then the torques and (if
+    /// `totals`) the dyad and the energy.
+    ///
+    /// # Safety
+    /// Every index `pair(l)` gives is below the lengths of the velocities.
     #[inline(always)]
-    pub(crate) fn terms(
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) unsafe fn terms(
         &self,
         xi: L,
         grad: V3<L>,
@@ -184,7 +238,9 @@ impl<'a, L: Lanes> Law<'a, L> {
         arm_j: V3<L>,
         shift: V3<L>,
         pair: impl Fn(usize) -> (usize, usize),
-    ) -> Terms {
+        totals: bool,
+        t: &mut Terms,
+    ) {
         let (one, zero) = (L::splat(1.0), L::zero());
         // HarmonicRepulsion: `force += grad (k_e (1 - xi))` onto the zero the contact holds.
         let overlap = one - xi;
@@ -194,37 +250,47 @@ impl<'a, L: Lanes> Law<'a, L> {
             z: zero,
         }
         .add(grad.scale(self.ke * overlap));
-        let energy = split(self.half_ke * overlap * overlap);
         // ContactDamping: the contact-point velocities, j's image moving with the flow
         // difference over the shift.
-        let (vel, omega) = (self.vel, self.omega);
-        let at_i = V3::<L>::gather(|l| vel[pair(l).0])
-            .add(V3::<L>::gather(|l| omega[pair(l).0]).cross(arm_i));
-        let at_j = V3::<L>::gather(|l| vel[pair(l).1])
-            .add(V3::<L>::gather(|l| omega[pair(l).1]).cross(arm_j))
+        let (vel, omega) = (self.vel.as_ptr(), self.omega.as_ptr());
+        // SAFETY: the caller's promise.
+        let (vi, wi, vj, wj) = unsafe {
+            (
+                gather3::<L>(|l| vel.add(pair(l).0)),
+                gather3::<L>(|l| omega.add(pair(l).0)),
+                gather3::<L>(|l| vel.add(pair(l).1)),
+                gather3::<L>(|l| omega.add(pair(l).1)),
+            )
+        };
+        let at_i = vi.add(wi.cross(arm_i));
+        let at_j = vj
+            .add(wj.cross(arm_j))
             .sub(shift_velocity(self.flow, shift));
         let force = force.sub(at_i.sub(at_j).scale(self.kd));
         // The sums' terms: torques `s x F` and the dyad `(r_i - r_j) F^T` by columns.
-        let sep = arm_j.sub(arm_i);
-        Terms {
-            torque_i: components(arm_i.cross(force)),
-            torque_j: components(arm_j.cross(force)),
-            dyad: [
+        t.torque_i = components(arm_i.cross(force));
+        t.torque_j = components(arm_j.cross(force));
+        t.force = components(force);
+        t.overlap = split(overlap);
+        if totals {
+            let sep = arm_j.sub(arm_i);
+            t.dyad = [
                 components(sep.scale(force.x)),
                 components(sep.scale(force.y)),
                 components(sep.scale(force.z)),
-            ],
-            force: components(force),
-            energy,
+            ];
+            t.energy = split(self.half_ke * overlap * overlap);
         }
     }
 }
 
-/// The per-particle sums, virial and energy being made, one contact after the other.
+/// The per-particle sums, virial, energy and deepest contact being made, one contact after
+/// the other.
 pub(crate) struct Sums<'a> {
     acc: &'a mut Accumulators<Space3>,
     virial: DMat3,
     harmonic: f64,
+    deepest: Option<Deepest>,
 }
 
 impl<'a> Sums<'a> {
@@ -236,35 +302,71 @@ impl<'a> Sums<'a> {
             acc,
             virial,
             harmonic: 0.0,
+            deepest: None,
         }
     }
 
-    /// Adds the contact of lane `l` between `i` and `j`, as the general pipeline adds it;
-    /// returns its pair force.
+    /// Adds the contact of lane `l` between `i` and `j`, as the general pipeline adds it
+    /// (the virial and energy only if `totals`), and keeps the deepest as [`deepest`] picks
+    /// it (the last of equals); returns its pair force.
+    ///
+    /// # Safety
+    /// `i` and `j` are below the lengths of the sums.
     #[inline(always)]
-    pub(crate) fn add(&mut self, t: &Terms, l: usize, i: usize, j: usize) -> DVec3 {
+    pub(crate) unsafe fn add(
+        &mut self,
+        t: &Terms,
+        l: usize,
+        i: usize,
+        j: usize,
+        totals: bool,
+    ) -> DVec3 {
         let f = at(&t.force, l);
-        let acc = &mut *self.acc;
-        acc.force[i] += f;
-        acc.force[j] -= f;
-        acc.torque[i] += at(&t.torque_i, l);
-        acc.torque[j] -= at(&t.torque_j, l);
-        self.virial += DMat3::from_cols(at(&t.dyad[0], l), at(&t.dyad[1], l), at(&t.dyad[2], l));
-        self.harmonic += t.energy[l];
+        let (force, torque) = (self.acc.force.as_mut_ptr(), self.acc.torque.as_mut_ptr());
+        // SAFETY: the caller's promise.
+        unsafe {
+            *force.add(i) += f;
+            *force.add(j) -= f;
+            *torque.add(i) += at(&t.torque_i, l);
+            *torque.add(j) -= at(&t.torque_j, l);
+        }
+        if totals {
+            self.virial +=
+                DMat3::from_cols(at(&t.dyad[0], l), at(&t.dyad[1], l), at(&t.dyad[2], l));
+            self.harmonic += t.energy[l];
+        }
+        // `deepest`'s `max_by` of `1 - xi` under `total_cmp`: a later contact replaces an
+        // equal one.
+        let overlap = t.overlap[l];
+        if self
+            .deepest
+            .is_none_or(|d| overlap.total_cmp(&d.overlap).is_ge())
+        {
+            self.deepest = Some(Deepest {
+                overlap,
+                i: i as u32,
+                j: j as u32,
+            });
+        }
         f
     }
 
-    /// Energy, virial and the deepest of `contacts` (the contacts added, in order).
+    /// Energy, virial (zero unless `totals`) and the deepest contact into the sums.
     #[inline(always)]
-    pub(crate) fn finish(self, contacts: &[Contact<Space3>]) {
-        // The general pipeline's energy: each law's added to 0 in order (damping's is 0).
-        let mut energy = 0.0;
-        energy += self.harmonic;
-        energy += 0.0;
+    pub(crate) fn finish(self, totals: bool) {
+        let (energy, virial) = if totals {
+            // The general pipeline's energy: each law's added to 0 in order (damping's is 0).
+            let mut energy = 0.0;
+            energy += self.harmonic;
+            energy += 0.0;
+            (energy, self.virial)
+        } else {
+            (0.0, self.acc.totals.virial)
+        };
         self.acc.totals = Totals {
             energy,
-            virial: self.virial,
-            deepest: deepest(contacts),
+            virial,
+            deepest: self.deepest,
         };
     }
 }
@@ -275,7 +377,7 @@ mod tests {
     use crate::bodies::{Bodies, Kinematics};
     use crate::components::Species;
     use crate::damping::ContactDamping;
-    use crate::forces::{HarmonicRepulsion, PairLaw};
+    use crate::forces::{deepest, HarmonicRepulsion, PairLaw};
     use crate::particle_lanes::tests::uniform;
     use crate::sim_box::{Deformation, SimBox};
     use crate::space::Space;
@@ -367,7 +469,8 @@ mod tests {
             }
             let mut got = Accumulators::<Space3>::default();
             got.reset(n);
-            harmonic_damping_sums(&cfg, 1.3, 0.45, &mut contacts, &mut got);
+            let fresh = contacts.clone();
+            harmonic_damping_sums(&cfg, 1.3, 0.45, &mut contacts, &mut got, true);
             let bits = |v: &[DVec3]| {
                 v.iter()
                     .flat_map(|v| v.to_array())
@@ -392,10 +495,37 @@ mod tests {
                     ..*c
                 })
                 .collect();
-            sums_at::<F2>(&cfg, 1.3, 0.45, &mut again, &mut two);
+            sums_at::<F2>(&cfg, 1.3, 0.45, &mut again, &mut two, true);
             assert_eq!(bits(&two.force), bits(&want.force), "{count}");
             assert_eq!(bits(&two.torque), bits(&want.torque), "{count}");
             assert_eq!(m(two.totals.virial), m(virial), "{count}");
+            // Without the totals: the same forces, torques and deepest, energy and virial
+            // zero and pending; made afterwards from the contacts, the same bits.
+            let mut later = Accumulators::<Space3>::default();
+            later.reset(n);
+            let mut listed = fresh.clone();
+            harmonic_damping_sums(&cfg, 1.3, 0.45, &mut listed, &mut later, false);
+            assert_eq!(bits(&later.force), bits(&want.force), "{count}");
+            assert_eq!(bits(&later.torque), bits(&want.torque), "{count}");
+            assert_eq!(later.totals.deepest, deepest(&expect), "{count}");
+            assert_eq!(later.totals.energy.to_bits(), 0.0f64.to_bits());
+            assert_eq!(m(later.totals.virial), m(DMat3::ZERO));
+            later.totals_pending = true;
+            let pipeline = crate::forces::ForcePipeline::<Space3> {
+                narrowphase: Box::new(crate::narrowphase::ellipsoid_contacts::PerramWertheim::new()),
+                laws: vec![
+                    Box::new(HarmonicRepulsion { stiffness: 1.3 }),
+                    Box::new(ContactDamping { k_d: 0.45 }),
+                ],
+            };
+            let mut list = crate::contact::ContactList::new();
+            for c in &listed {
+                list.push(*c);
+            }
+            pipeline.complete_totals(&list, &mut later);
+            assert!(!later.totals_pending);
+            assert_eq!(later.totals.energy.to_bits(), energy.to_bits(), "{count}");
+            assert_eq!(m(later.totals.virial), m(virial), "{count}");
         }
     }
 }

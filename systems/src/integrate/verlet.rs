@@ -70,6 +70,9 @@ pub struct VelocityVerlet<S: Space> {
     pending: Option<Kinematics<S>>,
     // Whether the last `advance` went through: `moved` then holds the state before it.
     stepped: bool,
+    // Whether the next `prepare` is observed (`Integrator::observe_next`): only then are the
+    // energy and virial that `advance` leaves out made, from its contacts.
+    observed: bool,
 }
 
 impl<S: Space> VelocityVerlet<S> {
@@ -93,6 +96,7 @@ impl<S: Space> VelocityVerlet<S> {
             eval_omega: Vec::new(),
             pending: None,
             stepped: false,
+            observed: true,
         }
     }
 
@@ -296,7 +300,12 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         "VelocityVerlet"
     }
 
+    fn observe_next(&mut self, observed: bool) {
+        self.observed = observed;
+    }
+
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
+        let observed = std::mem::replace(&mut self.observed, true);
         let step = state.clock.step;
         if self.inv_mass.len() != state.len() {
             return Err(SimError::Config(format!(
@@ -349,6 +358,12 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             // reads them there and hands it the next ones): a swap, not a copy.
             std::mem::swap(&mut state.force, &mut self.now.force);
             std::mem::swap(&mut state.torque, &mut self.now.torque);
+        }
+        if observed {
+            // The contacts of the configuration evaluated are the state's: `advance` handed
+            // them over with the sums.
+            self.pipeline
+                .complete_totals(&state.contacts, &mut self.now);
         }
         state.totals = self.now.totals;
         Ok(())
@@ -434,14 +449,20 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        // The sums are checked below, in the pass that checks the new state.
+        // The sums are checked below, in the pass that checks the new state. Energy and
+        // virial may be left out: the next `prepare` makes them from the contacts if it is
+        // observed (whether it is is not known yet).
         self.pipeline
             .evaluate_for(
                 &cfg,
                 state.neighbors.near(),
                 &mut self.next_contacts,
                 &mut self.next,
-                Outputs::ALL,
+                Outputs {
+                    contacts: true,
+                    totals: false,
+                    deepest: true,
+                },
             )
             .map_err(|e| e.at_step(step))?;
         // Corrector, into buffers of its own; the state is replaced only if all is finite,
@@ -510,6 +531,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         std::mem::swap(&mut state.force, &mut self.next.force);
         std::mem::swap(&mut state.torque, &mut self.next.torque);
         self.now.totals = self.next.totals;
+        self.now.totals_pending = self.next.totals_pending;
         std::mem::swap(&mut state.contacts, &mut self.next_contacts);
         state.clock.step += 1;
         state.totals = self.now.totals;

@@ -111,8 +111,10 @@ impl Space for Space3 {
         k_d: f64,
         contacts: &mut [crate::contact::Contact<Self>],
         acc: &mut crate::forces::Accumulators<Self>,
+        totals: bool,
     ) -> bool {
-        crate::forces::lanes3::harmonic_damping_sums(cfg, k_e, k_d, contacts, acc);
+        crate::forces::lanes3::harmonic_damping_sums(cfg, k_e, k_d, contacts, acc, totals);
+        acc.totals_pending = !totals;
         true
     }
     fn verlet_predict(
