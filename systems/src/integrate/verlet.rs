@@ -28,6 +28,7 @@
 //! copy): then they are evaluated afresh, with the state's own velocities.
 
 use crate::bodies::Kinematics;
+use crate::broadphase::Measured;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
@@ -438,12 +439,25 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         );
         // The neighbor lists must hold every pair in contact in the moved configuration.
         let moved_squared = displacement.map(|_| max2);
+        let reference_strain = |s: &State<S>| s.neighbors.displacement_reference(n).map(|r| r.1);
+        let before = reference_strain(state);
         state.neighbors.ensure_measured(
             &self.moved.pos,
             &state.bodies.reach,
             &end_geom,
             moved_squared,
         );
+        // The moved positions are the new state's, so the next step's check would measure
+        // them again against the same reference, unless this check refreshed it: a refresh
+        // takes the strain of the end of the step as the reference's, which tells it (with a
+        // flow; without one the strain does not tell, and the check measures afresh).
+        let same_reference = match (before, reference_strain(state)) {
+            (Some(b), Some(a)) => {
+                a.to_bits() == b.to_bits() && b.to_bits() != end_geom.strain.to_bits()
+            }
+            _ => false,
+        };
+        let moved_after = moved_squared.filter(|_| same_reference);
         let cfg = Configuration {
             kin: &self.moved,
             bodies: &state.bodies,
@@ -466,9 +480,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             )
             .map_err(|e| e.at_step(step))?;
         // Corrector, into buffers of its own; the state is replaced only if all is finite,
-        // and the moved buffers keep the predicted velocities for a checkpoint.
+        // and the moved buffers keep the predicted velocities for a checkpoint. On the way,
+        // the next step's speed bound: `Space::max_length_squared` of the new velocities, the
+        // same fold.
+        let mut longest_squared = 0.0;
         for k in 0..n {
-            self.half_vel[k] = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            self.half_vel[k] = v;
+            longest_squared = f64::max(longest_squared, v.length_squared());
         }
         S::verlet_spin(
             &self.inertia,
@@ -539,6 +558,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             *s = state.clock.step;
             *b = state.sim_box;
         }
+        // What the next step's neighbor-list check would measure of this state.
+        state.neighbors.offer(Measured::of(
+            &state.bodies.kin,
+            state.clock.step,
+            end_geom,
+            longest_squared,
+            moved_after,
+        ));
         Ok(())
     }
 
