@@ -74,6 +74,10 @@ pub struct VelocityVerlet<S: Space> {
     // Whether the next `prepare` is observed (`Integrator::observe_next`): only then are the
     // energy and virial that `advance` leaves out made, from its contacts.
     observed: bool,
+    // Whether a caller says which `prepare`s are observed (it called `observe_next`): only
+    // then does `advance` leave energy and virial out. A caller that never says reads them
+    // after any step, as they always were there.
+    told: bool,
 }
 
 impl<S: Space> VelocityVerlet<S> {
@@ -98,6 +102,7 @@ impl<S: Space> VelocityVerlet<S> {
             pending: None,
             stepped: false,
             observed: true,
+            told: false,
         }
     }
 
@@ -303,6 +308,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
 
     fn observe_next(&mut self, observed: bool) {
         self.observed = observed;
+        self.told = true;
     }
 
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
@@ -464,8 +470,9 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             geometry: &end_geom,
         };
         // The sums are checked below, in the pass that checks the new state. Energy and
-        // virial may be left out: the next `prepare` makes them from the contacts if it is
-        // observed (whether it is is not known yet).
+        // virial may be left out for a caller that says which `prepare`s it observes: the
+        // next `prepare` makes them from the contacts if it is observed (whether it is is
+        // not known yet).
         self.pipeline
             .evaluate_for(
                 &cfg,
@@ -474,7 +481,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
                 &mut self.next,
                 Outputs {
                     contacts: true,
-                    totals: false,
+                    totals: !self.told,
                     deepest: true,
                 },
             )
