@@ -556,7 +556,7 @@ unsafe fn solve_at<L: Lanes>(
                 force: DVec3::ZERO,
             };
             // Kept unless `delta >= 1` (a NaN is kept, as before).
-            kept += !(pw.delta >= 1.0) as usize;
+            kept += (pw.delta < 1.0 || pw.delta.is_nan()) as usize;
         }
     }
     out.commit(kept);
