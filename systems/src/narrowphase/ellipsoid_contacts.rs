@@ -556,7 +556,12 @@ unsafe fn solve_at<L: Lanes>(
                 force: DVec3::ZERO,
             };
             // Kept unless `delta >= 1` (a NaN is kept, as before).
-            kept += (pw.delta < 1.0 || pw.delta.is_nan()) as usize;
+            // Written as the negated test on purpose: it is one comparison and a carry (the
+            // spelled-out `delta < 1 || delta.is_nan()` cost 14 instructions per
+            // particle-step more, measured).
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let overlaps = !(pw.delta >= 1.0);
+            kept += overlaps as usize;
         }
     }
     out.commit(kept);
