@@ -29,7 +29,7 @@ impl Space for Space3 {
     }
     #[inline]
     fn rotate(q: &DQuat, rotation: DVec3) -> DQuat {
-        (DQuat::from_scaled_axis(rotation) * *q).normalize()
+        (crate::integrate::verlet::lanes::from_scaled_axis(rotation) * *q).normalize()
     }
     #[inline]
     fn orientation_is_finite(q: &DQuat) -> bool {

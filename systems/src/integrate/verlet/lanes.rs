@@ -7,8 +7,9 @@
 //! `angular_velocity`, each a handful of `DQuat * DVec3` products) spends most of its
 //! instructions on scalar multiplies and adds and on the per-call shuffling of glam's
 //! vectors; here a lane holds one particle, so the arithmetic is packed and the particles'
-//! data are read and written once per step. The sine and cosine of the turn stay scalar
-//! (`f64::sin_cos`, the function glam calls), one call per particle.
+//! data are read and written once per step. The sine and cosine of the turn's half angle are
+//! series on the lanes ([`half_turn_sin_cos`], which the scalar `Space3::rotate` calls
+//! too), with `f64::sin_cos` for a lane past the series' range.
 
 use super::{predict_scalar, Predict, Predicted};
 #[cfg(target_arch = "x86_64")]
@@ -17,6 +18,66 @@ use crate::lanes::{Lanes, F2, V3};
 use crate::sim_box::{Flow, Geometry, ROUNDING_MAGIC};
 use crate::space::Space3;
 use glam::{DQuat, DVec3};
+
+/// Below this half angle [`half_turn_sin_cos`] takes its series.
+pub(crate) const SERIES_BELOW: f64 = 0.125;
+
+/// `h.sin_cos()` for `h`, half the angle of a turn: for `|h| < 1/8` by the Taylor series of
+/// `sin(h) / h` to `h^8` and of `cos(h)` to `h^10` (Horner's form, no fused multiply-add),
+/// else by `f64::sin_cos`. The series' truncation is below `h^10 / 11!`, relative, at most
+/// 2.3e-17 (a fifth of half an ulp) at `h = 1/8`, and far less at a step's turn (`h` about
+/// 1e-5 to 1e-3 in the scenes): each result is within about one ulp of the exact value, as
+/// the library's are, for about a tenth of its cost. The same operations on every lane of
+/// the four-lane turn, so both give the same bits.
+#[inline]
+pub(crate) fn half_turn_sin_cos(h: f64) -> (f64, f64) {
+    if h.abs() < SERIES_BELOW {
+        let h2 = h * h;
+        (h * sin_over(h2), cos_of(h2))
+    } else {
+        h.sin_cos()
+    }
+}
+
+/// The coefficients of the series of `sin(h) / h` in `h^2` past its 1 (`-1/3!` to `1/9!`).
+pub(crate) const SIN_OVER: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0];
+
+/// The coefficients of the series of `cos(h)` in `h^2` past its 1 (`-1/2!` to `-1/10!`).
+pub(crate) const COS: [f64; 5] = [
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3628800.0,
+];
+
+/// `sin(h) / h` from `h2 = h^2` ([`SIN_OVER`], Horner's form).
+#[inline(always)]
+fn sin_over(h2: f64) -> f64 {
+    let a = SIN_OVER;
+    1.0 + h2 * (a[0] + h2 * (a[1] + h2 * (a[2] + h2 * a[3])))
+}
+
+/// `cos(h)` from `h2 = h^2` ([`COS`], Horner's form).
+#[inline(always)]
+fn cos_of(h2: f64) -> f64 {
+    let a = COS;
+    1.0 + h2 * (a[0] + h2 * (a[1] + h2 * (a[2] + h2 * (a[3] + h2 * a[4]))))
+}
+
+/// glam's `DQuat::from_scaled_axis` with the sine and cosine of [`half_turn_sin_cos`]: the
+/// identity for a zero vector, else the turn by `|v|` about `v / |v|`.
+#[inline]
+pub(crate) fn from_scaled_axis(v: DVec3) -> DQuat {
+    let length = v.length();
+    if length == 0.0 {
+        return DQuat::IDENTITY;
+    }
+    let axis = v / length;
+    let (s, c) = half_turn_sin_cos(length * 0.5);
+    let v = axis * s;
+    DQuat::from_xyzw(v.x, v.y, v.z, c)
+}
 
 /// A quaternion `(x, y, z, w)`, one particle per lane.
 #[derive(Clone, Copy)]
@@ -102,8 +163,8 @@ impl<L: Lanes> Q<L> {
         }
     }
 
-    /// glam's `DQuat::from_scaled_axis`: the identity for a zero vector, else the turn by
-    /// `|v|` about `v / |v|` (sine and cosine of the half angle by `f64::sin_cos`, lane by lane).
+    /// [`from_scaled_axis`]: the identity for a zero vector, else the turn by `|v|`
+    /// about `v / |v|` (sine and cosine of the half angle by [`half_turn_sin_cos`]).
     #[inline(always)]
     fn from_scaled_axis(v: V3<L>) -> Self {
         let zero = L::zero();
@@ -116,12 +177,29 @@ impl<L: Lanes> Q<L> {
             z: v.z / length,
         };
         let half = length * L::splat(0.5);
-        let mut s = [0.0; 4];
-        let mut c = [0.0; 4];
-        for l in 0..L::N {
-            (s[l], c[l]) = half.lane(l).sin_cos();
+        // [`half_turn_sin_cos`] lane by lane: its series on every lane, the same
+        // operations, and `f64::sin_cos` for a lane past the series' range (or NaN, which
+        // fails the test as there).
+        let h2 = half * half;
+        let k = |x: f64| L::splat(x);
+        let (a, b) = (SIN_OVER, COS);
+        let sin_over = k(1.0) + h2 * (k(a[0]) + h2 * (k(a[1]) + h2 * (k(a[2]) + h2 * k(a[3]))));
+        let cos = k(1.0)
+            + h2 * (k(b[0]) + h2 * (k(b[1]) + h2 * (k(b[2]) + h2 * (k(b[3]) + h2 * k(b[4])))));
+        let (mut s, mut c) = (half * sin_over, cos);
+        let below = k(SERIES_BELOW);
+        // `|h| < 1/8` as two comparisons (false for NaN).
+        let series = half.lt(below) & (-half).lt(below);
+        if series.bitmask() != (1 << L::N) - 1 {
+            let (mut sl, mut cl) = ([0.0; 4], [0.0; 4]);
+            for l in 0..L::N {
+                (sl[l], cl[l]) = (s.lane(l), c.lane(l));
+                if !series.is_set(l) {
+                    (sl[l], cl[l]) = half.lane(l).sin_cos();
+                }
+            }
+            (s, c) = (L::from_fn(|l| sl[l]), L::from_fn(|l| cl[l]));
         }
-        let (s, c) = (L::from_fn(|l| s[l]), L::from_fn(|l| c[l]));
         Q {
             x: L::select(none, zero, axis.x * s),
             y: L::select(none, zero, axis.y * s),
@@ -473,6 +551,65 @@ mod tests {
     use super::*;
     use crate::particle_lanes::tests::uniform;
     use crate::space::{Space, Space3};
+
+    /// The series of the half angle are the sine and cosine to rounding: within one ulp of
+    /// `f64::sin_cos` (itself within an ulp of the exact values) from the smallest angles to
+    /// the end of their range, of either sign; past it, and for a NaN, they are `sin_cos`
+    /// itself; at zero, exactly 0 and 1.
+    #[test]
+    fn half_turn_series_are_the_sine_and_cosine_to_rounding() {
+        let ulps = |a: f64, b: f64| (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs();
+        let mut u = uniform(0x5eed);
+        let mut hs: Vec<f64> = (0..20000)
+            .map(|_| 10f64.powf(-12.0 * u()) * 0.125)
+            .collect();
+        hs.extend([1e-300, 5e-324, 0.124_999_999_999_999_99, 1e-5, 3e-3]);
+        let mut worst = (0, 0);
+        for h in hs.iter().flat_map(|&h| [h, -h]) {
+            if h.abs() >= SERIES_BELOW {
+                continue;
+            }
+            let ((s, c), (s0, c0)) = (half_turn_sin_cos(h), h.sin_cos());
+            worst = (worst.0.max(ulps(s, s0)), worst.1.max(ulps(c, c0)));
+        }
+        assert!(worst.0 <= 1 && worst.1 <= 1, "{worst:?} ulps");
+        for h in [0.125, -0.125, 0.3, -2.0, 1e3, f64::INFINITY] {
+            let ((s, c), (s0, c0)) = (half_turn_sin_cos(h), h.sin_cos());
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (s0.to_bits(), c0.to_bits()),
+                "{h}"
+            );
+        }
+        let (s, c) = half_turn_sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        assert_eq!(half_turn_sin_cos(0.0), (0.0, 1.0));
+        // On lanes, the turn of every lane is the scalar turn's bits, whether its lanes all
+        // take the series, some do or none does (a zero vector and a NaN included).
+        let turns = [
+            DVec3::new(1e-4, -2e-4, 3e-5),
+            DVec3::new(0.1, 0.2, -0.15),
+            DVec3::new(0.3, 0.0, 0.0),
+            DVec3::ZERO,
+            DVec3::new(f64::NAN, 0.0, 1e-3),
+            DVec3::new(-2.0, 1.0, 0.5),
+        ];
+        for a in turns {
+            for b in turns {
+                let q = Q::<F2>::from_scaled_axis(V3::new(&[a, b]));
+                for (l, v) in [a, b].into_iter().enumerate() {
+                    let want = from_scaled_axis(v).to_array().map(f64::to_bits);
+                    let got = [q.x, q.y, q.z, q.w].map(|x| x.lane(l).to_bits());
+                    let nan = |x: [u64; 4]| x.map(|b| f64::from_bits(b).is_nan());
+                    if v.is_nan() {
+                        assert_eq!(nan(got), nan(want), "{v}");
+                    } else {
+                        assert_eq!(got, want, "{v}");
+                    }
+                }
+            }
+        }
+    }
 
     /// Random states of `n` particles: unit quaternions, angular velocities and torques of
     /// several scales, principal moments of the model's spread; every tenth particle at rest
