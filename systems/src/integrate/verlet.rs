@@ -28,6 +28,7 @@
 //! copy): then they are evaluated afresh, with the state's own velocities.
 
 use crate::bodies::Kinematics;
+use crate::broadphase::Measured;
 use crate::components::{BodyInertia, Mass, ParticleIndex};
 use crate::contact::ContactList;
 use crate::error::SimError;
@@ -70,6 +71,13 @@ pub struct VelocityVerlet<S: Space> {
     pending: Option<Kinematics<S>>,
     // Whether the last `advance` went through: `moved` then holds the state before it.
     stepped: bool,
+    // Whether the next `prepare` is observed (`Integrator::observe_next`): only then are the
+    // energy and virial that `advance` leaves out made, from its contacts.
+    observed: bool,
+    // Whether a caller says which `prepare`s are observed (it called `observe_next`): only
+    // then does `advance` leave energy and virial out. A caller that never says reads them
+    // after any step, as they always were there.
+    told: bool,
 }
 
 impl<S: Space> VelocityVerlet<S> {
@@ -93,6 +101,8 @@ impl<S: Space> VelocityVerlet<S> {
             eval_omega: Vec::new(),
             pending: None,
             stepped: false,
+            observed: true,
+            told: false,
         }
     }
 
@@ -296,7 +306,13 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         "VelocityVerlet"
     }
 
+    fn observe_next(&mut self, observed: bool) {
+        self.observed = observed;
+        self.told = true;
+    }
+
     fn prepare(&mut self, state: &mut State<S>) -> Result<(), SimError> {
+        let observed = std::mem::replace(&mut self.observed, true);
         let step = state.clock.step;
         if self.inv_mass.len() != state.len() {
             return Err(SimError::Config(format!(
@@ -349,6 +365,12 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             // reads them there and hands it the next ones): a swap, not a copy.
             std::mem::swap(&mut state.force, &mut self.now.force);
             std::mem::swap(&mut state.torque, &mut self.now.torque);
+        }
+        if observed {
+            // The contacts of the configuration evaluated are the state's: `advance` handed
+            // them over with the sums.
+            self.pipeline
+                .complete_totals(&state.contacts, &mut self.now);
         }
         state.totals = self.now.totals;
         Ok(())
@@ -423,31 +445,56 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         );
         // The neighbor lists must hold every pair in contact in the moved configuration.
         let moved_squared = displacement.map(|_| max2);
+        let reference_strain = |s: &State<S>| s.neighbors.displacement_reference(n).map(|r| r.1);
+        let before = reference_strain(state);
         state.neighbors.ensure_measured(
             &self.moved.pos,
             &state.bodies.reach,
             &end_geom,
             moved_squared,
         );
+        // The moved positions are the new state's, so the next step's check would measure
+        // them again against the same reference, unless this check refreshed it: a refresh
+        // takes the strain of the end of the step as the reference's, which tells it (with a
+        // flow; without one the strain does not tell, and the check measures afresh).
+        let same_reference = match (before, reference_strain(state)) {
+            (Some(b), Some(a)) => {
+                a.to_bits() == b.to_bits() && b.to_bits() != end_geom.strain.to_bits()
+            }
+            _ => false,
+        };
+        let moved_after = moved_squared.filter(|_| same_reference);
         let cfg = Configuration {
             kin: &self.moved,
             bodies: &state.bodies,
             geometry: &end_geom,
         };
-        // The sums are checked below, in the pass that checks the new state.
+        // The sums are checked below, in the pass that checks the new state. Energy and
+        // virial may be left out for a caller that says which `prepare`s it observes: the
+        // next `prepare` makes them from the contacts if it is observed (whether it is is
+        // not known yet).
         self.pipeline
             .evaluate_for(
                 &cfg,
                 state.neighbors.near(),
                 &mut self.next_contacts,
                 &mut self.next,
-                Outputs::ALL,
+                Outputs {
+                    contacts: true,
+                    totals: !self.told,
+                    deepest: true,
+                },
             )
             .map_err(|e| e.at_step(step))?;
         // Corrector, into buffers of its own; the state is replaced only if all is finite,
-        // and the moved buffers keep the predicted velocities for a checkpoint.
+        // and the moved buffers keep the predicted velocities for a checkpoint. On the way,
+        // the next step's speed bound: `Space::max_length_squared` of the new velocities, the
+        // same fold.
+        let mut longest_squared = 0.0;
         for k in 0..n {
-            self.half_vel[k] = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            let v = self.half_vel[k] + self.next.force[k] * (self.inv_mass[k] * half_dt);
+            self.half_vel[k] = v;
+            longest_squared = f64::max(longest_squared, v.length_squared());
         }
         S::verlet_spin(
             &self.inertia,
@@ -510,6 +557,7 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         std::mem::swap(&mut state.force, &mut self.next.force);
         std::mem::swap(&mut state.torque, &mut self.next.torque);
         self.now.totals = self.next.totals;
+        self.now.totals_pending = self.next.totals_pending;
         std::mem::swap(&mut state.contacts, &mut self.next_contacts);
         state.clock.step += 1;
         state.totals = self.now.totals;
@@ -517,6 +565,14 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
             *s = state.clock.step;
             *b = state.sim_box;
         }
+        // What the next step's neighbor-list check would measure of this state.
+        state.neighbors.offer(Measured::of(
+            &state.bodies.kin,
+            state.clock.step,
+            end_geom,
+            longest_squared,
+            moved_after,
+        ));
         Ok(())
     }
 
