@@ -127,6 +127,21 @@ pub struct Candidates<'a> {
     /// this crate sets it, with `below`, for lists that make both with their pairs (see
     /// [`NeighborList::near`]); unsafe code relies on it.
     pub(crate) offsets: Option<&'a [[u32; 2]]>,
+    /// A number that names this very list of pairs, if the list gives one: no two refreshes
+    /// of any list in the process give the same (see [`next_version`]), so a kernel may keep
+    /// what it derived from the pairs (pair constants, a split among threads) as long as the
+    /// version is the same. Only this crate sets it, with `below` and `offsets` (see
+    /// [`NeighborList::near`]); unsafe code relies on it (with lengths checked).
+    pub(crate) version: Option<u64>,
+}
+
+/// A version number no list had before ([`Candidates::version`]): one counter for the whole
+/// process, so that a version names one refresh of one list, whatever list a kernel was
+/// given before (a clone of a list keeps its version with its pairs, which is the same list).
+fn next_version() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 impl<'a> Candidates<'a> {
@@ -143,6 +158,7 @@ impl<'a> From<&'a [(u32, u32)]> for Candidates<'a> {
             index: None,
             below: None,
             offsets: None,
+            version: None,
         }
     }
 }
@@ -207,6 +223,9 @@ struct Near<S: Space> {
     /// Largest non-affine displacement since the Verlet build, at the near build.
     carried: f64,
     built: bool,
+    /// The refresh's [`Candidates::version`]: a new one at every refresh, the only place
+    /// `pairs` and `offsets` are written.
+    version: u64,
 }
 
 /// The particles as the lists see them: centers and bounding radii.
@@ -259,6 +278,7 @@ impl<S: Space> NeighborList<S> {
                 count: 0,
                 carried: 0.0,
                 built: false,
+                version: 0,
             },
             measured: None,
         }
@@ -283,6 +303,7 @@ impl<S: Space> NeighborList<S> {
                 index: indexed.then_some(&self.near.index),
                 below: Some(self.near.count),
                 offsets: (offsets.len() == self.near.pairs.len()).then_some(&offsets[..]),
+                version: Some(self.near.version),
             }
         } else {
             (&self.pairs[..]).into()
@@ -447,6 +468,7 @@ impl<S: Space> NeighborList<S> {
             near.offsets
                 .extend(near.pairs.iter().map(|&(i, j)| [8 * i, 8 * j]));
         }
+        near.version = next_version();
         near.built = true;
     }
 

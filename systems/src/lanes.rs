@@ -808,6 +808,40 @@ unsafe fn add_row4(p: *mut f64, row: __m256d) {
     unsafe { _mm256_store_pd(p, _mm256_add_pd(row, _mm256_load_pd(p))) }
 }
 
+/// Lanes read from `N` consecutive `f64` (lane `l` from `p[l]`): one load, which the
+/// compiler can fold into the instruction that uses it (a table of per-pair constants).
+pub(crate) trait LoadLanes: AddRows {
+    /// Lanes `p[0..N]`.
+    ///
+    /// # Safety
+    /// `p` points to `N` readable `f64`.
+    unsafe fn load_at(p: *const f64) -> Self;
+}
+
+impl LoadLanes for F2 {
+    #[inline(always)]
+    unsafe fn load_at(p: *const f64) -> F2 {
+        // SAFETY: the caller's promise.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            F2(_mm_loadu_pd(p))
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unsafe {
+            F2([*p, *p.add(1)])
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LoadLanes for F4 {
+    #[inline(always)]
+    unsafe fn load_at(p: *const f64) -> F4 {
+        // SAFETY: the caller's promise; AVX is enabled where F4 is used (see the type).
+        unsafe { F4(_mm256_loadu_pd(p)) }
+    }
+}
+
 /// Three components, one vector per lane (a particle, a pair or a contact), with glam's
 /// `DVec3` operations written out in glam's order, so a lane gets the bits glam would give.
 #[derive(Clone, Copy)]

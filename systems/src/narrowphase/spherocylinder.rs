@@ -54,6 +54,11 @@ pub struct SpineContacts {
     /// between sweeps when `records_zero`.
     records: Vec<fused::SumRecord>,
     records_zero: bool,
+    /// The one-thread fused pass's pair constants, for the list of version
+    /// `consts_version` ([`Candidates::version`]) and these particles (forgotten at
+    /// [`Narrowphase::init`]).
+    consts: pair_lanes::PairTable,
+    consts_version: Option<u64>,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -320,6 +325,10 @@ impl Narrowphase<Space2> for SpineContacts {
         self.half_length = shapes.iter().map(|s| 0.5 * s.spine_length).collect();
         self.diameter = shapes.iter().map(|s| s.diameter).collect();
         self.disks = self.half_length.iter().all(|&h| h == 0.0);
+        // What was derived from the old particles' diameters for a list.
+        self.consts.clear();
+        self.consts_version = None;
+        self.shares = parallel::Scratch::default();
         self.packed = self
             .diameter
             .iter()

@@ -10,7 +10,7 @@
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
-use super::pair_lanes::{element, Batch, BoxLanes, PairLanes, Sources, V2};
+use super::pair_lanes::{element, Batch, BoxLanes, Consts, PairLanes, Sources, V2};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{AddRows, Lanes, F2};
+use crate::lanes::{AddRows, Lanes, LoadLanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -554,6 +554,7 @@ impl SpineContacts {
                     cfg,
                     pairs,
                     index,
+                    candidates.version.filter(|_| vouched),
                     stiffness,
                     outputs.deepest,
                     acc,
@@ -599,21 +600,34 @@ impl SpineContacts {
                 let offsets = candidates
                     .offsets
                     .filter(|o| vouched && o.len() == pairs.len());
+                // The pairs' constants, kept while the list is the same (its version).
+                let consts = match (offsets, candidates.version) {
+                    (Some(_), Some(version)) => {
+                        if self.consts_version != Some(version) || self.consts.len() != pairs.len()
+                        {
+                            self.consts.clear();
+                            self.consts.extend(&self.packed, pairs);
+                            self.consts_version = Some(version);
+                        }
+                        Some(self.consts.view())
+                    }
+                    _ => None,
+                };
                 // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
                 // by the list, whose offsets are its pairs'), `cfg` holds `n` particles,
                 // there is a record for each, and in observed mode a slot for every pair.
                 unsafe {
                     if observed {
                         self.dispatch_with::<_, true, true>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     } else if outputs.deepest {
                         self.dispatch_with::<_, false, true>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     } else {
                         self.dispatch_with::<_, false, false>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     }
                 }
@@ -647,8 +661,10 @@ impl SpineContacts {
     /// width is chosen (the one-thread and the parallel pass both come here); both widths
     /// give every pair bitwise the same share and the sink the same shares in the same order,
     /// so the results do not depend on the machine. Finds the deepest overlap if `DEEPEST`
-    /// (always when observed; otherwise it is left minus infinity), and reads the particles
-    /// at `offsets` if given (see [`Batch`]).
+    /// (always when observed; otherwise it is left minus infinity), reads the particles at
+    /// `offsets` if given (see [`Batch`]) and, where given with them, the pair constants
+    /// from `consts` (a [`PairTable`](super::pair_lanes::PairTable) of `pairs`, one per
+    /// pair: checked), which gives the same bits in fewer instructions than forming them.
     ///
     /// # Safety
     /// As [`Accumulate::add`], for every pair; every index below `self.packed.len()`, and
@@ -660,19 +676,26 @@ impl SpineContacts {
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
         stiffness: f64,
         sink: &mut A,
     ) {
+        // The kernel reads the table unchecked.
+        assert!(consts.is_none_or(|c| c.len() == pairs.len()));
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
             return unsafe {
-                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+                self.dispatch_avx_table::<A, OBSERVED, DEEPEST>(
+                    cfg, pairs, offsets, consts, stiffness, sink,
+                )
             };
         }
         // SAFETY: the caller's promise.
         unsafe {
-            self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+            self.dispatch_at_table::<F2, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, consts, stiffness, sink,
+            )
         }
     }
 
@@ -700,6 +723,7 @@ impl SpineContacts {
     ///
     /// # Safety
     /// As [`Self::dispatch_avx`].
+    #[cfg(test)]
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn dispatch_avx_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
@@ -712,7 +736,37 @@ impl SpineContacts {
     ) {
         // SAFETY: the caller's promise.
         unsafe {
-            self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+            self.dispatch_avx_table::<A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, None, stiffness, sink,
+            )
+        }
+    }
+
+    /// [`Self::dispatch_with`] on four lanes, compiled for AVX (so that its
+    /// intrinsics inline): the fused pass's hot loop.
+    ///
+    /// # Safety
+    /// The CPU runs AVX, and as [`Self::dispatch_with`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn dispatch_avx_table<
+        A: Accumulate,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            self.dispatch_at_table::<F4, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, consts, stiffness, sink,
+            )
         }
     }
 
@@ -724,7 +778,7 @@ impl SpineContacts {
     // width here.
     #[cfg(test)]
     #[inline(always)]
-    pub(super) unsafe fn dispatch_at<L: AddRows, A: Accumulate, const OBSERVED: bool>(
+    pub(super) unsafe fn dispatch_at<L: LoadLanes, A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -738,9 +792,10 @@ impl SpineContacts {
     ///
     /// # Safety
     /// As [`Self::dispatch_at`].
+    #[cfg(test)]
     #[inline(always)]
     unsafe fn dispatch_at_with<
-        L: AddRows,
+        L: LoadLanes,
         A: Accumulate,
         const OBSERVED: bool,
         const DEEPEST: bool,
@@ -753,22 +808,63 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         unsafe {
-            match (self.disks, offsets) {
-                (true, Some(o)) => self
-                    .sweep::<L, A, true, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
-                (false, Some(o)) => self
-                    .sweep::<L, A, false, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
-                (true, None) => self.sweep::<L, A, true, false, OBSERVED, DEEPEST>(
+            self.dispatch_at_table::<L, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, None, stiffness, sink,
+            )
+        }
+    }
+
+    /// [`Self::dispatch_at_with`], reading the pair constants from `consts` where given
+    /// with `offsets`.
+    ///
+    /// # Safety
+    /// As [`Self::dispatch_with`] (and `L` must run on this CPU).
+    #[inline(always)]
+    unsafe fn dispatch_at_table<
+        L: LoadLanes,
+        A: Accumulate,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        let none = Consts::default();
+        unsafe {
+            match (self.disks, offsets, consts) {
+                (true, Some(o), Some(c)) => self
+                    .sweep::<L, A, true, true, true, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, c, stiffness, sink,
+                    ),
+                (false, Some(o), Some(c)) => self
+                    .sweep::<L, A, false, true, true, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, c, stiffness, sink,
+                    ),
+                (true, Some(o), None) => self.sweep::<L, A, true, true, false, OBSERVED, DEEPEST>(
+                    cfg, pairs, o, none, stiffness, sink,
+                ),
+                (false, Some(o), None) => self
+                    .sweep::<L, A, false, true, false, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, none, stiffness, sink,
+                    ),
+                (true, None, _) => self.sweep::<L, A, true, false, false, OBSERVED, DEEPEST>(
                     cfg,
                     pairs,
                     &[],
+                    none,
                     stiffness,
                     sink,
                 ),
-                (false, None) => self.sweep::<L, A, false, false, OBSERVED, DEEPEST>(
+                (false, None, _) => self.sweep::<L, A, false, false, false, OBSERVED, DEEPEST>(
                     cfg,
                     pairs,
                     &[],
+                    none,
                     stiffness,
                     sink,
                 ),
@@ -777,13 +873,16 @@ impl SpineContacts {
     }
 
     /// # Safety
-    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets.
+    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets; when
+    /// `TABLE`, `consts` holds the pairs' constants.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn sweep<
-        L: AddRows,
+        L: LoadLanes,
         A: Accumulate,
         const DISKS: bool,
         const SCALED: bool,
+        const TABLE: bool,
         const OBSERVED: bool,
         const DEEPEST: bool,
     >(
@@ -791,29 +890,38 @@ impl SpineContacts {
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         offsets: &[[u32; 2]],
+        consts: Consts<'_>,
         stiffness: f64,
         sink: &mut A,
     ) {
         debug_assert!(!SCALED || offsets.len() == pairs.len());
+        debug_assert!(!TABLE || consts.len() == pairs.len());
         let lanes = BoxLanes::<L>::new(cfg.geometry);
         let src = Sources::new(self, cfg.kin);
-        let batches = pairs.chunks_exact(L::N);
-        let rest = batches.remainder();
+        let whole = pairs.len() / L::N;
+        let rest = &pairs[whole * L::N..];
         // Crossings are collected as a mask and located afterwards: they end the run, so the
-        // sweep does not pay for finding the first one as it goes.
-        let mut crossed = 0u32;
+        // sweep does not pay for finding the first one as it goes. The mask stays in a
+        // register (one `or` per batch, where taking its bits out took two instructions more).
+        let mut crossed_lanes = L::zero();
         // The deepest overlap so far and the index of its pair (a later pair wins a tie, as
         // in the general pipeline), taken pair by pair in pair order as the scalar routine
         // does, so the outcome is the same at any width. A batch is looked into only if one
         // of its overlaps is at least the deepest so far, which once a contact is found is
         // rare (a packing has few record overlaps): one comparison per batch and one
         // register, where tracking each lane's deepest pair took four registers, which the
-        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4).
+        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4). The
+        // test takes the overlaps before the contact mask makes the others minus infinity,
+        // and the mask itself (`vtestpd` of the two, 2 instructions fewer than the select
+        // and its constant): the same batches are looked into, but for those without a
+        // contact while none was found yet, whose pairs would only have replaced the index
+        // of a minus infinity that nobody reads.
         let mut best = (f64::NEG_INFINITY, 0usize);
         let mut best_lanes = L::splat(f64::NEG_INFINITY);
-        for (b, batch) in batches.enumerate() {
+        for b in 0..whole {
             let batch = Batch::<SCALED> {
-                pairs: batch,
+                // SAFETY: batch `b` is within the pairs.
+                pairs: unsafe { pairs.get_unchecked(b * L::N..(b + 1) * L::N) },
                 // SAFETY: when `SCALED`, there is an offset for every pair.
                 offsets: if SCALED {
                     unsafe { offsets.get_unchecked(b * L::N..(b + 1) * L::N) }
@@ -821,10 +929,15 @@ impl SpineContacts {
                     &[]
                 },
             };
-            let p = unsafe { self.pair_lanes::<L, DISKS, SCALED>(src, &lanes, batch) };
-            crossed |= p.crossed.bitmask();
+            // SAFETY: when `TABLE`, there are constants for every pair.
+            let p = unsafe {
+                self.pair_lanes::<L, DISKS, SCALED, TABLE>(src, &lanes, batch, consts, b * L::N)
+            };
+            crossed_lanes = crossed_lanes | p.crossed;
             let s = p.harmonic::<OBSERVED>(stiffness);
-            if (DEEPEST || OBSERVED) && s.overlap.ge(best_lanes).bitmask() != 0 {
+            // `1 - xi` as the law forms it (the same expression, formed once).
+            let overlap = L::splat(1.0) - p.xi;
+            if (DEEPEST || OBSERVED) && (overlap.ge(best_lanes) & p.touching).bitmask() != 0 {
                 for l in 0..L::N {
                     let overlap = s.overlap.lane(l);
                     if overlap >= best.0 {
@@ -838,7 +951,7 @@ impl SpineContacts {
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
-        let mut any_crossed = crossed != 0;
+        let mut any_crossed = crossed_lanes.bitmask() != 0;
         for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;

@@ -2,9 +2,9 @@
 //! AVX): the same operations in the same order, so each lane holds bitwise what the scalar
 //! routine gives for its pair, whatever the width.
 
-use super::{Packed, SpineContacts};
+use super::{Packed, PairConstants, SpineContacts};
 use crate::bodies::Kinematics;
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, LoadLanes};
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
 use crate::space::{Angle2, Space2};
@@ -85,6 +85,122 @@ impl<const SCALED: bool> Batch<'_, SCALED> {
             } else {
                 8 * self.pairs.get_unchecked(l).1 as usize
             }
+        }
+    }
+}
+
+/// The constants of each pair of a list, as the lane kernel reads them: in blocks of four
+/// pairs, each constant of the four side by side, so that the lanes of a batch's pairs are
+/// one load per constant at a fixed distance from one pointer (the load folds into the
+/// instruction that uses it), where forming them from the two diameters takes a gather of
+/// both particles' diameters, a division and five more operations per batch (17 of the 124
+/// instructions of four disk pairs). Made with the same operations as
+/// [`PairConstants::new`], so the same bits. Made again only when the list changes (see
+/// [`Candidates::version`]): 32 bytes per pair, read in order.
+///
+/// [`Candidates::version`]: crate::broadphase::Candidates::version
+#[derive(Clone, Debug, Default)]
+pub(super) struct PairTable {
+    blocks: Vec<Block>,
+    len: usize,
+}
+
+/// Four pairs' constants, a cache line and a half of them (aligned to a line).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct Block {
+    inv_dij: [f64; 4],
+    dij2: [f64; 4],
+    ratio_i: [f64; 4],
+    crossing: [f64; 4],
+}
+
+/// The distance from one constant of a pair to the next in a [`Block`], in `f64`.
+const STRIDE: usize = 4;
+const _: () = assert!(std::mem::size_of::<Block>() == 4 * STRIDE * 8);
+
+impl PairTable {
+    /// No pairs.
+    pub fn clear(&mut self) {
+        self.blocks.clear();
+        self.len = 0;
+    }
+
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Appends the constants of `pairs`, particles of `packed` (indices checked).
+    pub fn extend(&mut self, packed: &[Packed], pairs: &[(u32, u32)]) {
+        for &(i, j) in pairs {
+            let c = PairConstants::new(packed[i as usize].diameter, packed[j as usize].diameter);
+            self.push(c.inv_dij, c.dij2, c.ratio_i, c.crossing);
+        }
+    }
+
+    fn push(&mut self, inv_dij: f64, dij2: f64, ratio_i: f64, crossing: f64) {
+        let l = self.len % 4;
+        if l == 0 {
+            self.blocks.push(Block::default());
+        }
+        let b = self.blocks.last_mut().expect("a block for the pair");
+        b.inv_dij[l] = inv_dij;
+        b.dij2[l] = dij2;
+        b.ratio_i[l] = ratio_i;
+        b.crossing[l] = crossing;
+        self.len += 1;
+    }
+
+    /// The table as the kernel reads it.
+    pub fn view(&self) -> Consts<'_> {
+        Consts {
+            blocks: &self.blocks,
+            len: self.len,
+        }
+    }
+}
+
+/// A [`PairTable`] or a part of it from a block on, lent to the kernel.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Consts<'a> {
+    blocks: &'a [Block],
+    len: usize,
+}
+
+impl<'a> Consts<'a> {
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Pairs `r`, if `r` starts a block (a multiple of 4) within the table.
+    pub fn slice(self, r: std::ops::Range<usize>) -> Option<Self> {
+        (r.start % 4 == 0 && r.start <= r.end && r.end <= self.len).then(|| Consts {
+            blocks: &self.blocks[r.start / 4..],
+            len: r.end - r.start,
+        })
+    }
+
+    /// `inv_dij, dij2, ratio_i, crossing` of pairs `k..k + L::N`, lane `l` pair `k + l`.
+    ///
+    /// # Safety
+    /// The table holds those pairs, and `k` is a multiple of `L::N` (2 or 4), so that they
+    /// are in one block.
+    #[inline(always)]
+    unsafe fn lanes<L: LoadLanes>(self, k: usize) -> (L, L, L, L) {
+        debug_assert!(k + L::N <= self.len && k % L::N == 0 && 4 % L::N == 0);
+        // SAFETY: the caller's promise: constant `c` of pair `k` is `f64` number
+        // `16 (k / 4) + c STRIDE + k % 4` of the blocks, and the `L::N` pairs from `k` are
+        // in one block.
+        unsafe {
+            let p = (self.blocks.as_ptr() as *const f64).add(16 * (k / 4) + k % 4);
+            (
+                L::load_at(p),
+                L::load_at(p.add(STRIDE)),
+                L::load_at(p.add(2 * STRIDE)),
+                L::load_at(p.add(3 * STRIDE)),
+            )
         }
     }
 }
@@ -204,17 +320,26 @@ fn nearest_integer<L: Lanes>(x: L) -> L {
 
 impl SpineContacts {
     /// The contact geometry of pairs `batch[l]` of the particles `src`, lane `l` for
-    /// `l < L::N`.
+    /// `l < L::N`; when `TABLE`, the pair constants are those of pairs `at..at + L::N` of
+    /// `consts` (the batch's own: the same bits as formed here from the diameters).
     ///
     /// # Safety
     /// `batch` must hold `L::N` pairs (and their offsets when `SCALED`), every index below
-    /// the length of each array of `src`.
+    /// the length of each array of `src`; when `TABLE`, `consts` must hold pairs
+    /// `at..at + L::N`.
     #[inline(always)]
-    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool, const SCALED: bool>(
+    pub(super) unsafe fn pair_lanes<
+        L: LoadLanes,
+        const DISKS: bool,
+        const SCALED: bool,
+        const TABLE: bool,
+    >(
         &self,
         src: Sources<'_>,
         geom: &BoxLanes<L>,
         batch: Batch<'_, SCALED>,
+        consts: Consts<'_>,
+        at: usize,
     ) -> PairLanes<L> {
         let Sources {
             pos: positions,
@@ -258,12 +383,20 @@ impl SpineContacts {
             )
         };
         let sum = di + dj;
-        let inv_sum = L::splat(1.0) / sum;
+        // `d_ij` only for an observed pair's contact: unread (and so not formed, nor the
+        // diameters gathered for it) otherwise.
         let dij = L::splat(0.5) * sum;
-        let dij2 = dij * dij;
-        let inv_dij = L::splat(2.0) * inv_sum;
-        let ratio_i = di * inv_sum;
-        let crossing = L::splat(super::CROSSING) * dij;
+        let (inv_dij, dij2, ratio_i, crossing) = if TABLE {
+            // SAFETY: the caller's promise.
+            unsafe { consts.lanes::<L>(at) }
+        } else {
+            let inv_sum = L::splat(1.0) / sum;
+            let dij2 = dij * dij;
+            let inv_dij = L::splat(2.0) * inv_sum;
+            let ratio_i = di * inv_sum;
+            let crossing = L::splat(super::CROSSING) * dij;
+            (inv_dij, dij2, ratio_i, crossing)
+        };
 
         let ui = V2::from(unsafe { L::load_pairs(|l| axis(i(l))) });
         let (closest, dist2, si) = if DISKS {

@@ -26,8 +26,8 @@
 use super::fused::{
     add_batch_rows, add_share, take_sums, Accumulate, Share, Shares, SumRecord, Swept,
 };
-use super::pair_lanes::{Batch, PairLanes};
-use super::{PairGeometry, SpineContacts};
+use super::pair_lanes::{Batch, Consts, PairLanes, PairTable};
+use super::{Packed, PairGeometry, SpineContacts};
 use crate::broadphase::PairIndex;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration};
@@ -65,6 +65,14 @@ pub(super) struct Part {
     cross_offsets: Vec<[u32; 2]>,
     /// The first particle of each cross pair.
     cross_first: Vec<u32>,
+    /// The constants of each inner pair, with their offsets (empty without them).
+    inner_consts: PairTable,
+    /// The version of the list the split was made of ([`Candidates::version`]), if it has
+    /// one: while the list's is the same, so are its pairs, and the block need not be
+    /// compared.
+    ///
+    /// [`Candidates::version`]: crate::broadphase::Candidates::version
+    version: Option<u64>,
 }
 
 /// Scratch of the parallel pass: the plan of each member and the cross pairs' shares.
@@ -76,6 +84,9 @@ pub(super) struct Scratch {
     cross: Vec<(u32, u32)>,
     cross_at: Vec<u32>,
     cross_offsets: Vec<[u32; 2]>,
+    /// The cross pairs' constants (with their offsets, empty without them), made where the
+    /// gathered list is.
+    cross_consts: PairTable,
     /// Whether `cross` must be gathered again though no part changed (a new team size).
     parts_changed: bool,
     /// Where each particle's cross pairs as second begin in `seconds`, in particle order
@@ -97,11 +108,14 @@ pub(super) struct Scratch {
 }
 
 impl Scratch {
-    /// Gathers the parts' cross pairs and places their shares for the second particles.
-    fn gather(&mut self, n: usize) {
+    /// Gathers the parts' cross pairs (particles of `packed`) and places their shares for the
+    /// second particles.
+    fn gather(&mut self, packed: &[Packed]) {
+        let n = packed.len();
         self.cross.clear();
         self.cross_at.clear();
         self.cross_offsets.clear();
+        self.cross_consts.clear();
         for part in &self.parts {
             self.cross.extend_from_slice(&part.cross);
             self.cross_at.extend_from_slice(&part.cross_at);
@@ -109,6 +123,8 @@ impl Scratch {
         }
         if self.cross_offsets.len() != self.cross.len() {
             self.cross_offsets.clear();
+        } else {
+            self.cross_consts.extend(packed, &self.cross);
         }
         self.second_start.clear();
         self.second_start.resize(n + 1, 0);
@@ -139,15 +155,20 @@ impl Scratch {
 }
 
 impl Part {
-    /// Makes the split of `block` (pairs `from..` of the list) for the member owning particles
-    /// `own` of `n`; every pair must name particles of the sums, its first one the member's.
+    /// Makes the split of `block` (pairs `from..` of the list of version `version`) for the
+    /// member owning particles `own` of `n` (`packed`); every pair must name particles of the
+    /// sums, its first one the member's.
     fn split(
         &mut self,
         block: &[(u32, u32)],
         from: usize,
         own: std::ops::Range<usize>,
-        n: usize,
+        packed: &[Packed],
+        version: Option<u64>,
     ) -> Result<(), SimError> {
+        let n = packed.len();
+        self.version = None;
+        self.inner_consts.clear();
         self.block.clear();
         self.inner.clear();
         self.inner_at.clear();
@@ -179,9 +200,11 @@ impl Part {
             let offsets = |&(i, j): &(u32, u32)| [8 * i, 8 * j];
             self.inner_offsets.extend(self.inner.iter().map(offsets));
             self.cross_offsets.extend(self.cross.iter().map(offsets));
+            self.inner_consts.extend(packed, &self.inner);
         }
         self.cross_first.extend(self.cross.iter().map(|&(i, _)| i));
         self.block.extend_from_slice(block);
+        self.version = version;
         Ok(())
     }
 }
@@ -378,6 +401,7 @@ impl SpineContacts {
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         index: &PairIndex,
+        version: Option<u64>,
         stiffness: f64,
         deepest: bool,
         acc: &mut Accumulators<Space2>,
@@ -414,12 +438,18 @@ impl SpineContacts {
         let changed = each(scratch.parts.iter_mut().collect(), |t, part: &mut Part| {
             let (own, at) = block(t);
             let current = &pairs[at.clone()];
+            // A list of the same version holds the same pairs: its block need not be
+            // compared (6 instructions per particle-step at N = 16384, alpha = 1).
             let same = part.n == n
                 && part.own == own
                 && part.from == at.start
-                && same_pairs(&part.block, current);
+                && part.block.len() == current.len()
+                && match (version, part.version) {
+                    (Some(v), Some(w)) => v == w,
+                    _ => same_pairs(&part.block, current),
+                };
             if !same {
-                part.split(current, at.start, own, n)?;
+                part.split(current, at.start, own, &self.packed, version)?;
             }
             Ok(!same)
         });
@@ -427,7 +457,7 @@ impl SpineContacts {
         scratch.parts_changed |= changed.iter().any(|c| matches!(c, Ok(true) | Err(_)));
         changed.into_iter().collect::<Result<Vec<_>, SimError>>()?;
         if scratch.parts_changed {
-            scratch.gather(n);
+            scratch.gather(&self.packed);
             scratch.parts_changed = false;
         }
         // Round one: the cross pairs' shares, all members taking equal shares of them (the
@@ -443,6 +473,9 @@ impl SpineContacts {
         );
         let cross_offsets =
             (scratch.cross_offsets.len() == cross.len()).then_some(&scratch.cross_offsets[..]);
+        let cross_consts = (scratch.cross_consts.len() == cross.len())
+            .then(|| scratch.cross_consts.view())
+            .filter(|_| cross_offsets.is_some());
         let crossing = each(vec![(); m], |t, ()| {
             let r = range(cross.len(), t, m);
             let mut record = Record {
@@ -454,6 +487,8 @@ impl SpineContacts {
                 swept: Swept::new(DMat2::ZERO),
             };
             let offsets = cross_offsets.map(|o| &o[r.clone()]);
+            // Every member's share starts a block (`range` gives multiples of 8).
+            let consts = cross_consts.and_then(|c| c.slice(r.clone()));
             // SAFETY: the split checked every pair's particles (and made their offsets);
             // unobserved, no slots; the members write disjoint places of both buffers.
             unsafe {
@@ -461,6 +496,7 @@ impl SpineContacts {
                     cfg,
                     &cross[r.clone()],
                     offsets,
+                    consts,
                     stiffness,
                     deepest,
                     &mut record,
@@ -508,9 +544,20 @@ impl SpineContacts {
             };
             let offsets =
                 (part.inner_offsets.len() == part.inner.len()).then_some(&part.inner_offsets[..]);
+            let consts = offsets.map(|_| part.inner_consts.view());
             // SAFETY: the split checked every pair's particles, both this member's own (and
-            // made their offsets).
-            unsafe { self.sweep_into(cfg, &part.inner, offsets, stiffness, deepest, &mut direct) };
+            // made their offsets and constants).
+            unsafe {
+                self.sweep_into(
+                    cfg,
+                    &part.inner,
+                    offsets,
+                    consts,
+                    stiffness,
+                    deepest,
+                    &mut direct,
+                )
+            };
             // Its own cross pairs, where the particle comes first, last (in pair order).
             let mine =
                 unsafe { std::slice::from_raw_parts_mut(sums.get().add(own.start), own.len()) };
@@ -533,16 +580,18 @@ impl SpineContacts {
         Ok(merge(crossing.into_iter().chain(inner)))
     }
 
-    /// The unobserved sweep over `pairs` into `sink`, reading the particles at `offsets` if
-    /// given, finding the deepest overlap if `deepest`.
+    /// The unobserved sweep over `pairs` into `sink`, reading the particles at `offsets` and
+    /// the pairs' constants in `consts` if given, finding the deepest overlap if `deepest`.
     ///
     /// # Safety
     /// As [`SpineContacts::dispatch_with`].
+    #[allow(clippy::too_many_arguments)]
     unsafe fn sweep_into<A: Accumulate>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
         stiffness: f64,
         deepest: bool,
         sink: &mut A,
@@ -550,9 +599,9 @@ impl SpineContacts {
         // SAFETY: the caller's promise.
         unsafe {
             if deepest {
-                self.dispatch_with::<_, false, true>(cfg, pairs, offsets, stiffness, sink)
+                self.dispatch_with::<_, false, true>(cfg, pairs, offsets, consts, stiffness, sink)
             } else {
-                self.dispatch_with::<_, false, false>(cfg, pairs, offsets, stiffness, sink)
+                self.dispatch_with::<_, false, false>(cfg, pairs, offsets, consts, stiffness, sink)
             }
         }
     }
@@ -590,6 +639,7 @@ mod tests {
                 index: Some(&index),
                 below: None,
                 offsets: None,
+                version: None,
             };
             pool.install(|| {
                 p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES)
@@ -640,6 +690,7 @@ mod tests {
                     index: Some(&index),
                     below: None,
                     offsets: None,
+                    version: None,
                 };
                 // Twice: the second evaluation reuses the plan.
                 for _ in 0..2 {
@@ -710,6 +761,7 @@ mod tests {
                         index: Some(index),
                         below: None,
                         offsets: None,
+                        version: None,
                     };
                     let (mut acc, mut contacts) = (Accumulators::default(), ContactList::new());
                     pool.install(|| {
@@ -784,6 +836,7 @@ mod tests {
                         index: Some(&index),
                         below: None,
                         offsets: None,
+                        version: None,
                     },
                 );
                 for k in 0..bodies.len() {

@@ -408,6 +408,7 @@ fn candidate_indices_are_checked_unless_the_list_vouches_for_them() {
             index: None,
             below,
             offsets: None,
+            version: None,
         };
         let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
         assert!(
@@ -610,6 +611,7 @@ fn near_list_offsets_are_its_pairs_and_checked_lists_ignore_them() {
             index: None,
             below,
             offsets: Some(&bad_offsets),
+            version: None,
         };
         let got = p.evaluate_for(&cfg, candidates, &mut contacts, &mut acc, Outputs::FORCES);
         assert!(
@@ -636,4 +638,220 @@ fn near_list_offsets_are_its_pairs_and_checked_lists_ignore_them() {
     let plain = sums(near.pairs.into());
     assert_eq!(with, plain);
     assert_eq!(mismatched, plain);
+}
+
+/// One sweep over `pairs` as [`sweep_rows`] with the list's offsets, reading the pair
+/// constants from a [`PairTable`](super::super::pair_lanes::PairTable) of the pairs when
+/// `table`, finding the deepest overlap if `deepest` (always when observed).
+///
+/// # Safety
+/// The CPU runs AVX when `four`.
+#[cfg(target_arch = "x86_64")]
+unsafe fn sweep_table(
+    sc: &SpineContacts,
+    cfg: &Configuration<Space2>,
+    pairs: &[(u32, u32)],
+    offsets: &[[u32; 2]],
+    (four, observed, deepest, table): (bool, bool, bool, bool),
+) -> Vec<u64> {
+    use super::super::pair_lanes::PairTable;
+    use super::{take_sums, Rows, SumRecord, Swept};
+    use crate::lanes::F2;
+    let n = sc.packed.len();
+    let mut consts = PairTable::default();
+    consts.extend(&sc.packed, pairs);
+    let consts = table.then(|| consts.view());
+    let offsets = Some(offsets);
+    let mut records = vec![SumRecord::default(); n];
+    let mut contacts = ContactList::new();
+    let slots = if observed {
+        contacts.slots(pairs.len())
+    } else {
+        &mut []
+    };
+    let mut sink = Rows {
+        records: &mut records,
+        slots,
+        swept: Swept::new(glam::DMat2::ZERO),
+    };
+    let k = 1.3;
+    let s = &mut sink;
+    // SAFETY: every pair names particles of `sc.packed` (and `offsets` are theirs), with a
+    // slot for each when observed; AVX is the caller's promise.
+    unsafe {
+        match (four, observed, deepest) {
+            (true, true, _) => {
+                sc.dispatch_avx_table::<_, true, true>(cfg, pairs, offsets, consts, k, s)
+            }
+            (true, false, true) => {
+                sc.dispatch_avx_table::<_, false, true>(cfg, pairs, offsets, consts, k, s)
+            }
+            (true, false, false) => {
+                sc.dispatch_avx_table::<_, false, false>(cfg, pairs, offsets, consts, k, s)
+            }
+            (false, true, _) => {
+                sc.dispatch_at_table::<F2, _, true, true>(cfg, pairs, offsets, consts, k, s)
+            }
+            (false, false, true) => {
+                sc.dispatch_at_table::<F2, _, false, true>(cfg, pairs, offsets, consts, k, s)
+            }
+            (false, false, false) => {
+                sc.dispatch_at_table::<F2, _, false, false>(cfg, pairs, offsets, consts, k, s)
+            }
+        }
+    }
+    let swept = sink.swept;
+    contacts.commit(swept.found);
+    let (mut force, mut torque) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+    take_sums(&mut records, &mut force, &mut torque);
+    let mut b = swept_bits((force, torque), &contacts, &swept);
+    b.push(swept.deepest.1 as u64);
+    b
+}
+
+/// The pair constants read from a table of the list's pairs give bitwise what the kernel
+/// forms from the two diameters: forces, torques, contacts, energy, virial, the deepest
+/// overlap and its pair, on four lanes and two, observed or not, with the deepest overlap
+/// or without, for disks and spherocylinders of two sizes and of many (more than the
+/// scalar routine's table of size classes holds), on pair counts of every remainder by
+/// four; and a table that is not the pairs' (one pair short) is refused.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn pair_tables_give_the_bits_of_the_diameters() {
+    let avx = std::is_x86_feature_detected!("avx");
+    let bidisperse = |k: usize| if k % 2 == 0 { 1.0 } else { 1.4 };
+    let many = |k: usize| 0.8 + 0.01 * k as f64;
+    type Case<'a> = (f64, &'a dyn Fn(usize) -> f64);
+    let cases: [Case; 5] = [
+        (0.0, &bidisperse),
+        (0.0, &many),
+        (0.001, &bidisperse),
+        (0.7, &bidisperse),
+        (0.5, &many),
+    ];
+    for (seed, &(alpha, diameter)) in cases.iter().enumerate() {
+        let geom = SimBox::<Space2> {
+            sides: DVec2::splat(18.0),
+            deformation: Deformation::SimpleShear { strain_rate: 1.0 },
+        }
+        .geometry(0.37);
+        let world = world(301, alpha, &geom, 70 + seed as u64, diameter);
+        let bodies = Bodies::<Space2>::from_world::<Spherocylinder>(&world).unwrap();
+        let mut list = NeighborList::<Space2>::new(0.3);
+        list.update(&bodies, &geom, 0.0);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut sc = SpineContacts::new();
+        sc.init(&world).unwrap();
+        sc.pack(&cfg);
+        let near = list.near();
+        let (all, offsets) = (near.pairs, near.offsets.unwrap());
+        assert!(all.len() > 100, "{} pairs", all.len());
+        let mut touching = 0;
+        for cut in 0..4 {
+            let (pairs, at) = (&all[..all.len() - cut], &offsets[..all.len() - cut]);
+            for four in [false, true].into_iter().filter(|&f| !f || avx) {
+                for observed in [false, true] {
+                    for deepest in [false, true] {
+                        let case = (four, observed, deepest, false);
+                        // SAFETY: AVX was detected when `four`.
+                        let formed = unsafe { sweep_table(&sc, &cfg, pairs, at, case) };
+                        let case = (four, observed, deepest, true);
+                        let read = unsafe { sweep_table(&sc, &cfg, pairs, at, case) };
+                        assert!(
+                            read == formed,
+                            "alpha {alpha}, {} pairs, four lanes {four}, observed {observed}, deepest {deepest}",
+                            pairs.len()
+                        );
+                        touching += formed.iter().filter(|&&b| b != 0).count();
+                    }
+                }
+            }
+        }
+        assert!(touching > 0);
+        // A table of other pairs is refused before any is read.
+        let short = std::panic::catch_unwind(|| {
+            let mut consts = super::super::pair_lanes::PairTable::default();
+            consts.extend(&sc.packed, &all[1..]);
+            let mut records = vec![super::SumRecord::default(); sc.packed.len()];
+            let mut sink = super::Rows {
+                records: &mut records,
+                slots: &mut [],
+                swept: super::Swept::new(glam::DMat2::ZERO),
+            };
+            // SAFETY: as in `sweep_table`; the table's length is checked.
+            unsafe {
+                sc.dispatch_with::<_, false, false>(
+                    &cfg,
+                    all,
+                    Some(offsets),
+                    Some(consts.view()),
+                    1.0,
+                    &mut sink,
+                )
+            }
+        });
+        assert!(short.is_err(), "a table one pair short was read");
+    }
+}
+
+/// The near list's version names one refresh: a new one at every refresh (and rebuild),
+/// the same for a clone of the list (the same pairs), none for other lists; the one-thread
+/// pass keeps the pair constants of a version and makes them again for another, so a pass
+/// that goes from one list to another and back sums bitwise as a pass that never saw the
+/// others.
+#[test]
+fn near_list_versions_name_their_pairs() {
+    use crate::broadphase::Candidates;
+    let (world, bodies, geom, mut wide) = packing(0.5, 96, 0.85, 3);
+    wide.update(&bodies, &geom, 0.0);
+    let mut narrow = NeighborList::<Space2>::new(0.05);
+    narrow.update(&bodies, &geom, 0.0);
+    let (vw, vn) = (wide.near().version, narrow.near().version);
+    assert!(vw.is_some() && vn.is_some() && vw != vn);
+    assert_ne!(wide.near().pairs, narrow.near().pairs);
+    assert_eq!(wide.clone().near().version, vw);
+    assert_eq!(Candidates::from(wide.near().pairs).version, None);
+    let cfg = Configuration {
+        kin: &bodies.kin,
+        bodies: &bodies,
+        geometry: &geom,
+    };
+    let sums = |p: &mut ForcePipeline<Space2>, c: Candidates| {
+        let (mut contacts, mut acc) = (ContactList::new(), Accumulators::default());
+        p.evaluate_for(&cfg, c, &mut contacts, &mut acc, Outputs::FORCES)
+            .unwrap();
+        let f: Vec<u64> = acc.force.iter().flat_map(|&f| bits(f)).collect();
+        (
+            f,
+            acc.torque.iter().map(|t| t.to_bits()).collect::<Vec<_>>(),
+        )
+    };
+    let mut kept = pipeline(&world);
+    let mut seen = vec![vw, vn];
+    for step in 0..5 {
+        let list = if step % 2 == 0 {
+            &mut wide
+        } else {
+            &mut narrow
+        };
+        if step == 4 {
+            // A refresh of the same pairs: a new version all the same.
+            list.invalidate();
+            list.update(&bodies, &geom, 0.0);
+            let v = list.near().version;
+            assert!(v.is_some() && !seen.contains(&v), "version {v:?} again");
+            seen.push(v);
+        }
+        let got = sums(&mut kept, list.near());
+        let mut fresh = pipeline(&world);
+        assert_eq!(
+            got,
+            sums(&mut fresh, list.near().pairs.into()),
+            "step {step}"
+        );
+    }
 }
