@@ -606,7 +606,7 @@ impl SpineContacts {
                         if self.consts_version != Some(version) || self.consts.len() != pairs.len()
                         {
                             self.consts.clear();
-                            self.consts.extend(&self.packed, pairs);
+                            self.consts.extend(&self.packed, !self.disks, pairs);
                             self.consts_version = Some(version);
                         }
                         Some(self.consts.view())
@@ -680,8 +680,9 @@ impl SpineContacts {
         stiffness: f64,
         sink: &mut A,
     ) {
-        // The kernel reads the table unchecked.
-        assert!(consts.is_none_or(|c| c.len() == pairs.len()));
+        // The kernel reads the table unchecked: one entry per pair, with the half lengths
+        // unless disks.
+        assert!(consts.is_none_or(|c| c.len() == pairs.len() && c.halves() == !self.disks));
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
@@ -902,7 +903,9 @@ impl SpineContacts {
         let rest = &pairs[whole * L::N..];
         // Crossings are collected as a mask and located afterwards: they end the run, so the
         // sweep does not pay for finding the first one as it goes. The mask stays in a
-        // register (one `or` per batch, where taking its bits out took two instructions more).
+        // register (one `or` per batch, where taking its bits out takes one more; the
+        // spherocylinder kernel spills it, and still takes fewer instructions this way:
+        // measured 268 per particle-step at alpha = 1 with the bits taken, 263 without).
         let mut crossed_lanes = L::zero();
         // The deepest overlap so far and the index of its pair (a later pair wins a tie, as
         // in the general pipeline), taken pair by pair in pair order as the scalar routine

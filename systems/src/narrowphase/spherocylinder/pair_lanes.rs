@@ -90,39 +90,40 @@ impl<const SCALED: bool> Batch<'_, SCALED> {
 }
 
 /// The constants of each pair of a list, as the lane kernel reads them: in blocks of four
-/// pairs, each constant of the four side by side, so that the lanes of a batch's pairs are
-/// one load per constant at a fixed distance from one pointer (the load folds into the
-/// instruction that uses it), where forming them from the two diameters takes a gather of
-/// both particles' diameters, a division and five more operations per batch (17 of the 124
-/// instructions of four disk pairs). Made with the same operations as
-/// [`PairConstants::new`], so the same bits. Made again only when the list changes (see
-/// [`Candidates::version`]): 32 bytes per pair, read in order.
+/// pairs, each constant of the four side by side (a row), so that the lanes of a batch's
+/// pairs are one load per constant at a fixed distance from one pointer (the load folds
+/// into the instruction that uses it), where forming them from the two diameters takes a
+/// gather of both particles' diameters, a division and five more operations per batch (17
+/// of the 124 instructions of four disk pairs). Made with the same operations as
+/// [`PairConstants::new`], so the same bits. Spherocylinders' blocks hold the two half
+/// lengths too, which saves their gather (and the register of its array). Made again only
+/// when the list changes (see [`Candidates::version`]): 32 bytes per pair (48 with the
+/// half lengths), read in order.
 ///
 /// [`Candidates::version`]: crate::broadphase::Candidates::version
 #[derive(Clone, Debug, Default)]
 pub(super) struct PairTable {
-    blocks: Vec<Block>,
+    rows: Vec<Row>,
     len: usize,
+    /// Whether the blocks hold the half lengths (rows [`WITH_HALVES`] each, [`DISK_ROWS`]
+    /// otherwise).
+    halves: bool,
 }
 
-/// Four pairs' constants, a cache line and a half of them (aligned to a line).
+/// One constant of four pairs, aligned so that its load never straddles two cache lines.
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(64))]
-struct Block {
-    inv_dij: [f64; 4],
-    dij2: [f64; 4],
-    ratio_i: [f64; 4],
-    crossing: [f64; 4],
-}
+#[repr(C, align(32))]
+struct Row([f64; 4]);
 
-/// The distance from one constant of a pair to the next in a [`Block`], in `f64`.
-const STRIDE: usize = 4;
-const _: () = assert!(std::mem::size_of::<Block>() == 4 * STRIDE * 8);
+/// Rows per block: `inv_dij, dij2, ratio_i, crossing`, then `h_i, h_j` with the half
+/// lengths.
+const DISK_ROWS: usize = 4;
+const WITH_HALVES: usize = 6;
 
 impl PairTable {
     /// No pairs.
     pub fn clear(&mut self) {
-        self.blocks.clear();
+        self.rows.clear();
         self.len = 0;
     }
 
@@ -131,32 +132,47 @@ impl PairTable {
         self.len
     }
 
-    /// Appends the constants of `pairs`, particles of `packed` (indices checked).
-    pub fn extend(&mut self, packed: &[Packed], pairs: &[(u32, u32)]) {
+    /// Appends the constants of `pairs`, particles of `packed` (indices checked), with their
+    /// half lengths if `halves` (a table holds them for all its pairs or for none: an empty
+    /// table takes `halves`, others must have it already).
+    pub fn extend(&mut self, packed: &[Packed], halves: bool, pairs: &[(u32, u32)]) {
+        if self.len == 0 {
+            self.halves = halves;
+        }
+        assert_eq!(
+            self.halves, halves,
+            "a table holds half lengths for all or none"
+        );
+        let width = if halves { WITH_HALVES } else { DISK_ROWS };
         for &(i, j) in pairs {
-            let c = PairConstants::new(packed[i as usize].diameter, packed[j as usize].diameter);
-            self.push(c.inv_dij, c.dij2, c.ratio_i, c.crossing);
+            let (a, b) = (packed[i as usize], packed[j as usize]);
+            let c = PairConstants::new(a.diameter, b.diameter);
+            let l = self.len % 4;
+            if l == 0 {
+                self.rows.resize(self.rows.len() + width, Row::default());
+            }
+            let block = self.rows.len() - width;
+            let values = [
+                c.inv_dij,
+                c.dij2,
+                c.ratio_i,
+                c.crossing,
+                a.half_length,
+                b.half_length,
+            ];
+            for (r, v) in values.into_iter().take(width).enumerate() {
+                self.rows[block + r].0[l] = v;
+            }
+            self.len += 1;
         }
-    }
-
-    fn push(&mut self, inv_dij: f64, dij2: f64, ratio_i: f64, crossing: f64) {
-        let l = self.len % 4;
-        if l == 0 {
-            self.blocks.push(Block::default());
-        }
-        let b = self.blocks.last_mut().expect("a block for the pair");
-        b.inv_dij[l] = inv_dij;
-        b.dij2[l] = dij2;
-        b.ratio_i[l] = ratio_i;
-        b.crossing[l] = crossing;
-        self.len += 1;
     }
 
     /// The table as the kernel reads it.
     pub fn view(&self) -> Consts<'_> {
         Consts {
-            blocks: &self.blocks,
+            rows: &self.rows,
             len: self.len,
+            halves: self.halves,
         }
     }
 }
@@ -164,8 +180,20 @@ impl PairTable {
 /// A [`PairTable`] or a part of it from a block on, lent to the kernel.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Consts<'a> {
-    blocks: &'a [Block],
+    rows: &'a [Row],
     len: usize,
+    halves: bool,
+}
+
+/// A batch's constants, lane `l` for pair `k + l` (see [`Consts::lanes`]); the half lengths
+/// are zero unless the table holds them.
+pub(super) struct ConstLanes<L> {
+    pub inv_dij: L,
+    pub dij2: L,
+    pub ratio_i: L,
+    pub crossing: L,
+    pub hi: L,
+    pub hj: L,
 }
 
 impl<'a> Consts<'a> {
@@ -174,33 +202,46 @@ impl<'a> Consts<'a> {
         self.len
     }
 
+    /// Whether the blocks hold the half lengths.
+    pub fn halves(&self) -> bool {
+        self.halves
+    }
+
     /// Pairs `r`, if `r` starts a block (a multiple of 4) within the table.
     pub fn slice(self, r: std::ops::Range<usize>) -> Option<Self> {
+        let width = if self.halves { WITH_HALVES } else { DISK_ROWS };
         (r.start % 4 == 0 && r.start <= r.end && r.end <= self.len).then(|| Consts {
-            blocks: &self.blocks[r.start / 4..],
+            rows: &self.rows[r.start / 4 * width..],
             len: r.end - r.start,
+            halves: self.halves,
         })
     }
 
-    /// `inv_dij, dij2, ratio_i, crossing` of pairs `k..k + L::N`, lane `l` pair `k + l`.
+    /// The constants of pairs `k..k + L::N`, with the half lengths if `halves` (a constant
+    /// where the kernel is compiled, which it always inlines).
     ///
     /// # Safety
     /// The table holds those pairs, and `k` is a multiple of `L::N` (2 or 4), so that they
-    /// are in one block.
+    /// are in one block; it holds the half lengths if and only if `halves`.
     #[inline(always)]
-    unsafe fn lanes<L: LoadLanes>(self, k: usize) -> (L, L, L, L) {
+    pub unsafe fn lanes<L: LoadLanes>(self, k: usize, halves: bool) -> ConstLanes<L> {
         debug_assert!(k + L::N <= self.len && k % L::N == 0 && 4 % L::N == 0);
+        debug_assert_eq!(self.halves, halves);
+        let width = if halves { WITH_HALVES } else { DISK_ROWS };
         // SAFETY: the caller's promise: constant `c` of pair `k` is `f64` number
-        // `16 (k / 4) + c STRIDE + k % 4` of the blocks, and the `L::N` pairs from `k` are
-        // in one block.
+        // `4 (width (k / 4) + c) + k % 4` of the rows, and the `L::N` pairs from `k` are in
+        // one block.
         unsafe {
-            let p = (self.blocks.as_ptr() as *const f64).add(16 * (k / 4) + k % 4);
-            (
-                L::load_at(p),
-                L::load_at(p.add(STRIDE)),
-                L::load_at(p.add(2 * STRIDE)),
-                L::load_at(p.add(3 * STRIDE)),
-            )
+            let p = (self.rows.as_ptr() as *const f64).add(4 * width * (k / 4) + k % 4);
+            let row = |c: usize| L::load_at(p.add(4 * c));
+            ConstLanes {
+                inv_dij: row(0),
+                dij2: row(1),
+                ratio_i: row(2),
+                crossing: row(3),
+                hi: if halves { row(4) } else { L::zero() },
+                hj: if halves { row(5) } else { L::zero() },
+            }
         }
     }
 }
@@ -320,13 +361,14 @@ fn nearest_integer<L: Lanes>(x: L) -> L {
 
 impl SpineContacts {
     /// The contact geometry of pairs `batch[l]` of the particles `src`, lane `l` for
-    /// `l < L::N`; when `TABLE`, the pair constants are those of pairs `at..at + L::N` of
-    /// `consts` (the batch's own: the same bits as formed here from the diameters).
+    /// `l < L::N`; when `TABLE`, the pair constants (and half lengths) are those of pairs
+    /// `at..at + L::N` of `consts` (the batch's own: the same bits as formed here from the
+    /// particles).
     ///
     /// # Safety
     /// `batch` must hold `L::N` pairs (and their offsets when `SCALED`), every index below
     /// the length of each array of `src`; when `TABLE`, `consts` must hold pairs
-    /// `at..at + L::N`.
+    /// `at..at + L::N` (`at` a multiple of `L::N`), with their half lengths unless `DISKS`.
     #[inline(always)]
     pub(super) unsafe fn pair_lanes<
         L: LoadLanes,
@@ -375,7 +417,8 @@ impl SpineContacts {
         let shift = d.sub(raw);
 
         // Diameters and half lengths, and the pair constants as `PairConstants::new` forms
-        // them (the same operations, so the same bits as the scalar routine's table).
+        // them (the same operations, so the same bits as the scalar routine's table), or
+        // from the list's table.
         let ((di, hi), (dj, hj)) = unsafe {
             (
                 L::load_pairs(|l| packed(i(l))),
@@ -386,16 +429,17 @@ impl SpineContacts {
         // `d_ij` only for an observed pair's contact: unread (and so not formed, nor the
         // diameters gathered for it) otherwise.
         let dij = L::splat(0.5) * sum;
-        let (inv_dij, dij2, ratio_i, crossing) = if TABLE {
-            // SAFETY: the caller's promise.
-            unsafe { consts.lanes::<L>(at) }
+        let (inv_dij, dij2, ratio_i, crossing, hi, hj) = if TABLE {
+            // SAFETY: the caller's promise (the table holds the half lengths unless disks).
+            let c = unsafe { consts.lanes::<L>(at, !DISKS) };
+            (c.inv_dij, c.dij2, c.ratio_i, c.crossing, c.hi, c.hj)
         } else {
             let inv_sum = L::splat(1.0) / sum;
             let dij2 = dij * dij;
             let inv_dij = L::splat(2.0) * inv_sum;
             let ratio_i = di * inv_sum;
             let crossing = L::splat(super::CROSSING) * dij;
-            (inv_dij, dij2, ratio_i, crossing)
+            (inv_dij, dij2, ratio_i, crossing, hi, hj)
         };
 
         let ui = V2::from(unsafe { L::load_pairs(|l| axis(i(l))) });
@@ -419,7 +463,9 @@ impl SpineContacts {
         let point = on_i.sub(normal.scale(ratio_i * r));
         PairLanes {
             touching,
-            crossed: touching & r.lt(crossing),
+            // `r < crossing` implies `dist2 < dij2` (`crossing` is `1e-12 d_ij`), so this
+            // is `touching & r.lt(crossing)`, the scalar routine's test, without the `and`.
+            crossed: r.lt(crossing),
             xi: r * inv_dij,
             grad: normal.scale(inv_dij),
             normal,

@@ -108,9 +108,9 @@ pub(super) struct Scratch {
 }
 
 impl Scratch {
-    /// Gathers the parts' cross pairs (particles of `packed`) and places their shares for the
-    /// second particles.
-    fn gather(&mut self, packed: &[Packed]) {
+    /// Gathers the parts' cross pairs (particles of `packed`, their constants with the half
+    /// lengths if `halves`) and places their shares for the second particles.
+    fn gather(&mut self, packed: &[Packed], halves: bool) {
         let n = packed.len();
         self.cross.clear();
         self.cross_at.clear();
@@ -124,7 +124,7 @@ impl Scratch {
         if self.cross_offsets.len() != self.cross.len() {
             self.cross_offsets.clear();
         } else {
-            self.cross_consts.extend(packed, &self.cross);
+            self.cross_consts.extend(packed, halves, &self.cross);
         }
         self.second_start.clear();
         self.second_start.resize(n + 1, 0);
@@ -156,14 +156,16 @@ impl Scratch {
 
 impl Part {
     /// Makes the split of `block` (pairs `from..` of the list of version `version`) for the
-    /// member owning particles `own` of `n` (`packed`); every pair must name particles of the
-    /// sums, its first one the member's.
+    /// member owning particles `own` of `n` (`packed`; the pairs' constants with the half
+    /// lengths if `halves`); every pair must name particles of the sums, its first one the
+    /// member's.
     fn split(
         &mut self,
         block: &[(u32, u32)],
         from: usize,
         own: std::ops::Range<usize>,
         packed: &[Packed],
+        halves: bool,
         version: Option<u64>,
     ) -> Result<(), SimError> {
         let n = packed.len();
@@ -200,7 +202,7 @@ impl Part {
             let offsets = |&(i, j): &(u32, u32)| [8 * i, 8 * j];
             self.inner_offsets.extend(self.inner.iter().map(offsets));
             self.cross_offsets.extend(self.cross.iter().map(offsets));
-            self.inner_consts.extend(packed, &self.inner);
+            self.inner_consts.extend(packed, halves, &self.inner);
         }
         self.cross_first.extend(self.cross.iter().map(|&(i, _)| i));
         self.block.extend_from_slice(block);
@@ -449,7 +451,7 @@ impl SpineContacts {
                     _ => same_pairs(&part.block, current),
                 };
             if !same {
-                part.split(current, at.start, own, &self.packed, version)?;
+                part.split(current, at.start, own, &self.packed, !self.disks, version)?;
             }
             Ok(!same)
         });
@@ -457,7 +459,7 @@ impl SpineContacts {
         scratch.parts_changed |= changed.iter().any(|c| matches!(c, Ok(true) | Err(_)));
         changed.into_iter().collect::<Result<Vec<_>, SimError>>()?;
         if scratch.parts_changed {
-            scratch.gather(&self.packed);
+            scratch.gather(&self.packed, !self.disks);
             scratch.parts_changed = false;
         }
         // Round one: the cross pairs' shares, all members taking equal shares of them (the

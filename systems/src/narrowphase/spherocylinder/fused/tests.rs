@@ -659,7 +659,7 @@ unsafe fn sweep_table(
     use crate::lanes::F2;
     let n = sc.packed.len();
     let mut consts = PairTable::default();
-    consts.extend(&sc.packed, pairs);
+    consts.extend(&sc.packed, !sc.disks, pairs);
     let consts = table.then(|| consts.view());
     let offsets = Some(offsets);
     let mut records = vec![SumRecord::default(); n];
@@ -775,7 +775,7 @@ fn pair_tables_give_the_bits_of_the_diameters() {
         // A table of other pairs is refused before any is read.
         let short = std::panic::catch_unwind(|| {
             let mut consts = super::super::pair_lanes::PairTable::default();
-            consts.extend(&sc.packed, &all[1..]);
+            consts.extend(&sc.packed, !sc.disks, &all[1..]);
             let mut records = vec![super::SumRecord::default(); sc.packed.len()];
             let mut sink = super::Rows {
                 records: &mut records,
