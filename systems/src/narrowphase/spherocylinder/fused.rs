@@ -682,7 +682,7 @@ impl SpineContacts {
     ) {
         // The kernel reads the table unchecked: one entry per pair, with the half lengths
         // unless disks.
-        assert!(consts.is_none_or(|c| c.len() == pairs.len() && c.halves() == !self.disks));
+        assert!(consts.is_none_or(|c| c.len() == pairs.len() && c.halves() != self.disks));
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
