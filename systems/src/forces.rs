@@ -40,6 +40,12 @@ pub trait Narrowphase<S: Space>: Send + Persist<State = Option<WarmStartState>> 
     fn name(&self) -> &'static str;
     /// Reads the static per-particle data it needs (shapes) from the world.
     fn init(&mut self, world: &World) -> Result<(), SimError>;
+    /// Whether every contact's force acts along the line through both centers (disks),
+    /// so that its torques are zero: they are then not summed (the cross product of the
+    /// arm and the force would give roundings of zero instead).
+    fn central(&self) -> bool {
+        false
+    }
     /// Appends the contacts among `pairs` in configuration `cfg` to `out`, in pair order.
     fn contacts(
         &mut self,
@@ -346,12 +352,15 @@ impl<S: Space> ForcePipeline<S> {
             energy += law.apply(cfg, contacts.as_mut_slice());
         }
         let mut virial = acc.totals.virial;
+        let central = self.narrowphase.central();
         for c in contacts.iter() {
             let (i, j) = (c.i as usize, c.j as usize);
             acc.force[i] += c.force;
             acc.force[j] -= c.force;
-            acc.torque[i] += S::cross(c.arm_i, c.force);
-            acc.torque[j] -= S::cross(c.arm_j, c.force);
+            if !central {
+                acc.torque[i] += S::cross(c.arm_i, c.force);
+                acc.torque[j] -= S::cross(c.arm_j, c.force);
+            }
             virial = S::tensor_add(virial, S::outer(c.separation(), c.force));
         }
         acc.totals = Totals {

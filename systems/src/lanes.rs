@@ -808,9 +808,92 @@ unsafe fn add_row4(p: *mut f64, row: __m256d) {
     unsafe { _mm256_store_pd(p, _mm256_add_pd(row, _mm256_load_pd(p))) }
 }
 
+/// Lanes that add per-lane pairs to memory, for central forces (whose torques are zero):
+/// `[a_l, b_l]` of lanes `a`, `b` to two `f64` side by side (the force of a per-particle
+/// record of sums), and `[-a_l, -b_l]` to two others, with one packed addition each: the
+/// same IEEE additions, lane by lane, as adding each number on its own, where
+/// [`AddRows`] also adds the two zero torques.
+pub(crate) trait AddPairs: AddRows {
+    /// For each lane `l` in order: adds `[a_l, b_l]` (`v = [a, b]`) to the two `f64` at
+    /// `at_first(l)`, then `[-a_l, -b_l]` to those at `at_second(l)`.
+    ///
+    /// # Safety
+    /// Every pointer must point to two writable `f64`, aligned to 16 bytes, that nothing
+    /// else reads or writes meanwhile.
+    unsafe fn add_pairs(
+        at_first: impl FnMut(usize) -> *mut f64,
+        v: [Self; 2],
+        at_second: impl FnMut(usize) -> *mut f64,
+    );
+}
+
+/// Adds `row` to the two `f64` at `p` (the row first, as [`add_row2`]).
+///
+/// # Safety
+/// As [`AddPairs::add_pairs`].
+#[inline(always)]
+unsafe fn add_pair2(p: *mut f64, row: F2) {
+    // SAFETY: the caller's promise.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        _mm_store_pd(p, _mm_add_pd(row.0, _mm_load_pd(p)));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    unsafe {
+        for (k, x) in row.0.iter().enumerate() {
+            *p.add(k) = x + *p.add(k);
+        }
+    }
+}
+
+impl AddPairs for F2 {
+    #[inline(always)]
+    unsafe fn add_pairs(
+        mut at_first: impl FnMut(usize) -> *mut f64,
+        v: [F2; 2],
+        mut at_second: impl FnMut(usize) -> *mut f64,
+    ) {
+        let rows = [F2::unpack_lo(v[0], v[1]), F2::unpack_hi(v[0], v[1])];
+        for (l, row) in rows.into_iter().enumerate() {
+            // SAFETY: the caller's promise.
+            unsafe {
+                add_pair2(at_first(l), row);
+                add_pair2(at_second(l), -row);
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl AddPairs for F4 {
+    #[inline(always)]
+    unsafe fn add_pairs(
+        mut at_first: impl FnMut(usize) -> *mut f64,
+        v: [F4; 2],
+        mut at_second: impl FnMut(usize) -> *mut f64,
+    ) {
+        // SAFETY: AVX is enabled where F4 is used (see the type); the rest is the caller's
+        // promise. `[a0 b0 | a2 b2]` and `[a1 b1 | a3 b3]`, whose halves are the rows.
+        unsafe {
+            let even = _mm256_unpacklo_pd(v[0].0, v[1].0);
+            let odd = _mm256_unpackhi_pd(v[0].0, v[1].0);
+            let rows = [
+                _mm256_castpd256_pd128(even),
+                _mm256_castpd256_pd128(odd),
+                _mm256_extractf128_pd::<1>(even),
+                _mm256_extractf128_pd::<1>(odd),
+            ];
+            for (l, row) in rows.into_iter().enumerate() {
+                add_pair2(at_first(l), F2(row));
+                add_pair2(at_second(l), -F2(row));
+            }
+        }
+    }
+}
+
 /// Lanes read from `N` consecutive `f64` (lane `l` from `p[l]`): one load, which the
 /// compiler can fold into the instruction that uses it (a table of per-pair constants).
-pub(crate) trait LoadLanes: AddRows {
+pub(crate) trait LoadLanes: AddPairs {
     /// Lanes `p[0..N]`.
     ///
     /// # Safety

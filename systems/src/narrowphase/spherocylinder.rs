@@ -315,6 +315,12 @@ impl Narrowphase<Space2> for SpineContacts {
         "SpineContacts"
     }
 
+    /// Disks: every contact force is along the line of centers, and their torques are
+    /// exactly zero (the fused pass neither forms the arms nor sums torques for them).
+    fn central(&self) -> bool {
+        self.disks
+    }
+
     fn init(&mut self, world: &World) -> Result<(), SimError> {
         let shapes = shapes_in_order::<Spherocylinder>(world);
         if shapes.is_empty() {

@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{AddRows, Lanes, LoadLanes, F2};
+use crate::lanes::{AddPairs, Lanes, LoadLanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -68,15 +68,22 @@ pub(super) struct Share {
 
 impl PairGeometry {
     /// The harmonic law's share of this pair: `k_e (1 - xi) grad xi`, its torques and energy,
-    /// exact zeros out of contact.
+    /// exact zeros out of contact. `CENTRAL` (disks): the torques are zero (see
+    /// [`Narrowphase::central`](crate::forces::Narrowphase::central)).
     #[inline(always)]
-    fn harmonic(&self, stiffness: f64) -> Share {
+    fn harmonic<const CENTRAL: bool>(&self, stiffness: f64) -> Share {
         let overlap = 1.0 - self.xi;
         // As the general law forms it: added to a zero pair force.
         let force = DVec2::ZERO + self.grad * (stiffness * overlap);
         let energy = 0.5 * stiffness * overlap * overlap;
-        let torque_i = Space2::cross(self.arm_i, force);
-        let torque_j = Space2::cross(self.arm_j, force);
+        let (torque_i, torque_j) = if CENTRAL {
+            (0.0, 0.0)
+        } else {
+            (
+                Space2::cross(self.arm_i, force),
+                Space2::cross(self.arm_j, force),
+            )
+        };
         let keep = self.touching;
         let force = if keep { force } else { DVec2::ZERO };
         let torque_j = if keep { torque_j } else { 0.0 };
@@ -86,7 +93,8 @@ impl PairGeometry {
             energy: if keep { energy } else { 0.0 },
             overlap: if keep { overlap } else { f64::NEG_INFINITY },
             neg_force: -force,
-            neg_torque_j: -torque_j,
+            // Zero rather than minus zero for central forces (the same sums either way).
+            neg_torque_j: if CENTRAL { 0.0 } else { -torque_j },
         }
     }
 }
@@ -105,8 +113,10 @@ impl<L: Lanes> PairLanes<L> {
     /// zero first (which turns a `-0` into `+0`): only the sums read it then, and they are
     /// the same either way (they start at `+0`, and a sum is `-0` only when both terms
     /// are), as are the torques it gives wherever they are not masked to zero.
+    /// `CENTRAL` (disks): the torques are zero, and the arms are formed only for an observed
+    /// pair's contact.
     #[inline(always)]
-    fn harmonic<const OBSERVED: bool>(&self, stiffness: f64) -> Shares<L> {
+    fn harmonic<const OBSERVED: bool, const CENTRAL: bool>(&self, stiffness: f64) -> Shares<L> {
         let k = L::splat(stiffness);
         let overlap = L::splat(1.0) - self.xi;
         let magnitude = k * overlap;
@@ -120,8 +130,14 @@ impl<L: Lanes> PairLanes<L> {
             self.grad.scale(magnitude)
         };
         let energy = L::splat(0.5 * stiffness) * overlap * overlap;
-        let torque_i = (self.arm_i.x * force.y) - (self.arm_i.y * force.x);
-        let torque_j = (self.arm_j.x * force.y) - (self.arm_j.y * force.x);
+        let (torque_i, torque_j) = if CENTRAL {
+            (L::zero(), L::zero())
+        } else {
+            (
+                (self.arm_i.x * force.y) - (self.arm_i.y * force.x),
+                (self.arm_j.x * force.y) - (self.arm_j.y * force.x),
+            )
+        };
         let keep = self.touching;
         Shares {
             force: V2 {
@@ -187,12 +203,18 @@ pub(super) trait Accumulate {
     /// for one more contact.
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share);
     /// Takes the shares `s` of the pairs of `batch`, lane `l` for pair `batch[l]` (of
-    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order.
+    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order;
+    /// `CENTRAL`: their torques are zero (and need not be added).
     ///
     /// # Safety
     /// As [`add`](Self::add) for every pair of `batch`, which holds `L::N` pairs.
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
@@ -218,6 +240,7 @@ unsafe fn add_each<A: Accumulate, L: Lanes, const OBSERVED: bool>(
     p: &PairLanes<L>,
     s: &Shares<L>,
 ) {
+    // (For central forces `torque_j` is zero and `-0` is added: the same sums as `+0`.)
     let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
     each_lane!(L::N, l, {
         // SAFETY: a batch holds `L::N` pairs.
@@ -322,7 +345,12 @@ impl Accumulate for Rows<'_> {
     }
 
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
@@ -333,7 +361,7 @@ impl Accumulate for Rows<'_> {
             return unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) };
         }
         // SAFETY: the caller's promise.
-        unsafe { add_batch_rows(self.records.as_mut_ptr(), batch, s) }
+        unsafe { add_batch_rows::<L, SCALED, CENTRAL>(self.records.as_mut_ptr(), batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -358,13 +386,14 @@ pub(super) unsafe fn add_share(r: *mut SumRecord, i: u32, j: u32, s: &Share) {
 }
 
 /// [`add_share`] for the pairs of `batch`, lane `l` for pair `batch[l]`, one pair after the
-/// other: a transpose of the four shares into rows and one packed addition per particle.
+/// other: a transpose of the four shares into rows and one packed addition per particle
+/// (`CENTRAL`: zero torques, so only the forces, two numbers per particle).
 ///
 /// # Safety
 /// As [`add_share`] for every pair of `batch`, which holds `L::N` pairs (and their offsets
 /// when `SCALED`).
 #[inline(always)]
-pub(super) unsafe fn add_batch_rows<L: AddRows, const SCALED: bool>(
+pub(super) unsafe fn add_batch_rows<L: AddPairs, const SCALED: bool, const CENTRAL: bool>(
     r: *mut SumRecord,
     batch: Batch<'_, SCALED>,
     s: &Shares<L>,
@@ -372,6 +401,14 @@ pub(super) unsafe fn add_batch_rows<L: AddRows, const SCALED: bool>(
     // SAFETY: the caller's promise; records are 32-byte aligned, four `f64` each.
     unsafe {
         let at = |k: usize| element(r, k) as *mut f64;
+        if CENTRAL {
+            // The torques stay as they are: zero.
+            return L::add_pairs(
+                |l| at(batch.first(l)),
+                [s.force.x, s.force.y],
+                |l| at(batch.second(l)),
+            );
+        }
         // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
         // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
         L::add_rows(
@@ -937,7 +974,7 @@ impl SpineContacts {
                 self.pair_lanes::<L, DISKS, SCALED, TABLE>(src, &lanes, batch, consts, b * L::N)
             };
             crossed_lanes = crossed_lanes | p.crossed;
-            let s = p.harmonic::<OBSERVED>(stiffness);
+            let s = p.harmonic::<OBSERVED, DISKS>(stiffness);
             // `1 - xi` as the law forms it (the same expression, formed once).
             let overlap = L::splat(1.0) - p.xi;
             if (DEEPEST || OBSERVED) && (overlap.ge(best_lanes) & p.touching).bitmask() != 0 {
@@ -950,7 +987,7 @@ impl SpineContacts {
                 best_lanes = L::splat(best.0);
             }
             // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
-            unsafe { sink.add_batch::<L, SCALED, OBSERVED>(batch, &p, &s) };
+            unsafe { sink.add_batch::<L, SCALED, OBSERVED, DISKS>(batch, &p, &s) };
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
@@ -958,7 +995,7 @@ impl SpineContacts {
         for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;
-            let share = p.harmonic(stiffness);
+            let share = p.harmonic::<DISKS>(stiffness);
             if (DEEPEST || OBSERVED) && share.overlap >= best.0 {
                 best = (share.overlap, pairs.len() - rest.len() + k);
             }

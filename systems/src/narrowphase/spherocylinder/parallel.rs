@@ -31,7 +31,7 @@ use super::{Packed, PairGeometry, SpineContacts};
 use crate::broadphase::PairIndex;
 use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration};
-use crate::lanes::AddRows;
+use crate::lanes::AddPairs;
 use crate::par::{each, members, range};
 use crate::space::Space2;
 use glam::DMat2;
@@ -240,7 +240,12 @@ impl Accumulate for Record {
     }
 
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         _batch: Batch<'_, SCALED>,
         _p: &PairLanes<L>,
@@ -253,6 +258,16 @@ impl Accumulate for Record {
         unsafe {
             let (firsts, seconds) = (self.firsts.add(self.next), self.seconds);
             let slot = self.slot.add(self.next);
+            if CENTRAL {
+                // Zero torques: the buffers' stay zero.
+                L::add_pairs(
+                    |l| firsts.add(l) as *mut f64,
+                    [s.force.x, s.force.y],
+                    |l| seconds.add(*slot.add(l) as usize) as *mut f64,
+                );
+                self.next += L::N;
+                return;
+            }
             L::add_rows(
                 |l| firsts.add(l) as *mut f64,
                 [s.force.x, s.force.y, s.torque_i, s.torque_j],
@@ -283,7 +298,12 @@ impl Accumulate for Direct {
     }
 
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         batch: Batch<'_, SCALED>,
         _p: &PairLanes<L>,
@@ -291,7 +311,7 @@ impl Accumulate for Direct {
     ) {
         debug_assert!(!OBSERVED, "observed sums stay on one thread");
         // SAFETY: as in `add`, for the batch's pairs.
-        unsafe { add_batch_rows(self.records, batch, s) }
+        unsafe { add_batch_rows::<L, SCALED, CENTRAL>(self.records, batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {

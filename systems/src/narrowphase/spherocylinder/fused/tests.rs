@@ -855,3 +855,54 @@ fn near_list_versions_name_their_pairs() {
         );
     }
 }
+
+/// Disks' contact torques are exactly zero, in the fused pass (observed or not, on the list
+/// with its offsets and table or without) and in the general pipeline, while their forces
+/// are the general pipeline's and the contacts keep their arms; spherocylinders' torques
+/// are not zero.
+#[test]
+fn disk_contact_torques_are_exactly_zero() {
+    use crate::forces::Narrowphase;
+    for alpha in [0.0, 0.3] {
+        let (world, bodies, geom, mut list) = packing(alpha, 200, 0.85, 11);
+        list.update(&bodies, &geom, 0.0);
+        let cfg = Configuration {
+            kin: &bodies.kin,
+            bodies: &bodies,
+            geometry: &geom,
+        };
+        let mut p = pipeline(&world);
+        let (mut general, mut c_general) = (Accumulators::default(), ContactList::new());
+        p.evaluate_general(&cfg, list.near().pairs, &mut c_general, &mut general)
+            .unwrap();
+        assert!(c_general.len() > 100, "{} contacts", c_general.len());
+        let mut sc = SpineContacts::new();
+        sc.init(&world).unwrap();
+        assert_eq!(sc.central(), alpha == 0.0);
+        if alpha == 0.0 {
+            assert!(general.torque.iter().all(|t| t.to_bits() == 0));
+            assert!(c_general.iter().all(|c| c.arm_i.length() > 0.0));
+        } else {
+            assert!(general.torque.iter().filter(|t| t.abs() > 1e-6).count() > 50);
+        }
+        for candidates in [list.near(), list.near().pairs.into()] {
+            for outputs in [Outputs::ALL, Outputs::FORCES, Outputs::SUMS] {
+                let (mut fused, mut c_fused) = (Accumulators::default(), ContactList::new());
+                fused.torque = vec![f64::NAN; bodies.len()];
+                p.evaluate_for(&cfg, candidates, &mut c_fused, &mut fused, outputs)
+                    .unwrap();
+                for k in 0..bodies.len() {
+                    assert_eq!(bits(fused.force[k]), bits(general.force[k]), "force {k}");
+                    assert_eq!(fused.torque[k].to_bits(), general.torque[k].to_bits());
+                }
+                if outputs.contacts {
+                    assert_eq!(c_fused.len(), c_general.len());
+                    for (a, b) in c_fused.iter().zip(c_general.iter()) {
+                        assert_eq!(bits(a.arm_i), bits(b.arm_i));
+                        assert_eq!(bits(a.arm_j), bits(b.arm_j));
+                    }
+                }
+            }
+        }
+    }
+}
