@@ -55,6 +55,11 @@ pub struct SpineContacts {
     /// between sweeps when `records_zero`.
     records: Vec<fused::SumRecord>,
     records_zero: bool,
+    /// The one-thread fused pass's pair constants, for the list of version
+    /// `consts_version` ([`Candidates::version`]) and these particles (forgotten at
+    /// [`Narrowphase::init`]).
+    consts: pair_lanes::PairTable,
+    consts_version: Option<u64>,
 }
 
 /// Where the constants of size classes `ci` and `cj` sit in the table (a fixed stride, so
@@ -311,6 +316,12 @@ impl Narrowphase<Space2> for SpineContacts {
         "SpineContacts"
     }
 
+    /// Disks: every contact force is along the line of centers, and their torques are
+    /// exactly zero (the fused pass neither forms the arms nor sums torques for them).
+    fn central(&self) -> bool {
+        self.disks
+    }
+
     fn init(&mut self, world: &World) -> Result<(), SimError> {
         let shapes = shapes_in_order::<Spherocylinder>(world);
         if shapes.is_empty() {
@@ -321,6 +332,10 @@ impl Narrowphase<Space2> for SpineContacts {
         self.half_length = shapes.iter().map(|s| 0.5 * s.spine_length).collect();
         self.diameter = shapes.iter().map(|s| s.diameter).collect();
         self.disks = self.half_length.iter().all(|&h| h == 0.0);
+        // What was derived from the old particles' diameters for a list.
+        self.consts.clear();
+        self.consts_version = None;
+        self.shares = parallel::Scratch::default();
         self.packed = self
             .diameter
             .iter()

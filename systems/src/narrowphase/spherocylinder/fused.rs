@@ -10,7 +10,7 @@
 //! branch on the outcome of a pair: a pair out of contact adds exact zeros, selected rather
 //! than branched over (a dense packing makes the contact test a coin flip).
 
-use super::pair_lanes::{element, Batch, BoxLanes, PairLanes, Sources, V2};
+use super::pair_lanes::{element, Batch, BoxLanes, Consts, PairLanes, Sources, V2};
 use super::{PairGeometry, SpineContacts};
 use crate::broadphase::Candidates;
 use crate::contact::{Contact, ContactList};
@@ -18,7 +18,7 @@ use crate::error::SimError;
 use crate::forces::{Accumulators, Configuration, Outputs};
 #[cfg(target_arch = "x86_64")]
 use crate::lanes::F4;
-use crate::lanes::{AddRows, Lanes, F2};
+use crate::lanes::{AddPairs, Lanes, LoadLanes, F2};
 use crate::space::{Space, Space2};
 use crate::system::{Deepest, Totals};
 use glam::{DMat2, DVec2};
@@ -68,15 +68,22 @@ pub(super) struct Share {
 
 impl PairGeometry {
     /// The harmonic law's share of this pair: `k_e (1 - xi) grad xi`, its torques and energy,
-    /// exact zeros out of contact.
+    /// exact zeros out of contact. `CENTRAL` (disks): the torques are zero (see
+    /// [`Narrowphase::central`](crate::forces::Narrowphase::central)).
     #[inline(always)]
-    fn harmonic(&self, stiffness: f64) -> Share {
+    fn harmonic<const CENTRAL: bool>(&self, stiffness: f64) -> Share {
         let overlap = 1.0 - self.xi;
         // As the general law forms it: added to a zero pair force.
         let force = DVec2::ZERO + self.grad * (stiffness * overlap);
         let energy = 0.5 * stiffness * overlap * overlap;
-        let torque_i = Space2::cross(self.arm_i, force);
-        let torque_j = Space2::cross(self.arm_j, force);
+        let (torque_i, torque_j) = if CENTRAL {
+            (0.0, 0.0)
+        } else {
+            (
+                Space2::cross(self.arm_i, force),
+                Space2::cross(self.arm_j, force),
+            )
+        };
         let keep = self.touching;
         let force = if keep { force } else { DVec2::ZERO };
         let torque_j = if keep { torque_j } else { 0.0 };
@@ -86,7 +93,8 @@ impl PairGeometry {
             energy: if keep { energy } else { 0.0 },
             overlap: if keep { overlap } else { f64::NEG_INFINITY },
             neg_force: -force,
-            neg_torque_j: -torque_j,
+            // Zero rather than minus zero for central forces (the same sums either way).
+            neg_torque_j: if CENTRAL { 0.0 } else { -torque_j },
         }
     }
 }
@@ -105,8 +113,10 @@ impl<L: Lanes> PairLanes<L> {
     /// zero first (which turns a `-0` into `+0`): only the sums read it then, and they are
     /// the same either way (they start at `+0`, and a sum is `-0` only when both terms
     /// are), as are the torques it gives wherever they are not masked to zero.
+    /// `CENTRAL` (disks): the torques are zero, and the arms are formed only for an observed
+    /// pair's contact.
     #[inline(always)]
-    fn harmonic<const OBSERVED: bool>(&self, stiffness: f64) -> Shares<L> {
+    fn harmonic<const OBSERVED: bool, const CENTRAL: bool>(&self, stiffness: f64) -> Shares<L> {
         let k = L::splat(stiffness);
         let overlap = L::splat(1.0) - self.xi;
         let magnitude = k * overlap;
@@ -120,8 +130,14 @@ impl<L: Lanes> PairLanes<L> {
             self.grad.scale(magnitude)
         };
         let energy = L::splat(0.5 * stiffness) * overlap * overlap;
-        let torque_i = (self.arm_i.x * force.y) - (self.arm_i.y * force.x);
-        let torque_j = (self.arm_j.x * force.y) - (self.arm_j.y * force.x);
+        let (torque_i, torque_j) = if CENTRAL {
+            (L::zero(), L::zero())
+        } else {
+            (
+                (self.arm_i.x * force.y) - (self.arm_i.y * force.x),
+                (self.arm_j.x * force.y) - (self.arm_j.y * force.x),
+            )
+        };
         let keep = self.touching;
         Shares {
             force: V2 {
@@ -187,12 +203,18 @@ pub(super) trait Accumulate {
     /// for one more contact.
     unsafe fn add<const OBSERVED: bool>(&mut self, i: u32, j: u32, p: &PairGeometry, s: &Share);
     /// Takes the shares `s` of the pairs of `batch`, lane `l` for pair `batch[l]` (of
-    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order.
+    /// geometry `p`, read only when `OBSERVED`), one pair after the other in pair order;
+    /// `CENTRAL`: their torques are zero (and need not be added).
     ///
     /// # Safety
     /// As [`add`](Self::add) for every pair of `batch`, which holds `L::N` pairs.
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
@@ -218,6 +240,7 @@ unsafe fn add_each<A: Accumulate, L: Lanes, const OBSERVED: bool>(
     p: &PairLanes<L>,
     s: &Shares<L>,
 ) {
+    // (For central forces `torque_j` is zero and `-0` is added: the same sums as `+0`.)
     let (neg_fx, neg_fy, neg_tj) = (-s.force.x, -s.force.y, -s.torque_j);
     each_lane!(L::N, l, {
         // SAFETY: a batch holds `L::N` pairs.
@@ -322,7 +345,12 @@ impl Accumulate for Rows<'_> {
     }
 
     #[inline(always)]
-    unsafe fn add_batch<L: AddRows, const SCALED: bool, const OBSERVED: bool>(
+    unsafe fn add_batch<
+        L: AddPairs,
+        const SCALED: bool,
+        const OBSERVED: bool,
+        const CENTRAL: bool,
+    >(
         &mut self,
         batch: Batch<'_, SCALED>,
         p: &PairLanes<L>,
@@ -333,7 +361,7 @@ impl Accumulate for Rows<'_> {
             return unsafe { add_each::<_, L, OBSERVED>(self, batch.pairs, p, s) };
         }
         // SAFETY: the caller's promise.
-        unsafe { add_batch_rows(self.records.as_mut_ptr(), batch, s) }
+        unsafe { add_batch_rows::<L, SCALED, CENTRAL>(self.records.as_mut_ptr(), batch, s) }
     }
 
     fn swept(&mut self) -> &mut Swept {
@@ -358,13 +386,14 @@ pub(super) unsafe fn add_share(r: *mut SumRecord, i: u32, j: u32, s: &Share) {
 }
 
 /// [`add_share`] for the pairs of `batch`, lane `l` for pair `batch[l]`, one pair after the
-/// other: a transpose of the four shares into rows and one packed addition per particle.
+/// other: a transpose of the four shares into rows and one packed addition per particle
+/// (`CENTRAL`: zero torques, so only the forces, two numbers per particle).
 ///
 /// # Safety
 /// As [`add_share`] for every pair of `batch`, which holds `L::N` pairs (and their offsets
 /// when `SCALED`).
 #[inline(always)]
-pub(super) unsafe fn add_batch_rows<L: AddRows, const SCALED: bool>(
+pub(super) unsafe fn add_batch_rows<L: AddPairs, const SCALED: bool, const CENTRAL: bool>(
     r: *mut SumRecord,
     batch: Batch<'_, SCALED>,
     s: &Shares<L>,
@@ -372,6 +401,14 @@ pub(super) unsafe fn add_batch_rows<L: AddRows, const SCALED: bool>(
     // SAFETY: the caller's promise; records are 32-byte aligned, four `f64` each.
     unsafe {
         let at = |k: usize| element(r, k) as *mut f64;
+        if CENTRAL {
+            // The torques stay as they are: zero.
+            return L::add_pairs(
+                |l| at(batch.first(l)),
+                [s.force.x, s.force.y],
+                |l| at(batch.second(l)),
+            );
+        }
         // Particle i adds `[f_x, f_y, tau_i]` (and `tau_j` in the fourth number, which
         // nobody reads), particle j `[-f_x, -f_y, -tau_j]` (and `-tau_i`).
         L::add_rows(
@@ -564,6 +601,7 @@ impl SpineContacts {
                     cfg,
                     pairs,
                     index,
+                    candidates.version.filter(|_| vouched),
                     stiffness,
                     outputs.deepest,
                     acc,
@@ -625,21 +663,34 @@ impl SpineContacts {
                 let offsets = candidates
                     .offsets
                     .filter(|o| vouched && o.len() == pairs.len());
+                // The pairs' constants, kept while the list is the same (its version).
+                let consts = match (offsets, candidates.version) {
+                    (Some(_), Some(version)) => {
+                        if self.consts_version != Some(version) || self.consts.len() != pairs.len()
+                        {
+                            self.consts.clear();
+                            self.consts.extend(&self.packed, !self.disks, pairs);
+                            self.consts_version = Some(version);
+                        }
+                        Some(self.consts.view())
+                    }
+                    _ => None,
+                };
                 // SAFETY: every index of `pairs` is below `n` (checked above, or vouched for
                 // by the list, whose offsets are its pairs'), `cfg` holds `n` particles,
                 // there is a record for each, and in observed mode a slot for every pair.
                 unsafe {
                     if observed {
                         self.dispatch_with::<_, true, true>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     } else if outputs.deepest {
                         self.dispatch_with::<_, false, true>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     } else {
                         self.dispatch_with::<_, false, false>(
-                            cfg, pairs, offsets, stiffness, &mut sink,
+                            cfg, pairs, offsets, consts, stiffness, &mut sink,
                         )
                     }
                 }
@@ -684,8 +735,10 @@ impl SpineContacts {
     /// width is chosen (the one-thread and the parallel pass both come here); both widths
     /// give every pair bitwise the same share and the sink the same shares in the same order,
     /// so the results do not depend on the machine. Finds the deepest overlap if `DEEPEST`
-    /// (always when observed; otherwise it is left minus infinity), and reads the particles
-    /// at `offsets` if given (see [`Batch`]).
+    /// (always when observed; otherwise it is left minus infinity), reads the particles at
+    /// `offsets` if given (see [`Batch`]) and, where given with them, the pair constants
+    /// from `consts` (a [`PairTable`](super::pair_lanes::PairTable) of `pairs`, one per
+    /// pair: checked), which gives the same bits in fewer instructions than forming them.
     ///
     /// # Safety
     /// As [`Accumulate::add`], for every pair; every index below `self.packed.len()`, and
@@ -697,19 +750,27 @@ impl SpineContacts {
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
         stiffness: f64,
         sink: &mut A,
     ) {
+        // The kernel reads the table unchecked: one entry per pair, with the half lengths
+        // unless disks.
+        assert!(consts.is_none_or(|c| c.len() == pairs.len() && c.halves() != self.disks));
         #[cfg(target_arch = "x86_64")]
         if crate::lanes::avx() {
             // SAFETY: the CPU runs AVX; the rest is the caller's promise.
             return unsafe {
-                self.dispatch_avx_with::<A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+                self.dispatch_avx_table::<A, OBSERVED, DEEPEST>(
+                    cfg, pairs, offsets, consts, stiffness, sink,
+                )
             };
         }
         // SAFETY: the caller's promise.
         unsafe {
-            self.dispatch_at_with::<F2, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+            self.dispatch_at_table::<F2, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, consts, stiffness, sink,
+            )
         }
     }
 
@@ -737,6 +798,7 @@ impl SpineContacts {
     ///
     /// # Safety
     /// As [`Self::dispatch_avx`].
+    #[cfg(test)]
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn dispatch_avx_with<A: Accumulate, const OBSERVED: bool, const DEEPEST: bool>(
@@ -749,7 +811,37 @@ impl SpineContacts {
     ) {
         // SAFETY: the caller's promise.
         unsafe {
-            self.dispatch_at_with::<F4, A, OBSERVED, DEEPEST>(cfg, pairs, offsets, stiffness, sink)
+            self.dispatch_avx_table::<A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, None, stiffness, sink,
+            )
+        }
+    }
+
+    /// [`Self::dispatch_with`] on four lanes, compiled for AVX (so that its
+    /// intrinsics inline): the fused pass's hot loop.
+    ///
+    /// # Safety
+    /// The CPU runs AVX, and as [`Self::dispatch_with`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn dispatch_avx_table<
+        A: Accumulate,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        // SAFETY: the caller's promise.
+        unsafe {
+            self.dispatch_at_table::<F4, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, consts, stiffness, sink,
+            )
         }
     }
 
@@ -761,7 +853,7 @@ impl SpineContacts {
     // width here.
     #[cfg(test)]
     #[inline(always)]
-    pub(super) unsafe fn dispatch_at<L: AddRows, A: Accumulate, const OBSERVED: bool>(
+    pub(super) unsafe fn dispatch_at<L: LoadLanes, A: Accumulate, const OBSERVED: bool>(
         &self,
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
@@ -775,9 +867,10 @@ impl SpineContacts {
     ///
     /// # Safety
     /// As [`Self::dispatch_at`].
+    #[cfg(test)]
     #[inline(always)]
     unsafe fn dispatch_at_with<
-        L: AddRows,
+        L: LoadLanes,
         A: Accumulate,
         const OBSERVED: bool,
         const DEEPEST: bool,
@@ -790,22 +883,63 @@ impl SpineContacts {
         sink: &mut A,
     ) {
         unsafe {
-            match (self.disks, offsets) {
-                (true, Some(o)) => self
-                    .sweep::<L, A, true, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
-                (false, Some(o)) => self
-                    .sweep::<L, A, false, true, OBSERVED, DEEPEST>(cfg, pairs, o, stiffness, sink),
-                (true, None) => self.sweep::<L, A, true, false, OBSERVED, DEEPEST>(
+            self.dispatch_at_table::<L, A, OBSERVED, DEEPEST>(
+                cfg, pairs, offsets, None, stiffness, sink,
+            )
+        }
+    }
+
+    /// [`Self::dispatch_at_with`], reading the pair constants from `consts` where given
+    /// with `offsets`.
+    ///
+    /// # Safety
+    /// As [`Self::dispatch_with`] (and `L` must run on this CPU).
+    #[inline(always)]
+    unsafe fn dispatch_at_table<
+        L: LoadLanes,
+        A: Accumulate,
+        const OBSERVED: bool,
+        const DEEPEST: bool,
+    >(
+        &self,
+        cfg: &Configuration<Space2>,
+        pairs: &[(u32, u32)],
+        offsets: Option<&[[u32; 2]]>,
+        consts: Option<Consts<'_>>,
+        stiffness: f64,
+        sink: &mut A,
+    ) {
+        let none = Consts::default();
+        unsafe {
+            match (self.disks, offsets, consts) {
+                (true, Some(o), Some(c)) => self
+                    .sweep::<L, A, true, true, true, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, c, stiffness, sink,
+                    ),
+                (false, Some(o), Some(c)) => self
+                    .sweep::<L, A, false, true, true, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, c, stiffness, sink,
+                    ),
+                (true, Some(o), None) => self.sweep::<L, A, true, true, false, OBSERVED, DEEPEST>(
+                    cfg, pairs, o, none, stiffness, sink,
+                ),
+                (false, Some(o), None) => self
+                    .sweep::<L, A, false, true, false, OBSERVED, DEEPEST>(
+                        cfg, pairs, o, none, stiffness, sink,
+                    ),
+                (true, None, _) => self.sweep::<L, A, true, false, false, OBSERVED, DEEPEST>(
                     cfg,
                     pairs,
                     &[],
+                    none,
                     stiffness,
                     sink,
                 ),
-                (false, None) => self.sweep::<L, A, false, false, OBSERVED, DEEPEST>(
+                (false, None, _) => self.sweep::<L, A, false, false, false, OBSERVED, DEEPEST>(
                     cfg,
                     pairs,
                     &[],
+                    none,
                     stiffness,
                     sink,
                 ),
@@ -814,13 +948,16 @@ impl SpineContacts {
     }
 
     /// # Safety
-    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets.
+    /// As [`Self::dispatch_with`]; when `SCALED`, `offsets` are the pairs' offsets; when
+    /// `TABLE`, `consts` holds the pairs' constants.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn sweep<
-        L: AddRows,
+        L: LoadLanes,
         A: Accumulate,
         const DISKS: bool,
         const SCALED: bool,
+        const TABLE: bool,
         const OBSERVED: bool,
         const DEEPEST: bool,
     >(
@@ -828,29 +965,40 @@ impl SpineContacts {
         cfg: &Configuration<Space2>,
         pairs: &[(u32, u32)],
         offsets: &[[u32; 2]],
+        consts: Consts<'_>,
         stiffness: f64,
         sink: &mut A,
     ) {
         debug_assert!(!SCALED || offsets.len() == pairs.len());
+        debug_assert!(!TABLE || consts.len() == pairs.len());
         let lanes = BoxLanes::<L>::new(cfg.geometry);
         let src = Sources::new(self, cfg.kin);
-        let batches = pairs.chunks_exact(L::N);
-        let rest = batches.remainder();
+        let whole = pairs.len() / L::N;
+        let rest = &pairs[whole * L::N..];
         // Crossings are collected as a mask and located afterwards: they end the run, so the
-        // sweep does not pay for finding the first one as it goes.
-        let mut crossed = 0u32;
+        // sweep does not pay for finding the first one as it goes. The mask stays in a
+        // register (one `or` per batch, where taking its bits out takes one more; the
+        // spherocylinder kernel spills it, and still takes fewer instructions this way:
+        // measured 268 per particle-step at alpha = 1 with the bits taken, 263 without).
+        let mut crossed_lanes = L::zero();
         // The deepest overlap so far and the index of its pair (a later pair wins a tie, as
         // in the general pipeline), taken pair by pair in pair order as the scalar routine
         // does, so the outcome is the same at any width. A batch is looked into only if one
         // of its overlaps is at least the deepest so far, which once a contact is found is
         // rare (a packing has few record overlaps): one comparison per batch and one
         // register, where tracking each lane's deepest pair took four registers, which the
-        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4).
+        // kernel spilled (measured: 21 instructions per batch at alpha = 1, now about 4). The
+        // test takes the overlaps before the contact mask makes the others minus infinity,
+        // and the mask itself (`vtestpd` of the two, 2 instructions fewer than the select
+        // and its constant): the same batches are looked into, but for those without a
+        // contact while none was found yet, whose pairs would only have replaced the index
+        // of a minus infinity that nobody reads.
         let mut best = (f64::NEG_INFINITY, 0usize);
         let mut best_lanes = L::splat(f64::NEG_INFINITY);
-        for (b, batch) in batches.enumerate() {
+        for b in 0..whole {
             let batch = Batch::<SCALED> {
-                pairs: batch,
+                // SAFETY: batch `b` is within the pairs.
+                pairs: unsafe { pairs.get_unchecked(b * L::N..(b + 1) * L::N) },
                 // SAFETY: when `SCALED`, there is an offset for every pair.
                 offsets: if SCALED {
                     unsafe { offsets.get_unchecked(b * L::N..(b + 1) * L::N) }
@@ -858,10 +1006,15 @@ impl SpineContacts {
                     &[]
                 },
             };
-            let p = unsafe { self.pair_lanes::<L, DISKS, SCALED>(src, &lanes, batch) };
-            crossed |= p.crossed.bitmask();
-            let s = p.harmonic::<OBSERVED>(stiffness);
-            if (DEEPEST || OBSERVED) && s.overlap.ge(best_lanes).bitmask() != 0 {
+            // SAFETY: when `TABLE`, there are constants for every pair.
+            let p = unsafe {
+                self.pair_lanes::<L, DISKS, SCALED, TABLE>(src, &lanes, batch, consts, b * L::N)
+            };
+            crossed_lanes = crossed_lanes | p.crossed;
+            let s = p.harmonic::<OBSERVED, DISKS>(stiffness);
+            // `1 - xi` as the law forms it (the same expression, formed once).
+            let overlap = L::splat(1.0) - p.xi;
+            if (DEEPEST || OBSERVED) && (overlap.ge(best_lanes) & p.touching).bitmask() != 0 {
                 for l in 0..L::N {
                     let overlap = s.overlap.lane(l);
                     if overlap >= best.0 {
@@ -871,15 +1024,15 @@ impl SpineContacts {
                 best_lanes = L::splat(best.0);
             }
             // SAFETY: a batch holds `L::N` pairs; the rest is the caller's promise.
-            unsafe { sink.add_batch::<L, SCALED, OBSERVED>(batch, &p, &s) };
+            unsafe { sink.add_batch::<L, SCALED, OBSERVED, DISKS>(batch, &p, &s) };
         }
         // The last pairs (fewer than a batch) one at a time: the scalar routine gives bitwise
         // what a lane would.
-        let mut any_crossed = crossed != 0;
+        let mut any_crossed = crossed_lanes.bitmask() != 0;
         for (k, &(i, j)) in rest.iter().enumerate() {
             let p = self.pair::<DISKS>(cfg, i, j);
             any_crossed |= p.crossed;
-            let share = p.harmonic(stiffness);
+            let share = p.harmonic::<DISKS>(stiffness);
             if (DEEPEST || OBSERVED) && share.overlap >= best.0 {
                 best = (share.overlap, pairs.len() - rest.len() + k);
             }

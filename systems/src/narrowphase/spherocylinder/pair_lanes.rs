@@ -2,9 +2,9 @@
 //! AVX): the same operations in the same order, so each lane holds bitwise what the scalar
 //! routine gives for its pair, whatever the width.
 
-use super::{Packed, SpineContacts};
+use super::{Packed, PairConstants, SpineContacts};
 use crate::bodies::Kinematics;
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, LoadLanes};
 use crate::narrowphase::spine::PARALLEL_EPS;
 use crate::sim_box::{Geometry, ROUNDING_MAGIC};
 use crate::space::{Angle2, Space2};
@@ -84,6 +84,163 @@ impl<const SCALED: bool> Batch<'_, SCALED> {
                 self.offsets.get_unchecked(l)[1] as usize
             } else {
                 8 * self.pairs.get_unchecked(l).1 as usize
+            }
+        }
+    }
+}
+
+/// The constants of each pair of a list, as the lane kernel reads them: in blocks of four
+/// pairs, each constant of the four side by side (a row), so that the lanes of a batch's
+/// pairs are one load per constant at a fixed distance from one pointer (the load folds
+/// into the instruction that uses it), where forming them from the two diameters takes a
+/// gather of both particles' diameters, a division and five more operations per batch (17
+/// of the 124 instructions of four disk pairs). Made with the same operations as
+/// [`PairConstants::new`], so the same bits. Spherocylinders' blocks hold the two half
+/// lengths too, which saves their gather (and the register of its array). Made again only
+/// when the list changes (see [`Candidates::version`]): 32 bytes per pair (48 with the
+/// half lengths), read in order.
+///
+/// [`Candidates::version`]: crate::broadphase::Candidates::version
+#[derive(Clone, Debug, Default)]
+pub(super) struct PairTable {
+    rows: Vec<Row>,
+    len: usize,
+    /// Whether the blocks hold the half lengths (rows [`WITH_HALVES`] each, [`DISK_ROWS`]
+    /// otherwise).
+    halves: bool,
+}
+
+/// One constant of four pairs, aligned so that its load never straddles two cache lines.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Row([f64; 4]);
+
+/// Rows per block: `inv_dij, dij2, ratio_i, crossing`, then `h_i, h_j` with the half
+/// lengths.
+const DISK_ROWS: usize = 4;
+const WITH_HALVES: usize = 6;
+
+impl PairTable {
+    /// No pairs.
+    pub fn clear(&mut self) {
+        self.rows.clear();
+        self.len = 0;
+    }
+
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Appends the constants of `pairs`, particles of `packed` (indices checked), with their
+    /// half lengths if `halves` (a table holds them for all its pairs or for none: an empty
+    /// table takes `halves`, others must have it already).
+    pub fn extend(&mut self, packed: &[Packed], halves: bool, pairs: &[(u32, u32)]) {
+        if self.len == 0 {
+            self.halves = halves;
+        }
+        assert_eq!(
+            self.halves, halves,
+            "a table holds half lengths for all or none"
+        );
+        let width = if halves { WITH_HALVES } else { DISK_ROWS };
+        for &(i, j) in pairs {
+            let (a, b) = (packed[i as usize], packed[j as usize]);
+            let c = PairConstants::new(a.diameter, b.diameter);
+            let l = self.len % 4;
+            if l == 0 {
+                self.rows.resize(self.rows.len() + width, Row::default());
+            }
+            let block = self.rows.len() - width;
+            let values = [
+                c.inv_dij,
+                c.dij2,
+                c.ratio_i,
+                c.crossing,
+                a.half_length,
+                b.half_length,
+            ];
+            for (r, v) in values.into_iter().take(width).enumerate() {
+                self.rows[block + r].0[l] = v;
+            }
+            self.len += 1;
+        }
+    }
+
+    /// The table as the kernel reads it.
+    pub fn view(&self) -> Consts<'_> {
+        Consts {
+            rows: &self.rows,
+            len: self.len,
+            halves: self.halves,
+        }
+    }
+}
+
+/// A [`PairTable`] or a part of it from a block on, lent to the kernel.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Consts<'a> {
+    rows: &'a [Row],
+    len: usize,
+    halves: bool,
+}
+
+/// A batch's constants, lane `l` for pair `k + l` (see [`Consts::lanes`]); the half lengths
+/// are zero unless the table holds them.
+pub(super) struct ConstLanes<L> {
+    pub inv_dij: L,
+    pub dij2: L,
+    pub ratio_i: L,
+    pub crossing: L,
+    pub hi: L,
+    pub hj: L,
+}
+
+impl<'a> Consts<'a> {
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the blocks hold the half lengths.
+    pub fn halves(&self) -> bool {
+        self.halves
+    }
+
+    /// Pairs `r`, if `r` starts a block (a multiple of 4) within the table.
+    pub fn slice(self, r: std::ops::Range<usize>) -> Option<Self> {
+        let width = if self.halves { WITH_HALVES } else { DISK_ROWS };
+        (r.start % 4 == 0 && r.start <= r.end && r.end <= self.len).then(|| Consts {
+            rows: &self.rows[r.start / 4 * width..],
+            len: r.end - r.start,
+            halves: self.halves,
+        })
+    }
+
+    /// The constants of pairs `k..k + L::N`, with the half lengths if `halves` (a constant
+    /// where the kernel is compiled, which it always inlines).
+    ///
+    /// # Safety
+    /// The table holds those pairs, and `k` is a multiple of `L::N` (2 or 4), so that they
+    /// are in one block; it holds the half lengths if and only if `halves`.
+    #[inline(always)]
+    pub unsafe fn lanes<L: LoadLanes>(self, k: usize, halves: bool) -> ConstLanes<L> {
+        debug_assert!(k + L::N <= self.len && k % L::N == 0 && 4 % L::N == 0);
+        debug_assert_eq!(self.halves, halves);
+        let width = if halves { WITH_HALVES } else { DISK_ROWS };
+        // SAFETY: the caller's promise: constant `c` of pair `k` is `f64` number
+        // `4 (width (k / 4) + c) + k % 4` of the rows, and the `L::N` pairs from `k` are in
+        // one block.
+        unsafe {
+            let p = (self.rows.as_ptr() as *const f64).add(4 * width * (k / 4) + k % 4);
+            let row = |c: usize| L::load_at(p.add(4 * c));
+            ConstLanes {
+                inv_dij: row(0),
+                dij2: row(1),
+                ratio_i: row(2),
+                crossing: row(3),
+                hi: if halves { row(4) } else { L::zero() },
+                hj: if halves { row(5) } else { L::zero() },
             }
         }
     }
@@ -204,17 +361,27 @@ fn nearest_integer<L: Lanes>(x: L) -> L {
 
 impl SpineContacts {
     /// The contact geometry of pairs `batch[l]` of the particles `src`, lane `l` for
-    /// `l < L::N`.
+    /// `l < L::N`; when `TABLE`, the pair constants (and half lengths) are those of pairs
+    /// `at..at + L::N` of `consts` (the batch's own: the same bits as formed here from the
+    /// particles).
     ///
     /// # Safety
     /// `batch` must hold `L::N` pairs (and their offsets when `SCALED`), every index below
-    /// the length of each array of `src`.
+    /// the length of each array of `src`; when `TABLE`, `consts` must hold pairs
+    /// `at..at + L::N` (`at` a multiple of `L::N`), with their half lengths unless `DISKS`.
     #[inline(always)]
-    pub(super) unsafe fn pair_lanes<L: Lanes, const DISKS: bool, const SCALED: bool>(
+    pub(super) unsafe fn pair_lanes<
+        L: LoadLanes,
+        const DISKS: bool,
+        const SCALED: bool,
+        const TABLE: bool,
+    >(
         &self,
         src: Sources<'_>,
         geom: &BoxLanes<L>,
         batch: Batch<'_, SCALED>,
+        consts: Consts<'_>,
+        at: usize,
     ) -> PairLanes<L> {
         let Sources {
             pos: positions,
@@ -250,7 +417,8 @@ impl SpineContacts {
         let shift = d.sub(raw);
 
         // Diameters and half lengths, and the pair constants as `PairConstants::new` forms
-        // them (the same operations, so the same bits as the scalar routine's table).
+        // them (the same operations, so the same bits as the scalar routine's table), or
+        // from the list's table.
         let ((di, hi), (dj, hj)) = unsafe {
             (
                 L::load_pairs(|l| packed(i(l))),
@@ -258,12 +426,21 @@ impl SpineContacts {
             )
         };
         let sum = di + dj;
-        let inv_sum = L::splat(1.0) / sum;
+        // `d_ij` only for an observed pair's contact: unread (and so not formed, nor the
+        // diameters gathered for it) otherwise.
         let dij = L::splat(0.5) * sum;
-        let dij2 = dij * dij;
-        let inv_dij = L::splat(2.0) * inv_sum;
-        let ratio_i = di * inv_sum;
-        let crossing = L::splat(super::CROSSING) * dij;
+        let (inv_dij, dij2, ratio_i, crossing, hi, hj) = if TABLE {
+            // SAFETY: the caller's promise (the table holds the half lengths unless disks).
+            let c = unsafe { consts.lanes::<L>(at, !DISKS) };
+            (c.inv_dij, c.dij2, c.ratio_i, c.crossing, c.hi, c.hj)
+        } else {
+            let inv_sum = L::splat(1.0) / sum;
+            let dij2 = dij * dij;
+            let inv_dij = L::splat(2.0) * inv_sum;
+            let ratio_i = di * inv_sum;
+            let crossing = L::splat(super::CROSSING) * dij;
+            (inv_dij, dij2, ratio_i, crossing, hi, hj)
+        };
 
         let ui = V2::from(unsafe { L::load_pairs(|l| axis(i(l))) });
         let (closest, dist2, si) = if DISKS {
@@ -286,7 +463,9 @@ impl SpineContacts {
         let point = on_i.sub(normal.scale(ratio_i * r));
         PairLanes {
             touching,
-            crossed: touching & r.lt(crossing),
+            // `r < crossing` implies `dist2 < dij2` (`crossing` is `1e-12 d_ij`), so this
+            // is `touching & r.lt(crossing)`, the scalar routine's test, without the `and`.
+            crossed: r.lt(crossing),
             xi: r * inv_dij,
             grad: normal.scale(inv_dij),
             normal,
