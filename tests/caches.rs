@@ -25,7 +25,7 @@ const K_E: f64 = 1.0;
 fn packing(alpha: f64, count: usize, size_ratio: f64, seed: u64) -> Simulation<Space2> {
     let text = format!(
         "(name: \"caches\", seed: {seed}, particles: Bidisperse(shape: Spherocylinder(alpha: {alpha:?}), \
-         count: {count}, phi: 0.85, size_ratio: {size_ratio:?}), box: LeesEdwards(strain_rate: 0.05), \
+         count: {count}, phi: 0.9, size_ratio: {size_ratio:?}), box: LeesEdwards(strain_rate: 0.05), \
          dynamics: {}, run: (duration: Steps(1000)))",
         dynamics(K_E, 1.0, 0.02)
     );
@@ -89,6 +89,7 @@ fn interleaved_simulations_sum_as_a_fresh_pipeline() {
     let pools = [pool(1), pool(2)];
     let mut sims = vec![packing(0.0, 96, 1.4, 3), packing(1.5, 96, 2.0, 4)];
     let mut refreshes = vec![0; 3];
+    let mut contacts = vec![0; 3];
     for step in 0..120usize {
         if step == 40 {
             sims.push(packing(0.5, 96, 1.2, 5));
@@ -101,6 +102,7 @@ fn interleaved_simulations_sum_as_a_fresh_pipeline() {
                 sim.integrator.observe_next(observed);
                 sim.prepare().unwrap();
             });
+            contacts[s] += sim.state.contacts.len();
             let (force, torque) = fresh_sums(&sim.state);
             assert_eq!(
                 bits2(&sim.state.force),
@@ -119,6 +121,8 @@ fn interleaved_simulations_sum_as_a_fresh_pipeline() {
     // The lists were refreshed on the way (their pair counts changed): the tables were made
     // again, and a stale one would have been read with the wrong constants.
     assert!(refreshes.iter().all(|&r| r > 3), "refreshes {refreshes:?}");
+    // And the sums compared were of packings in contact.
+    assert!(contacts.iter().all(|&c| c > 1000), "contacts {contacts:?}");
 }
 
 /// Everything a step leaves in the state, as bits, but for energy and virial (which an
@@ -286,7 +290,8 @@ fn verlet_totals_of_observed_steps_are_those_of_a_simulation_never_told() {
 fn a_mixed_set_of_disks_and_spherocylinders_gets_its_torques() {
     use tumble_systems::components::{ParticleIndex, Spherocylinder};
     use tumble_systems::forces::{Narrowphase, Outputs};
-    let sim = packing(1.0, 96, 1.4, 9);
+    let mut sim = packing(1.0, 96, 1.4, 9);
+    sim.prepare().unwrap();
     let st = &sim.state;
     let mut world = hecs::World::new();
     let mut disks = Vec::new();
@@ -364,17 +369,19 @@ fn squeezed() -> Simulation<Space2> {
     let text = common::explicit_scene(
         0.0,
         [12.0, 12.0],
-        "PureShear(strain_rate: 45.0)",
+        "PureShear(strain_rate: 90.0)",
         &particles,
         &dynamics(K_E, 1.0, 0.02),
-        10,
+        1,
     );
     let mut sim = build(&text);
     // A stiffness no scene would pass: the squeezed disks' forces add up past the largest
     // float, so the end-of-step sums are infinite though every one of their terms is finite.
     let pipeline = ForcePipeline::<Space2> {
         narrowphase: Box::new(SpineContacts::new()),
-        laws: vec![Box::new(HarmonicRepulsion { stiffness: 1e308 })],
+        laws: vec![Box::new(HarmonicRepulsion {
+            stiffness: f64::MAX,
+        })],
     };
     let mobility = Box::new(tumble_systems::drag::MeanFieldDrag::new(1.0));
     let mut heun = tumble_systems::integrate::heun::Heun::new(pipeline, mobility);
@@ -391,11 +398,11 @@ fn squeezed() -> Simulation<Space2> {
 /// a fresh one from the same state.
 #[test]
 fn a_step_whose_end_sums_are_not_finite_names_its_culprit_and_leaves_the_records_clean() {
-    for rehomed in [false, true] {
+    for rehomed in [true, false] {
         let mut sim = squeezed();
-        let before = state_bits(&sim.state);
         for attempt in 0..2 {
             sim.prepare().unwrap();
+            let before = state_bits(&sim.state);
             assert_eq!(sim.state.contacts.len(), 0, "a contact at the start");
             if rehomed {
                 rehome(&mut sim.state);
@@ -406,7 +413,7 @@ fn a_step_whose_end_sums_are_not_finite_names_its_culprit_and_leaves_the_records
                     particle: 0,
                     what,
                 }) => assert!(what.contains("force"), "{what}"),
-                other => panic!("attempt {attempt}: {other:?}"),
+                other => panic!("attempt {attempt}, rehomed {rehomed}: {other:?}"),
             }
             assert_eq!(state_bits(&sim.state), before, "the state changed");
         }
