@@ -12,6 +12,7 @@ mod common;
 use common::dynamics;
 use glam::DVec2;
 use tumble::model::{build_2d, build_3d, Simulation};
+use tumble_systems::broadphase::INDEXED_FROM;
 use tumble_systems::contact::ContactList;
 use tumble_systems::forces::{Accumulators, Configuration, ForcePipeline, HarmonicRepulsion};
 use tumble_systems::narrowphase::spherocylinder::SpineContacts;
@@ -23,9 +24,20 @@ const K_E: f64 = 1.0;
 /// A sheared bidisperse 2D packing under the default overdamped dynamics (stiffness
 /// [`K_E`]), built with the engine's own compression.
 fn packing(alpha: f64, count: usize, size_ratio: f64, seed: u64) -> Simulation<Space2> {
+    packing_from(alpha, count, size_ratio, seed, "Compressed")
+}
+
+/// [`packing`] reaching its packing fraction by `start` (`Compressed` or `Overlapping`).
+fn packing_from(
+    alpha: f64,
+    count: usize,
+    size_ratio: f64,
+    seed: u64,
+    start: &str,
+) -> Simulation<Space2> {
     let text = format!(
         "(name: \"caches\", seed: {seed}, particles: Bidisperse(shape: Spherocylinder(alpha: {alpha:?}), \
-         count: {count}, phi: 0.9, size_ratio: {size_ratio:?}), box: LeesEdwards(strain_rate: 0.05), \
+         count: {count}, phi: 0.9, size_ratio: {size_ratio:?}, start: {start}), box: LeesEdwards(strain_rate: 0.05), \
          dynamics: {}, run: (duration: Steps(1000)))",
         dynamics(K_E, 1.0, 0.02)
     );
@@ -39,6 +51,15 @@ fn resolve(text: &str) -> tumble::scene::Resolved {
 
 fn build(text: &str) -> Simulation<Space2> {
     build_2d(&resolve(text)).unwrap_or_else(|e| panic!("scene not built: {e}\n{text}"))
+}
+
+/// Asserts two lists of bits equal, naming the first place they differ (not the lists).
+#[track_caller]
+fn same(a: &[u64], b: &[u64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    if let Some(k) = (0..a.len()).find(|&k| a[k] != b[k]) {
+        panic!("{what}: word {k} of {} differs", a.len());
+    }
 }
 
 fn bits2(v: &[DVec2]) -> Vec<u64> {
@@ -80,16 +101,22 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 
 /// Question 1: the pair constants are kept per narrowphase while its list's version is the
 /// same. Simulations of different sizes and shapes (disks, spherocylinders, another size
-/// ratio) stepped in turns in one process, one more built halfway, each step on one or two
-/// threads by turns (the one-thread table and the two-thread split of one narrowphase both
-/// in use), observed or not: after every `prepare` the sums the state holds are bitwise
+/// ratio, and disks enough for a near list long enough to be shared out over threads)
+/// stepped in turns in one process, one more built halfway, each step on one or two threads
+/// by turns (the one-thread table and the two-thread split of one narrowphase both in use),
+/// observed or not: after every `prepare` the sums the state holds are bitwise
 /// those of a pipeline made for the particles just then.
 #[test]
 fn interleaved_simulations_sum_as_a_fresh_pipeline() {
     let pools = [pool(1), pool(2)];
-    let mut sims = vec![packing(0.0, 96, 1.4, 3), packing(1.5, 96, 2.0, 4)];
-    let mut refreshes = vec![0; 3];
-    let mut contacts = vec![0; 3];
+    let mut sims = vec![
+        packing(0.0, 96, 1.4, 3),
+        packing(1.5, 96, 2.0, 4),
+        packing_from(0.0, 5000, 1.4, 6, "Overlapping"),
+    ];
+    let mut refreshes = vec![0; 4];
+    let mut contacts = vec![0; 4];
+    let mut shared = 0;
     for step in 0..120usize {
         if step == 40 {
             sims.push(packing(0.5, 96, 1.2, 5));
@@ -104,17 +131,13 @@ fn interleaved_simulations_sum_as_a_fresh_pipeline() {
             });
             contacts[s] += sim.state.contacts.len();
             let (force, torque) = fresh_sums(&sim.state);
-            assert_eq!(
-                bits2(&sim.state.force),
-                bits2(&force),
-                "sim {s} step {step}"
-            );
-            assert_eq!(
-                bits(&sim.state.torque),
-                bits(&torque),
-                "sim {s} step {step}"
-            );
+            let at = format!("sim {s} step {step} (observed {observed})");
+            same(&bits2(&sim.state.force), &bits2(&force), &at);
+            same(&bits(&sim.state.torque), &bits(&torque), &at);
             refreshes[s] += usize::from(before != sim.state.neighbors.near().pairs.len());
+            // The unobserved evaluations of a long list on two threads are shared out.
+            let long = sim.state.neighbors.near().pairs.len() >= INDEXED_FROM;
+            shared += usize::from(long && !observed && (step + s) % 2 == 1);
             pool.install(|| sim.advance()).unwrap();
         }
     }
@@ -123,6 +146,14 @@ fn interleaved_simulations_sum_as_a_fresh_pipeline() {
     assert!(refreshes.iter().all(|&r| r > 3), "refreshes {refreshes:?}");
     // And the sums compared were of packings in contact.
     assert!(contacts.iter().all(|&c| c > 1000), "contacts {contacts:?}");
+    let pairs: Vec<usize> = sims
+        .iter()
+        .map(|s| s.state.neighbors.near().pairs.len())
+        .collect();
+    assert!(
+        shared > 30,
+        "{shared} evaluations shared out, pairs {pairs:?}"
+    );
 }
 
 /// Everything a step leaves in the state, as bits, but for energy and virial (which an
@@ -261,11 +292,8 @@ fn verlet_totals_of_observed_steps_are_those_of_a_simulation_never_told() {
         }
         told.prepare().unwrap();
         plain.prepare().unwrap();
-        assert_eq!(
-            state_bits(&told.state),
-            state_bits(&plain.state),
-            "step {step}"
-        );
+        let at = format!("step {step}");
+        same(&state_bits(&told.state), &state_bits(&plain.state), &at);
         if observed {
             assert_eq!(
                 totals_of(&told.state),
@@ -351,8 +379,9 @@ fn a_mixed_set_of_disks_and_spherocylinders_gets_its_torques() {
                     let (mut c, mut acc) = (ContactList::new(), Accumulators::default());
                     p.evaluate_for(&cfg, candidates, &mut c, &mut acc, outputs)
                         .unwrap();
-                    assert_eq!(bits2(&acc.force), bits2(&general.force), "round {round}");
-                    assert_eq!(bits(&acc.torque), bits(&general.torque), "round {round}");
+                    let at = format!("round {round}, {outputs:?}");
+                    same(&bits2(&acc.force), &bits2(&general.force), &at);
+                    same(&bits(&acc.torque), &bits(&general.torque), &at);
                 }
             }
         }
@@ -415,7 +444,11 @@ fn a_step_whose_end_sums_are_not_finite_names_its_culprit_and_leaves_the_records
                 }) => assert!(what.contains("force"), "{what}"),
                 other => panic!("attempt {attempt}, rehomed {rehomed}: {other:?}"),
             }
-            assert_eq!(state_bits(&sim.state), before, "the state changed");
+            same(
+                &state_bits(&sim.state),
+                &before,
+                "the state after the error",
+            );
         }
         // The disks above taken out of the squeeze (no contact in the step): the step goes
         // through, as a fresh integrator's from the same state.
