@@ -15,7 +15,7 @@
 #![allow(unused_unsafe)] // SSE2 intrinsics are safe to call from Rust 1.87 on, unsafe before.
 
 use glam::DVec3;
-use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Sub};
+use std::ops::{Add, BitAnd, BitOr, BitXor, Div, Mul, Neg, Sub};
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
@@ -462,6 +462,9 @@ binary4!(Div, div, _mm256_div_pd);
 binary4!(BitAnd, bitand, _mm256_and_pd);
 #[cfg(target_arch = "x86_64")]
 binary4!(BitOr, bitor, _mm256_or_pd);
+// The bits that differ: the per-particle sweeps compare rates bit for bit with it.
+#[cfg(target_arch = "x86_64")]
+binary4!(BitXor, bitxor, _mm256_xor_pd);
 
 #[cfg(target_arch = "x86_64")]
 impl Neg for F4 {

@@ -82,12 +82,79 @@ impl<L: Lanes> Turn<L> {
     fn series_lanes(self, theta: L, ux: L, uy: L, w: L) -> (L, L, L) {
         let x = w * self.dt2;
         let (s, c) = series(x);
-        let rx = c * ux - s * uy;
-        let ry = s * ux + c * uy;
-        // One Newton step back onto the unit circle, as `Space2::rotate`.
-        let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
-        (theta + x, rx * scale, ry * scale)
+        turn_by(theta, ux, uy, x, s, c)
     }
+
+    /// The turn at the one rate `w` of every lane, its series formed once, if `w dt` is
+    /// within the series' range (see [`Uniform`]).
+    #[inline(always)]
+    fn uniform(self, w: f64) -> Option<Uniform<L>> {
+        let w = L::splat(w);
+        if !self.in_range(w).is_set(0) {
+            return None;
+        }
+        let x = w * self.dt2;
+        let (s, c) = series(x);
+        Some(Uniform { w, x, s, c })
+    }
+}
+
+/// `(theta, ux, uy)` turned by the angle `x` whose series are `s` and `c`: the rotation of
+/// [`Turn::series_lanes`].
+#[inline(always)]
+fn turn_by<L: Lanes>(theta: L, ux: L, uy: L, x: L, s: L, c: L) -> (L, L, L) {
+    let rx = c * ux - s * uy;
+    let ry = s * ux + c * uy;
+    // One Newton step back onto the unit circle, as `Space2::rotate`.
+    let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
+    (theta + x, rx * scale, ry * scale)
+}
+
+/// One rate of turning `w` for every particle, its angle `x = w dt` and series `s`, `c`
+/// formed once per sweep: disks turn at the flow's vorticity alone (no torques, no
+/// anisotropy), so every particle's rate is the same number, and the series (five
+/// divisions, about twenty instructions per four particles) need not be formed per
+/// particle. A sweep that takes it turns every particle by it and collects the bits in
+/// which each particle's own rate differs from `w` (an `xor`, an `or`); where any does, it
+/// redoes those particles' turns by the scalar routine after the loop
+/// ([`redo_other_rates`]): the same bits as [`Turn::series_lanes`] for every particle
+/// either way.
+#[derive(Clone, Copy)]
+struct Uniform<L> {
+    w: L,
+    x: L,
+    s: L,
+    c: L,
+}
+
+impl<L: Lanes> Uniform<L> {
+    /// [`Turn::series_lanes`] at rate `self.w`.
+    #[inline(always)]
+    fn turn(self, theta: L, ux: L, uy: L) -> (L, L, L) {
+        turn_by(theta, ux, uy, self.x, self.s, self.c)
+    }
+}
+
+/// Redoes by [`Space2::rotate`] the turns of `q` at rates `w` into `out` wherever the rate
+/// is not bitwise `uniform` (a sweep turned them by [`Uniform`] at that rate); returns
+/// whether those are finite.
+fn redo_other_rates(dt: f64, q: &[Angle2], w: &[f64], uniform: f64, out: &mut [Angle2]) -> bool {
+    let mut finite = true;
+    for ((q, w), out) in q.iter().zip(w).zip(out.iter_mut()) {
+        if w.to_bits() == uniform.to_bits() {
+            continue;
+        }
+        *out = Space2::rotate(q, w * dt);
+        finite &= Space2::orientation_is_finite(out);
+    }
+    finite
+}
+
+/// Whether every bit of every lane is zero.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn no_bits(x: F4) -> bool {
+    (0..4).all(|l| x.lane(l).to_bits() == 0)
 }
 
 impl Turn<F2> {
@@ -1512,19 +1579,41 @@ impl Sweeps for F4 {
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
         let r = records;
+        let none = Uniform {
+            w: F4::zero(),
+            x: F4::zero(),
+            s: F4::zero(),
+            c: F4::zero(),
+        };
         match (r.is_empty(), rates) {
-            (true, None) => correct_some4::<MOVES, NEXT, false, false>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (true, None) => correct_some4::<MOVES, NEXT, false, false, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (false, None) => correct_some4::<MOVES, NEXT, true, false>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (false, None) => correct_some4::<MOVES, NEXT, true, false, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (false, Some(_)) => correct_some4::<MOVES, NEXT, true, true>(
-                drag, job, from, r, rates, out, next, host, affine,
-            ),
+            (false, Some((_, spin))) => {
+                // The first particle's rate, as the loop forms it: every particle's, for
+                // disks (no anisotropy, no torque), whose turns then take it (`Uniform`).
+                let first = (!out.pos.is_empty() && drag.anisotropy[from] == 0.0)
+                    .then(|| r[0].0[2])
+                    .filter(|&tau| tau == 0.0)
+                    .and_then(|tau| {
+                        let w1 = spin[0] + tau * drag.inv_rot_drag[from];
+                        Turn::<F4>::by(job.dt).uniform((job.start.omega[from] + w1) * 0.5)
+                    });
+                match first {
+                    Some(u) => correct_some4::<MOVES, NEXT, true, true, true>(
+                        drag, job, from, r, rates, out, next, host, affine, u,
+                    ),
+                    None => correct_some4::<MOVES, NEXT, true, true, false>(
+                        drag, job, from, r, rates, out, next, host, affine, none,
+                    ),
+                }
+            }
         }
     }
     #[inline(always)]
@@ -1584,7 +1673,13 @@ impl Sweeps for F4 {
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const RATES: bool>(
+fn correct_some4<
+    const MOVES: bool,
+    const NEXT: bool,
+    const RECORDS: bool,
+    const RATES: bool,
+    const UNIFORM: bool,
+>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -1594,6 +1689,7 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
     next: Option<Next<'_>>,
     host: impl Fn(F4, F4) -> (F4, F4),
     affine: impl Fn(F4, F4) -> (F4, F4),
+    uniform: Uniform<F4>,
 ) -> Corrected {
     let n = out.pos.len();
     assert!(n % 4 == 0 && (!RECORDS || records.len() == n));
@@ -1634,6 +1730,8 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
     // which check failed cannot be sought afterwards.
     let mut force_sums = F4::zero();
     let mut worst = Worst::<F4>::new();
+    // The bits in which particles' rates differ from the uniform one (if `UNIFORM`).
+    let mut other = F4::zero();
     let (reference, next_shear) = match next {
         Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
         // Not read.
@@ -1671,11 +1769,20 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
             store(w, omega, k);
             // Turns beyond the series' range are redone after the loop, and checked there.
             let (theta0, u0x, u0y) = load_angles(q0, k);
-            let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
-            let inside = turn.in_range(w);
-            in_range = in_range & inside;
-            let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
-            store_angles(theta, ax, ay, orient, k);
+            let turned = if UNIFORM {
+                // Particles of another rate are redone after the loop (and their turns
+                // checked there; those made here are finite where the start was).
+                other = other | (w ^ uniform.w);
+                let (theta, ax, ay) = uniform.turn(theta0, u0x, u0y);
+                store_angles(theta, ax, ay, orient, k);
+                naught(theta) + naught(ax) + naught(ay)
+            } else {
+                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+                let inside = turn.in_range(w);
+                in_range = in_range & inside;
+                store_angles(theta, ax, ay, orient, k);
+                (naught(theta) + naught(ax) + naught(ay)) & inside
+            };
             // The drag's velocity at the end of the step, and the move.
             let (fx, fy) = match taken {
                 Some((fx, fy, _)) => (fx, fy),
@@ -1729,8 +1836,11 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
             }
         }
     }
-    let turned_finite =
-        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+    let turned_finite = if UNIFORM {
+        no_bits(other) || redo_other_rates(job.dt, q0, omega, uniform.w.lane(0), orient)
+    } else {
+        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient)
+    };
     let (forces_finite, finite) = if RECORDS {
         // Each sum is `+0` exactly when every number it took was finite.
         (all_zero(force_sums), all_zero(sums) && turned_finite)
@@ -2045,6 +2155,51 @@ impl StartLoop<'_, '_> {
         shear: f64,
         host: impl Fn(F4, F4) -> (F4, F4),
     ) -> (bool, f64, bool) {
+        // The first particle's rate, as the loop forms it: every particle's, for disks (no
+        // anisotropy, no torque), whose turns then take it (`Uniform`).
+        let (drag, kin) = (self.drag, self.cfg.kin);
+        let first = (self.bulk > 0 && drag.anisotropy[0] == 0.0)
+            .then(|| {
+                if self.records.is_empty() {
+                    self.torque[0]
+                } else {
+                    self.records[0].0[2]
+                }
+            })
+            .filter(|&tau| tau == 0.0)
+            .and_then(|tau| {
+                let (vorticity, exx, exy) = self.cfg.geometry.plane_rates();
+                let u = kin.orient[0].axis;
+                let cos2 = u.x * u.x - u.y * u.y;
+                let sin2 = 2.0 * u.x * u.y;
+                let w = vorticity
+                    + drag.anisotropy[0] * (exy * cos2 - exx * sin2)
+                    + tau * drag.inv_rot_drag[0];
+                Turn::<F4>::by(self.job.dt).uniform(w)
+            });
+        match first {
+            Some(u) => self.run_with::<MEASURE, true>(lattice, shear, host, u),
+            None => {
+                let none = Uniform {
+                    w: F4::zero(),
+                    x: F4::zero(),
+                    s: F4::zero(),
+                    c: F4::zero(),
+                };
+                self.run_with::<MEASURE, false>(lattice, shear, host, none)
+            }
+        }
+    }
+
+    /// [`Self::run`], the turns by `uniform` if `UNIFORM`.
+    #[inline(always)]
+    fn run_with<const MEASURE: bool, const UNIFORM: bool>(
+        &mut self,
+        lattice: Lattice<F4>,
+        shear: f64,
+        host: impl Fn(F4, F4) -> (F4, F4),
+        uniform: Uniform<F4>,
+    ) -> (bool, f64, bool) {
         let n = self.bulk;
         let (drag, kin, job) = (self.drag, self.cfg.kin, self.job);
         let (r, q) = (&kin.pos[..n], &kin.orient[..n]);
@@ -2067,6 +2222,7 @@ impl StartLoop<'_, '_> {
         let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
         let (mut sums, mut m) = (F4::zero(), F4::zero());
         let mut in_range = F4::zero().ge(F4::zero());
+        let mut other = F4::zero();
         let (host_x, spin) = (&mut self.host_x[..n], &mut self.spin[..n]);
         let (end_vorticity, end_exx, end_exy) = self.end.plane_rates();
         let (end_vorticity, end_exx, end_exy) = (
@@ -2106,9 +2262,15 @@ impl StartLoop<'_, '_> {
                 // The predictor, as `predict_some` on four lanes.
                 let (x, y) = (x + vx * dt, y + vy * dt);
                 store_vectors(x, y, pos, k);
-                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                let (theta, ax, ay) = if UNIFORM {
+                    // Particles of another rate are redone after the loop.
+                    other = other | (w ^ uniform.w);
+                    uniform.turn(theta, ux, uy)
+                } else {
+                    in_range = in_range & turn.in_range(w);
+                    turn.series_lanes(theta, ux, uy, w)
+                };
                 store_angles(theta, ax, ay, orient, k);
-                in_range = in_range & turn.in_range(w);
                 // What the corrector reads of the predicted configuration, as it forms it:
                 // the host flow's `x` velocity and the drag's rate of turning by the flow.
                 let hx = match end_rate {
@@ -2128,10 +2290,18 @@ impl StartLoop<'_, '_> {
                 }
             }
         }
-        let all_in_range = in_range.bitmask() == 0b1111;
-        if !all_in_range {
-            redo_out_of_range4(job.dt, q, omega, orient);
-        }
+        // A redone turn leaves its rates to be formed again (`false`).
+        let all_in_range = if UNIFORM {
+            no_bits(other) || {
+                redo_other_rates(job.dt, q, omega, uniform.w.lane(0), orient);
+                false
+            }
+        } else {
+            in_range.bitmask() == 0b1111 || {
+                redo_out_of_range4(job.dt, q, omega, orient);
+                false
+            }
+        };
         (all_zero(sums), reduce(m), all_in_range)
     }
 }
