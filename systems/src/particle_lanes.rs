@@ -82,12 +82,79 @@ impl<L: Lanes> Turn<L> {
     fn series_lanes(self, theta: L, ux: L, uy: L, w: L) -> (L, L, L) {
         let x = w * self.dt2;
         let (s, c) = series(x);
-        let rx = c * ux - s * uy;
-        let ry = s * ux + c * uy;
-        // One Newton step back onto the unit circle, as `Space2::rotate`.
-        let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
-        (theta + x, rx * scale, ry * scale)
+        turn_by(theta, ux, uy, x, s, c)
     }
+
+    /// The turn at the one rate `w` of every lane, its series formed once, if `w dt` is
+    /// within the series' range (see [`Uniform`]).
+    #[inline(always)]
+    fn uniform(self, w: f64) -> Option<Uniform<L>> {
+        let w = L::splat(w);
+        if !self.in_range(w).is_set(0) {
+            return None;
+        }
+        let x = w * self.dt2;
+        let (s, c) = series(x);
+        Some(Uniform { w, x, s, c })
+    }
+}
+
+/// `(theta, ux, uy)` turned by the angle `x` whose series are `s` and `c`: the rotation of
+/// [`Turn::series_lanes`].
+#[inline(always)]
+fn turn_by<L: Lanes>(theta: L, ux: L, uy: L, x: L, s: L, c: L) -> (L, L, L) {
+    let rx = c * ux - s * uy;
+    let ry = s * ux + c * uy;
+    // One Newton step back onto the unit circle, as `Space2::rotate`.
+    let scale = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry);
+    (theta + x, rx * scale, ry * scale)
+}
+
+/// One rate of turning `w` for every particle, its angle `x = w dt` and series `s`, `c`
+/// formed once per sweep: disks turn at the flow's vorticity alone (no torques, no
+/// anisotropy), so every particle's rate is the same number, and the series (five
+/// divisions, about twenty instructions per four particles) need not be formed per
+/// particle. A sweep that takes it turns every particle by it and collects the bits in
+/// which each particle's own rate differs from `w` (an `xor`, an `or`); where any does, it
+/// redoes those particles' turns by the scalar routine after the loop
+/// ([`redo_other_rates`]): the same bits as [`Turn::series_lanes`] for every particle
+/// either way.
+#[derive(Clone, Copy)]
+struct Uniform<L> {
+    w: L,
+    x: L,
+    s: L,
+    c: L,
+}
+
+impl<L: Lanes> Uniform<L> {
+    /// [`Turn::series_lanes`] at rate `self.w`.
+    #[inline(always)]
+    fn turn(self, theta: L, ux: L, uy: L) -> (L, L, L) {
+        turn_by(theta, ux, uy, self.x, self.s, self.c)
+    }
+}
+
+/// Redoes by [`Space2::rotate`] the turns of `q` at rates `w` into `out` wherever the rate
+/// is not bitwise `uniform` (a sweep turned them by [`Uniform`] at that rate); returns
+/// whether those are finite.
+fn redo_other_rates(dt: f64, q: &[Angle2], w: &[f64], uniform: f64, out: &mut [Angle2]) -> bool {
+    let mut finite = true;
+    for ((q, w), out) in q.iter().zip(w).zip(out.iter_mut()) {
+        if w.to_bits() == uniform.to_bits() {
+            continue;
+        }
+        *out = Space2::rotate(q, w * dt);
+        finite &= Space2::orientation_is_finite(out);
+    }
+    finite
+}
+
+/// Whether every bit of every lane is zero.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn no_bits(x: F4) -> bool {
+    (0..4).all(|l| x.lane(l).to_bits() == 0)
 }
 
 impl Turn<F2> {
@@ -1512,19 +1579,41 @@ impl Sweeps for F4 {
         affine: impl Fn(F4, F4) -> (F4, F4),
     ) -> Corrected {
         let r = records;
+        let none = Uniform {
+            w: F4::zero(),
+            x: F4::zero(),
+            s: F4::zero(),
+            c: F4::zero(),
+        };
         match (r.is_empty(), rates) {
-            (true, None) => correct_some4::<MOVES, NEXT, false, false>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (true, None) => correct_some4::<MOVES, NEXT, false, false, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (false, None) => correct_some4::<MOVES, NEXT, true, false>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (false, None) => correct_some4::<MOVES, NEXT, true, false, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true>(
-                drag, job, from, r, rates, out, next, host, affine,
+            (true, Some(_)) => correct_some4::<MOVES, NEXT, false, true, false>(
+                drag, job, from, r, rates, out, next, host, affine, none,
             ),
-            (false, Some(_)) => correct_some4::<MOVES, NEXT, true, true>(
-                drag, job, from, r, rates, out, next, host, affine,
-            ),
+            (false, Some((_, spin))) => {
+                // The first particle's rate, as the loop forms it: every particle's, for
+                // disks (no anisotropy, no torque), whose turns then take it (`Uniform`).
+                let first = (!out.pos.is_empty() && drag.anisotropy[from] == 0.0)
+                    .then(|| r[0].0[2])
+                    .filter(|&tau| tau == 0.0)
+                    .and_then(|tau| {
+                        let w1 = spin[0] + tau * drag.inv_rot_drag[from];
+                        Turn::<F4>::by(job.dt).uniform((job.start.omega[from] + w1) * 0.5)
+                    });
+                match first {
+                    Some(u) => correct_some4::<MOVES, NEXT, true, true, true>(
+                        drag, job, from, r, rates, out, next, host, affine, u,
+                    ),
+                    None => correct_some4::<MOVES, NEXT, true, true, false>(
+                        drag, job, from, r, rates, out, next, host, affine, none,
+                    ),
+                }
+            }
         }
     }
     #[inline(always)]
@@ -1584,7 +1673,13 @@ impl Sweeps for F4 {
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const RATES: bool>(
+fn correct_some4<
+    const MOVES: bool,
+    const NEXT: bool,
+    const RECORDS: bool,
+    const RATES: bool,
+    const UNIFORM: bool,
+>(
     drag: DragCoefficients<'_>,
     job: &Corrector<'_, Space2>,
     from: usize,
@@ -1594,6 +1689,7 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
     next: Option<Next<'_>>,
     host: impl Fn(F4, F4) -> (F4, F4),
     affine: impl Fn(F4, F4) -> (F4, F4),
+    uniform: Uniform<F4>,
 ) -> Corrected {
     let n = out.pos.len();
     assert!(n % 4 == 0 && (!RECORDS || records.len() == n));
@@ -1634,6 +1730,8 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
     // which check failed cannot be sought afterwards.
     let mut force_sums = F4::zero();
     let mut worst = Worst::<F4>::new();
+    // The bits in which particles' rates differ from the uniform one (if `UNIFORM`).
+    let mut other = F4::zero();
     let (reference, next_shear) = match next {
         Some(next) if NEXT => (&next.reference[from..to], F4::splat(next.shear)),
         // Not read.
@@ -1671,11 +1769,20 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
             store(w, omega, k);
             // Turns beyond the series' range are redone after the loop, and checked there.
             let (theta0, u0x, u0y) = load_angles(q0, k);
-            let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
-            let inside = turn.in_range(w);
-            in_range = in_range & inside;
-            let turned = (naught(theta) + naught(ax) + naught(ay)) & inside;
-            store_angles(theta, ax, ay, orient, k);
+            let turned = if UNIFORM {
+                // Particles of another rate are redone after the loop (and their turns
+                // checked there; those made here are finite where the start was).
+                other = other | (w ^ uniform.w);
+                let (theta, ax, ay) = uniform.turn(theta0, u0x, u0y);
+                store_angles(theta, ax, ay, orient, k);
+                naught(theta) + naught(ax) + naught(ay)
+            } else {
+                let (theta, ax, ay) = turn.series_lanes(theta0, u0x, u0y, w);
+                let inside = turn.in_range(w);
+                in_range = in_range & inside;
+                store_angles(theta, ax, ay, orient, k);
+                (naught(theta) + naught(ax) + naught(ay)) & inside
+            };
             // The drag's velocity at the end of the step, and the move.
             let (fx, fy) = match taken {
                 Some((fx, fy, _)) => (fx, fy),
@@ -1729,8 +1836,11 @@ fn correct_some4<const MOVES: bool, const NEXT: bool, const RECORDS: bool, const
             }
         }
     }
-    let turned_finite =
-        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient);
+    let turned_finite = if UNIFORM {
+        no_bits(other) || redo_other_rates(job.dt, q0, omega, uniform.w.lane(0), orient)
+    } else {
+        in_range.bitmask() == 0b1111 || redo_out_of_range4(job.dt, q0, omega, orient)
+    };
     let (forces_finite, finite) = if RECORDS {
         // Each sum is `+0` exactly when every number it took was finite.
         (all_zero(force_sums), all_zero(sums) && turned_finite)
@@ -2045,6 +2155,51 @@ impl StartLoop<'_, '_> {
         shear: f64,
         host: impl Fn(F4, F4) -> (F4, F4),
     ) -> (bool, f64, bool) {
+        // The first particle's rate, as the loop forms it: every particle's, for disks (no
+        // anisotropy, no torque), whose turns then take it (`Uniform`).
+        let (drag, kin) = (self.drag, self.cfg.kin);
+        let first = (self.bulk > 0 && drag.anisotropy[0] == 0.0)
+            .then(|| {
+                if self.records.is_empty() {
+                    self.torque[0]
+                } else {
+                    self.records[0].0[2]
+                }
+            })
+            .filter(|&tau| tau == 0.0)
+            .and_then(|tau| {
+                let (vorticity, exx, exy) = self.cfg.geometry.plane_rates();
+                let u = kin.orient[0].axis;
+                let cos2 = u.x * u.x - u.y * u.y;
+                let sin2 = 2.0 * u.x * u.y;
+                let w = vorticity
+                    + drag.anisotropy[0] * (exy * cos2 - exx * sin2)
+                    + tau * drag.inv_rot_drag[0];
+                Turn::<F4>::by(self.job.dt).uniform(w)
+            });
+        match first {
+            Some(u) => self.run_with::<MEASURE, true>(lattice, shear, host, u),
+            None => {
+                let none = Uniform {
+                    w: F4::zero(),
+                    x: F4::zero(),
+                    s: F4::zero(),
+                    c: F4::zero(),
+                };
+                self.run_with::<MEASURE, false>(lattice, shear, host, none)
+            }
+        }
+    }
+
+    /// [`Self::run`], the turns by `uniform` if `UNIFORM`.
+    #[inline(always)]
+    fn run_with<const MEASURE: bool, const UNIFORM: bool>(
+        &mut self,
+        lattice: Lattice<F4>,
+        shear: f64,
+        host: impl Fn(F4, F4) -> (F4, F4),
+        uniform: Uniform<F4>,
+    ) -> (bool, f64, bool) {
         let n = self.bulk;
         let (drag, kin, job) = (self.drag, self.cfg.kin, self.job);
         let (r, q) = (&kin.pos[..n], &kin.orient[..n]);
@@ -2067,6 +2222,7 @@ impl StartLoop<'_, '_> {
         let (turn, dt, shear) = (Turn::<F4>::by(job.dt), F4::splat(job.dt), F4::splat(shear));
         let (mut sums, mut m) = (F4::zero(), F4::zero());
         let mut in_range = F4::zero().ge(F4::zero());
+        let mut other = F4::zero();
         let (host_x, spin) = (&mut self.host_x[..n], &mut self.spin[..n]);
         let (end_vorticity, end_exx, end_exy) = self.end.plane_rates();
         let (end_vorticity, end_exx, end_exy) = (
@@ -2106,9 +2262,15 @@ impl StartLoop<'_, '_> {
                 // The predictor, as `predict_some` on four lanes.
                 let (x, y) = (x + vx * dt, y + vy * dt);
                 store_vectors(x, y, pos, k);
-                let (theta, ax, ay) = turn.series_lanes(theta, ux, uy, w);
+                let (theta, ax, ay) = if UNIFORM {
+                    // Particles of another rate are redone after the loop.
+                    other = other | (w ^ uniform.w);
+                    uniform.turn(theta, ux, uy)
+                } else {
+                    in_range = in_range & turn.in_range(w);
+                    turn.series_lanes(theta, ux, uy, w)
+                };
                 store_angles(theta, ax, ay, orient, k);
-                in_range = in_range & turn.in_range(w);
                 // What the corrector reads of the predicted configuration, as it forms it:
                 // the host flow's `x` velocity and the drag's rate of turning by the flow.
                 let hx = match end_rate {
@@ -2128,10 +2290,18 @@ impl StartLoop<'_, '_> {
                 }
             }
         }
-        let all_in_range = in_range.bitmask() == 0b1111;
-        if !all_in_range {
-            redo_out_of_range4(job.dt, q, omega, orient);
-        }
+        // A redone turn leaves its rates to be formed again (`false`).
+        let all_in_range = if UNIFORM {
+            no_bits(other) || {
+                redo_other_rates(job.dt, q, omega, uniform.w.lane(0), orient);
+                false
+            }
+        } else {
+            in_range.bitmask() == 0b1111 || {
+                redo_out_of_range4(job.dt, q, omega, orient);
+                false
+            }
+        };
         (all_zero(sums), reduce(m), all_in_range)
     }
 }
@@ -2458,6 +2628,119 @@ pub(crate) mod tests {
         }
     }
 
+    /// The corrector of disks (no anisotropy, no torques: one rate of turning for every
+    /// particle, whose series it forms once) reading the records is bitwise the one reading
+    /// the arrays (which forms each particle's series), also where some particles turn at
+    /// another rate (a torque, a start rate of their own, within and beyond the series'
+    /// range, not finite) or the one rate is beyond the range.
+    #[test]
+    fn correcting_disks_at_one_rate_is_bitwise_correcting_from_arrays() {
+        use crate::bodies::Kinematics;
+        let mut unif = uniform(0x510e_527f_ade6_82d1);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let geom = sim_box.geometry(0.71);
+            for n in (0..=13usize).chain([100, 20001]) {
+                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
+                    (0..n).map(|_| a + b * unif()).collect()
+                };
+                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
+                // Disks: no anisotropy.
+                let anisotropy = per(&mut unif, 0.0, 0.0);
+                let drag = DragCoefficients {
+                    inv_drag: &inv_drag,
+                    inv_rot_drag: &inv_rot_drag,
+                    anisotropy: &anisotropy,
+                };
+                let mut start = Kinematics::<Space2>::default();
+                let mut end = Accumulators::<Space2>::default();
+                end.reset(n);
+                for k in 0..n {
+                    start
+                        .pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
+                    // One rate for all, as disks turn (no torques).
+                    start.omega.push(0.03);
+                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    end.torque[k] = 0.0;
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
+                let mut predicted = start.clone();
+                for k in 0..n {
+                    predicted.pos[k] += DVec2::new(unif() - 0.5, unif() - 0.5) * 0.01;
+                }
+                // One rate; some particles of another rate (a torque, within and beyond
+                // the series' range, or not finite), or of a start rate of their own;
+                // every rate beyond the range.
+                let mut cases = vec![(end.clone(), start.clone())];
+                for k in [n / 2, n.saturating_sub(1), 5, 0] {
+                    if k < n {
+                        for tau in [0.1, 50.0, f64::NAN, -0.0] {
+                            let mut other = end.clone();
+                            other.torque[k] = tau;
+                            cases.push((other, start.clone()));
+                        }
+                        let mut own = start.clone();
+                        own.omega[k] = -0.02;
+                        cases.push((end.clone(), own));
+                    }
+                }
+                let mut fast = start.clone();
+                fast.omega.iter_mut().for_each(|w| *w = 40.0);
+                cases.push((end.clone(), fast));
+                for (end, start) in &cases {
+                    let job = Corrector {
+                        start,
+                        end,
+                        geometry: &geom,
+                        dt: 0.1,
+                        moves: Some((0.68, &size[..])),
+                        next: Some((&reference[..], 0.66)),
+                    };
+                    let (mut arrays, mut rows) = (predicted.clone(), predicted.clone());
+                    let a = heun_drag_correct(drag, &job, &mut [], None, view(&mut arrays));
+                    // The arrays are not read: junk there.
+                    let mut junk = end.clone();
+                    junk.force
+                        .iter_mut()
+                        .for_each(|f| *f = DVec2::splat(f64::NAN));
+                    let job = Corrector { end: &junk, ..job };
+                    let mut records = records_of(end);
+                    // With the rates of the predicted configuration (as `prepare` takes
+                    // them), but under pure shear, which the fused `prepare` leaves.
+                    let pure = matches!(deformation, Deformation::PureShear { .. });
+                    let (host_x, spin) = rates_of(&geom, &anisotropy, &predicted);
+                    let rates = (!pure).then_some((&host_x[..], &spin[..]));
+                    let b = heun_drag_correct(drag, &job, &mut records, rates, view(&mut rows));
+                    assert_eq!(a, b, "{deformation:?} {n}");
+                    let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
+                        let mut out = Vec::new();
+                        for i in 0..k.pos.len() {
+                            let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
+                            let all = [r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]];
+                            out.extend(all.map(f64::to_bits));
+                        }
+                        out
+                    };
+                    assert_eq!(bits(&arrays), bits(&rows), "{deformation:?} {n}");
+                    assert!(records.iter().all(|r| r.0 == [0.0; 4]), "{n}");
+                }
+            }
+        }
+    }
+
     /// The fused start and predictor of `prepare` give the drag's start velocities, the
     /// check of the sums, the predicted configuration and the neighbor list's measure of it
     /// bitwise as the separate passes do, reading the sums from the records (which it leaves
@@ -2514,6 +2797,154 @@ pub(crate) mod tests {
                     let mut bad = acc.clone();
                     bad.force[n - 1].x = f64::INFINITY;
                     cases.push(bad);
+                }
+                for acc in &cases {
+                    let cfg = Configuration {
+                        kin: &kin,
+                        bodies: &bodies,
+                        geometry: &geom,
+                    };
+                    // The separate passes.
+                    let mut want = kin.clone();
+                    let sweeps = drag.heun_sweeps().unwrap();
+                    let finite = sweeps.start(&cfg, acc, &mut want.vel, &mut want.omega);
+                    for measure in [None, Some(measure)] {
+                        let job = Predictor {
+                            start: &want,
+                            dt: 0.1,
+                            measure,
+                        };
+                        let (mut pos, mut orient) = (want.pos.clone(), want.orient.clone());
+                        let moved = sweeps.predict(&job, &mut pos, &mut orient);
+                        for records in [false, true] {
+                            let mut got = acc.clone();
+                            if records {
+                                got.records.rows = records_of(acc);
+                                got.records.held = true;
+                                got.force.iter_mut().for_each(|f| *f = DVec2::NAN);
+                            }
+                            let (mut vel, mut omega) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
+                            let (mut p, mut q) = (vec![DVec2::NAN; n], vec![Angle2::default(); n]);
+                            let job = Predictor { start: &kin, ..job };
+                            let (mut host_x, mut spin) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                            let rates = (&mut host_x[..], &mut spin[..]);
+                            let done = sweeps.start_predicting(
+                                &cfg, &mut got, &mut vel, &mut omega, &job, &end_geom, &mut p,
+                                &mut q, rates,
+                            );
+                            let pure = matches!(deformation, Deformation::PureShear { .. });
+                            let Some(done) = done else {
+                                assert!(pure && !got.records.held, "{n}");
+                                continue;
+                            };
+                            let what = format!("{deformation:?} {n} {records}");
+                            assert_eq!(done.finite, finite, "{what}");
+                            assert!(!got.records.held, "{what}");
+                            assert!(got.records.rows.iter().all(|r| r.0 == [0.0; 4]), "{what}");
+                            let f2 = |v: &[DVec2]| -> Vec<[u64; 2]> {
+                                v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
+                            };
+                            let f1 =
+                                |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+                            assert_eq!(f2(&got.force), f2(&acc.force), "{what}");
+                            assert_eq!(f1(&got.torque), f1(&acc.torque), "{what}");
+                            if !finite {
+                                continue;
+                            }
+                            assert_eq!(f2(&vel), f2(&want.vel), "{what}");
+                            assert_eq!(f1(&omega), f1(&want.omega), "{what}");
+                            assert_eq!(f2(&p), f2(&pos), "{what}");
+                            for k in 0..n {
+                                let (a, b) = (q[k], orient[k]);
+                                let same = [a.theta, a.axis.x, a.axis.y].map(f64::to_bits)
+                                    == [b.theta, b.axis.x, b.axis.y].map(f64::to_bits);
+                                assert!(same, "{what}: {k}");
+                            }
+                            assert_eq!(
+                                done.moved_squared.map(f64::to_bits),
+                                moved.map(f64::to_bits),
+                                "{what}"
+                            );
+                            // The corrector's rates of the predicted configuration.
+                            let mut ahead = want.clone();
+                            (ahead.pos, ahead.orient) = (p.clone(), q.clone());
+                            let (h, w) = rates_of(&end_geom, &anisotropy, &ahead);
+                            assert_eq!(f1(&host_x), f1(&h), "{what}");
+                            assert_eq!(f1(&spin), f1(&w), "{what}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `fused_start_and_predictor_are_bitwise_the_separate_passes` for disks (no
+    /// anisotropy, no torques: one rate of turning for every particle, whose series the
+    /// fused pass forms once), also where some particles turn at another rate (a torque,
+    /// within and beyond the series' range, not finite).
+    #[test]
+    fn fused_start_and_predictor_of_disks_are_bitwise_the_separate_passes() {
+        use crate::bodies::{Bodies, Kinematics};
+        use crate::drag::MeanFieldDrag;
+        use crate::forces::Mobility;
+        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut unif = uniform(0x9b05_688c_2b3e_6c1f);
+        for deformation in [
+            Deformation::Still,
+            Deformation::SimpleShear { strain_rate: 0.3 },
+            Deformation::PureShear { strain_rate: 0.3 },
+        ] {
+            let sim_box = SimBox::<Space2> {
+                sides: DVec2::new(12.0, 9.0),
+                deformation,
+            };
+            let (geom, end_geom) = (sim_box.geometry(0.7), sim_box.geometry(0.71));
+            for n in (0..=13usize).chain([100]) {
+                let inv_drag = (0..n).map(|_| 0.5 + unif()).collect();
+                let inv_rot_drag = (0..n).map(|_| 1.0 + 3.0 * unif()).collect();
+                let anisotropy: Vec<f64> = vec![0.0; n];
+                let drag =
+                    MeanFieldDrag::with_coefficients(inv_drag, inv_rot_drag, anisotropy.clone());
+                let mut kin = Kinematics::<Space2>::default();
+                let mut acc = Accumulators::<Space2>::default();
+                acc.reset(n);
+                for k in 0..n {
+                    kin.pos
+                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
+                    kin.orient.push(Angle2::new(20.0 * unif() - 10.0));
+                    kin.vel.push(DVec2::ZERO);
+                    kin.omega.push(0.0);
+                    acc.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
+                    // Disks: no torques.
+                    acc.torque[k] = 0.0;
+                }
+                let reference: Vec<DVec2> = (0..n)
+                    .map(|k| geom.wrap(kin.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
+                    .collect();
+                let bodies = Bodies::<Space2>::default();
+                let measure = Measure {
+                    geometry: &end_geom,
+                    reference: &reference,
+                    strain: 0.68,
+                };
+                // One rate; some particles of another (a torque, within and beyond the
+                // series' range, or not finite).
+                let mut cases = vec![acc.clone()];
+                if n > 0 {
+                    let mut bad = acc.clone();
+                    bad.force[n - 1].x = f64::INFINITY;
+                    cases.push(bad);
+                }
+                for k in [n / 2, n.saturating_sub(1), 5, 0] {
+                    if k < n {
+                        for tau in [0.1, 50.0, f64::NAN, -0.0] {
+                            let mut other = acc.clone();
+                            other.torque[k] = tau;
+                            cases.push(other);
+                        }
+                    }
                 }
                 for acc in &cases {
                     let cfg = Configuration {
