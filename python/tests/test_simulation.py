@@ -209,6 +209,17 @@ def interrupt_after(seconds):
     return timer
 
 
+@pytest.fixture(autouse=True)
+def ctrl_c_raises():
+    # Python turns SIGINT into KeyboardInterrupt only if SIGINT was not ignored when it
+    # started; a process started in the background by a non-interactive shell (`cmd &`,
+    # nohup, many CI runners) inherits it ignored, and the Ctrl-C tests would then wait for
+    # an interrupt that never comes. What they test is tumble's answer to Python's handler.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def test_ctrl_c_stops_a_run_with_a_checkpoint_and_resume_finishes_it(tmp_path):
     scene = built_2d().replace(count=400, duration=tumble.Steps(30000), trajectory=None)
     straight = tumble.Simulation(scene)
