@@ -241,9 +241,16 @@ fn results_are_the_same_for_one_and_two_threads() {
             Some(threads.parse().unwrap())
         );
         // Enough candidate pairs that the narrowphase works in several chunks.
-        if let Some(pairs) = summary["performance"]["neighbor_pairs"].as_u64() {
-            assert!(pairs > 2048, "only {pairs} candidate pairs");
-        }
+        let perf = &summary["performance"];
+        let pairs = perf["neighbor_pairs"].as_u64().unwrap();
+        assert!(pairs > 2048, "only {pairs} candidate pairs");
+        // The near list the kernels read: a subset of the Verlet list, holding every contact.
+        let near = perf["near_pairs"].as_u64().unwrap();
+        let contacts = perf["contacts"].as_u64().unwrap();
+        assert!(
+            contacts <= near && near <= pairs,
+            "{contacts} contacts, {near} near pairs, {pairs} pairs"
+        );
         series.push(fs::read(out_dir.join("timeseries.csv")).unwrap());
     }
     assert!(

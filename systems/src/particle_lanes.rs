@@ -2533,99 +2533,7 @@ pub(crate) mod tests {
     /// included, in a whole four and among the last few), and leaves the records zero.
     #[test]
     fn correcting_from_records_is_bitwise_correcting_from_arrays() {
-        use crate::bodies::Kinematics;
-        let mut unif = uniform(0x3c6e_f372_fe94_f82b);
-        for deformation in [
-            Deformation::Still,
-            Deformation::SimpleShear { strain_rate: 0.3 },
-            Deformation::PureShear { strain_rate: 0.3 },
-        ] {
-            let sim_box = SimBox::<Space2> {
-                sides: DVec2::new(12.0, 9.0),
-                deformation,
-            };
-            let geom = sim_box.geometry(0.71);
-            for n in (0..=13usize).chain([100, 20001]) {
-                let per = |unif: &mut dyn FnMut() -> f64, a: f64, b: f64| -> Vec<f64> {
-                    (0..n).map(|_| a + b * unif()).collect()
-                };
-                let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
-                let anisotropy = per(&mut unif, 0.0, 1.0);
-                let drag = DragCoefficients {
-                    inv_drag: &inv_drag,
-                    inv_rot_drag: &inv_rot_drag,
-                    anisotropy: &anisotropy,
-                };
-                let mut start = Kinematics::<Space2>::default();
-                let mut end = Accumulators::<Space2>::default();
-                end.reset(n);
-                for k in 0..n {
-                    start
-                        .pos
-                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
-                    start.orient.push(Angle2::new(20.0 * unif() - 10.0));
-                    start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
-                    start
-                        .omega
-                        .push(if k % 5 == 3 { 2.0 } else { 0.1 } * (unif() - 0.5));
-                    end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
-                    end.torque[k] = 0.2 * (unif() - 0.5);
-                }
-                let reference: Vec<DVec2> = (0..n)
-                    .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
-                    .collect();
-                let size: Vec<f64> = (0..n).map(|k| [1.0, 1.4][k % 2]).collect();
-                let mut predicted = start.clone();
-                for k in 0..n {
-                    predicted.pos[k] += DVec2::new(unif() - 0.5, unif() - 0.5) * 0.01;
-                }
-                let mut cases = vec![end.clone()];
-                for k in [n / 2, n.saturating_sub(1), 5] {
-                    if k < n {
-                        let mut bad = end.clone();
-                        bad.torque[k] = f64::NAN;
-                        cases.push(bad);
-                    }
-                }
-                for end in &cases {
-                    let job = Corrector {
-                        start: &start,
-                        end,
-                        geometry: &geom,
-                        dt: 0.1,
-                        moves: Some((0.68, &size[..])),
-                        next: Some((&reference[..], 0.66)),
-                    };
-                    let (mut arrays, mut rows) = (predicted.clone(), predicted.clone());
-                    let a = heun_drag_correct(drag, &job, &mut [], None, view(&mut arrays));
-                    // The arrays are not read: junk there.
-                    let mut junk = end.clone();
-                    junk.force
-                        .iter_mut()
-                        .for_each(|f| *f = DVec2::splat(f64::NAN));
-                    let job = Corrector { end: &junk, ..job };
-                    let mut records = records_of(end);
-                    // With the rates of the predicted configuration (as `prepare` takes
-                    // them), but under pure shear, which the fused `prepare` leaves.
-                    let pure = matches!(deformation, Deformation::PureShear { .. });
-                    let (host_x, spin) = rates_of(&geom, &anisotropy, &predicted);
-                    let rates = (!pure).then_some((&host_x[..], &spin[..]));
-                    let b = heun_drag_correct(drag, &job, &mut records, rates, view(&mut rows));
-                    assert_eq!(a, b, "{deformation:?} {n}");
-                    let bits = |k: &Kinematics<Space2>| -> Vec<u64> {
-                        let mut out = Vec::new();
-                        for i in 0..k.pos.len() {
-                            let (r, q, v) = (k.pos[i], k.orient[i], k.vel[i]);
-                            let all = [r.x, r.y, q.theta, q.axis.x, q.axis.y, v.x, v.y, k.omega[i]];
-                            out.extend(all.map(f64::to_bits));
-                        }
-                        out
-                    };
-                    assert_eq!(bits(&arrays), bits(&rows), "{deformation:?} {n}");
-                    assert!(records.iter().all(|r| r.0 == [0.0; 4]), "{n}");
-                }
-            }
-        }
+        correcting_from_records_matches_correcting_from_arrays(0x3c6e_f372_fe94_f82b, false);
     }
 
     /// The corrector of disks (no anisotropy, no torques: one rate of turning for every
@@ -2635,8 +2543,15 @@ pub(crate) mod tests {
     /// range, not finite) or the one rate is beyond the range.
     #[test]
     fn correcting_disks_at_one_rate_is_bitwise_correcting_from_arrays() {
+        correcting_from_records_matches_correcting_from_arrays(0x510e_527f_ade6_82d1, true);
+    }
+
+    /// The body of both tests above, on random particles drawn from `seed`: spherocylinders
+    /// (random anisotropies, rates and torques), or `disks` (no anisotropy, one rate, no
+    /// torques, and cases where some particles turn at another rate).
+    fn correcting_from_records_matches_correcting_from_arrays(seed: u64, disks: bool) {
         use crate::bodies::Kinematics;
-        let mut unif = uniform(0x510e_527f_ade6_82d1);
+        let mut unif = uniform(seed);
         for deformation in [
             Deformation::Still,
             Deformation::SimpleShear { strain_rate: 0.3 },
@@ -2653,7 +2568,7 @@ pub(crate) mod tests {
                 };
                 let (inv_drag, inv_rot_drag) = (per(&mut unif, 0.5, 1.0), per(&mut unif, 1.0, 3.0));
                 // Disks: no anisotropy.
-                let anisotropy = per(&mut unif, 0.0, 0.0);
+                let anisotropy = per(&mut unif, 0.0, if disks { 0.0 } else { 1.0 });
                 let drag = DragCoefficients {
                     inv_drag: &inv_drag,
                     inv_rot_drag: &inv_rot_drag,
@@ -2668,10 +2583,16 @@ pub(crate) mod tests {
                         .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
                     start.orient.push(Angle2::new(20.0 * unif() - 10.0));
                     start.vel.push(DVec2::new(unif() - 0.5, unif() - 0.5));
-                    // One rate for all, as disks turn (no torques).
-                    start.omega.push(0.03);
+                    // Disks: one rate for all, as disks turn (no torques).
+                    let omega = if disks {
+                        0.03
+                    } else {
+                        let scale = if k % 5 == 3 { 2.0 } else { 0.1 };
+                        scale * (unif() - 0.5)
+                    };
+                    start.omega.push(omega);
                     end.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
-                    end.torque[k] = 0.0;
+                    end.torque[k] = if disks { 0.0 } else { 0.2 * (unif() - 0.5) };
                 }
                 let reference: Vec<DVec2> = (0..n)
                     .map(|k| geom.wrap(start.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
@@ -2681,25 +2602,35 @@ pub(crate) mod tests {
                 for k in 0..n {
                     predicted.pos[k] += DVec2::new(unif() - 0.5, unif() - 0.5) * 0.01;
                 }
-                // One rate; some particles of another rate (a torque, within and beyond
-                // the series' range, or not finite), or of a start rate of their own;
-                // every rate beyond the range.
+                // Sums that are not finite; disks: one rate, and some particles of another
+                // rate (a torque, within and beyond the series' range, or not finite), or
+                // of a start rate of their own; every rate beyond the range.
                 let mut cases = vec![(end.clone(), start.clone())];
-                for k in [n / 2, n.saturating_sub(1), 5, 0] {
-                    if k < n {
-                        for tau in [0.1, 50.0, f64::NAN, -0.0] {
-                            let mut other = end.clone();
-                            other.torque[k] = tau;
-                            cases.push((other, start.clone()));
+                if disks {
+                    for k in [n / 2, n.saturating_sub(1), 5, 0] {
+                        if k < n {
+                            for tau in [0.1, 50.0, f64::NAN, -0.0] {
+                                let mut other = end.clone();
+                                other.torque[k] = tau;
+                                cases.push((other, start.clone()));
+                            }
+                            let mut own = start.clone();
+                            own.omega[k] = -0.02;
+                            cases.push((end.clone(), own));
                         }
-                        let mut own = start.clone();
-                        own.omega[k] = -0.02;
-                        cases.push((end.clone(), own));
+                    }
+                    let mut fast = start.clone();
+                    fast.omega.iter_mut().for_each(|w| *w = 40.0);
+                    cases.push((end.clone(), fast));
+                } else {
+                    for k in [n / 2, n.saturating_sub(1), 5] {
+                        if k < n {
+                            let mut bad = end.clone();
+                            bad.torque[k] = f64::NAN;
+                            cases.push((bad, start.clone()));
+                        }
                     }
                 }
-                let mut fast = start.clone();
-                fast.omega.iter_mut().for_each(|w| *w = 40.0);
-                cases.push((end.clone(), fast));
                 for (end, start) in &cases {
                     let job = Corrector {
                         start,
@@ -2747,135 +2678,7 @@ pub(crate) mod tests {
     /// zero, their numbers in the arrays) or from the arrays.
     #[test]
     fn fused_start_and_predictor_are_bitwise_the_separate_passes() {
-        use crate::bodies::{Bodies, Kinematics};
-        use crate::drag::MeanFieldDrag;
-        use crate::forces::Mobility;
-        if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
-            return;
-        }
-        let mut unif = uniform(0xa54f_f53a_5f1d_36f1);
-        for deformation in [
-            Deformation::Still,
-            Deformation::SimpleShear { strain_rate: 0.3 },
-            Deformation::PureShear { strain_rate: 0.3 },
-        ] {
-            let sim_box = SimBox::<Space2> {
-                sides: DVec2::new(12.0, 9.0),
-                deformation,
-            };
-            let (geom, end_geom) = (sim_box.geometry(0.7), sim_box.geometry(0.71));
-            for n in (0..=13usize).chain([100]) {
-                let inv_drag = (0..n).map(|_| 0.5 + unif()).collect();
-                let inv_rot_drag = (0..n).map(|_| 1.0 + 3.0 * unif()).collect();
-                let anisotropy: Vec<f64> = (0..n).map(|_| unif()).collect();
-                let drag =
-                    MeanFieldDrag::with_coefficients(inv_drag, inv_rot_drag, anisotropy.clone());
-                let mut kin = Kinematics::<Space2>::default();
-                let mut acc = Accumulators::<Space2>::default();
-                acc.reset(n);
-                for k in 0..n {
-                    kin.pos
-                        .push(DVec2::new(12.0 * unif() - 6.0, 9.0 * unif() - 4.5));
-                    kin.orient.push(Angle2::new(20.0 * unif() - 10.0));
-                    kin.vel.push(DVec2::ZERO);
-                    kin.omega.push(0.0);
-                    acc.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
-                    // Some turns beyond the series' range.
-                    acc.torque[k] = if k % 5 == 3 { 40.0 } else { 0.2 } * (unif() - 0.5);
-                }
-                let reference: Vec<DVec2> = (0..n)
-                    .map(|k| geom.wrap(kin.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
-                    .collect();
-                let bodies = Bodies::<Space2>::default();
-                let measure = Measure {
-                    geometry: &end_geom,
-                    reference: &reference,
-                    strain: 0.68,
-                };
-                let mut cases = vec![acc.clone()];
-                if n > 0 {
-                    let mut bad = acc.clone();
-                    bad.force[n - 1].x = f64::INFINITY;
-                    cases.push(bad);
-                }
-                for acc in &cases {
-                    let cfg = Configuration {
-                        kin: &kin,
-                        bodies: &bodies,
-                        geometry: &geom,
-                    };
-                    // The separate passes.
-                    let mut want = kin.clone();
-                    let sweeps = drag.heun_sweeps().unwrap();
-                    let finite = sweeps.start(&cfg, acc, &mut want.vel, &mut want.omega);
-                    for measure in [None, Some(measure)] {
-                        let job = Predictor {
-                            start: &want,
-                            dt: 0.1,
-                            measure,
-                        };
-                        let (mut pos, mut orient) = (want.pos.clone(), want.orient.clone());
-                        let moved = sweeps.predict(&job, &mut pos, &mut orient);
-                        for records in [false, true] {
-                            let mut got = acc.clone();
-                            if records {
-                                got.records.rows = records_of(acc);
-                                got.records.held = true;
-                                got.force.iter_mut().for_each(|f| *f = DVec2::NAN);
-                            }
-                            let (mut vel, mut omega) = (vec![DVec2::NAN; n], vec![f64::NAN; n]);
-                            let (mut p, mut q) = (vec![DVec2::NAN; n], vec![Angle2::default(); n]);
-                            let job = Predictor { start: &kin, ..job };
-                            let (mut host_x, mut spin) = (vec![f64::NAN; n], vec![f64::NAN; n]);
-                            let rates = (&mut host_x[..], &mut spin[..]);
-                            let done = sweeps.start_predicting(
-                                &cfg, &mut got, &mut vel, &mut omega, &job, &end_geom, &mut p,
-                                &mut q, rates,
-                            );
-                            let pure = matches!(deformation, Deformation::PureShear { .. });
-                            let Some(done) = done else {
-                                assert!(pure && !got.records.held, "{n}");
-                                continue;
-                            };
-                            let what = format!("{deformation:?} {n} {records}");
-                            assert_eq!(done.finite, finite, "{what}");
-                            assert!(!got.records.held, "{what}");
-                            assert!(got.records.rows.iter().all(|r| r.0 == [0.0; 4]), "{what}");
-                            let f2 = |v: &[DVec2]| -> Vec<[u64; 2]> {
-                                v.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect()
-                            };
-                            let f1 =
-                                |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
-                            assert_eq!(f2(&got.force), f2(&acc.force), "{what}");
-                            assert_eq!(f1(&got.torque), f1(&acc.torque), "{what}");
-                            if !finite {
-                                continue;
-                            }
-                            assert_eq!(f2(&vel), f2(&want.vel), "{what}");
-                            assert_eq!(f1(&omega), f1(&want.omega), "{what}");
-                            assert_eq!(f2(&p), f2(&pos), "{what}");
-                            for k in 0..n {
-                                let (a, b) = (q[k], orient[k]);
-                                let same = [a.theta, a.axis.x, a.axis.y].map(f64::to_bits)
-                                    == [b.theta, b.axis.x, b.axis.y].map(f64::to_bits);
-                                assert!(same, "{what}: {k}");
-                            }
-                            assert_eq!(
-                                done.moved_squared.map(f64::to_bits),
-                                moved.map(f64::to_bits),
-                                "{what}"
-                            );
-                            // The corrector's rates of the predicted configuration.
-                            let mut ahead = want.clone();
-                            (ahead.pos, ahead.orient) = (p.clone(), q.clone());
-                            let (h, w) = rates_of(&end_geom, &anisotropy, &ahead);
-                            assert_eq!(f1(&host_x), f1(&h), "{what}");
-                            assert_eq!(f1(&spin), f1(&w), "{what}");
-                        }
-                    }
-                }
-            }
-        }
+        fused_start_and_predictor_match_the_separate_passes(0xa54f_f53a_5f1d_36f1, false);
     }
 
     /// `fused_start_and_predictor_are_bitwise_the_separate_passes` for disks (no
@@ -2884,13 +2687,20 @@ pub(crate) mod tests {
     /// within and beyond the series' range, not finite).
     #[test]
     fn fused_start_and_predictor_of_disks_are_bitwise_the_separate_passes() {
+        fused_start_and_predictor_match_the_separate_passes(0x9b05_688c_2b3e_6c1f, true);
+    }
+
+    /// The body of both tests above, on random particles drawn from `seed`: spherocylinders
+    /// (random anisotropies and torques), or `disks` (no anisotropy, no torques, and cases
+    /// where some particles turn at another rate).
+    fn fused_start_and_predictor_match_the_separate_passes(seed: u64, disks: bool) {
         use crate::bodies::{Bodies, Kinematics};
         use crate::drag::MeanFieldDrag;
         use crate::forces::Mobility;
         if !cfg!(target_arch = "x86_64") || !std::is_x86_feature_detected!("avx") {
             return;
         }
-        let mut unif = uniform(0x9b05_688c_2b3e_6c1f);
+        let mut unif = uniform(seed);
         for deformation in [
             Deformation::Still,
             Deformation::SimpleShear { strain_rate: 0.3 },
@@ -2904,7 +2714,11 @@ pub(crate) mod tests {
             for n in (0..=13usize).chain([100]) {
                 let inv_drag = (0..n).map(|_| 0.5 + unif()).collect();
                 let inv_rot_drag = (0..n).map(|_| 1.0 + 3.0 * unif()).collect();
-                let anisotropy: Vec<f64> = vec![0.0; n];
+                let anisotropy: Vec<f64> = if disks {
+                    vec![0.0; n]
+                } else {
+                    (0..n).map(|_| unif()).collect()
+                };
                 let drag =
                     MeanFieldDrag::with_coefficients(inv_drag, inv_rot_drag, anisotropy.clone());
                 let mut kin = Kinematics::<Space2>::default();
@@ -2917,8 +2731,13 @@ pub(crate) mod tests {
                     kin.vel.push(DVec2::ZERO);
                     kin.omega.push(0.0);
                     acc.force[k] = DVec2::new(unif() - 0.5, unif() - 0.5) * 0.4;
-                    // Disks: no torques.
-                    acc.torque[k] = 0.0;
+                    // Disks: no torques; otherwise some turns beyond the series' range.
+                    acc.torque[k] = if disks {
+                        0.0
+                    } else {
+                        let scale = if k % 5 == 3 { 40.0 } else { 0.2 };
+                        scale * (unif() - 0.5)
+                    };
                 }
                 let reference: Vec<DVec2> = (0..n)
                     .map(|k| geom.wrap(kin.pos[k] + DVec2::new(unif(), unif()) - 0.5).0)
@@ -2929,7 +2748,7 @@ pub(crate) mod tests {
                     reference: &reference,
                     strain: 0.68,
                 };
-                // One rate; some particles of another (a torque, within and beyond the
+                // Disks: one rate; some particles of another (a torque, within and beyond the
                 // series' range, or not finite).
                 let mut cases = vec![acc.clone()];
                 if n > 0 {
@@ -2938,7 +2757,7 @@ pub(crate) mod tests {
                     cases.push(bad);
                 }
                 for k in [n / 2, n.saturating_sub(1), 5, 0] {
-                    if k < n {
+                    if disks && k < n {
                         for tau in [0.1, 50.0, f64::NAN, -0.0] {
                             let mut other = acc.clone();
                             other.torque[k] = tau;
