@@ -322,6 +322,11 @@ fn relax_to<B: Body>(
         species: drawn.iter().map(|d| d.species).collect(),
         reach: drawn.iter().map(|d| d.shape.reach()).collect(),
         measure: drawn.iter().map(|d| d.shape.measure()).collect(),
+        spines: drawn
+            .iter()
+            .map(|d| d.shape.spine())
+            .collect::<Option<_>>()
+            .unwrap_or_default(),
     };
     let thickness = drawn
         .iter()

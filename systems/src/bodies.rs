@@ -66,6 +66,20 @@ pub struct Bodies<S: Space> {
     pub reach: Vec<f64>,
     /// Area (2D) or volume (3D).
     pub measure: Vec<f64>,
+    /// Each particle as the points within a radius of a segment (spherocylinders), if every
+    /// particle is one; empty otherwise. The neighbor list then keeps the pairs whose spines
+    /// are near, not only those whose bounding circles are.
+    pub spines: Vec<Spine>,
+}
+
+/// A particle made of the points within `radius` of a segment of half length `half_length`
+/// through its center, along its axis ([`Space::axis`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Spine {
+    /// Distance of the surface from the segment (half the cap diameter).
+    pub radius: f64,
+    /// Half the segment's length.
+    pub half_length: f64,
 }
 
 impl<S: Space> Bodies<S> {

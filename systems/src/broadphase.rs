@@ -20,11 +20,20 @@
 //! read changes nothing in the results. One pass over the particles per step checks both: a
 //! non-affine displacement since the Verlet build is at most the one since the near build
 //! plus the one at the near build, carried by the flow since.
+//!
+//! Elongated particles' bounding circles hold much that is not particle: at alpha = 1 a fifth
+//! of the near pairs, at alpha = 4 nearly two thirds, are farther apart than the skin by their
+//! spines. When the particles are spherocylinders ([`Bodies::spines`]) whose spines are long
+//! against the near skin ([`SPINES_FROM`]), the near list keeps a pair only if the distance
+//! between the spines is within the two radii and the skin. A turn moves a spine's points
+//! too, by at most the half length times the change of the axis, so the near list's check adds
+//! the largest such move since the refresh to the largest non-affine displacement, and the
+//! step's margin adds the turns the angular velocities can make in a step.
 
-use crate::bodies::Bodies;
+use crate::bodies::{Bodies, Spine};
 use crate::error::SimError;
 use crate::sim_box::{Flow, Geometry};
-use crate::space::{Space, Vector};
+use crate::space::{Angular, Space, Vector, SPINE_GAP_SLACK};
 use crate::system::{State, System};
 
 /// Candidate pairs and the reference state that tells when they go stale.
@@ -228,12 +237,24 @@ struct Near<S: Space> {
     /// The refresh's [`Candidates::version`]: a new one at every refresh, the only place
     /// `pairs` and `offsets` are written.
     version: u64,
+    /// Whether the refresh kept the pairs by their spines' distance (see the module's
+    /// documentation), and then the axes at the refresh, against which turns are measured.
+    by_spines: bool,
+    axes: Vec<S::Vector>,
 }
 
-/// The particles as the lists see them: centers and bounding radii.
+/// The near list goes by the spines' distance when the longest spine's half length is at
+/// least this fraction of its skin: shorter spines cut too few pairs to pay for measuring the
+/// turns at every check (at alpha = 0.001 no pair at all).
+pub const SPINES_FROM: f64 = 0.5;
+
+/// The particles as the lists see them: centers and bounding radii, and for the near list
+/// their orientations and spines ([`Bodies::spines`], empty if they have none).
 struct Points<'a, S: Space> {
     pos: &'a [S::Vector],
     reach: &'a [f64],
+    orient: &'a [S::Orientation],
+    spines: &'a [Spine],
 }
 
 impl<S: Space> Clone for Points<'_, S> {
@@ -245,9 +266,16 @@ impl<S: Space> Copy for Points<'_, S> {}
 
 impl<'a, S: Space> Points<'a, S> {
     fn of(bodies: &'a Bodies<S>) -> Self {
+        Points::at(&bodies.kin.pos, &bodies.kin.orient, bodies)
+    }
+
+    /// Particles `bodies` (their static part) at centers `pos` and orientations `orient`.
+    fn at(pos: &'a [S::Vector], orient: &'a [S::Orientation], bodies: &'a Bodies<S>) -> Self {
         Points {
-            pos: &bodies.kin.pos,
+            pos,
             reach: &bodies.reach,
+            orient,
+            spines: &bodies.spines,
         }
     }
 }
@@ -281,6 +309,8 @@ impl<S: Space> NeighborList<S> {
                 carried: 0.0,
                 built: false,
                 version: 0,
+                by_spines: false,
+                axes: Vec::new(),
             },
             measured: None,
             epoch: 0,
@@ -342,18 +372,25 @@ impl<S: Space> NeighborList<S> {
     }
 
     /// Rebuilds the list if it may have gone stale; returns whether it did (the near list is
-    /// refreshed as needed too). `margin` is a bound on how far any particle moves within the
-    /// coming step.
+    /// refreshed as needed too). `margin` is a bound on how far any point of a particle moves
+    /// within the coming step, turns included.
     pub fn update(&mut self, bodies: &Bodies<S>, geom: &Geometry<S>, margin: f64) -> bool {
-        self.check(Points::of(bodies), geom, margin, None)
+        self.check(Points::of(bodies), geom, margin, 0.0, None)
     }
 
-    /// Makes both lists valid for the configuration with centers `pos` (particles of bounding
-    /// radius `reach`) in box `geom`, rebuilding what is stale; returns whether the Verlet
-    /// list was rebuilt. An integrator calls it for a configuration it evaluates beyond the
-    /// state (a predicted one), whose motion no margin of the step's start can bound.
-    pub fn ensure(&mut self, pos: &[S::Vector], reach: &[f64], geom: &Geometry<S>) -> bool {
-        self.check(Points { pos, reach }, geom, 0.0, None)
+    /// Makes both lists valid for the configuration with centers `pos` and orientations
+    /// `orient` of particles `bodies` (their bounding radii and spines; their kinematics are
+    /// not read) in box `geom`, rebuilding what is stale; returns whether the Verlet list was
+    /// rebuilt. An integrator calls it for a configuration it evaluates beyond the state (a
+    /// predicted one), whose motion no margin of the step's start can bound.
+    pub fn ensure(
+        &mut self,
+        pos: &[S::Vector],
+        orient: &[S::Orientation],
+        bodies: &Bodies<S>,
+        geom: &Geometry<S>,
+    ) -> bool {
+        self.check(Points::at(pos, orient, bodies), geom, 0.0, 0.0, None)
     }
 
     /// What [`ensure`](Self::ensure) for `n` particles measures the motion against, if it
@@ -380,19 +417,30 @@ impl<S: Space> NeighborList<S> {
     pub fn ensure_measured(
         &mut self,
         pos: &[S::Vector],
-        reach: &[f64],
+        orient: &[S::Orientation],
+        bodies: &Bodies<S>,
         geom: &Geometry<S>,
         moved_squared: Option<f64>,
     ) -> bool {
         let moved = moved_squared.filter(|_| self.displacement_reference(pos.len()).is_some());
-        self.check(Points { pos, reach }, geom, 0.0, moved)
+        self.check(Points::at(pos, orient, bodies), geom, 0.0, 0.0, moved)
     }
 
+    /// Whether the near list, as it is now, keeps its pairs by their spines' distance (and so
+    /// its checks measure turns).
+    pub fn near_by_spines(&self) -> bool {
+        self.near.built && self.near.by_spines
+    }
+
+    /// Checks both lists for configuration `at`, rebuilding what is stale. `margin` bounds
+    /// how far any center moves within the coming step, `turn_margin` how far any point of
+    /// a spine moves by the turn of the step (read only when the near list goes by spines).
     fn check(
         &mut self,
         at: Points<S>,
         geom: &Geometry<S>,
         margin: f64,
+        turn_margin: f64,
         moved_squared: Option<f64>,
     ) -> bool {
         if !self.built {
@@ -432,13 +480,54 @@ impl<S: Space> NeighborList<S> {
             return true;
         }
         let near_range = 2.0 * self.max_reach + self.near.skin;
+        // A pair's spine points move by their centers' motion and by their turns.
+        let turned = if self.near.by_spines {
+            self.turned(at) + turn_margin
+        } else {
+            0.0
+        };
         if exceeds(
-            2.0 * (moved + margin) + since_near * near_range * 1.01,
+            2.0 * (moved + turned + margin) + since_near * near_range * 1.01,
             self.near.skin,
         ) {
             self.refresh_near(at, geom);
         }
         false
+    }
+
+    /// The farthest any point of a spine has moved by its particle's turn since the near
+    /// list's refresh: the half length times the change of the axis, largest over the
+    /// particles (infinite if the arrays are not those of the refresh, NaN if a turn is).
+    fn turned(&self, at: Points<S>) -> f64 {
+        let axes = &self.near.axes;
+        if at.orient.len() != axes.len() || at.spines.len() != axes.len() {
+            return f64::INFINITY;
+        }
+        let (mut max2, mut nan) = (0.0f64, false);
+        for ((q, &u0), s) in at.orient.iter().zip(axes).zip(at.spines) {
+            let d2 = s.half_length * s.half_length * (S::axis(q) - u0).length_squared();
+            max2 = max2.max(d2);
+            nan |= d2.is_nan();
+        }
+        if nan {
+            f64::NAN
+        } else {
+            max2.sqrt()
+        }
+    }
+
+    /// What [`check`](Self::check) takes as the turn margin for the coming step of
+    /// particles `bodies` at time step `dt`: twice the farthest a spine's point moves in
+    /// `dt` at its particle's angular velocity (zero unless the near list goes by spines).
+    fn turn_margin(&self, bodies: &Bodies<S>, dt: f64) -> f64 {
+        if !self.near.by_spines || bodies.spines.len() != bodies.kin.omega.len() {
+            return 0.0;
+        }
+        let mut max2 = 0.0f64;
+        for (w, s) in bodies.kin.omega.iter().zip(&bodies.spines) {
+            max2 = max2.max(s.half_length * s.half_length * w.dot(*w));
+        }
+        2.0 * max2.sqrt() * dt
     }
 
     fn stale(&self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
@@ -462,13 +551,38 @@ impl<S: Space> NeighborList<S> {
         near.reference_strain = geom.strain;
         near.count = at.pos.len();
         near.pairs.clear();
-        let (pos, reach) = (at.pos, at.reach);
+        let (pos, reach, orient, spines) = (at.pos, at.reach, at.orient, at.spines);
+        let n = pos.len();
+        let longest = spines.iter().map(|s| s.half_length).fold(0.0, f64::max);
+        near.by_spines =
+            spines.len() == n && orient.len() == n && longest >= SPINES_FROM * near.skin;
+        near.axes.clear();
+        if near.by_spines {
+            near.axes.extend(orient.iter().map(S::axis));
+        }
+        let (skin, by_spines) = (near.skin, near.by_spines);
         near.pairs
             .extend(self.pairs.iter().copied().filter(|&(i, j)| {
                 let (iu, ju) = (i as usize, j as usize);
                 let (d, _) = geom.min_image(pos[iu] - pos[ju]);
-                let within = reach[iu] + reach[ju] + near.skin;
-                d.length_squared() < within * within
+                let within = reach[iu] + reach[ju] + skin;
+                if !(d.length_squared() < within * within) {
+                    return false;
+                }
+                if !by_spines {
+                    return true;
+                }
+                // The spines within the radii and the skin, with room for the spine routine's
+                // excess over the true distance and for rounding.
+                let (a, b) = (spines[iu], spines[ju]);
+                let (ui, uj) = (S::axis(&orient[iu]), S::axis(&orient[ju]));
+                let gap = S::spine_gap_squared(d, ui, a.half_length, uj, b.half_length);
+                let limit = a.radius
+                    + b.radius
+                    + skin
+                    + SPINE_GAP_SLACK * (a.half_length + b.half_length)
+                    + 1e-12 * within;
+                gap < limit * limit
             }));
         if near.pairs.len() >= INDEXED_FROM {
             near.index.rebuild(&near.pairs, pos.len());
@@ -689,9 +803,12 @@ impl<S: Space> System<S> for CellList {
             None => S::max_length_squared(&state.bodies.kin.vel),
         };
         let margin = 2.0 * vmax2.sqrt() * state.clock.dt;
+        let turn_margin = state.neighbors.turn_margin(&state.bodies, state.clock.dt);
         let moved_squared = measured.and_then(|m| m.moved_squared);
         let at = Points::of(&state.bodies);
-        state.neighbors.check(at, &geom, margin, moved_squared);
+        state
+            .neighbors
+            .check(at, &geom, margin, turn_margin, moved_squared);
         Ok(())
     }
 }

@@ -65,6 +65,7 @@ mod tests {
             species: vec![Species::Small; 2],
             reach: vec![0.5; 2],
             measure: vec![1.0; 2],
+            spines: Vec::new(),
         };
         let geom = SimBox::<Space2> {
             sides: DVec2::splat(10.0),

@@ -1,6 +1,6 @@
 //! Geometry of the particle shapes: sizes from asphericity, areas and volumes, moments.
 
-use crate::bodies::{Bodies, Kinematics};
+use crate::bodies::{Bodies, Kinematics, Spine};
 use crate::components::{
     AngularVelocity, Ellipsoid, Orientation, ParticleIndex, Position, Species, Spherocylinder,
     Velocity,
@@ -16,6 +16,11 @@ pub trait Shape: Component + Copy {
     fn reach(&self) -> f64;
     /// Area (2D) or volume (3D).
     fn measure(&self) -> f64;
+    /// The particle as the points within a radius of a segment through its center, if it is
+    /// one.
+    fn spine(&self) -> Option<Spine> {
+        None
+    }
 }
 
 impl Spherocylinder {
@@ -94,6 +99,12 @@ impl Shape for Spherocylinder {
     }
     fn measure(&self) -> f64 {
         self.diameter * self.diameter * (PI / 4.0 + self.alpha())
+    }
+    fn spine(&self) -> Option<Spine> {
+        Some(Spine {
+            radius: 0.5 * self.diameter,
+            half_length: 0.5 * self.spine_length,
+        })
     }
 }
 
@@ -188,6 +199,11 @@ impl<S: Space> Bodies<S> {
             species: rows.iter().map(|r| r.2).collect(),
             reach: rows.iter().map(|r| r.1.reach()).collect(),
             measure: rows.iter().map(|r| r.1.measure()).collect(),
+            spines: rows
+                .iter()
+                .map(|r| r.1.spine())
+                .collect::<Option<_>>()
+                .unwrap_or_default(),
         })
     }
 }

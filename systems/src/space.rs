@@ -150,6 +150,11 @@ impl Angular for DVec3 {
     }
 }
 
+/// How far [`Space::spine_gap_squared`]'s distance may exceed the true one, relative to the
+/// spines' half lengths (the spine routine takes nearly parallel spines' closest points at
+/// the middle of their overlap, which overshoots by at most about `1e-5` of it).
+pub const SPINE_GAP_SLACK: f64 = 1e-4;
+
 /// A spatial dimension: its vector, orientation and tensor types and the few operations that
 /// differ between 2D and 3D.
 pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
@@ -181,6 +186,13 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     fn angular_cross(w: Self::Angular, r: Self::Vector) -> Self::Vector;
     /// The body's symmetry axis (unit) in the lab frame.
     fn axis(q: &Self::Orientation) -> Self::Vector;
+    /// The squared distance between two segments centered on `d` and on the origin, along
+    /// unit axes `ui` and `uj`, of half lengths `hi` and `hj` (the spines of two particles
+    /// whose center separation is `d`): the distance is at least the true one and at most
+    /// [`SPINE_GAP_SLACK`]` * (hi + hj)` more. Zero where there is no such routine (3D):
+    /// every pair then counts as near.
+    fn spine_gap_squared(d: Self::Vector, ui: Self::Vector, hi: f64, uj: Self::Vector, hj: f64)
+        -> f64;
     /// Turns an orientation by the rotation vector `w dt` (exact for a constant `w`).
     fn rotate(q: &Self::Orientation, rotation: Self::Angular) -> Self::Orientation;
     /// Turns every `q[k]` by `w[k] dt` into `out[k]`: [`rotate`](Self::rotate) for each

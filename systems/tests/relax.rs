@@ -38,6 +38,7 @@ fn rods(list: &[(f64, f64, DVec2, f64)]) -> (Relaxer<Space2>, Bodies<Space2>) {
         species: vec![Species::Small; n],
         reach: shapes.iter().map(|s| s.reach()).collect(),
         measure: shapes.iter().map(|s| s.measure()).collect(),
+        spines: shapes.iter().map(|s| s.spine().unwrap()).collect(),
     };
     (Relaxer::new(pipeline, 0.3), bodies)
 }
@@ -237,6 +238,7 @@ fn overlapping_ellipsoids_end_apart() {
         species: vec![Species::Small; 2],
         reach: vec![shape.reach(); 2],
         measure: vec![shape.measure(); 2],
+        spines: Vec::new(),
     };
     let mut relaxer = Relaxer::new(pipeline, 0.3);
     let sides = DVec3::splat(10.0);

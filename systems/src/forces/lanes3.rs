@@ -400,6 +400,7 @@ mod tests {
             species: vec![Species::Small; n],
             reach: vec![0.6; n],
             measure: vec![1.0; n],
+            spines: Vec::new(),
         };
         // Every flow, so every form of the shift velocity.
         let deformations = [

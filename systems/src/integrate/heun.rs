@@ -458,7 +458,7 @@ impl<S: Space> Integrator<S> for Heun<S> {
         // The neighbor lists must hold every pair in contact there too.
         state
             .neighbors
-            .ensure_measured(&p.pos, &state.bodies.reach, &end_geom, moved_squared);
+            .ensure_measured(&p.pos, &p.orient, &state.bodies, &end_geom, moved_squared);
         // The predicted configuration moves with the velocities of the start of the step: lend
         // them rather than copy them (a configuration's force laws may read velocities; its
         // static part, the bodies, has no kinematics that are read).

@@ -449,7 +449,8 @@ impl<S: Space> Integrator<S> for VelocityVerlet<S> {
         let before = reference_strain(state);
         state.neighbors.ensure_measured(
             &self.moved.pos,
-            &state.bodies.reach,
+            &self.moved.orient,
+            &state.bodies,
             &end_geom,
             moved_squared,
         );

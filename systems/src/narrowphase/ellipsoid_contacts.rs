@@ -588,6 +588,7 @@ mod tests {
             species: vec![Species::Small; 2],
             reach: vec![shape.reach(); 2],
             measure: vec![shape.measure(); 2],
+            spines: Vec::new(),
         };
         let geom = SimBox::<Space3> {
             sides: DVec3::splat(10.0),

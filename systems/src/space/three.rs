@@ -27,6 +27,9 @@ impl Space for Space3 {
     fn axis(q: &DQuat) -> DVec3 {
         *q * DVec3::X
     }
+    fn spine_gap_squared(_: DVec3, _: DVec3, _: f64, _: DVec3, _: f64) -> f64 {
+        0.0
+    }
     #[inline]
     fn rotate(q: &DQuat, rotation: DVec3) -> DQuat {
         (crate::integrate::verlet::lanes::from_scaled_axis(rotation) * *q).normalize()

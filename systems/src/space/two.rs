@@ -74,6 +74,11 @@ impl Space for Space2 {
     fn axis(q: &Angle2) -> DVec2 {
         q.axis
     }
+    fn spine_gap_squared(d: DVec2, ui: DVec2, hi: f64, uj: DVec2, hj: f64) -> f64 {
+        // The narrowphase's own routine, whose distance is at least the true one, by at most
+        // `sqrt(PARALLEL_EPS) / 2` of the spines' overlap: `SPINE_GAP_SLACK` covers it.
+        crate::narrowphase::spine::closest_points(d, ui, hi, DVec2::ZERO, uj, hj).dist2
+    }
     #[inline]
     fn rotate(q: &Angle2, rotation: f64) -> Angle2 {
         let (s, c) = small_sin_cos(rotation);
