@@ -24,7 +24,7 @@
 //! Elongated particles' bounding circles hold much that is not particle: at alpha = 1 a fifth
 //! of the near pairs, at alpha = 4 nearly two thirds, are farther apart than the skin by their
 //! spines. When the particles are spherocylinders ([`Bodies::spines`]) whose spines are long
-//! against the near skin ([`SPINES_FROM`]), the near list keeps a pair only if the distance
+//! enough to pay for it ([`SPINES_FROM`]), the near list keeps a pair only if the distance
 //! between the spines is within the two radii and the skin. A turn moves a spine's points
 //! too, by at most the half length times the change of the axis, so the near list's check adds
 //! the largest such move since the refresh to the largest non-affine displacement, and the
@@ -33,7 +33,7 @@
 use crate::bodies::{Bodies, Spine};
 use crate::error::SimError;
 use crate::sim_box::{Flow, Geometry};
-use crate::space::{Angular, Space, Vector, SPINE_GAP_SLACK};
+use crate::space::{Space, Vector, SPINE_GAP_SLACK};
 use crate::system::{State, System};
 
 /// Candidate pairs and the reference state that tells when they go stale.
@@ -241,12 +241,17 @@ struct Near<S: Space> {
     /// documentation), and then the axes at the refresh, against which turns are measured.
     by_spines: bool,
     axes: Vec<S::Vector>,
+    /// The spines' squared half lengths, which weigh the changes of the axes.
+    weights: Vec<f64>,
 }
 
-/// The near list goes by the spines' distance when the longest spine's half length is at
-/// least this fraction of its skin: shorter spines cut too few pairs to pay for measuring the
-/// turns at every check (at alpha = 0.001 no pair at all).
-pub const SPINES_FROM: f64 = 0.5;
+/// The near list goes by the spines' distance when some particle's spine half length is at
+/// least this fraction of its radius (alpha = L / D at least this): shorter spines cut too
+/// few pairs to pay for measuring the turns at every check. Measured at phi = 0.84, N =
+/// 1024 (`benches/callgrind.sh`, instructions per particle-step, by circles and by spines):
+/// alpha = 0.1: 324 and 330; alpha = 0.3: 332 and 330; alpha = 1: 372 and 339; alpha = 4:
+/// 724 and 393.
+pub const SPINES_FROM: f64 = 0.4;
 
 /// The particles as the lists see them: centers and bounding radii, and for the near list
 /// their orientations and spines ([`Bodies::spines`], empty if they have none).
@@ -311,6 +316,7 @@ impl<S: Space> NeighborList<S> {
                 version: 0,
                 by_spines: false,
                 axes: Vec::new(),
+                weights: Vec::new(),
             },
             measured: None,
             epoch: 0,
@@ -497,37 +503,24 @@ impl<S: Space> NeighborList<S> {
 
     /// The farthest any point of a spine has moved by its particle's turn since the near
     /// list's refresh: the half length times the change of the axis, largest over the
-    /// particles (infinite if the arrays are not those of the refresh, NaN if a turn is).
+    /// particles (infinite if the orientations are not as many as at the refresh).
     fn turned(&self, at: Points<S>) -> f64 {
-        let axes = &self.near.axes;
-        if at.orient.len() != axes.len() || at.spines.len() != axes.len() {
+        let near = &self.near;
+        if at.orient.len() != near.axes.len() {
             return f64::INFINITY;
         }
-        let (mut max2, mut nan) = (0.0f64, false);
-        for ((q, &u0), s) in at.orient.iter().zip(axes).zip(at.spines) {
-            let d2 = s.half_length * s.half_length * (S::axis(q) - u0).length_squared();
-            max2 = max2.max(d2);
-            nan |= d2.is_nan();
-        }
-        if nan {
-            f64::NAN
-        } else {
-            max2.sqrt()
-        }
+        S::max_turn_squared(at.orient, &near.axes, &near.weights).sqrt()
     }
 
     /// What [`check`](Self::check) takes as the turn margin for the coming step of
     /// particles `bodies` at time step `dt`: twice the farthest a spine's point moves in
     /// `dt` at its particle's angular velocity (zero unless the near list goes by spines).
     fn turn_margin(&self, bodies: &Bodies<S>, dt: f64) -> f64 {
-        if !self.near.by_spines || bodies.spines.len() != bodies.kin.omega.len() {
+        let near = &self.near;
+        if !near.by_spines || bodies.kin.omega.len() != near.weights.len() {
             return 0.0;
         }
-        let mut max2 = 0.0f64;
-        for (w, s) in bodies.kin.omega.iter().zip(&bodies.spines) {
-            max2 = max2.max(s.half_length * s.half_length * w.dot(*w));
-        }
-        2.0 * max2.sqrt() * dt
+        2.0 * S::max_spin_squared(&bodies.kin.omega, &near.weights).sqrt() * dt
     }
 
     fn stale(&self, at: Points<S>, geom: &Geometry<S>, margin: f64) -> bool {
@@ -553,12 +546,14 @@ impl<S: Space> NeighborList<S> {
         near.pairs.clear();
         let (pos, reach, orient, spines) = (at.pos, at.reach, at.orient, at.spines);
         let n = pos.len();
-        let longest = spines.iter().map(|s| s.half_length).fold(0.0, f64::max);
-        near.by_spines =
-            spines.len() == n && orient.len() == n && longest >= SPINES_FROM * near.skin;
+        let long = spines.iter().any(|s| s.half_length >= SPINES_FROM * s.radius);
+        near.by_spines = spines.len() == n && orient.len() == n && long;
         near.axes.clear();
+        near.weights.clear();
         if near.by_spines {
             near.axes.extend(orient.iter().map(S::axis));
+            let squares = spines.iter().map(|s| s.half_length * s.half_length);
+            near.weights.extend(squares);
         }
         let (skin, by_spines) = (near.skin, near.by_spines);
         near.pairs
@@ -911,5 +906,87 @@ mod tests {
             list.take_measured(&bodies.kin, 7, &geom).is_none(),
             "rebuilt"
         );
+    }
+
+    /// Rods (half length 2, radius 0.5: alpha = 4) that only turn, each at a rate of its own,
+    /// in a still box: no center moves, so only the turn measure can tell the near list that a
+    /// pair has come into contact. After every check each pair in contact (brute force over
+    /// all pairs, the narrowphase's distance) is a near pair, and the near list keeps fewer
+    /// pairs than the bounding circles would.
+    #[test]
+    fn near_list_by_spines_keeps_every_pair_a_turn_brings_into_contact() {
+        use crate::narrowphase::spine::closest_points;
+        use crate::sim_box::{Deformation, SimBox};
+        use crate::space::{Angle2, Space2};
+        use glam::DVec2;
+        use std::collections::BTreeSet;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut unif = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (n, side, spine) = (
+            60,
+            30.0,
+            Spine {
+                radius: 0.5,
+                half_length: 2.0,
+            },
+        );
+        let mut bodies = Bodies::<Space2>::default();
+        let mut rates = Vec::new();
+        for _ in 0..n {
+            let p = DVec2::new(side * unif() - 0.5 * side, side * unif() - 0.5 * side);
+            bodies.kin.pos.push(p);
+            bodies.kin.orient.push(Angle2::new(7.0 * unif()));
+            bodies.kin.vel.push(DVec2::ZERO);
+            bodies.kin.omega.push(0.0);
+            bodies.reach.push(spine.radius + spine.half_length);
+            bodies.spines.push(spine);
+            rates.push(0.004 * unif() - 0.002);
+        }
+        let sim_box = SimBox::<Space2> {
+            sides: DVec2::splat(side),
+            deformation: Deformation::Still,
+        };
+        let geom = sim_box.geometry(0.0);
+        let mut list = NeighborList::<Space2>::new(0.3);
+        let (mut touching, mut refreshes, mut epoch) = (0, 0, 0);
+        for step in 0..400 {
+            list.update(&bodies, &geom, 0.0);
+            assert!(list.near_by_spines(), "step {step}");
+            if list.reference_epoch() != epoch {
+                (epoch, refreshes) = (list.reference_epoch(), refreshes + 1);
+            }
+            let near: BTreeSet<(u32, u32)> = list.near_pairs().iter().copied().collect();
+            let kin = &bodies.kin;
+            let mut circles = 0;
+            for i in 0..n {
+                for j in i + 1..n {
+                    let (d, _) = geom.min_image(kin.pos[i] - kin.pos[j]);
+                    let (ui, uj) = (kin.orient[i].axis, kin.orient[j].axis);
+                    let h = spine.half_length;
+                    let gap2 = closest_points(d, ui, h, DVec2::ZERO, uj, h).dist2;
+                    if gap2 < 1.0 {
+                        touching += 1;
+                        let pair = (i as u32, j as u32);
+                        assert!(near.contains(&pair), "step {step}: {pair:?} missed");
+                    }
+                    circles += usize::from(d.length() < 2.0 * 2.5 + list.near.skin);
+                }
+            }
+            assert!(
+                near.len() < circles,
+                "{} near pairs, {circles} by circles",
+                near.len()
+            );
+            for (q, w) in bodies.kin.orient.iter_mut().zip(&rates) {
+                *q = Space2::rotate(q, *w);
+            }
+        }
+        assert!(touching > 400, "only {touching} contacts seen");
+        assert!(refreshes > 5, "{refreshes} refreshes");
     }
 }

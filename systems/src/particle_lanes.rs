@@ -412,6 +412,117 @@ fn max_length_squared_at(v: &[DVec2]) -> f64 {
     reduce(m).max(last)
 }
 
+/// The largest `weight[k] |axis[k] - reference[k]|^2` over particles, `axis[k]` the axis of
+/// `orient[k]` (0 for none; a NaN is not counted). Compiled for AVX where the CPU runs it.
+pub(crate) fn max_turn_squared(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
+    let n = orient.len().min(reference.len()).min(weight.len());
+    turn_on_lanes(&orient[..n], &reference[..n], &weight[..n])
+}
+
+compiled_for_avx! {
+    /// [`max_turn_squared`] over arrays of the same length.
+    fn turn_on_lanes(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 =
+        turn_at, avx: turn_fours;
+}
+
+/// [`turn_at`] on AVX: the whole fours of particles on four lanes (their records loaded as
+/// whole registers and transposed), the rest on two.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn turn_fours(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
+    let n = orient.len().min(reference.len()).min(weight.len());
+    let bulk = n - n % 4;
+    let mut m = F4::zero();
+    for k in (0..bulk).step_by(4) {
+        // SAFETY: particles `k..k + 4` are within all three arrays; the CPU runs AVX (this
+        // is reached from the AVX body only).
+        let (x, y, x0, y0, w) = unsafe {
+            let (_, x, y) = load_angles(orient, k);
+            let (x0, y0) = load_vectors(reference, k);
+            (x, y, x0, y0, F4::load(weight.as_ptr().add(k)))
+        };
+        let (dx, dy) = (x - x0, y - y0);
+        m = max(m, w * (dx * dx + dy * dy));
+    }
+    reduce(m).max(turn_at(
+        &orient[bulk..n],
+        &reference[bulk..n],
+        &weight[bulk..n],
+    ))
+}
+
+/// The body of [`turn_on_lanes`].
+#[inline(always)]
+fn turn_at(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
+    let mut m = F2::zero();
+    let twos = orient
+        .chunks_exact(2)
+        .zip(reference.chunks_exact(2))
+        .zip(weight.chunks_exact(2));
+    for ((q, u0), w) in twos {
+        let (x, y) = split(q[0].axis, q[1].axis);
+        let (x0, y0) = split(u0[0], u0[1]);
+        let (dx, dy) = (x - x0, y - y0);
+        m = max(m, F2::new(w[0], w[1]) * (dx * dx + dy * dy));
+    }
+    let n = orient.len();
+    let last = if n % 2 == 1 {
+        weight[n - 1] * (orient[n - 1].axis - reference[n - 1]).length_squared()
+    } else {
+        0.0
+    };
+    reduce(m).max(last)
+}
+
+/// The largest `weight[k] omega[k]^2` over particles (0 for none; a NaN is not counted).
+/// Compiled for AVX where the CPU runs it.
+pub(crate) fn max_spin_squared(omega: &[f64], weight: &[f64]) -> f64 {
+    let n = omega.len().min(weight.len());
+    spin_on_lanes(&omega[..n], &weight[..n])
+}
+
+compiled_for_avx! {
+    /// [`max_spin_squared`] over arrays of the same length.
+    fn spin_on_lanes(omega: &[f64], weight: &[f64]) -> f64 = spin_at, avx: spin_fours;
+}
+
+/// [`spin_at`] on AVX: the whole fours on four lanes, the rest on two.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn spin_fours(omega: &[f64], weight: &[f64]) -> f64 {
+    let n = omega.len().min(weight.len());
+    let bulk = n - n % 4;
+    let mut m = F4::zero();
+    for k in (0..bulk).step_by(4) {
+        // SAFETY: `k..k + 4` is within both arrays; the CPU runs AVX (the AVX body only).
+        let (w, h) = unsafe {
+            (
+                F4::load(omega.as_ptr().add(k)),
+                F4::load(weight.as_ptr().add(k)),
+            )
+        };
+        m = max(m, h * (w * w));
+    }
+    reduce(m).max(spin_at(&omega[bulk..n], &weight[bulk..n]))
+}
+
+/// The body of [`spin_on_lanes`].
+#[inline(always)]
+fn spin_at(omega: &[f64], weight: &[f64]) -> f64 {
+    let mut m = F2::zero();
+    for (w, h) in omega.chunks_exact(2).zip(weight.chunks_exact(2)) {
+        let w = F2::new(w[0], w[1]);
+        m = max(m, F2::new(h[0], h[1]) * (w * w));
+    }
+    let n = omega.len();
+    let last = if n % 2 == 1 {
+        weight[n - 1] * (omega[n - 1] * omega[n - 1])
+    } else {
+        0.0
+    };
+    reduce(m).max(last)
+}
+
 /// The largest `|d_k|^2` over particles of the non-affine displacement
 /// `d_k = min_image(pos[k] - affine_map(reference[k], from))` (0 for none).
 pub(crate) fn max_displacement_squared(
@@ -2341,6 +2452,46 @@ pub(crate) mod tests {
             x ^= x >> 7;
             x ^= x << 17;
             (x >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The turn and spin measures on lanes (two, and four on AVX) are the scalar rule's
+    /// (`Space`'s default methods), bit for bit, at every length and with the largest in any
+    /// lane, among the last few too.
+    #[test]
+    fn turn_and_spin_measures_are_the_scalar_rule() {
+        let mut unif = uniform(0x6a09_e667_f3bc_c908);
+        for n in (0..=13usize).chain([100, 101]) {
+            for big in [None, Some(0), Some(n / 2), Some(n.saturating_sub(1))] {
+                let orient: Vec<Angle2> = (0..n).map(|_| Angle2::new(7.0 * unif())).collect();
+                let mut axes: Vec<DVec2> = (0..n)
+                    .map(|k| Angle2::new(orient[k].theta + 0.1 * unif() - 0.05).axis)
+                    .collect();
+                let weight: Vec<f64> = (0..n).map(|_| 0.25 + unif()).collect();
+                let mut omega: Vec<f64> = (0..n).map(|_| unif() - 0.5).collect();
+                if let Some(k) = big.filter(|&k| k < n) {
+                    axes[k] = -axes[k];
+                    omega[k] = 30.0;
+                }
+                let turn = max_turn_squared(&orient, &axes, &weight);
+                let want = orient
+                    .iter()
+                    .zip(&axes)
+                    .zip(&weight)
+                    .fold(0.0, |m, ((q, &u0), &w)| {
+                        f64::max(m, w * (q.axis - u0).length_squared())
+                    });
+                assert_eq!(turn.to_bits(), want.to_bits(), "{n} {big:?}");
+                let spin = max_spin_squared(&omega, &weight);
+                let want = omega
+                    .iter()
+                    .zip(&weight)
+                    .fold(0.0, |m, (&w, &h)| f64::max(m, h * (w * w)));
+                assert_eq!(spin.to_bits(), want.to_bits(), "{n} {big:?}");
+                if n > 0 && big.is_some() {
+                    assert!(turn > 0.9 && spin > 200.0, "{n} {big:?}: {turn} {spin}");
+                }
+            }
         }
     }
 

@@ -191,8 +191,30 @@ pub trait Space: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
     /// whose center separation is `d`): the distance is at least the true one and at most
     /// [`SPINE_GAP_SLACK`]` * (hi + hj)` more. Zero where there is no such routine (3D):
     /// every pair then counts as near.
-    fn spine_gap_squared(d: Self::Vector, ui: Self::Vector, hi: f64, uj: Self::Vector, hj: f64)
-        -> f64;
+    fn spine_gap_squared(
+        d: Self::Vector,
+        ui: Self::Vector,
+        hi: f64,
+        uj: Self::Vector,
+        hj: f64,
+    ) -> f64;
+    /// The largest `weight[k] |axis(orient[k]) - reference[k]|^2` (0 for none; a NaN is not
+    /// counted: the integrators' finite checks stop a run on it).
+    fn max_turn_squared(
+        orient: &[Self::Orientation],
+        reference: &[Self::Vector],
+        weight: &[f64],
+    ) -> f64 {
+        let turns = orient.iter().zip(reference).zip(weight);
+        turns.fold(0.0, |m, ((q, &u0), &w)| {
+            m.max(w * (Self::axis(q) - u0).length_squared())
+        })
+    }
+    /// The largest `weight[k] |omega[k]|^2` (0 for none; a NaN is not counted).
+    fn max_spin_squared(omega: &[Self::Angular], weight: &[f64]) -> f64 {
+        let spins = omega.iter().zip(weight);
+        spins.fold(0.0, |m, (&w, &h)| m.max(h * w.dot(w)))
+    }
     /// Turns an orientation by the rotation vector `w dt` (exact for a constant `w`).
     fn rotate(q: &Self::Orientation, rotation: Self::Angular) -> Self::Orientation;
     /// Turns every `q[k]` by `w[k] dt` into `out[k]`: [`rotate`](Self::rotate) for each

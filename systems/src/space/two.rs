@@ -74,6 +74,12 @@ impl Space for Space2 {
     fn axis(q: &Angle2) -> DVec2 {
         q.axis
     }
+    fn max_turn_squared(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
+        crate::particle_lanes::max_turn_squared(orient, reference, weight)
+    }
+    fn max_spin_squared(omega: &[f64], weight: &[f64]) -> f64 {
+        crate::particle_lanes::max_spin_squared(omega, weight)
+    }
     fn spine_gap_squared(d: DVec2, ui: DVec2, hi: f64, uj: DVec2, hj: f64) -> f64 {
         // The narrowphase's own routine, whose distance is at least the true one, by at most
         // `sqrt(PARALLEL_EPS) / 2` of the spines' overlap: `SPINE_GAP_SLACK` covers it.
