@@ -292,6 +292,28 @@ fn a_run_reports_progress_and_stops_with_a_checkpoint_when_asked() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A run shorter than the interval between two reports still reports its last step (the
+/// end of a progress bar drawn from the reports).
+#[test]
+fn a_short_run_reports_its_last_step() {
+    let dir = out_dir("api-short");
+    let scene = Scene::from_ron(&SCENE_2D.replace("Steps(1000)", "Steps(40)")).unwrap();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let log = std::sync::Arc::clone(&seen);
+    let mut sim = Simulation::new(&scene, 1).unwrap();
+    sim.run(RunOptions {
+        output: Some(dir.join("out")),
+        progress: Some(Box::new(move |p| log.lock().unwrap().push(*p))),
+        ..Default::default()
+    })
+    .unwrap();
+    let seen = seen.lock().unwrap();
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    assert_eq!((seen[0].step, seen[0].steps), (40, 40));
+    assert!(seen[0].strain > 0.0 && seen[0].s2.is_some_and(|s| s > 0.0 && s < 1.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn state_changes_are_validated_and_prepared() {
     let scene = Scene::load("tests/scenes/two_particles.ron").unwrap();

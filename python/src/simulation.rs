@@ -147,22 +147,27 @@ where
     let outcome = py.detach(|| {
         std::thread::scope(|s| {
             let worker = s.spawn(move || catch_unwind(AssertUnwindSafe(|| work(hook, flag))));
+            // Hands the latest progress, if any came since the last look, to the callback.
+            let mut look = |py: Python<'_>| {
+                let seen = latest.lock().ok().and_then(|mut l| l.take());
+                let called = match (callback, seen) {
+                    (Some(cb), Some(p)) => progress_args(py, &p)
+                        .and_then(|a| cb.call1(py, a))
+                        .map(|_| ()),
+                    _ => Ok(()),
+                };
+                if let Err(e) = py.check_signals().and(called) {
+                    stop.store(true, Ordering::Relaxed);
+                    raised.get_or_insert(e);
+                }
+            };
             while !worker.is_finished() {
                 std::thread::sleep(POLL);
-                Python::attach(|py| {
-                    let seen = latest.lock().ok().and_then(|mut l| l.take());
-                    let called = match (callback, seen) {
-                        (Some(cb), Some(p)) => progress_args(py, &p)
-                            .and_then(|a| cb.call1(py, a))
-                            .map(|_| ()),
-                        _ => Ok(()),
-                    };
-                    if let Err(e) = py.check_signals().and(called) {
-                        stop.store(true, Ordering::Relaxed);
-                        raised.get_or_insert(e);
-                    }
-                });
+                Python::attach(&mut look);
             }
+            // A run that ends between two looks (or before the first) still reports where
+            // it ended.
+            Python::attach(&mut look);
             worker.join()
         })
     });

@@ -177,7 +177,7 @@ pub(super) fn drive<S: Dimension>(
         Ok(()) => Ended::Finished,
         Err(e) => e,
     };
-    hooks.report.progress.finish();
+    hooks.report.finish(sim, matches!(ended, Ended::Finished));
     super::finish::finish(seg, hooks, sim, ended)
 }
 

@@ -49,6 +49,8 @@ pub struct Report {
     last_step: u64,
     /// The caller's function, told at every report.
     on_progress: Option<ProgressHook>,
+    /// The step of the last report.
+    reported: Option<u64>,
 }
 
 impl Report {
@@ -68,6 +70,7 @@ impl Report {
             last_report: Instant::now(),
             last_step,
             on_progress,
+            reported: None,
         }
     }
 }
@@ -93,27 +96,46 @@ impl<S: Dimension> Hook<S> for Report {
         step: u64,
     ) -> Result<(), Ended> {
         if step % 256 == 0 && self.last_report.elapsed() > Duration::from_millis(200) {
-            self.last_report = Instant::now();
-            // The row starts with step, time and strain.
-            let pick = |c: Option<usize>| c.and_then(|k| self.last_row.get(k + 3)).copied();
-            let (strain, s2, pressure) = (
-                sim.state.strain(),
-                pick(self.s2_column),
-                pick(self.p_column),
-            );
-            self.progress
-                .update(step, &status_line(strain, s2, pressure));
-            if let Some(hook) = &self.on_progress {
-                (hook.0)(&RunProgress {
-                    step,
-                    steps: self.last_step,
-                    strain,
-                    s2,
-                    pressure,
-                });
-            }
+            self.report(sim, step);
         }
         Ok(())
+    }
+}
+
+impl Report {
+    /// Shows the run at `step` and tells the caller's function.
+    fn report<S: Dimension>(&mut self, sim: &Simulation<S>, step: u64) {
+        self.last_report = Instant::now();
+        self.reported = Some(step);
+        // The row starts with step, time and strain.
+        let pick = |c: Option<usize>| c.and_then(|k| self.last_row.get(k + 3)).copied();
+        let (strain, s2, pressure) = (
+            sim.state.strain(),
+            pick(self.s2_column),
+            pick(self.p_column),
+        );
+        self.progress
+            .update(step, &status_line(strain, s2, pressure));
+        if let Some(hook) = &self.on_progress {
+            (hook.0)(&RunProgress {
+                step,
+                steps: self.last_step,
+                strain,
+                s2,
+                pressure,
+            });
+        }
+    }
+
+    /// Ends the display; a run that `finished` is reported at its last step first, so the
+    /// caller's function hears of the end even when the run took less than one report's
+    /// interval (a run that stopped early was last reported where it was).
+    pub fn finish<S: Dimension>(&mut self, sim: &Simulation<S>, finished: bool) {
+        let step = sim.state.clock.step;
+        if finished && self.reported != Some(step) {
+            self.report(sim, step);
+        }
+        self.progress.finish();
     }
 }
 
