@@ -13,6 +13,7 @@ rows=(
     "disks 2000 20000 1"
     "sc-alpha0.001 2000 20000 1"
     "sc-alpha1 2000 20000 1"
+    "sc-alpha4 2000 20000 1"
     "ellipsoids 2000 6000 1"
     "sc-alpha1-n16384 500 2000 1"
     "sc-alpha1-n65536 200 600 1"

@@ -546,7 +546,9 @@ impl<S: Space> NeighborList<S> {
         near.pairs.clear();
         let (pos, reach, orient, spines) = (at.pos, at.reach, at.orient, at.spines);
         let n = pos.len();
-        let long = spines.iter().any(|s| s.half_length >= SPINES_FROM * s.radius);
+        let long = spines
+            .iter()
+            .any(|s| s.half_length >= SPINES_FROM * s.radius);
         near.by_spines = spines.len() == n && orient.len() == n && long;
         near.axes.clear();
         near.weights.clear();
@@ -561,11 +563,9 @@ impl<S: Space> NeighborList<S> {
                 let (iu, ju) = (i as usize, j as usize);
                 let (d, _) = geom.min_image(pos[iu] - pos[ju]);
                 let within = reach[iu] + reach[ju] + skin;
-                if !(d.length_squared() < within * within) {
-                    return false;
-                }
-                if !by_spines {
-                    return true;
+                let in_circles = d.length_squared() < within * within;
+                if !in_circles || !by_spines {
+                    return in_circles;
                 }
                 // The spines within the radii and the skin, with room for the spine routine's
                 // excess over the true distance and for rounding.
