@@ -416,7 +416,19 @@ fn max_length_squared_at(v: &[DVec2]) -> f64 {
 /// `orient[k]` (0 for none; a NaN is not counted). Compiled for AVX where the CPU runs it.
 pub(crate) fn max_turn_squared(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
     let n = orient.len().min(reference.len()).min(weight.len());
-    turn_on_lanes(&orient[..n], &reference[..n], &weight[..n])
+    let (orient, reference, weight) = (&orient[..n], &reference[..n], &weight[..n]);
+    if crate::par::shared_out(n) {
+        let m = crate::par::members();
+        let parts = crate::par::split(orient, m)
+            .into_iter()
+            .zip(crate::par::split(reference, m))
+            .zip(crate::par::split(weight, m))
+            .collect();
+        return crate::par::each(parts, |_, ((q, u0), w)| turn_on_lanes(q, u0, w))
+            .into_iter()
+            .fold(0.0, f64::max);
+    }
+    turn_on_lanes(orient, reference, weight)
 }
 
 compiled_for_avx! {
@@ -478,7 +490,18 @@ fn turn_at(orient: &[Angle2], reference: &[DVec2], weight: &[f64]) -> f64 {
 /// Compiled for AVX where the CPU runs it.
 pub(crate) fn max_spin_squared(omega: &[f64], weight: &[f64]) -> f64 {
     let n = omega.len().min(weight.len());
-    spin_on_lanes(&omega[..n], &weight[..n])
+    let (omega, weight) = (&omega[..n], &weight[..n]);
+    if crate::par::shared_out(n) {
+        let m = crate::par::members();
+        let parts = crate::par::split(omega, m)
+            .into_iter()
+            .zip(crate::par::split(weight, m))
+            .collect();
+        return crate::par::each(parts, |_, (w, h)| spin_on_lanes(w, h))
+            .into_iter()
+            .fold(0.0, f64::max);
+    }
+    spin_on_lanes(omega, weight)
 }
 
 compiled_for_avx! {
@@ -2457,11 +2480,11 @@ pub(crate) mod tests {
 
     /// The turn and spin measures on lanes (two, and four on AVX) are the scalar rule's
     /// (`Space`'s default methods), bit for bit, at every length and with the largest in any
-    /// lane, among the last few too.
+    /// lane, among the last few too, also shared out among the members of a team.
     #[test]
     fn turn_and_spin_measures_are_the_scalar_rule() {
         let mut unif = uniform(0x6a09_e667_f3bc_c908);
-        for n in (0..=13usize).chain([100, 101]) {
+        for n in (0..=13usize).chain([100, 101, 2 * crate::par::PARTICLE_CHUNK + 3]) {
             for big in [None, Some(0), Some(n / 2), Some(n.saturating_sub(1))] {
                 let orient: Vec<Angle2> = (0..n).map(|_| Angle2::new(7.0 * unif())).collect();
                 let mut axes: Vec<DVec2> = (0..n)
@@ -2473,7 +2496,11 @@ pub(crate) mod tests {
                     axes[k] = -axes[k];
                     omega[k] = 30.0;
                 }
-                let turn = max_turn_squared(&orient, &axes, &weight);
+                let members = if n > 1000 { 3 } else { 1 };
+                let (turn, spin) = crate::par::tests::with_members(members, || {
+                    let turn = max_turn_squared(&orient, &axes, &weight);
+                    (turn, max_spin_squared(&omega, &weight))
+                });
                 let want = orient
                     .iter()
                     .zip(&axes)
@@ -2482,7 +2509,6 @@ pub(crate) mod tests {
                         f64::max(m, w * (q.axis - u0).length_squared())
                     });
                 assert_eq!(turn.to_bits(), want.to_bits(), "{n} {big:?}");
-                let spin = max_spin_squared(&omega, &weight);
                 let want = omega
                     .iter()
                     .zip(&weight)
