@@ -37,7 +37,8 @@ pub struct RunOptions {
     pub output: Option<PathBuf>,
     /// Replace the results of an earlier run in the folder.
     pub overwrite: bool,
-    /// Called a few times a second with the run's progress (on the thread that steps).
+    /// Called a few times a second with the run's progress (on the thread that steps), and
+    /// at the last step of a run that finishes.
     pub progress: Option<ProgressFn>,
     /// Set (from any thread) to stop the run at the next step with a checkpoint: the run
     /// then ends with [`Error::Stopped`], and `tumble run --resume` continues it.

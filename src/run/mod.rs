@@ -70,7 +70,8 @@ pub struct RunOptions {
     /// Wall time between plain progress lines when standard error is not a terminal
     /// (default [`crate::progress::PLAIN_EVERY`]).
     pub progress_every: Option<Duration>,
-    /// Called at every progress report (a few times a second), also with `quiet`.
+    /// Called at every progress report (a few times a second, and at the last step of a run
+    /// that finishes), also with `quiet`.
     pub on_progress: Option<ProgressHook>,
     /// Also write a checkpoint whenever this much wall time (s) has passed since the last
     /// one, whatever the scene's cadence: what a batch job asks for so that a node failure
