@@ -396,7 +396,7 @@ impl<S: Space> NeighborList<S> {
         bodies: &Bodies<S>,
         geom: &Geometry<S>,
     ) -> bool {
-        self.check(Points::at(pos, orient, bodies), geom, 0.0, 0.0, None)
+        self.ensure_measured(pos, orient, bodies, geom, None)
     }
 
     /// What [`ensure`](Self::ensure) for `n` particles measures the motion against, if it
