@@ -124,7 +124,8 @@ pub fn summarise<S: Space>(
             "threads": rayon::current_num_threads(),
             "neighbor_list_builds": sim.state.neighbors.builds,
             "neighbor_pairs": sim.state.neighbors.pairs.len(),
-            // The pairs the force kernels read (the near list, within a tenth of the skin).
+            // The pairs the force kernels read: the near list (within a tenth of the skin, by
+            // bounding circles, or by spines for alpha >= 0.4).
             "near_pairs": sim.state.neighbors.near_pairs().len(),
             "contacts": sim.state.contacts.len(),
         },
